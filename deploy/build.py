@@ -1,0 +1,136 @@
+"""From a validated Scenario to the core's parameter objects (shared by every runner)."""
+
+import numpy as np
+
+from base_station.camera import CameraParams
+from deploy.scenario import Scenario, convoy_order
+from sim_world import boundary as shapes
+from sim_world.kinematics import CarPhysics
+from sim_world.sensor import AdcLevels
+from sim_world.surface import TapeSurface
+from sim_world.world import CarSetup, SensorParams
+from vehicle_agent.params import AgentParams
+
+
+def build_curve(scenario: Scenario) -> shapes.ClosedCurve:
+    b = scenario.world.boundary
+    placement = {"center_m": tuple(b.center_m), "rotation_rad": float(np.deg2rad(b.rotation_deg))}
+    if b.kind == "ellipse":
+        return shapes.ellipse(b.a_m, b.b_m, **placement)
+    if b.kind == "stadium":
+        return shapes.stadium(b.straight_m, b.radius_m, **placement)
+    if b.kind == "polygon":
+        return shapes.rounded_polygon(b.vertices_m, b.corner_radius_m, **placement)
+    if b.kind == "polyline":
+        return shapes.polyline_file(b.path, **placement)
+    if b.kind == "straight":
+        # A straight edge as the long side of a stadium whose ends lie far beyond the run.
+        return shapes.stadium(b.length_m, 1.0, spacing_m=0.01, **placement)
+    raise ValueError(f"unknown boundary kind {b.kind!r}")
+
+
+def build_surface(scenario: Scenario) -> TapeSurface:
+    tape = scenario.world.tape
+    return TapeSurface(build_curve(scenario), tape.black_width_m, tape.teal_width_m)
+
+
+def build_sensor(scenario: Scenario) -> SensorParams:
+    s = scenario.sensor
+    return SensorParams(
+        rate_hz=s.rate_hz,
+        levels=AdcLevels(black=s.adc.black, teal=s.adc.teal, grey=s.adc.grey),
+        noise_std=s.noise_std,
+        spike_prob=s.spike_prob,
+        spike_amplitude=s.spike_amplitude,
+        footprint_diameter_m=s.footprint_diameter_m,
+    )
+
+
+def build_physics(scenario: Scenario) -> CarPhysics:
+    c = scenario.car
+    return CarPhysics(
+        wheelbase_m=c.wheelbase_m,
+        max_steer_rad=float(np.deg2rad(c.max_steer_deg)),
+        steer_rate_rad_s=float(np.deg2rad(c.steer_rate_deg_s)),
+        speed_noise_std=c.speed_noise_std,
+        speed_noise_tau_s=c.speed_noise_tau_s,
+        cmd_timeout_s=c.cmd_timeout_s,
+    )
+
+
+def build_camera(scenario: Scenario) -> CameraParams:
+    c = scenario.camera
+    return CameraParams(
+        rate_hz=c.rate_hz,
+        noise_std_m=c.noise_std_m,
+        heading_noise_std_rad=float(np.deg2rad(c.heading_noise_std_deg)),
+        latency_s=c.latency_s,
+        dropout_prob=c.dropout_prob,
+    )
+
+
+def build_agent(scenario: Scenario) -> AgentParams:
+    a = scenario.agent
+    return AgentParams(
+        speed_mps=a.speed,
+        controller=a.controller,
+        decision=a.decision,
+        prefilter=a.prefilter,
+        gain=a.gain,
+        threshold_b=a.threshold_b,
+        drift_up=a.drift_up,
+        drift_low=a.drift_low,
+        flip_threshold=a.flip_threshold,
+        theta_ref_rad=float(np.deg2rad(a.theta_ref_deg)),
+        turn_rate_rad_s=a.turn_rate_rad_s,
+        control_hz=a.control_hz,
+        step_rate_rad_s=a.step_rate_rad_s,
+        max_step_rad=float(np.deg2rad(a.max_step_deg)),
+        sample_period_s=1.0 / scenario.sensor.rate_hz,
+        detection_delay_samples=a.detection_delay_samples,
+        lost_after_s=a.lost_after_s,
+        recovery_radius_growth=a.recovery_radius_growth,
+        **_turn_limits(scenario),
+    )
+
+
+def _turn_limits(scenario: Scenario) -> dict:
+    """What the car's steering allows at the nominal speed, as the agent's firmware knows it."""
+    c = scenario.car
+    v = scenario.agent.speed
+    return {
+        "max_turn_rate_rad_s": 0.95 * v * np.tan(np.deg2rad(c.max_steer_deg)) / c.wheelbase_m,
+        "turn_slew_rad_s2": v * np.deg2rad(c.steer_rate_deg_s) / c.wheelbase_m,
+        "contrast": 0.5 * (scenario.sensor.adc.teal - scenario.sensor.adc.black),
+    }
+
+
+def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
+    """Per-car constants; cars without a start pose stand on the edge, heading along it.
+
+    Unplaced cars line up behind the first car of the convoy order, d_critical apart, in
+    the direction of travel (counter-clockwise, increasing arc length).
+    """
+    order = convoy_order(scenario)
+    spacing = scenario.convoy.d_critical_m
+    xs, ys, hs = [], [], []
+    for car in scenario.cars:
+        if car.start is not None:
+            xs.append(car.start.x_m)
+            ys.append(car.start.y_m)
+            hs.append(np.deg2rad(car.start.heading_deg))
+            continue
+        arc = car.start_arc_m if car.start_arc_m is not None else -order.index(car.id) * spacing
+        xy, heading = curve.point_at(np.array([arc]))
+        xs.append(float(xy[0, 0]))
+        ys.append(float(xy[0, 1]))
+        hs.append(float(heading[0]))
+    return CarSetup(
+        car_ids=np.array([c.id for c in scenario.cars]),
+        start_x_m=np.array(xs),
+        start_y_m=np.array(ys),
+        start_heading_rad=np.array(hs),
+        speed_bias=np.array([c.speed_bias for c in scenario.cars]),
+        adc_gain=np.array([c.adc_gain for c in scenario.cars]),
+        adc_offset=np.array([c.adc_offset for c in scenario.cars]),
+    )

@@ -1,0 +1,167 @@
+"""The ``tidemark`` command (DESIGN §5).
+
+Each subcommand is one entry in `SUBCOMMANDS`: a help line, a function adding its arguments to
+its parser, and a handler ``(args) -> exit code``. Exit codes: 0 success, 1 a run failed, 2 bad
+usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from deploy.scenario import ScenarioError, load_scenario
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+
+
+class Subcommand(NamedTuple):
+    help: str
+    configure: Callable[[argparse.ArgumentParser], None]
+    handler: Callable[[argparse.Namespace], int]
+
+
+def _fail(message: str) -> None:
+    """One line on stderr, prefixed with the program's name."""
+    print(f"tidemark: {' '.join(message.split())}", file=sys.stderr)
+
+
+# -------------------------------------------------------------------------------------- run
+
+
+def _configure_run(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file")
+    parser.add_argument("--out", metavar="DIR", help="output folder (default: runs/<name>)")
+    parser.add_argument("--clock", choices=("lockstep", "realtime"), help="override the clock")
+    parser.add_argument(
+        "--in-process", action="store_true", help="run every part in this one process"
+    )
+    parser.add_argument("--seed", type=int, metavar="N", help="override the seed")
+    parser.add_argument("--duration", type=float, metavar="S", help="override duration_s")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override one scenario key (TOML value; repeatable), e.g. agent.gain=0.5",
+    )
+    parser.add_argument("--cars", type=int, metavar="N", help="run with N cars")
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        scenario = load_scenario(
+            args.scenario,
+            args.set,
+            seed=args.seed,
+            duration_s=args.duration,
+            clock=args.clock,
+            cars=args.cars,
+        )
+    except ScenarioError as exc:
+        _fail(str(exc))
+        return EXIT_USAGE
+    out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+
+    if not args.in_process:
+        _fail("separate-process runs are not available yet; use --in-process")
+        return EXIT_USAGE
+
+    from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
+
+    metrics = run_in_process(scenario, out_dir)
+    print(format_summary(metrics, out_dir))
+    return EXIT_OK
+
+
+def format_summary(metrics: Mapping[str, Any], out_dir: Path) -> str:
+    """A few lines for the terminal: per car laps, RMS cross-track error, lost events.
+
+    Accepts per-car metrics under ``"cars"`` (or ``"per_car"``) either as a mapping
+    ``car id -> metrics`` or as a list of metrics each carrying ``"id"`` (or ``"car"``).
+    """
+    lines = [f"run written to {out_dir}"]
+    for car_id, car in _per_car(metrics):
+        lines.append(
+            f"  car {car_id}: laps {_number(car.get('laps'))}, "
+            f"rms cross-track {_number(car.get('rms_cross_track_m'), '.4f')} m, "
+            f"lost events {_number(car.get('lost_events'))}"
+        )
+    recording = out_dir / "run.rrd"
+    if recording.exists():
+        lines.append(f"recording: {recording}")
+    return "\n".join(lines)
+
+
+def _per_car(metrics: Mapping[str, Any]) -> list[tuple[Any, Mapping[str, Any]]]:
+    cars = metrics.get("cars", metrics.get("per_car"))
+    if isinstance(cars, Mapping):
+        items = [(key, value) for key, value in cars.items() if isinstance(value, Mapping)]
+        return sorted(items, key=lambda item: _sort_key(item[0]))
+    if isinstance(cars, list):
+        return [
+            (car.get("id", car.get("car", "?")), car) for car in cars if isinstance(car, Mapping)
+        ]
+    return []
+
+
+def _sort_key(key: Any) -> tuple[int, Any]:
+    try:
+        return (0, int(key))
+    except (TypeError, ValueError):
+        return (1, str(key))
+
+
+def _number(value: Any, spec: str = "g") -> str:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return "n/a" if value is None else str(value)
+    return format(value, spec)
+
+
+# -------------------------------------------------------------------------------------- main
+
+SUBCOMMANDS: dict[str, Subcommand] = {
+    "run": Subcommand("run a scenario and write its outputs", _configure_run, _run),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tidemark",
+        description="Cooperative environmental boundary tracking: run a fleet or its parts.",
+    )
+    parser.add_argument(
+        "--log-level",
+        default="warning",
+        choices=("debug", "info", "warning", "error"),
+        help="logging threshold (default: warning)",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, command in SUBCOMMANDS.items():
+        command.configure(commands.add_parser(name, help=command.help, description=command.help))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``tidemark`` console script; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    return SUBCOMMANDS[args.command].handler(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,84 @@
+"""Per-car tracking metrics computed from the true trajectory (DESIGN.md §5).
+
+Definitions (docs/algorithm.md repeats them):
+- cross-track error: the signed distance of the sensor from the black/teal edge;
+- on_tape_fraction: share of samples with the sensor over either strip;
+- progress_efficiency: arc length advanced along the boundary ÷ distance driven;
+- laps: whole turns of arc length advanced;
+- false_crossings: detected crossings that no true crossing explains (see `match_crossings`).
+"""
+
+import numpy as np
+
+from sim_world.sensor import AdcLevels, footprint_level
+from sim_world.surface import TapeSurface
+
+MATCH_WINDOW_S = 0.3
+
+
+def true_side(level, threshold_b) -> np.ndarray:
+    """The side the noise-free reading is on: +1 teal (above B), −1 black or asphalt."""
+    return np.where(np.asarray(level) > threshold_b, 1, -1)
+
+
+def match_crossings(detected_side, crossed, truth_side, window_samples: int) -> np.ndarray:
+    """Mask of detected crossings that a true crossing explains.
+
+    A detected crossing at sample k to side σ is explained by a true flip to σ at a sample j
+    with k − window ≤ j ≤ k that no earlier detection used; a detection while the truth is
+    still on σ since such a flip also counts (one flip explains one detection).
+    """
+    detected = np.flatnonzero(crossed)
+    flips = np.flatnonzero(np.diff(truth_side) != 0) + 1
+    used = np.zeros(len(flips), bool)
+    explained = np.zeros(len(crossed), bool)
+    for k in detected:
+        lo = np.searchsorted(flips, k - window_samples)
+        hi = np.searchsorted(flips, k, side="right")
+        for i in range(hi - 1, lo - 1, -1):
+            if not used[i] and truth_side[flips[i]] == detected_side[k]:
+                used[i] = True
+                explained[k] = True
+                break
+    return explained
+
+
+def car_metrics(
+    x_m,
+    y_m,
+    side,
+    crossed,
+    surface: TapeSurface,
+    levels: AdcLevels,
+    footprint_radius_m: float,
+    threshold_b: float,
+    dt_s: float,
+) -> dict:
+    """Metrics of one car from its per-sample true positions and the agent's decisions."""
+    xy = np.stack([np.asarray(x_m), np.asarray(y_m)], axis=-1)
+    signed, arc = surface.locate(xy)
+    driven = float(np.sum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))))
+    length = surface.curve.length_m
+    d_arc = (np.diff(arc) + 0.5 * length) % length - 0.5 * length
+    progress = float(np.sum(d_arc))
+    level = footprint_level(
+        signed, footprint_radius_m, surface.black_width_m, surface.teal_width_m, levels
+    )
+    truth = true_side(level, threshold_b)
+    crossed = np.asarray(crossed, bool)
+    explained = match_crossings(
+        np.asarray(side), crossed, truth, max(1, round(MATCH_WINDOW_S / dt_s))
+    )
+    on_tape = (signed >= -surface.black_width_m) & (signed < surface.teal_width_m)
+    return {
+        "rms_cross_track_m": float(np.sqrt(np.mean(signed**2))),
+        "max_cross_track_m": float(np.max(np.abs(signed))),
+        "on_tape_fraction": float(np.mean(on_tape)),
+        "progress_efficiency": progress / driven if driven > 0 else 0.0,
+        "progress_m": progress,
+        "distance_driven_m": driven,
+        "laps": int(max(0.0, progress) // length),
+        "crossings_detected": int(crossed.sum()),
+        "false_crossings": int((crossed & ~explained).sum()),
+        "true_crossings": int(np.count_nonzero(np.diff(truth))),
+    }

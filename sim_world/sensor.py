@@ -1,0 +1,132 @@
+"""The IR sensor model: a QRB1134 reflective sensor read by the Atmega8's 10-bit ADC.
+
+The noise-free level is the area-weighted mean reflectance under a disk footprint, the edge
+treated as locally straight; a reading adds per-car calibration, Gaussian noise and occasional
+impulse spikes, then rounds and clips to 0..1023. Vectorized over cars.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ADC_MAX = 1023
+"""Largest reading of the 10-bit ADC [counts]."""
+
+
+@dataclass(frozen=True)
+class AdcLevels:
+    """Noise-free reading over each surface, before per-car gain and offset [ADC counts]."""
+
+    black: float = 250.0
+    teal: float = 800.0
+    grey: float = 400.0
+
+
+def disk_fraction_below(u_m, radius_m) -> np.ndarray:
+    """Fraction of a disk of radius radius_m [m] whose coordinate along an axis, relative to the
+    centre, is below u_m [m]: 0 for u <= −r, 1 for u >= r, the circular-segment area between.
+    """
+    u = np.asarray(u_m, dtype=np.float64)
+    r = np.asarray(radius_m, dtype=np.float64)
+    if np.any(~(r > 0.0)):
+        raise ValueError(f"radius_m must be > 0, got {radius_m}")
+    x = np.clip(u / r, -1.0, 1.0)
+    # F(x) = 1/2 + (x·√(1 − x²) + asin x) / π, x = u/r
+    inside = 0.5 + (x * np.sqrt(1.0 - x * x) + np.arcsin(x)) / np.pi
+    return np.where(x <= -1.0, 0.0, np.where(x >= 1.0, 1.0, inside))
+
+
+def footprint_level(
+    signed_distance_m,
+    radius_m,
+    black_width_m,
+    teal_width_m,
+    levels: AdcLevels,
+) -> np.ndarray:
+    """Noise-free mean level [counts] under a disk footprint of radius radius_m [m] centred at
+    signed distance s [m] from the edge (positive inside, on the teal side).
+
+    With P(c) = disk_fraction_below(c − s, r) the share of the footprint at s' < c:
+    level = grey·P(−wb) + black·(P(0) − P(−wb)) + teal·(P(wt) − P(0)) + grey·(1 − P(wt)).
+    """
+    s = np.asarray(signed_distance_m, dtype=np.float64)
+    below_black = disk_fraction_below(-black_width_m - s, radius_m)
+    below_edge = disk_fraction_below(-s, radius_m)
+    below_teal_end = disk_fraction_below(teal_width_m - s, radius_m)
+    return (
+        levels.grey * below_black
+        + levels.black * (below_edge - below_black)
+        + levels.teal * (below_teal_end - below_edge)
+        + levels.grey * (1.0 - below_teal_end)
+    )
+
+
+def adc_reading(
+    level,
+    normal,
+    spike_u,
+    sign_u,
+    noise_std,
+    spike_prob,
+    spike_amplitude,
+    adc_gain,
+    adc_offset,
+) -> np.ndarray:
+    """ADC reading [counts] from the noise-free level [counts] and given random draws.
+
+    reading = clip(round(gain·level + offset + noise_std·normal + spike), 0, 1023), where the
+    spike is ±spike_amplitude if spike_u < spike_prob (negative if sign_u < 0.5), else 0.
+    `normal` is a standard normal draw and `spike_u`, `sign_u` uniform draws in [0, 1), one
+    per car; every argument broadcasts. Returns float64 holding integers; rounding is half to
+    even (as Python's round).
+    """
+    _check_noise(noise_std, spike_prob, spike_amplitude)
+    spike = np.where(
+        np.asarray(spike_u) < spike_prob,
+        np.where(np.asarray(sign_u) < 0.5, -spike_amplitude, spike_amplitude),
+        0.0,
+    )
+    raw = (
+        np.asarray(adc_gain, dtype=np.float64) * level
+        + adc_offset
+        + np.multiply(noise_std, normal)
+        + spike
+    )
+    return np.clip(np.rint(raw), 0.0, float(ADC_MAX))
+
+
+def sample_adc(
+    level,
+    rng: np.random.Generator,
+    noise_std,
+    spike_prob,
+    spike_amplitude,
+    adc_gain,
+    adc_offset,
+) -> np.ndarray:
+    """ADC readings [counts] for noise-free levels [counts], drawing the noise from rng.
+
+    See `adc_reading` for the model. Draw order, each of the broadcast shape of all arguments:
+    standard normals for every car, then uniforms for spike occurrence, then uniforms for spike
+    sign. All three are drawn even when noise_std or spike_prob is 0, so the generator advances
+    the same way for any parameters; a batch of n cars does not reproduce n single-car calls.
+    """
+    _check_noise(noise_std, spike_prob, spike_amplitude)
+    params = (level, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset)
+    shape = np.broadcast_shapes(*map(np.shape, params))
+    normal = rng.standard_normal(shape)
+    spike_u = rng.random(shape)
+    sign_u = rng.random(shape)
+    return adc_reading(
+        level, normal, spike_u, sign_u, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset
+    )
+
+
+def _check_noise(noise_std, spike_prob, spike_amplitude) -> None:
+    if np.any(~(np.asarray(noise_std) >= 0.0)):
+        raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+    p = np.asarray(spike_prob)
+    if np.any(~((p >= 0.0) & (p <= 1.0))):
+        raise ValueError(f"spike_prob must be in [0, 1], got {spike_prob}")
+    if np.any(~(np.asarray(spike_amplitude) >= 0.0)):
+        raise ValueError(f"spike_amplitude must be >= 0, got {spike_amplitude}")

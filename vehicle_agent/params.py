@@ -1,0 +1,80 @@
+"""The parameters of one car's on-board algorithm (filled from the scenario's [agent] table)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AgentParams:
+    """Boundary following on board a car; units in the names, ADC counts for sensor levels."""
+
+    speed_mps: float = 0.30
+    controller: str = "improved"
+    """"improved" (eq. 2) or "bang-bang" (eq. 1)."""
+    decision: str = "cusum"
+    """"cusum" (eqs. 3–4) or "threshold" (z against B alone)."""
+    prefilter: bool = True
+    gain: float = 0.7
+    threshold_b: float = 525.0
+    drift_up: float = 100.0
+    drift_low: float = 100.0
+    flip_threshold: float = 150.0
+    theta_ref_rad: float = np.deg2rad(10.0)
+    turn_rate_rad_s: float = 2.0
+    """ω: the arc's turning rate."""
+    control_hz: float = 2.0
+    """Rate of the slow loop (lost check, recovery navigation, speed)."""
+    step_rate_rad_s: float = 10.0
+    """Turn rate at which the heading step of eq. 2 is executed."""
+    max_step_rad: float = np.deg2rad(60.0)
+    sample_period_s: float = 0.02
+    detection_delay_samples: float | None = None
+    """Samples from a true crossing to its detection; None derives it from the filter design."""
+    lost_after_s: float | None = None
+    """No crossing for this long means lost; None: 1.25 full circles of the arc."""
+    recovery_radius_growth: float = 1.3
+    """Each unsuccessful search circle is this much wider than the last."""
+    recovery_arrive_m: float = 0.03
+    hold_chords: float = 1.5
+    hold_margin_m: float = 0.02
+    """After eq. 2's turn the car holds the boundary's estimated curvature for `hold_chords`
+    times the last chord plus this margin; if no crossing came by then, eq. 1's arc [m]."""
+    hold_bias_fraction: float = 0.2
+    """While holding, this fraction of the arc's turn rate bends the car toward the edge."""
+    max_turn_rate_rad_s: float = 5.0
+    """The car's tightest turn at the nominal speed: v·tan(δ_max)/L."""
+    turn_slew_rad_s2: float = 75.0
+    """How fast the car's turn rate can change: v·δ̇_max/L (the steering servo's rate)."""
+    contrast: float = 275.0
+    """Expected distance of either tape's reading from B [ADC counts], for the delay estimate."""
+
+    @property
+    def lost_after(self) -> float:
+        if self.lost_after_s is not None:
+            return self.lost_after_s
+        return 1.25 * 2.0 * np.pi / self.turn_rate_rad_s
+
+    @property
+    def delay_samples(self) -> float:
+        """Expected samples from a true crossing to its detection (noise-free reading).
+
+        A crossing falls on average half a sample before the first sample on the new side;
+        the pre-filter and the CUSUM then need as many samples as it takes the filtered step
+        from B − contrast to B + contrast to push U past the flip threshold.
+        """
+        if self.detection_delay_samples is not None:
+            return self.detection_delay_samples
+        z_hat = self.threshold_b - self.contrast
+        target = self.threshold_b + self.contrast
+        upper = 0.0
+        for k in range(1, 200):
+            z_hat = z_hat + self.gain * (target - z_hat) if self.prefilter else target
+            if self.decision == "threshold":
+                if z_hat > self.threshold_b:
+                    return k - 0.5
+                continue
+            upper = max(0.0, z_hat - self.threshold_b - self.drift_up + upper)
+            if upper > self.flip_threshold:
+                return k - 0.5
+        return 199.5

@@ -1,0 +1,32 @@
+"""The fixed-gain pre-filter of the paper (eqs. 5–6): a Kalman filter frozen at its steady gain."""
+
+import numpy as np
+
+
+def prefilter_step(z_hat, z, gain):
+    """One update of the fixed-gain pre-filter; returns ẑ(k+1).
+
+    Inn = z(k) − ẑ(k)                (eq. 5)
+    ẑ(k+1) = ẑ(k) + Gain·Inn         (eq. 6)
+
+    On white noise of variance σ² the output keeps G/(2 − G)·σ² and lags by (1 − G)/G samples.
+    Works on scalars and on arrays (one entry per car).
+    """
+    innovation = z - z_hat
+    return z_hat + gain * innovation
+
+
+class PreFilter:
+    """Named state for eqs. 5–6: `z_hat` starts at the first sample it sees."""
+
+    def __init__(self, gain: float, n_cars: int = 1):
+        self.gain = gain
+        self.z_hat = np.full(n_cars, np.nan)
+
+    def step(self, z, update=None) -> np.ndarray:
+        """Filter one sample per car; cars where `update` is False keep their state."""
+        z = np.asarray(z, dtype=float)
+        start = np.isnan(self.z_hat)
+        filtered = np.where(start, z, prefilter_step(self.z_hat, z, self.gain))
+        self.z_hat = filtered if update is None else np.where(update, filtered, self.z_hat)
+        return self.z_hat.copy()
