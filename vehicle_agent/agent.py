@@ -63,10 +63,13 @@ class AgentCore:
         self.mode = np.full(n_cars, recovery.TRACKING)
         self.t_s = np.full(n_cars, np.nan)
         self.last_crossing_t_s = np.full(n_cars, np.nan)
-        self.tangent = TangentEstimate(n_cars)
+        self.tangent = TangentEstimate(
+            n_cars, max_curvature_1_m=p.max_curvature_1_m, smoothing=p.curvature_smoothing
+        )
         self.step_left_rad = np.zeros(n_cars)
         self.hold_turn_rate = np.zeros(n_cars)
         self.hold_until_m = np.full(n_cars, -np.inf)
+        self.hold_from_m = np.zeros(n_cars)
         self.turn_rate_cmd = np.zeros(n_cars)
         # Recovery: the camera's pose of each car, the last known boundary point, search state.
         self.camera_xy = np.full((n_cars, 2), np.nan)
@@ -145,7 +148,7 @@ class AgentCore:
         p = self.params
         side = self.cusum.side
         delay = p.delay_samples
-        cx, cy, _, cs = self.path.back(delay)
+        cx, cy, _, _ = self.path.back(delay)
         _, _, heading_now, s_now = self.path.now()
         self.counters.crossings += crossed
         recovered = crossed & (self.mode == recovery.RECOVERING)
@@ -155,16 +158,18 @@ class AgentCore:
             self.homing = self.homing & ~recovered
             self.tangent.forget(recovered)
         if p.controller == "improved":
-            usable = self.tangent.on_crossing(crossed, cx, cy, cs)
-            edge = self.tangent.predicted(s_now)
-            entry_angle = side * wrap_angle(heading_now - np.where(usable, edge, 0.0))
+            usable = self.tangent.on_crossing(crossed, cx, cy)
+            edge = self.tangent.predicted(cx, cy)
+            # A car that has just entered a side heads into it: 0 ≤ α ≤ max_entry.
+            entry_angle = np.clip(
+                side * wrap_angle(heading_now - np.where(usable, edge, 0.0)),
+                0.0,
+                p.max_entry_rad,
+            )
             turn = np.clip(
                 crossing_turn(side, entry_angle, p.theta_ref_rad), -p.max_step_rad, p.max_step_rad
             )
-            # The boundary's curvature, plus a gentle Kemp arc toward the edge.
-            hold = p.speed_mps * self.tangent.curvature_1_m + p.hold_bias_fraction * arc_turn_rate(
-                side, p.turn_rate_rad_s
-            )
+            hold = p.speed_mps * self.tangent.curvature_1_m
             chord = np.nan_to_num(self.tangent.last_chord_m, nan=0.0)
             until = s_now + p.hold_chords * chord + p.hold_margin_m
             self.step_left_rad = np.where(usable, turn, np.where(crossed, 0.0, self.step_left_rad))
@@ -172,6 +177,7 @@ class AgentCore:
             self.hold_until_m = np.where(
                 usable, until, np.where(crossed, -np.inf, self.hold_until_m)
             )
+            self.hold_from_m = np.where(usable, s_now, self.hold_from_m)
         self.last_crossing_t_s = np.where(crossed, t_s, self.last_crossing_t_s)
         self.boundary_fix_t_s = np.where(
             crossed, t_s - delay * p.sample_period_s, self.boundary_fix_t_s
@@ -207,10 +213,17 @@ class AgentCore:
         side = self.cusum.side
         s_now = self.path.now()[3]
         holding = s_now < self.hold_until_m
-        desired = np.where(holding, self.hold_turn_rate, arc_turn_rate(side, p.turn_rate_rad_s))
+        arc = arc_turn_rate(side, p.turn_rate_rad_s)
+        # While holding: the boundary's curvature, trusted less as the next crossing grows
+        # overdue, plus a gentle Kemp arc toward the edge.
+        with np.errstate(invalid="ignore", divide="ignore"):
+            overdue = (s_now - self.hold_from_m) / (self.hold_until_m - self.hold_from_m)
+        trust = 1.0 - np.clip(np.nan_to_num(overdue), 0.0, 1.0)
+        held = trust * self.hold_turn_rate + p.hold_bias_fraction * arc
+        desired = np.where(holding, held, arc)
         stepping = self.step_left_rad != 0.0
         if stepping.any():
-            base = np.where(holding, self.hold_turn_rate, 0.0)
+            base = np.where(holding, held, 0.0)
             extra = np.clip(self.step_left_rad / dt, -p.step_rate_rad_s, p.step_rate_rad_s)
             # Ease off early enough that the servo's return leaves no overshoot.
             rate_now = self.turn_rate_cmd - base
@@ -228,6 +241,7 @@ class AgentCore:
         turn = self.turn_rate_cmd + np.clip(desired - self.turn_rate_cmd, -slew, slew)
         turn = np.where(valid, turn, self.turn_rate_cmd)
         if stepping.any():
+            base = np.where(holding, held, 0.0)
             done = np.where(stepping & valid & ~recovering, (turn - base) * dt, 0.0)
             left = self.step_left_rad - done
             over = np.sign(left) != np.sign(self.step_left_rad)

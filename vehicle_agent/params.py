@@ -32,10 +32,16 @@ class AgentParams:
     detection_delay_samples: float | None = None
     """Samples from a true crossing to its detection; None derives it from the filter design."""
     lost_after_s: float | None = None
-    """No crossing for this long means lost; None: 1.25 full circles of the arc."""
+    """No crossing for this long means lost; None: three quarters of a circle of the arc."""
     recovery_radius_growth: float = 1.3
     """Each unsuccessful search circle is this much wider than the last."""
     recovery_arrive_m: float = 0.03
+    max_entry_rad: float = np.deg2rad(75.0)
+    """Largest entry angle the crossing turn will take back."""
+    max_curvature_1_m: float = 4.0
+    """Largest boundary curvature the car will follow between crossings [1/m]; tighter
+    bends are left to eq. 1's arc."""
+    curvature_smoothing: float = 0.3
     hold_chords: float = 1.5
     hold_margin_m: float = 0.02
     """After eq. 2's turn the car holds the boundary's estimated curvature for `hold_chords`
@@ -53,7 +59,7 @@ class AgentParams:
     def lost_after(self) -> float:
         if self.lost_after_s is not None:
             return self.lost_after_s
-        return 1.25 * 2.0 * np.pi / self.turn_rate_rad_s
+        return 0.75 * 2.0 * np.pi / self.turn_rate_rad_s
 
     @property
     def delay_samples(self) -> float:
