@@ -305,7 +305,7 @@ class AgentConfig(BaseModel):
     drift_up: float = Field(100.0, ge=0, description="c_u (eq. 3) [ADC counts].")
     drift_low: float = Field(100.0, ge=0, description="c_l (eq. 4) [ADC counts].")
     flip_threshold: float = Field(150.0, gt=0, description="CUSUM level declaring a crossing.")
-    theta_ref_deg: float = Field(10.0, gt=0, lt=90, description="Crossing angle eq. 2 aims for.")
+    theta_ref_deg: float = Field(15.0, gt=0, lt=90, description="Crossing angle eq. 2 aims for.")
     turn_rate_rad_s: float = Field(2.0, gt=0, description="ω, the arc's turning rate [rad/s].")
     control_hz: float = Field(2.0, gt=0, description="Steering loop rate [Hz].")
     step_rate_rad_s: float = Field(10.0, gt=0, description="Slew rate of heading steps [rad/s].")

@@ -4,50 +4,54 @@ On board there is no positioning for boundary following (the paper's point): the
 only what it commanded. Integrating the commanded curvature over the commanded distance gives
 the shape of the path, whatever the car's speed error: the steering sets the curvature, and a
 speed error only changes how fast the same path is driven.
+
+Each car keeps a ring of the last HISTORY poses, rows (x_m, y_m, heading_rad, distance_m) in
+its own path frame (it starts at the origin heading +x); `k` counts the samples.
 """
 
+import math
+
 import numpy as np
+from numba import njit
+
+X, Y, HEADING, DISTANCE = 0, 1, 2, 3
 
 
-class DeadReckoning:
-    """Commanded-path pose of each car, with a short history to look back a detection delay.
+@njit(cache=True)
+def pose_now(rows, k):
+    """The current row (x_m, y_m, heading_rad, distance_m)."""
+    return rows[k % rows.shape[0]]
 
-    Pose [m, rad] in the car's own path frame (it starts at the origin heading +x), and the
-    distance driven along the path [m].
+
+@njit(cache=True)
+def pose_back(rows, k, samples):
+    """The row `samples` samples ago, linear between neighbours (at most HISTORY − 2 back)."""
+    history = rows.shape[0]
+    samples = min(max(samples, 0.0), history - 2.0)
+    lo = int(math.floor(samples))
+    frac = samples - lo
+    newer = rows[(k - lo) % history]
+    older = rows[(k - lo - 1) % history]
+    return (1.0 - frac) * newer + frac * older
+
+
+@njit(cache=True)
+def advance(rows, k, turn_rate_rad_s, speed_mps, dt_s):
+    """Write the pose one sample period of the commands later; returns the new k.
+
+    ψ' = ψ + ω·dt, position along the chord of the arc at the mid heading.
     """
+    history = rows.shape[0]
+    now = rows[k % history]
+    step_m = speed_mps * dt_s
+    mid = now[HEADING] + 0.5 * turn_rate_rad_s * dt_s
+    nxt = rows[(k + 1) % history]
+    nxt[X] = now[X] + step_m * math.cos(mid)
+    nxt[Y] = now[Y] + step_m * math.sin(mid)
+    nxt[HEADING] = now[HEADING] + turn_rate_rad_s * dt_s
+    nxt[DISTANCE] = now[DISTANCE] + step_m
+    return k + 1
 
-    def __init__(self, n_cars: int, history: int = 32):
-        self.history = history
-        self._rows = np.zeros((history, 4, n_cars))  # x, y, heading, distance
-        self.k = 0
 
-    def now(self) -> np.ndarray:
-        """(x_m, y_m, heading_rad, distance_m) of the current sample, shape (4, n_cars)."""
-        return self._rows[self.k % self.history]
-
-    def back(self, samples: float) -> np.ndarray:
-        """The same, `samples` samples ago (linear between neighbours)."""
-        samples = float(np.clip(samples, 0.0, self.history - 2))
-        lo = int(np.floor(samples))
-        frac = samples - lo
-        newer = self._rows[(self.k - lo) % self.history]
-        older = self._rows[(self.k - lo - 1) % self.history]
-        return (1.0 - frac) * newer + frac * older
-
-    def advance(self, turn_rate_rad_s, speed_mps, dt_s, update=None):
-        """Integrate one sample period of the commands just sent (cars not in `update` hold)."""
-        x, y, heading, distance = self.now()
-        step_m = speed_mps * dt_s
-        mid = heading + 0.5 * turn_rate_rad_s * dt_s
-        nxt = np.stack(
-            [
-                x + step_m * np.cos(mid),
-                y + step_m * np.sin(mid),
-                heading + turn_rate_rad_s * dt_s,
-                distance + step_m,
-            ]
-        )
-        if update is not None:
-            nxt = np.where(update, nxt, self.now())
-        self.k += 1
-        self._rows[self.k % self.history] = nxt
+def new_rows(n_cars: int, history: int) -> np.ndarray:
+    return np.zeros((n_cars, history, 4))

@@ -20,7 +20,7 @@ class AgentParams:
     drift_up: float = 100.0
     drift_low: float = 100.0
     flip_threshold: float = 150.0
-    theta_ref_rad: float = np.deg2rad(10.0)
+    theta_ref_rad: float = np.deg2rad(15.0)
     turn_rate_rad_s: float = 2.0
     """ω: the arc's turning rate."""
     control_hz: float = 2.0
@@ -42,6 +42,10 @@ class AgentParams:
     """Largest boundary curvature the car will follow between crossings [1/m]; tighter
     bends are left to eq. 1's arc."""
     curvature_smoothing: float = 0.3
+    max_chord_m: float = 0.5
+    """A longer chord between two crossings says nothing of the edge's direction [m]."""
+    max_tangent_jump_rad: float = np.deg2rad(45.0)
+    """A chord this far from the predicted direction is taken for a false crossing."""
     hold_chords: float = 1.5
     hold_margin_m: float = 0.02
     """After eq. 2's turn the car holds the boundary's estimated curvature for `hold_chords`

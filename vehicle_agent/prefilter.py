@@ -1,8 +1,10 @@
 """The fixed-gain pre-filter of the paper (eqs. 5–6): a Kalman filter frozen at its steady gain."""
 
 import numpy as np
+from numba import njit
 
 
+@njit(cache=True)
 def prefilter_step(z_hat, z, gain):
     """One update of the fixed-gain pre-filter; returns ẑ(k+1).
 
@@ -23,10 +25,9 @@ class PreFilter:
         self.gain = gain
         self.z_hat = np.full(n_cars, np.nan)
 
-    def step(self, z, update=None) -> np.ndarray:
-        """Filter one sample per car; cars where `update` is False keep their state."""
+    def step(self, z) -> np.ndarray:
+        """Filter one sample per car; returns ẑ after the sample."""
         z = np.asarray(z, dtype=float)
         start = np.isnan(self.z_hat)
-        filtered = np.where(start, z, prefilter_step(self.z_hat, z, self.gain))
-        self.z_hat = filtered if update is None else np.where(update, filtered, self.z_hat)
+        self.z_hat = np.where(start, z, prefilter_step(self.z_hat, z, self.gain))
         return self.z_hat.copy()

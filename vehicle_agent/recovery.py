@@ -6,7 +6,10 @@ by `growth` each revolution ("retry the path using a slightly different circle")
 crossing ends the recovery.
 """
 
+import math
+
 import numpy as np
+from numba import njit
 
 from vehicle_agent.steering import wrap_angle
 
@@ -14,18 +17,59 @@ TRACKING = 0
 RECOVERING = 1
 
 
+@njit(cache=True)
 def is_lost(t_s, last_crossing_t_s, lost_after_s):
-    """Lost: no crossing detected for `lost_after_s` (more than a full circle of the arc)."""
+    """Lost: no crossing detected for `lost_after_s`."""
     return (t_s - last_crossing_t_s) > lost_after_s
 
 
-def homing_turn_rate(x_m, y_m, heading_rad, target_x_m, target_y_m, max_turn_rate, gain=3.0):
+@njit(cache=True)
+def homing_turn_rate(x_m, y_m, heading_rad, target_x_m, target_y_m, max_turn_rate, gain):
     """Turn rate that points the car at a target: ω = clip(k·(bearing − ψ), ±ω_max)."""
-    bearing = np.arctan2(target_y_m - y_m, target_x_m - x_m)
+    bearing = math.atan2(target_y_m - y_m, target_x_m - x_m)
     error = wrap_angle(bearing - heading_rad)
-    return np.clip(gain * error, -max_turn_rate, max_turn_rate)
+    return min(max(gain * error, -max_turn_rate), max_turn_rate)
 
 
+@njit(cache=True)
 def search_turn_rate(turn_rate, circles_done, growth):
     """Counter-clockwise search circle, `growth` times wider after each full circle."""
-    return turn_rate / np.power(growth, circles_done)
+    return turn_rate / growth**circles_done
+
+
+@njit(cache=True)
+def start(c):
+    """Enter recovery: head home if a boundary point is known, else search."""
+    c.mode = RECOVERING
+    c.lost_events += 1
+    c.homing = np.isfinite(c.boundary_x_m)
+    c.search_turned_rad = 0.0
+    c.search_circles = 0.0
+    c.step_left_rad = 0.0
+    c.hold_until_m = -np.inf
+
+
+@njit(cache=True)
+def turn_rate(p, c):
+    """The recovery turn command: home to the boundary point, then the search circles."""
+    if c.homing and np.isfinite(c.camera_x_m):
+        dx = c.boundary_x_m - c.camera_x_m
+        dy = c.boundary_y_m - c.camera_y_m
+        if math.hypot(dx, dy) < p.recovery_arrive_m:
+            c.homing = False
+        else:
+            return homing_turn_rate(
+                c.camera_x_m,
+                c.camera_y_m,
+                c.camera_heading_rad,
+                c.boundary_x_m,
+                c.boundary_y_m,
+                2.0 * p.turn_rate_rad_s,
+                3.0,
+            )
+    rate = search_turn_rate(p.turn_rate_rad_s, c.search_circles, p.recovery_radius_growth)
+    c.search_turned_rad += rate * p.sample_period_s
+    if c.search_turned_rad >= 2.0 * math.pi:
+        c.search_circles += 1.0
+        c.search_turned_rad = 0.0
+    return rate

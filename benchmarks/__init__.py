@@ -1,0 +1,7 @@
+"""Benchmarks of tidemark's core: `python -m benchmarks [NAME ...]` (or `make bench`).
+
+Each benchmark module has ``run(repeats) -> list[Row]``; `__main__` names the machine once and
+prints one table per benchmark. Figures are medians over repeats, each repeat on fresh objects.
+"""
+
+BENCHMARKS = ("agent_core", "world_speed")

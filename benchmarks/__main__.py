@@ -1,0 +1,47 @@
+"""`python -m benchmarks [NAME ...] [--repeats N] [--strict]`: run benchmarks, print tables."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from benchmarks import BENCHMARKS
+from benchmarks.common import machine_text
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description="Benchmarks of tidemark's core."
+    )
+    parser.add_argument(
+        "names",
+        nargs="*",
+        metavar="NAME",
+        help=f"benchmarks to run (default: all): {', '.join(BENCHMARKS)}",
+    )
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per figure (default 5)")
+    parser.add_argument(
+        "--strict", action="store_true", help="exit 1 when a figure is below its floor"
+    )
+    args = parser.parse_args(argv)
+    unknown = [name for name in args.names if name not in BENCHMARKS]
+    if unknown:
+        parser.error(f"unknown benchmark {unknown[0]!r}; expected one of {', '.join(BENCHMARKS)}")
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
+
+    print(machine_text())
+    below = []
+    for name in args.names or BENCHMARKS:
+        print()
+        module = importlib.import_module(f"benchmarks.{name}")
+        rows = module.main(args.repeats)
+        below += [f"{name}: {row.what}" for row in rows if row.verdict == "BELOW"]
+    if below:
+        print(f"\nbelow floor: {'; '.join(below)}")
+    return 1 if (below and args.strict) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

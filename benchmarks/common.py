@@ -1,0 +1,100 @@
+"""Shared helpers: the machine's description, timing by median of repeats, the result table."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import deploy
+
+DEFAULT_SCENARIO = Path(deploy.__file__).resolve().parent / "scenarios" / "default.toml"
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo, or what `platform` knows elsewhere."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def machine() -> dict[str, str]:
+    """What the figures were measured on."""
+    u = platform.uname()
+    return {
+        "cpu": cpu_model(),
+        "cores": str(os.cpu_count() or "unknown"),
+        "processor": platform.processor() or "(empty)",
+        "system": f"{u.system} {u.release} {u.machine}",
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+def machine_text() -> str:
+    info = machine()
+    width = max(len(key) for key in info)
+    return "machine\n" + "\n".join(f"  {key:<{width}}  {value}" for key, value in info.items())
+
+
+def median_of(measure: Callable[[], float], repeats: int) -> float:
+    """Median of `repeats` calls of `measure` (each timing fresh objects itself)."""
+    return statistics.median(measure() for _ in range(repeats))
+
+
+def timed(work: Callable[[], object]) -> float:
+    """Wall seconds `work()` takes."""
+    start = time.perf_counter()
+    work()
+    return time.perf_counter() - start
+
+
+@dataclass(frozen=True)
+class Row:
+    """One figure of a benchmark, with an optional floor it should meet."""
+
+    what: str
+    value: float
+    unit: str
+    floor: float | None = None
+    higher_is_better: bool = True
+    digits: int = 1
+
+    @property
+    def verdict(self) -> str:
+        if self.floor is None:
+            return ""
+        meets = self.value >= self.floor if self.higher_is_better else self.value <= self.floor
+        return "PASS" if meets else "BELOW"
+
+    @property
+    def floor_text(self) -> str:
+        if self.floor is None:
+            return "-"
+        sign = ">=" if self.higher_is_better else "<="
+        return f"{sign} {self.floor:g} {self.unit}"
+
+
+def table(title: str, rows: list[Row]) -> str:
+    """A small fixed-width table: what, value, unit, floor, verdict."""
+    header = ("figure", "value", "unit", "floor", "")
+    body = [(r.what, f"{r.value:.{r.digits}f}", r.unit, r.floor_text, r.verdict) for r in rows]
+    widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
+    aligns = ("<", ">", "<", "<", "<")
+
+    def line(cells: tuple[str, ...]) -> str:
+        text = "  ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, aligns, widths, strict=True))
+        return "  " + text.rstrip()
+
+    rule = "  " + "  ".join("-" * w for w in widths).rstrip()
+    return "\n".join([title, line(header), rule, *(line(b) for b in body)])

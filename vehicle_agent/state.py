@@ -1,0 +1,144 @@
+"""The on-board state of each car and the parameters, as numpy records the compiled step reads.
+
+One record per car holds every filter, decision and steering variable by name (units in the
+names); the parameters are one record too, built from `AgentParams`.
+"""
+
+import numpy as np
+
+from vehicle_agent.params import AgentParams
+
+IMPROVED = 0
+BANG_BANG = 1
+CUSUM = 0
+THRESHOLD = 1
+
+HISTORY = 32
+"""Samples of dead-reckoned path kept to look back a detection delay."""
+
+CAR_STATE = np.dtype(
+    [
+        ("started", np.bool_),
+        ("z_hat", np.float64),  # pre-filter state ẑ [counts]
+        ("upper", np.float64),  # U (eq. 3) [counts]
+        ("lower", np.float64),  # L (eq. 4) [counts]
+        ("side", np.int64),  # +1 teal, −1 black, 0 unknown
+        ("mode", np.int64),  # TRACKING or RECOVERING
+        ("last_cross_t_s", np.float64),
+        ("speed_mps", np.float64),
+        ("turn_cmd_rad_s", np.float64),
+        ("step_left_rad", np.float64),  # what is left of eq. 2's turn
+        ("hold_turn_rad_s", np.float64),  # turn rate that follows the boundary's curvature
+        ("hold_from_m", np.float64),
+        ("hold_until_m", np.float64),
+        # dead reckoning: ring buffer index (the rows live in a separate array)
+        ("k", np.int64),
+        # boundary direction and curvature from the last crossings (path frame)
+        ("point_x_m", np.float64),
+        ("point_y_m", np.float64),
+        ("chord_rad", np.float64),
+        ("mid_x_m", np.float64),
+        ("mid_y_m", np.float64),
+        ("curvature_1_m", np.float64),
+        ("last_chord_m", np.float64),
+        # camera and recovery (world frame)
+        ("camera_x_m", np.float64),
+        ("camera_y_m", np.float64),
+        ("camera_heading_rad", np.float64),
+        ("fix_t_s", np.float64),  # capture time wanted for the last crossing's boundary point
+        ("boundary_x_m", np.float64),
+        ("boundary_y_m", np.float64),
+        ("homing", np.bool_),
+        ("search_turned_rad", np.float64),
+        ("search_circles", np.float64),
+        # counters
+        ("samples_rejected", np.int64),
+        ("crossings", np.int64),
+        ("lost_events", np.int64),
+        ("recoveries", np.int64),
+    ]
+)
+
+SAMPLE_OUTPUT = np.dtype(
+    [
+        ("turn_rate_cmd", np.float64),
+        ("speed_cmd", np.float64),
+        ("z_filt", np.float64),
+        ("upper", np.float64),
+        ("lower", np.float64),
+        ("side", np.int64),
+        ("crossed", np.bool_),
+        ("valid", np.bool_),
+    ]
+)
+
+PARAMS = np.dtype(
+    [
+        ("controller", np.int64),
+        ("decision", np.int64),
+        ("prefilter", np.bool_),
+        ("gain", np.float64),
+        ("threshold_b", np.float64),
+        ("drift_up", np.float64),
+        ("drift_low", np.float64),
+        ("flip_threshold", np.float64),
+        ("theta_ref_rad", np.float64),
+        ("turn_rate_rad_s", np.float64),
+        ("step_rate_rad_s", np.float64),
+        ("max_step_rad", np.float64),
+        ("max_entry_rad", np.float64),
+        ("sample_period_s", np.float64),
+        ("delay_samples", np.float64),
+        ("lost_after_s", np.float64),
+        ("recovery_radius_growth", np.float64),
+        ("recovery_arrive_m", np.float64),
+        ("max_turn_rate_rad_s", np.float64),
+        ("turn_slew_rad_s2", np.float64),
+        ("max_curvature_1_m", np.float64),
+        ("curvature_smoothing", np.float64),
+        ("max_chord_m", np.float64),
+        ("max_tangent_jump_rad", np.float64),
+        ("hold_chords", np.float64),
+        ("hold_margin_m", np.float64),
+        ("hold_bias_fraction", np.float64),
+    ]
+)
+
+
+def params_record(p: AgentParams) -> np.ndarray:
+    """The parameters as a one-element record array."""
+    rec = np.zeros(1, dtype=PARAMS)
+    values = {
+        "controller": BANG_BANG if p.controller == "bang-bang" else IMPROVED,
+        "decision": THRESHOLD if p.decision == "threshold" else CUSUM,
+        "delay_samples": p.delay_samples,
+        "lost_after_s": p.lost_after,
+    }
+    for name in PARAMS.names:
+        rec[name] = values[name] if name in values else getattr(p, name)
+    return rec
+
+
+def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
+    st = np.zeros(n_cars, dtype=CAR_STATE)
+    nan_fields = (
+        "z_hat",
+        "last_cross_t_s",
+        "point_x_m",
+        "point_y_m",
+        "chord_rad",
+        "mid_x_m",
+        "mid_y_m",
+        "last_chord_m",
+        "camera_x_m",
+        "camera_y_m",
+        "camera_heading_rad",
+        "fix_t_s",
+        "boundary_x_m",
+        "boundary_y_m",
+    )
+    for name in nan_fields:
+        st[name] = np.nan
+    st["hold_until_m"] = -np.inf
+    st["speed_mps"] = p.speed_mps
+    return st

@@ -1,0 +1,165 @@
+"""One sensor sample through a car's on-board algorithm, compiled, one car after another.
+
+Per car: validate the sample → pre-filter (eqs. 5–6) → CUSUM pair (eqs. 3–4) → side and
+crossing → eq. 2's turn at a crossing (or eq. 1's arc) → lost check and recovery → the car's
+steering limits → dead reckoning of the command sent. Each car's numbers depend on its own
+state only, so a batch of any size gives every car what it would get alone.
+"""
+
+import numpy as np
+from numba import njit
+
+from vehicle_agent import dead_reckoning, recovery, tangent
+from vehicle_agent.cusum import (
+    UNKNOWN,
+    cusum_lower_step,
+    cusum_upper_step,
+    decide_side,
+    threshold_side,
+)
+from vehicle_agent.prefilter import prefilter_step
+from vehicle_agent.state import BANG_BANG, THRESHOLD
+from vehicle_agent.steering import arc_turn_rate, crossing_turn, wrap_angle
+
+ADC_MAX = 1023.0
+
+
+@njit(cache=True)
+def agent_step(p, states, rows, t_s, z_raw, out):
+    """Process one sample per car (z_raw[i] for states[i]); fills out[i]."""
+    for i in range(z_raw.shape[0]):
+        c = states[i]
+        o = out[i]
+        z = z_raw[i]
+        o.crossed = False
+        o.valid = np.isfinite(z) and 0.0 <= z <= ADC_MAX
+        if o.valid:
+            _sample(p, c, rows[i], t_s, z, o)
+        else:
+            c.samples_rejected += 1
+        o.turn_rate_cmd = c.turn_cmd_rad_s
+        o.speed_cmd = c.speed_mps
+        o.z_filt = c.z_hat if p.prefilter else (z if o.valid else np.nan)
+        o.upper = c.upper
+        o.lower = c.lower
+        o.side = c.side
+
+
+@njit(cache=True)
+def _sample(p, c, rows, t_s, z, o):
+    if not c.started:
+        c.started = True
+        c.last_cross_t_s = t_s
+        c.z_hat = z
+    elif p.prefilter:
+        c.z_hat = prefilter_step(c.z_hat, z, p.gain)
+    z_filt = c.z_hat if p.prefilter else z
+
+    side_before = c.side
+    if p.decision == THRESHOLD:
+        c.side = threshold_side(z_filt, p.threshold_b)
+    else:
+        upper = cusum_upper_step(c.upper, z_filt, p.threshold_b, p.drift_up)
+        lower = cusum_lower_step(c.lower, z_filt, p.threshold_b, p.drift_low)
+        c.side = decide_side(side_before, upper, lower, p.flip_threshold)
+        if c.side != side_before:
+            upper = 0.0
+            lower = 0.0
+        c.upper = upper
+        c.lower = lower
+    if c.side != side_before and side_before != UNKNOWN:
+        o.crossed = True
+        _on_crossing(p, c, rows, t_s)
+
+    if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
+        recovery.start(c)
+    c.turn_cmd_rad_s = _turn_command(p, c, rows)
+    c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
+
+
+@njit(cache=True)
+def _on_crossing(p, c, rows, t_s):
+    """Record a detected crossing, plan eq. 2's turn, end a recovery."""
+    c.crossings += 1
+    back = dead_reckoning.pose_back(rows, c.k, p.delay_samples)
+    now = dead_reckoning.pose_now(rows, c.k)
+    if c.mode == recovery.RECOVERING:
+        c.recoveries += 1
+        c.mode = recovery.TRACKING
+        c.homing = False
+        tangent.forget(c)
+    if p.controller != BANG_BANG:
+        if tangent.add_crossing(p, c, back[0], back[1]):
+            edge = tangent.predicted_direction(c, back[0], back[1])
+            # A car that has just entered a side heads into it: 0 ≤ α ≤ max_entry.
+            alpha = c.side * wrap_angle(now[2] - edge)
+            alpha = min(max(alpha, 0.0), p.max_entry_rad)
+            turn = crossing_turn(c.side, alpha, p.theta_ref_rad)
+            c.step_left_rad = min(max(turn, -p.max_step_rad), p.max_step_rad)
+            c.hold_turn_rad_s = c.speed_mps * c.curvature_1_m
+            chord = c.last_chord_m if np.isfinite(c.last_chord_m) else 0.0
+            c.hold_from_m = now[3]
+            c.hold_until_m = now[3] + p.hold_chords * chord + p.hold_margin_m
+        else:
+            c.step_left_rad = 0.0
+            c.hold_until_m = -np.inf
+    c.last_cross_t_s = t_s
+    c.fix_t_s = t_s - p.delay_samples * p.sample_period_s
+
+
+@njit(cache=True)
+def _turn_command(p, c, rows):
+    """What to steer, within the car's limits.
+
+    After a crossing (improved law): eq. 2's turn, executed as fast as the car allows, then
+    the boundary's estimated curvature, trusted less as the next crossing grows overdue, plus
+    a gentle Kemp arc toward the edge; once overdue (and always with bang-bang), eq. 1's arc.
+    """
+    dt = p.sample_period_s
+    s_now = dead_reckoning.pose_now(rows, c.k)[3]
+    arc = arc_turn_rate(c.side, p.turn_rate_rad_s)
+    holding = s_now < c.hold_until_m
+    base = arc
+    if holding:
+        overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
+        trust = 1.0 - min(max(overdue, 0.0), 1.0)
+        base = trust * c.hold_turn_rad_s + p.hold_bias_fraction * arc
+    desired = base
+    stepping = c.step_left_rad != 0.0
+    if stepping:
+        extra = min(max(c.step_left_rad / dt, -p.step_rate_rad_s), p.step_rate_rad_s)
+        # Ease off early enough that the servo's return leaves no overshoot.
+        rate_now = c.turn_cmd_rad_s - base
+        braking = rate_now * rate_now / (2.0 * p.turn_slew_rad_s2)
+        same_way = (rate_now > 0.0) == (c.step_left_rad > 0.0)
+        if not (same_way and abs(c.step_left_rad) <= braking):
+            desired = base + extra
+    if c.mode == recovery.RECOVERING:
+        desired = recovery.turn_rate(p, c)
+    limit = p.max_turn_rate_rad_s
+    desired = min(max(desired, -limit), limit)
+    slew = p.turn_slew_rad_s2 * dt
+    turn = c.turn_cmd_rad_s + min(max(desired - c.turn_cmd_rad_s, -slew), slew)
+    if stepping and c.mode == recovery.TRACKING:
+        left = c.step_left_rad - (turn - base) * dt
+        # A step is over once it is used up or overshot.
+        if (left > 0.0) != (c.step_left_rad > 0.0) or abs(left) < 1e-6:
+            left = 0.0
+        c.step_left_rad = left
+    return turn
+
+
+@njit(cache=True)
+def camera_update(states, capture_t_s, x_m, y_m, heading_rad):
+    """A camera frame's poses (NaN where the car was not seen), captured at capture_t_s."""
+    for i in range(states.shape[0]):
+        c = states[i]
+        if not (np.isfinite(x_m[i]) and np.isfinite(y_m[i]) and np.isfinite(heading_rad[i])):
+            continue
+        c.camera_x_m = x_m[i]
+        c.camera_y_m = y_m[i]
+        c.camera_heading_rad = heading_rad[i]
+        if capture_t_s >= c.fix_t_s:
+            c.boundary_x_m = x_m[i]
+            c.boundary_y_m = y_m[i]
+            c.fix_t_s = np.nan
