@@ -1,8 +1,14 @@
-"""Kinematic bicycle model of a 1/64-scale car, vectorized over cars."""
+"""Kinematic bicycle model of a 1/64-scale car, vectorized over cars.
+
+The formulas are compiled in `_kernels` (the world's step uses the very same ones).
+"""
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from sim_world import _kernels
+from sim_world._broadcast import flat_float64, scalar_if_0d
 
 
 @dataclass(frozen=True)
@@ -25,27 +31,24 @@ def steer_for_turn_rate(turn_rate_rad_s, speed_mps, physics: CarPhysics) -> np.n
 
     At standstill the firmware keeps the angle that the same turn rate would need at 0.1 m/s.
     """
-    speed = np.maximum(np.abs(speed_mps), 0.1)
-    steer = np.arctan(physics.wheelbase_m * np.asarray(turn_rate_rad_s) / speed)
-    return np.clip(steer, -physics.max_steer_rad, physics.max_steer_rad)
+    shape, args = flat_float64(
+        turn_rate_rad_s, speed_mps, physics.wheelbase_m, physics.max_steer_rad
+    )
+    return scalar_if_0d(_kernels.steer_for_turn_rate_each(*args).reshape(shape))
 
 
 def slew(current, target, max_change):
     """Move `current` toward `target` by at most `max_change` (the steering servo's rate limit)."""
-    return current + np.clip(target - current, -max_change, max_change)
+    shape, args = flat_float64(current, target, max_change)
+    return scalar_if_0d(_kernels.slew_each(*args).reshape(shape))
 
 
 def bicycle_step(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m):
     """Advance the rear-axle pose by dt_s: ψ̇ = v·tan(δ)/L, ẋ = v·cos ψ, ẏ = v·sin ψ.
 
     Integrated exactly along the arc of constant curvature tan(δ)/L, so the step size
-    does not bend the path. Returns (x_m, y_m, heading_rad).
+    does not bend the path. Arguments broadcast; returns (x_m, y_m, heading_rad), each of the
+    broadcast shape.
     """
-    turn = speed_mps * np.tan(steer_rad) / wheelbase_m * dt_s
-    distance = speed_mps * dt_s
-    mid = heading_rad + 0.5 * turn
-    half = 0.5 * turn
-    chord_factor = np.where(np.abs(half) > 1e-9, np.sin(half) / np.where(half == 0, 1, half), 1.0)
-    x_next = x_m + distance * chord_factor * np.cos(mid)
-    y_next = y_m + distance * chord_factor * np.sin(mid)
-    return x_next, y_next, heading_rad + turn
+    shape, args = flat_float64(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m)
+    return tuple(scalar_if_0d(a.reshape(shape)) for a in _kernels.bicycle_step_each(*args))

@@ -2,14 +2,18 @@
 
 The noise-free level is the area-weighted mean reflectance under a disk footprint, the edge
 treated as locally straight; a reading adds per-car calibration, Gaussian noise and occasional
-impulse spikes, then rounds and clips to 0..1023. Vectorized over cars.
+impulse spikes, then rounds and clips to 0..1023. Vectorized over cars; the formulas are
+compiled in `_kernels` (the world's step uses the very same ones).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-ADC_MAX = 1023
+from sim_world import _kernels
+from sim_world._broadcast import flat_float64, scalar_if_0d
+
+ADC_MAX = _kernels.ADC_MAX
 """Largest reading of the 10-bit ADC [counts]."""
 
 
@@ -24,16 +28,12 @@ class AdcLevels:
 
 def disk_fraction_below(u_m, radius_m) -> np.ndarray:
     """Fraction of a disk of radius radius_m [m] whose coordinate along an axis, relative to the
-    centre, is below u_m [m]: 0 for u <= −r, 1 for u >= r, the circular-segment area between.
+    centre, is below u_m [m]: 0 for u <= −r, 1 for u >= r, the circular-segment area between,
+    F(x) = 1/2 + (x·√(1 − x²) + asin x) / π with x = u/r. Arguments broadcast.
     """
-    u = np.asarray(u_m, dtype=np.float64)
-    r = np.asarray(radius_m, dtype=np.float64)
-    if np.any(~(r > 0.0)):
-        raise ValueError(f"radius_m must be > 0, got {radius_m}")
-    x = np.clip(u / r, -1.0, 1.0)
-    # F(x) = 1/2 + (x·√(1 − x²) + asin x) / π, x = u/r
-    inside = 0.5 + (x * np.sqrt(1.0 - x * x) + np.arcsin(x)) / np.pi
-    return np.where(x <= -1.0, 0.0, np.where(x >= 1.0, 1.0, inside))
+    check_radius(radius_m)
+    shape, args = flat_float64(u_m, radius_m)
+    return _kernels.disk_fraction_below_each(*args).reshape(shape)
 
 
 def footprint_level(
@@ -48,17 +48,19 @@ def footprint_level(
 
     With P(c) = disk_fraction_below(c − s, r) the share of the footprint at s' < c:
     level = grey·P(−wb) + black·(P(0) − P(−wb)) + teal·(P(wt) − P(0)) + grey·(1 − P(wt)).
+    Arguments broadcast.
     """
-    s = np.asarray(signed_distance_m, dtype=np.float64)
-    below_black = disk_fraction_below(-black_width_m - s, radius_m)
-    below_edge = disk_fraction_below(-s, radius_m)
-    below_teal_end = disk_fraction_below(teal_width_m - s, radius_m)
-    return (
-        levels.grey * below_black
-        + levels.black * (below_edge - below_black)
-        + levels.teal * (below_teal_end - below_edge)
-        + levels.grey * (1.0 - below_teal_end)
+    check_radius(radius_m)
+    shape, args = flat_float64(
+        signed_distance_m,
+        radius_m,
+        black_width_m,
+        teal_width_m,
+        levels.grey,
+        levels.black,
+        levels.teal,
     )
+    return scalar_if_0d(_kernels.footprint_level_each(*args).reshape(shape))
 
 
 def adc_reading(
@@ -80,19 +82,11 @@ def adc_reading(
     per car; every argument broadcasts. Returns float64 holding integers; rounding is half to
     even (as Python's round).
     """
-    _check_noise(noise_std, spike_prob, spike_amplitude)
-    spike = np.where(
-        np.asarray(spike_u) < spike_prob,
-        np.where(np.asarray(sign_u) < 0.5, -spike_amplitude, spike_amplitude),
-        0.0,
+    check_noise(noise_std, spike_prob, spike_amplitude)
+    shape, args = flat_float64(
+        level, normal, spike_u, sign_u, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset
     )
-    raw = (
-        np.asarray(adc_gain, dtype=np.float64) * level
-        + adc_offset
-        + np.multiply(noise_std, normal)
-        + spike
-    )
-    return np.clip(np.rint(raw), 0.0, float(ADC_MAX))
+    return scalar_if_0d(_kernels.adc_reading_each(*args).reshape(shape))
 
 
 def sample_adc(
@@ -111,7 +105,7 @@ def sample_adc(
     sign. All three are drawn even when noise_std or spike_prob is 0, so the generator advances
     the same way for any parameters; a batch of n cars does not reproduce n single-car calls.
     """
-    _check_noise(noise_std, spike_prob, spike_amplitude)
+    check_noise(noise_std, spike_prob, spike_amplitude)
     params = (level, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset)
     shape = np.broadcast_shapes(*map(np.shape, params))
     normal = rng.standard_normal(shape)
@@ -122,7 +116,15 @@ def sample_adc(
     )
 
 
-def _check_noise(noise_std, spike_prob, spike_amplitude) -> None:
+def check_radius(radius_m) -> None:
+    """Raise ValueError unless every footprint radius [m] is > 0."""
+    if np.any(~(np.asarray(radius_m, dtype=np.float64) > 0.0)):
+        raise ValueError(f"radius_m must be > 0, got {radius_m}")
+
+
+def check_noise(noise_std, spike_prob, spike_amplitude) -> None:
+    """Raise ValueError naming the parameter unless noise_std >= 0, spike_prob in [0, 1] and
+    spike_amplitude >= 0 (each may be an array)."""
     if np.any(~(np.asarray(noise_std) >= 0.0)):
         raise ValueError(f"noise_std must be >= 0, got {noise_std}")
     p = np.asarray(spike_prob)

@@ -2,25 +2,21 @@
 
 A Gymnasium-style world: `reset()` places the cars and returns the first sensor samples,
 `step(commands)` advances one sensor period and returns the next. Vectorized over cars; every
-random draw comes from `NoiseSource`, so a car's numbers do not depend on how many cars share
-the batch. Observations are copies.
+random draw comes from `NoiseSource` (streams named in `_kernels`), so a car's numbers do not
+depend on how many cars share the batch. Observations are copies.
 """
 
-from dataclasses import dataclass, field
+import operator
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from sim_world.kinematics import CarPhysics, bicycle_step, slew, steer_for_turn_rate
+from sim_world import _kernels
+from sim_world._broadcast import per_car
+from sim_world.kinematics import CarPhysics
 from sim_world.noise import NoiseSource, normals_from
-from sim_world.sensor import AdcLevels, adc_reading, footprint_level
+from sim_world.sensor import AdcLevels, check_noise, check_radius, footprint_level
 from sim_world.surface import TapeSurface
-
-# Noise streams of the world (the base station's camera uses its own source).
-_SENSOR_NOISE = (0, 1)
-_SPIKE_OCCURS = 2
-_SPIKE_SIGN = 3
-_SPEED_NOISE = (4, 5)
-_N_STREAMS = 6
 
 
 @dataclass(frozen=True)
@@ -76,8 +72,17 @@ class CarState:
     last_cmd_t_s: np.ndarray
 
 
+if tuple(f.name for f in fields(CarState)) != _kernels.STATE_ROWS:
+    raise RuntimeError("CarState's fields must be _kernels.STATE_ROWS, in order")
+
+
 class World:
-    """Cars with IR sensors driving on a TapeSurface."""
+    """Cars with IR sensors driving on a TapeSurface.
+
+    One step of every car (commands, steering, bicycle, speed noise, IR reading) runs in one
+    compiled loop, `_kernels.step_each`, over the same formulas as the public functions of
+    kinematics.py, noise.py, sensor.py and surface.py.
+    """
 
     def __init__(
         self,
@@ -94,9 +99,12 @@ class World:
         self.seed = seed
         self.dt_s = 1.0 / sensor.rate_hz
         self.n_cars = len(cars.car_ids)
-        self._noise = NoiseSource(seed, cars.car_ids, _N_STREAMS, salt=1)
-        self._speed_decay = np.exp(-self.dt_s / physics.speed_noise_tau_s)
-        self._speed_kick = physics.speed_noise_std * np.sqrt(1.0 - self._speed_decay**2)
+        self._noise = NoiseSource(seed, cars.car_ids, _kernels.N_STREAMS, salt=1)
+        self._all_fresh = np.ones(self.n_cars, bool)
+        self._constants_of = None
+        self._constants = self._step_constants()
+        self._car_arrays_of, self._car_arrays_cache = None, ()
+        self._block, self._rows = None, ()  # the state block of the last step, and its rows
         self.state: CarState | None = None
         self.step_index = -1
 
@@ -110,78 +118,131 @@ class World:
         self.step_index = 0
         draws = self._noise.uniforms(0)
         self.state = CarState(
-            x_m=np.array(c.start_x_m, dtype=float),
-            y_m=np.array(c.start_y_m, dtype=float),
-            heading_rad=np.array(c.start_heading_rad, dtype=float),
+            x_m=per_car(np.array(c.start_x_m, dtype=float), n),
+            y_m=per_car(np.array(c.start_y_m, dtype=float), n),
+            heading_rad=per_car(np.array(c.start_heading_rad, dtype=float), n),
             steer_rad=np.zeros(n),
             speed_mps=np.zeros(n),
-            speed_noise=self.physics.speed_noise_std * normals_from(*draws[list(_SPEED_NOISE)]),
+            speed_noise=self.physics.speed_noise_std
+            * normals_from(*draws[list(_kernels.SPEED_NOISE)]),
             turn_rate_cmd=np.zeros(n),
             speed_cmd=np.zeros(n),
             last_cmd_t_s=np.full(n, -np.inf),
         )
-        return self._observe(draws)
+        s = self.state
+        z = np.empty(n)
+        _kernels.observe_each(
+            s.x_m,
+            s.y_m,
+            self._noise.lanes,
+            self._noise.step_key(0),
+            self.surface.segment_grid_fields,
+            self._step_constants(),
+            *self._car_arrays()[1:],
+            z,
+        )
+        return Observation(step=self.step_index, t_s=self.t_s, z_raw=z)
 
     def step(self, turn_rate_cmd, speed_cmd, fresh=None) -> Observation:
         """Apply commands (held until the next fresh one), advance one sensor period, sense.
 
         `fresh` marks the cars whose command arrived this step (default: all); a car whose
-        last command is older than `cmd_timeout_s` stops.
+        last command is older than `cmd_timeout_s` stops. The state's arrays are replaced by
+        new ones (arrays handed out earlier keep their values).
         """
         if self.state is None:
             raise RuntimeError("World.step() before reset()")
-        s = self.state
-        p = self.physics
-        fresh_mask = np.ones(self.n_cars, bool) if fresh is None else np.asarray(fresh, bool)
-        s.turn_rate_cmd = np.where(fresh_mask, turn_rate_cmd, s.turn_rate_cmd)
-        s.speed_cmd = np.where(fresh_mask, speed_cmd, s.speed_cmd)
-        s.last_cmd_t_s = np.where(fresh_mask, self.t_s, s.last_cmd_t_s)
-        alive = (self.t_s - s.last_cmd_t_s) <= p.cmd_timeout_s
-        speed_target = np.where(alive, s.speed_cmd, 0.0)
-
-        steer_target = steer_for_turn_rate(s.turn_rate_cmd, speed_target, p)
-        s.steer_rad = slew(s.steer_rad, steer_target, p.steer_rate_rad_s * self.dt_s)
-        s.speed_mps = np.maximum(
-            speed_target * (1.0 + self.cars.speed_bias) * (1.0 + s.speed_noise), 0.0
-        )
-        s.x_m, s.y_m, s.heading_rad = bicycle_step(
-            s.x_m, s.y_m, s.heading_rad, s.steer_rad, s.speed_mps, self.dt_s, p.wheelbase_m
+        n = self.n_cars
+        fresh_mask = self._all_fresh if fresh is None else per_car(fresh, n, bool)
+        block = np.empty((len(_kernels.STATE_ROWS), n))
+        z = np.empty(n)
+        _kernels.step_each(
+            self._state_block(),
+            per_car(turn_rate_cmd, n),
+            per_car(speed_cmd, n),
+            fresh_mask,
+            self.t_s,
+            self._noise.seed_key,
+            self.step_index + 1,
+            self._noise.lanes,
+            self.surface.segment_grid_fields,
+            self._step_constants(),
+            *self._car_arrays(),
+            block,
+            z,
         )
         self.step_index += 1
-        draws = self._noise.uniforms(self.step_index)
-        s.speed_noise = s.speed_noise * self._speed_decay + self._speed_kick * normals_from(
-            *draws[list(_SPEED_NOISE)]
-        )
-        return self._observe(draws)
+        self._adopt(block)
+        return Observation(step=self.step_index, t_s=self.t_s, z_raw=z)
+
+    def _adopt(self, block: np.ndarray) -> None:
+        """Make the rows of `block` the state's arrays (`_kernels.STATE_ROWS` order)."""
+        rows = tuple(block)
+        vars(self.state).update(zip(_kernels.STATE_ROWS, rows, strict=True))
+        self._block, self._rows = block, rows
+
+    def _state_block(self) -> np.ndarray:
+        """The state as one (rows, cars) block: the last step's block while every field is
+        still its row, else the fields (as set by anyone) stacked anew."""
+        fields = vars(self.state)
+        current = (fields[name] for name in _kernels.STATE_ROWS)
+        if self._block is not None and all(map(operator.is_, current, self._rows)):
+            return self._block
+        return np.stack([per_car(fields[name], self.n_cars) for name in _kernels.STATE_ROWS])
+
+    def _car_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Speed bias, ADC gain and ADC offset per car, as the step's loop takes them."""
+        if self._car_arrays_of is not self.cars:
+            c, n = self.cars, self.n_cars
+            self._car_arrays_cache = tuple(
+                per_car(a, n) for a in (c.speed_bias, c.adc_gain, c.adc_offset)
+            )
+            self._car_arrays_of = c
+        return self._car_arrays_cache
 
     def true_level(self) -> np.ndarray:
         """Noise-free footprint level under each car's sensor [counts]."""
         s = self.state
         signed, _ = self.surface.locate(np.stack([s.x_m, s.y_m], axis=-1))
-        return self._level_at(signed)
-
-    def _level_at(self, signed_distance_m: np.ndarray) -> np.ndarray:
         return footprint_level(
-            signed_distance_m,
+            signed,
             0.5 * self.sensor.footprint_diameter_m,
             self.surface.black_width_m,
             self.surface.teal_width_m,
             self.sensor.levels,
         )
 
-    def _observe(self, draws: np.ndarray) -> Observation:
-        s = self.state
-        signed, _ = self.surface.locate(np.stack([s.x_m, s.y_m], axis=-1))
-        level = self._level_at(signed)
-        z = adc_reading(
-            level,
-            normal=normals_from(*draws[list(_SENSOR_NOISE)]),
-            spike_u=draws[_SPIKE_OCCURS],
-            sign_u=draws[_SPIKE_SIGN],
-            noise_std=self.sensor.noise_std,
-            spike_prob=self.sensor.spike_prob,
-            spike_amplitude=self.sensor.spike_amplitude,
-            adc_gain=self.cars.adc_gain,
-            adc_offset=self.cars.adc_offset,
+    def _step_constants(self) -> tuple:
+        """The step's `_kernels.WorldConstants` as a plain tuple, rebuilt (and checked) when
+        sensor, physics or surface change."""
+        tape = (self.surface.black_width_m, self.surface.teal_width_m)
+        of = (self.sensor, self.physics, self.surface, tape, self.dt_s)
+        if of == self._constants_of:
+            return self._constants
+        sensor, p = self.sensor, self.physics
+        radius_m = 0.5 * sensor.footprint_diameter_m
+        check_radius(radius_m)
+        check_noise(sensor.noise_std, sensor.spike_prob, sensor.spike_amplitude)
+        # Ornstein–Uhlenbeck speed noise: n' = n·e^(−dt/τ) + σ·√(1 − e^(−2dt/τ))·N(0, 1)
+        speed_decay = np.exp(-self.dt_s / p.speed_noise_tau_s)
+        speed_kick = p.speed_noise_std * np.sqrt(1.0 - speed_decay**2)
+        constants = _kernels.WorldConstants(
+            dt_s=float(self.dt_s),
+            wheelbase_m=float(p.wheelbase_m),
+            max_steer_rad=float(p.max_steer_rad),
+            max_steer_change_rad=float(p.steer_rate_rad_s * self.dt_s),
+            cmd_timeout_s=float(p.cmd_timeout_s),
+            speed_decay=float(speed_decay),
+            speed_kick=float(speed_kick),
+            footprint_radius_m=float(radius_m),
+            black_width_m=float(self.surface.black_width_m),
+            teal_width_m=float(self.surface.teal_width_m),
+            grey=float(sensor.levels.grey),
+            black=float(sensor.levels.black),
+            teal=float(sensor.levels.teal),
+            noise_std=float(sensor.noise_std),
+            spike_prob=float(sensor.spike_prob),
+            spike_amplitude=float(sensor.spike_amplitude),
         )
-        return Observation(step=self.step_index, t_s=self.t_s, z_raw=z)
+        self._constants, self._constants_of = tuple(constants), of
+        return self._constants

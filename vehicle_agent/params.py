@@ -36,6 +36,9 @@ class AgentParams:
     recovery_radius_growth: float = 1.3
     """Each unsuccessful search circle is this much wider than the last."""
     recovery_arrive_m: float = 0.03
+    recovery_confirm_s: float = 0.12
+    """A crossing ends a recovery once the new side has held this long; a flip back sooner
+    is a blip of noise on asphalt, and the search goes on [s]."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0

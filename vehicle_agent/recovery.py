@@ -3,7 +3,8 @@
 The paper's two remedies, in order: drive back to the last known boundary point (where the
 overhead camera saw the car at its last detected crossing), then search on circles that grow
 by `growth` each revolution ("retry the path using a slightly different circle"). A detected
-crossing ends the recovery.
+crossing ends the recovery once the new side has held for `recovery_confirm_s`: grey asphalt
+reads close enough to B that noise now and then declares teal for a sample or two.
 """
 
 import math
@@ -33,7 +34,7 @@ def homing_turn_rate(x_m, y_m, heading_rad, target_x_m, target_y_m, max_turn_rat
 
 @njit(cache=True)
 def search_turn_rate(turn_rate, circles_done, growth):
-    """Counter-clockwise search circle, `growth` times wider after each full circle."""
+    """Counter-clockwise search spiral whose radius grows `growth` times each full turn."""
     return turn_rate / growth**circles_done
 
 
@@ -45,6 +46,34 @@ def start(c):
     c.homing = np.isfinite(c.boundary_x_m)
     c.search_turned_rad = 0.0
     c.search_circles = 0.0
+    c.step_left_rad = 0.0
+    c.hold_until_m = -np.inf
+
+
+@njit(cache=True)
+def on_probation(c, until_s, crossing_t_s):
+    """A crossing during recovery: track again, but provisionally until `until_s`."""
+    c.mode = TRACKING
+    c.probation_until_s = until_s
+    c.pending_fix_t_s = crossing_t_s
+
+
+@njit(cache=True)
+def confirm(c):
+    """The side held: the recovery is over and the crossing a known boundary point."""
+    c.recoveries += 1
+    c.homing = False
+    c.fix_t_s = c.pending_fix_t_s
+    c.probation_until_s = np.nan
+    c.pending_fix_t_s = np.nan
+
+
+@njit(cache=True)
+def reject(c):
+    """The side flipped back at once: noise on asphalt; resume the search where it was."""
+    c.mode = RECOVERING
+    c.probation_until_s = np.nan
+    c.pending_fix_t_s = np.nan
     c.step_left_rad = 0.0
     c.hold_until_m = -np.inf
 
@@ -67,7 +96,8 @@ def turn_rate(p, c):
                 2.0 * p.turn_rate_rad_s,
                 3.0,
             )
-    rate = search_turn_rate(p.turn_rate_rad_s, c.search_circles, p.recovery_radius_growth)
+    turns = c.search_circles + c.search_turned_rad / (2.0 * math.pi)
+    rate = search_turn_rate(p.turn_rate_rad_s, turns, p.recovery_radius_growth)
     c.search_turned_rad += rate * p.sample_period_s
     if c.search_turned_rad >= 2.0 * math.pi:
         c.search_circles += 1.0

@@ -49,6 +49,8 @@ CAR_STATE = np.dtype(
         ("boundary_x_m", np.float64),
         ("boundary_y_m", np.float64),
         ("homing", np.bool_),
+        ("probation_until_s", np.float64),  # a recovery is confirmed once the side holds this long
+        ("pending_fix_t_s", np.float64),
         ("search_turned_rad", np.float64),
         ("search_circles", np.float64),
         # counters
@@ -101,6 +103,7 @@ PARAMS = np.dtype(
         ("hold_chords", np.float64),
         ("hold_margin_m", np.float64),
         ("hold_bias_fraction", np.float64),
+        ("recovery_confirm_s", np.float64),
     ]
 )
 
@@ -136,6 +139,8 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "fix_t_s",
         "boundary_x_m",
         "boundary_y_m",
+        "probation_until_s",
+        "pending_fix_t_s",
     )
     for name in nan_fields:
         st[name] = np.nan

@@ -70,6 +70,8 @@ def _sample(p, c, rows, t_s, z, o):
     if c.side != side_before and side_before != UNKNOWN:
         o.crossed = True
         _on_crossing(p, c, rows, t_s)
+    elif np.isfinite(c.probation_until_s) and t_s > c.probation_until_s:
+        recovery.confirm(c)
 
     if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
         recovery.start(c)
@@ -83,10 +85,13 @@ def _on_crossing(p, c, rows, t_s):
     c.crossings += 1
     back = dead_reckoning.pose_back(rows, c.k, p.delay_samples)
     now = dead_reckoning.pose_now(rows, c.k)
+    crossing_t_s = t_s - p.delay_samples * p.sample_period_s
+    if np.isfinite(c.probation_until_s):
+        # The side flipped back before the recovery was confirmed: a blip, search on.
+        recovery.reject(c)
+        return
     if c.mode == recovery.RECOVERING:
-        c.recoveries += 1
-        c.mode = recovery.TRACKING
-        c.homing = False
+        recovery.on_probation(c, t_s + p.recovery_confirm_s, crossing_t_s)
         tangent.forget(c)
     if p.controller != BANG_BANG:
         if tangent.add_crossing(p, c, back[0], back[1]):
@@ -104,7 +109,8 @@ def _on_crossing(p, c, rows, t_s):
             c.step_left_rad = 0.0
             c.hold_until_m = -np.inf
     c.last_cross_t_s = t_s
-    c.fix_t_s = t_s - p.delay_samples * p.sample_period_s
+    if not np.isfinite(c.probation_until_s):
+        c.fix_t_s = crossing_t_s
 
 
 @njit(cache=True)
