@@ -24,7 +24,8 @@ class AgentParams:
     turn_rate_rad_s: float = 2.0
     """ω: the arc's turning rate."""
     control_hz: float = 2.0
-    """Rate of the slow loop (lost check, recovery navigation, speed)."""
+    """Rate of the slow loop, which checks whether the car is lost (and, with the convoy, sets
+    its speed); steering acts at the sample that detects a crossing."""
     step_rate_rad_s: float = 10.0
     """Turn rate at which the heading step of eq. 2 is executed."""
     max_step_rad: float = np.deg2rad(60.0)

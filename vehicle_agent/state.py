@@ -25,6 +25,7 @@ CAR_STATE = np.dtype(
         ("side", np.int64),  # +1 teal, −1 black, 0 unknown
         ("mode", np.int64),  # TRACKING or RECOVERING
         ("last_cross_t_s", np.float64),
+        ("next_control_t_s", np.float64),  # next tick of the slow loop
         ("speed_mps", np.float64),
         ("turn_cmd_rad_s", np.float64),
         ("step_left_rad", np.float64),  # what is left of eq. 2's turn
@@ -90,6 +91,7 @@ PARAMS = np.dtype(
         ("max_step_rad", np.float64),
         ("max_entry_rad", np.float64),
         ("sample_period_s", np.float64),
+        ("control_period_s", np.float64),
         ("delay_samples", np.float64),
         ("lost_after_s", np.float64),
         ("recovery_radius_growth", np.float64),
@@ -116,6 +118,7 @@ def params_record(p: AgentParams) -> np.ndarray:
         "decision": THRESHOLD if p.decision == "threshold" else CUSUM,
         "delay_samples": p.delay_samples,
         "lost_after_s": p.lost_after,
+        "control_period_s": 1.0 / p.control_hz,
     }
     for name in PARAMS.names:
         rec[name] = values[name] if name in values else getattr(p, name)

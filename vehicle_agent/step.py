@@ -50,6 +50,7 @@ def _sample(p, c, rows, t_s, z, o):
     if not c.started:
         c.started = True
         c.last_cross_t_s = t_s
+        c.next_control_t_s = t_s
         c.z_hat = z
     elif p.prefilter:
         c.z_hat = prefilter_step(c.z_hat, z, p.gain)
@@ -73,8 +74,11 @@ def _sample(p, c, rows, t_s, z, o):
     elif np.isfinite(c.probation_until_s) and t_s > c.probation_until_s:
         recovery.confirm(c)
 
-    if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
-        recovery.start(c)
+    if t_s >= c.next_control_t_s:
+        # The slow loop (the paper's 2 Hz): is the car lost?
+        c.next_control_t_s += p.control_period_s
+        if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
+            recovery.start(c)
     c.turn_cmd_rad_s = _turn_command(p, c, rows)
     c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
 
