@@ -123,10 +123,35 @@ def _number(value: Any, spec: str = "g") -> str:
     return format(value, spec)
 
 
+# ----------------------------------------------------------------------------------- schema
+
+
+def _configure_schema(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, help="folder to write into (created if missing)"
+    )
+
+
+def _schema(args: argparse.Namespace) -> int:
+    from schemas.export import export_json_schemas
+
+    try:
+        paths = export_json_schemas(args.out)
+    except OSError as exc:
+        _fail(f"{args.out}: cannot write the schemas: {exc.strerror or exc}")
+        return EXIT_USAGE
+    for path in paths:
+        print(path)
+    return EXIT_OK
+
+
 # -------------------------------------------------------------------------------------- main
 
 SUBCOMMANDS: dict[str, Subcommand] = {
     "run": Subcommand("run a scenario and write its outputs", _configure_run, _run),
+    "schema": Subcommand(
+        "write the wire contract's JSON Schema files and their index", _configure_schema, _schema
+    ),
 }
 
 

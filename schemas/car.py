@@ -1,0 +1,148 @@
+"""Messages a car's keys carry: its sensor samples, its commands, and what its agent publishes.
+
+Keys (schemas.keys): ``tidemark/<fleet>/car/<id>/{sensor,cmd,peer,telemetry,crossing}``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import AfterValidator, Field, model_validator
+
+from schemas.base import (
+    AdcSample,
+    CarId,
+    Count,
+    Message,
+    Mode,
+    NonNegative,
+    Positive,
+    Role,
+    Side,
+)
+
+MAX_SAMPLES = 64
+"""Most samples in one `SensorSamples` (the radio sends several per frame)."""
+
+
+class SensorSamples(Message):
+    """Raw IR readings of one car since its last batch, oldest first (world or radio bridge → car).
+
+    Sample ``i`` of ``n`` was taken at ``sim_time_s − (n − 1 − i) · sample_period_s``.
+    """
+
+    car_id: CarId = Field(description="car whose sensor took the samples [id]")
+    sim_time_s: NonNegative = Field(
+        description="time the last sample was taken [s; sender's sim clock]"
+    )
+    sample_period_s: Positive = Field(
+        description="time between consecutive samples [s; sender's sim clock]"
+    )
+    samples: Annotated[
+        tuple[AdcSample, ...], Field(min_length=1, max_length=MAX_SAMPLES, strict=False)
+    ] = Field(
+        description=f"raw readings, oldest first, 1..{MAX_SAMPLES} of them "
+        "[ADC counts, 0..1023; the car's IR sensor]"
+    )
+
+
+class Command(Message):
+    """What a car is told to do until the next command (car's agent → world or radio bridge)."""
+
+    car_id: CarId = Field(description="car the command is for (and whose agent sent it) [id]")
+    turn_rate_rad_s: float = Field(
+        description="yaw rate to drive at, positive counter-clockwise [rad/s; body frame]"
+    )
+    speed_mps: NonNegative = Field(description="forward speed to drive at [m/s; body frame]")
+    for_tick: Count | None = Field(
+        default=None,
+        description="lockstep tick this command answers; null under the realtime clock [tick]",
+    )
+
+
+class PeerState(Message):
+    """A car's own estimate of where it is and how it is doing, for the other cars' convoy law
+    (eq. 7) (car's agent → the other agents)."""
+
+    car_id: CarId = Field(description="car the state is of (the sender) [id]")
+    x_m: float = Field(description="x position [m; world frame]")
+    y_m: float = Field(description="y position [m; world frame]")
+    heading_rad: float = Field(
+        description="heading, counter-clockwise from +x, not wrapped [rad; world frame]"
+    )
+    speed_mps: NonNegative = Field(description="forward speed [m/s; body frame]")
+    progress_m: float = Field(
+        description="arc length advanced along the boundary since the start, as the car "
+        "estimates it [m; along the boundary, counter-clockwise positive]"
+    )
+    role: Role = Field(description="place in the convoy: 'lead' or 'follower' [-]")
+    mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
+
+
+class Telemetry(Message):
+    """A car's filter state, command and health at one step (car's agent → recorder, station)."""
+
+    car_id: CarId = Field(description="car the telemetry is of (the sender) [id]")
+    z_raw: AdcSample = Field(description="latest raw sample [ADC counts, 0..1023; IR sensor]")
+    z_filt: Annotated[float, Field(ge=0.0, le=1023.0)] = Field(
+        description="pre-filtered reading ẑ (eqs. 5–6) [ADC counts, 0..1023; IR sensor]"
+    )
+    u_cusum: NonNegative = Field(description="upper CUSUM U ≥ 0 (eq. 3) [ADC counts]")
+    l_cusum: Annotated[float, Field(le=0.0)] = Field(
+        description="lower CUSUM L ≤ 0 (eq. 4) [ADC counts]"
+    )
+    side: Side = Field(description="declared side: +1 teal (inside), −1 black, 0 undecided [-]")
+    mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
+    turn_rate_cmd_rad_s: float = Field(
+        description="commanded yaw rate, positive counter-clockwise [rad/s; body frame]"
+    )
+    speed_cmd_mps: NonNegative = Field(description="commanded forward speed [m/s; body frame]")
+    messages_received: Count = Field(description="messages received since start [count]")
+    messages_invalid: Count = Field(
+        description="messages dropped as invalid (failed decoding) since start [count]"
+    )
+    messages_dropped: Count = Field(
+        description="valid messages dropped (stale, out of order, queue full) since start [count]"
+    )
+    deadline_misses: Count = Field(description="control steps that missed their deadline [count]")
+    samples_rejected: Count = Field(
+        description="sensor samples rejected (out of range, duplicated, out of order) [count]"
+    )
+    crossings_detected: Count = Field(description="boundary crossings detected [count]")
+    lost_events: Count = Field(description="times the car declared itself lost [count]")
+    recoveries: Count = Field(description="recoveries completed [count]")
+
+
+def _not_undecided(side: int) -> int:
+    if side == 0:
+        raise ValueError("a crossing's new side is +1 (teal) or -1 (black), not 0")
+    return side
+
+
+class CrossingEvent(Message):
+    """A boundary crossing a car detected (car's agent → station's estimator, recorder).
+
+    ``x_m``/``y_m`` are the overhead camera's position of the car at the crossing: both or
+    neither (null when no camera frame was available).
+    """
+
+    car_id: CarId = Field(description="car that crossed (the sender) [id]")
+    side: Annotated[
+        Side, AfterValidator(_not_undecided), Field(json_schema_extra={"not": {"const": 0}})
+    ] = Field(description="side the car is on after the crossing: +1 teal, −1 black [-]")
+    crossing_time_s: NonNegative = Field(
+        description="estimated time of the crossing, detection delay removed "
+        "[s; sender's sim clock]"
+    )
+    x_m: float | None = Field(
+        default=None, description="camera x position at the crossing [m; world frame]"
+    )
+    y_m: float | None = Field(
+        default=None, description="camera y position at the crossing [m; world frame]"
+    )
+
+    @model_validator(mode="after")
+    def _position_both_or_neither(self) -> CrossingEvent:
+        if (self.x_m is None) != (self.y_m is None):
+            raise ValueError("x_m and y_m are given together or not at all")
+        return self

@@ -1,0 +1,46 @@
+"""Messages that run the fleet: the lockstep clock, agents' answers to it, and the e-stop.
+
+Keys (schemas.keys): ``tidemark/<fleet>/clock``, ``tidemark/<fleet>/car/<id>/tick_done``,
+``tidemark/<fleet>/estop``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+from schemas.base import CarId, Count, Message, NonNegative, Positive
+
+
+class ClockTick(Message):
+    """The world is at ``sim_time_s`` and will advance by ``dt_s`` once every live agent has
+    answered this tick with a `TickDone` (lockstep clock; world → everyone)."""
+
+    tick: Count = Field(description="tick index, from 0, +1 per world step [tick]")
+    sim_time_s: NonNegative = Field(
+        description="world's simulated time at this tick [s; world's sim clock]"
+    )
+    dt_s: Positive = Field(description="length of the step that follows [s; world's sim clock]")
+
+
+class TickDone(Message):
+    """An agent has finished its work for a tick (lockstep clock; car's agent → world)."""
+
+    car_id: CarId = Field(description="car whose agent answers (the sender) [id]")
+    tick: Count = Field(description="tick answered, the `ClockTick.tick` it responds to [tick]")
+
+
+class EStop(Message):
+    """Emergency stop: while engaged, every car stops and ignores commands (anyone → everyone).
+
+    Receivers keep the latest by ``sim_time_s``/``seq``; releasing takes ``engaged = false``.
+    """
+
+    source: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]+$", max_length=64)] = Field(
+        description="who sent it, e.g. 'operator', 'world', 'car-3' [name; [A-Za-z0-9_-]+]"
+    )
+    reason: Annotated[str, Field(max_length=256)] = Field(
+        description="why, for people reading logs [text; ≤ 256 characters]"
+    )
+    engaged: bool = Field(description="true: stop everything; false: release the stop [-]")
