@@ -145,12 +145,30 @@ def _schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ----------------------------------------------------------------------------------- router
+
+
+def _configure_router(parser: argparse.ArgumentParser) -> None:
+    from deploy.router import configure
+
+    configure(parser)
+
+
+def _router(args: argparse.Namespace) -> int:
+    from deploy.router import run
+
+    return run(args)
+
+
 # -------------------------------------------------------------------------------------- main
 
 SUBCOMMANDS: dict[str, Subcommand] = {
     "run": Subcommand("run a scenario and write its outputs", _configure_run, _run),
     "schema": Subcommand(
         "write the wire contract's JSON Schema files and their index", _configure_schema, _schema
+    ),
+    "router": Subcommand(
+        "run the fleet's Zenoh router (loopback by default)", _configure_router, _router
     ),
 }
 

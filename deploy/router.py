@@ -1,0 +1,96 @@
+"""``tidemark router``: a Zenoh router in a Python process (DESIGN §4).
+
+Every other part of the fleet is a Zenoh client of this router. It listens on loopback by default
+(`deploy/zenoh/router.json5`), prints one line ``tidemark router listening on <endpoint>`` once it
+accepts connections, and runs until SIGTERM or SIGINT, on which it closes its session and exits 0.
+Exit codes: 0 stopped by a signal, 1 the session could not be opened (e.g. the port is taken),
+2 a bad config or endpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from collections.abc import Sequence
+
+import zenoh
+
+from deploy.zenoh_config import (
+    ZenohConfigError,
+    add_zenoh_arguments,
+    config_endpoints,
+    config_from_args,
+)
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
+
+log = logging.getLogger(__name__)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the router's options (``--zenoh-config``, ``--listen``) to `parser`."""
+    add_zenoh_arguments(parser, mode="router")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the router described by parsed `args` until SIGTERM/SIGINT; the exit code."""
+    try:
+        config = config_from_args(args)
+    except ZenohConfigError as exc:
+        _fail(str(exc))
+        return EXIT_USAGE
+    return serve(config)
+
+
+def serve(config: zenoh.Config) -> int:
+    """Open a router session with `config`, announce it, and wait for SIGTERM or SIGINT.
+
+    The stop signals are blocked before `zenoh.open`, so every thread Zenoh starts inherits the
+    mask and the signal can only be taken here, by `signal.sigwait` (a Python handler would run
+    late or never if the signal landed on one of Zenoh's threads). Call from the main thread.
+    """
+    endpoints = config_endpoints(config, "listen")
+    zenoh.try_init_log_from_env()  # RUST_LOG=debug shows Zenoh's own log
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        try:
+            session = zenoh.open(config)
+        except zenoh.ZError as exc:
+            _fail(f"cannot start the router on {', '.join(endpoints) or '?'}: {exc}")
+            return EXIT_FAILED
+        with session:
+            print(f"tidemark router listening on {', '.join(endpoints)}", flush=True)
+            received = signal.sigwait(STOP_SIGNALS)
+            log.info("%s received, closing the router session", signal.Signals(received).name)
+        # A second signal sent while closing would kill the process once unblocked: drop it.
+        while signal.sigtimedwait(STOP_SIGNALS, 0) is not None:
+            pass
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    return EXIT_OK
+
+
+def _fail(message: str) -> None:
+    print(f"tidemark: {' '.join(message.split())}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``tidemark router [--zenoh-config FILE] [--listen ENDPOINT]`` as a standalone program."""
+    parser = argparse.ArgumentParser(
+        prog="tidemark router", description="Run the fleet's Zenoh router (loopback by default)."
+    )
+    configure(parser)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    return run(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
