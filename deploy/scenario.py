@@ -281,7 +281,9 @@ class CameraConfig(BaseModel):
     noise_std_m: float = Field(0.003, ge=0, description="Position noise std [m].")
     heading_noise_std_deg: float = Field(1.0, ge=0, description="Heading noise std [deg].")
     latency_s: float = Field(0.033, ge=0, description="Frame latency [s].")
-    dropout_prob: float = Field(0.02, ge=0, le=1, description="Probability a frame is missed.")
+    dropout_prob: float = Field(
+        0.02, ge=0, le=1, description="Probability a car is not found in a frame."
+    )
 
 
 # ---------------------------------------------------------------------------------- [agent]
@@ -307,7 +309,7 @@ class AgentConfig(BaseModel):
     flip_threshold: float = Field(150.0, gt=0, description="CUSUM level declaring a crossing.")
     theta_ref_deg: float = Field(15.0, gt=0, lt=90, description="Crossing angle eq. 2 aims for.")
     turn_rate_rad_s: float = Field(2.0, gt=0, description="ω, the arc's turning rate [rad/s].")
-    control_hz: float = Field(2.0, gt=0, description="Steering loop rate [Hz].")
+    control_hz: float = Field(2.0, gt=0, description="Slow loop rate: the lost check [Hz].")
     step_rate_rad_s: float = Field(10.0, gt=0, description="Slew rate of heading steps [rad/s].")
     max_step_deg: float = Field(60.0, gt=0, le=180, description="Largest heading step [deg].")
     detection_delay_samples: float | None = Field(

@@ -11,7 +11,7 @@ _COLUMN_FORMATS = {
     "y": "%.6f",
     "heading": "%.6f",
     "speed": "%.6f",
-    "z_raw": "%d",
+    "z_raw": "%.0f",
     "z_filt": "%.3f",
     "u_cusum": "%.3f",
     "l_cusum": "%.3f",

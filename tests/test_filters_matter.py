@@ -8,12 +8,11 @@ import pytest
 
 from deploy.inprocess import InProcessRun
 from deploy.scenario import load_scenario
-from sim_world.metrics import match_crossings
+from sim_world.metrics import MATCH_WINDOW_S, match_crossings
 from sim_world.sensor import footprint_level
 from vehicle_agent.cusum import UNKNOWN, Cusum, threshold_side
 from vehicle_agent.prefilter import prefilter_step
 
-MATCH_WINDOW_S = 0.3
 """A detection up to this long after a true crossing to the same side is explained by it."""
 
 

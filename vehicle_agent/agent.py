@@ -75,17 +75,18 @@ class AgentCore:
 
     def on_camera(self, capture_t_s: float, x_m, y_m, heading_rad):
         """A camera frame's poses of these cars (NaN where not seen), captured at capture_t_s."""
-        camera_update(
-            self.states,
-            float(capture_t_s),
-            np.ascontiguousarray(x_m, dtype=np.float64),
-            np.ascontiguousarray(y_m, dtype=np.float64),
-            np.ascontiguousarray(heading_rad, dtype=np.float64),
-        )
+        poses = [np.ascontiguousarray(v, dtype=np.float64) for v in (x_m, y_m, heading_rad)]
+        if any(v.shape != (self.n_cars,) for v in poses):
+            shapes = [v.shape for v in poses]
+            raise ValueError(f"camera poses must have shape ({self.n_cars},), got {shapes}")
+        camera_update(self.states, float(capture_t_s), *poses)
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""
-        z = np.ascontiguousarray(z_raw, dtype=np.float64).reshape(self.n_cars)
+        z = np.ascontiguousarray(z_raw, dtype=np.float64)
+        if z.size != self.n_cars:
+            raise ValueError(f"expected {self.n_cars} samples, got {z.size}")
+        z = z.reshape(self.n_cars)
         agent_step(self._params, self.states, self._rows, float(t_s), z, self._out)
         o = self._out
         return AgentOutput(

@@ -24,8 +24,8 @@ class AgentParams:
     turn_rate_rad_s: float = 2.0
     """ω: the arc's turning rate."""
     control_hz: float = 2.0
-    """Rate of the slow loop, which checks whether the car is lost (and, with the convoy, sets
-    its speed); steering acts at the sample that detects a crossing."""
+    """Rate of the slow loop, which checks whether the car is lost; steering acts at the
+    sample that detects a crossing."""
     step_rate_rad_s: float = 10.0
     """Turn rate at which the heading step of eq. 2 is executed."""
     max_step_rad: float = np.deg2rad(60.0)
@@ -37,6 +37,8 @@ class AgentParams:
     recovery_radius_growth: float = 1.3
     """Each unsuccessful search circle is this much wider than the last."""
     recovery_arrive_m: float = 0.03
+    camera_max_age_s: float = 0.5
+    """Homing trusts the camera's pose of the car only this long after its capture [s]."""
     recovery_confirm_s: float = 0.12
     """A crossing ends a recovery once the new side has held this long; a flip back sooner
     is a blip of noise on asphalt, and the search goes on [s]."""
@@ -57,11 +59,36 @@ class AgentParams:
     hold_bias_fraction: float = 0.2
     """While holding, this fraction of the arc's turn rate bends the car toward the edge."""
     max_turn_rate_rad_s: float = 5.0
-    """The car's tightest turn at the nominal speed: v·tan(δ_max)/L."""
+    """The car's tightest turn at the nominal speed (tidemark uses 95 % of v·tan(δ_max)/L)."""
     turn_slew_rad_s2: float = 75.0
     """How fast the car's turn rate can change: v·δ̇_max/L (the steering servo's rate)."""
     contrast: float = 275.0
     """Expected distance of either tape's reading from B [ADC counts], for the delay estimate."""
+
+    def __post_init__(self):
+        if self.controller not in ("improved", "bang-bang"):
+            raise ValueError(
+                f"controller: expected 'improved' or 'bang-bang', got {self.controller!r}"
+            )
+        if self.decision not in ("cusum", "threshold"):
+            raise ValueError(f"decision: expected 'cusum' or 'threshold', got {self.decision!r}")
+        for name in (
+            "speed_mps",
+            "gain",
+            "flip_threshold",
+            "theta_ref_rad",
+            "turn_rate_rad_s",
+            "control_hz",
+            "step_rate_rad_s",
+            "sample_period_s",
+            "max_turn_rate_rad_s",
+            "turn_slew_rad_s2",
+        ):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        if self.gain > 1:
+            raise ValueError(f"gain: expected 0 < gain ≤ 1, got {self.gain!r}")
 
     @property
     def lost_after(self) -> float:

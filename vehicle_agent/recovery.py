@@ -79,9 +79,12 @@ def reject(c):
 
 
 @njit(cache=True)
-def turn_rate(p, c):
-    """The recovery turn command: home to the boundary point, then the search circles."""
-    if c.homing and np.isfinite(c.camera_x_m):
+def turn_rate(p, c, t_s):
+    """The recovery turn command: home to the boundary point, then the search spiral.
+
+    Homing steers by the camera's pose of the car; without a recent one the car searches.
+    """
+    if c.homing and (t_s - c.camera_t_s) <= p.camera_max_age_s:
         dx = c.boundary_x_m - c.camera_x_m
         dy = c.boundary_y_m - c.camera_y_m
         if math.hypot(dx, dy) < p.recovery_arrive_m:

@@ -46,6 +46,7 @@ CAR_STATE = np.dtype(
         ("camera_x_m", np.float64),
         ("camera_y_m", np.float64),
         ("camera_heading_rad", np.float64),
+        ("camera_t_s", np.float64),  # capture time of the last pose seen
         ("fix_t_s", np.float64),  # capture time wanted for the last crossing's boundary point
         ("boundary_x_m", np.float64),
         ("boundary_y_m", np.float64),
@@ -106,12 +107,18 @@ PARAMS = np.dtype(
         ("hold_margin_m", np.float64),
         ("hold_bias_fraction", np.float64),
         ("recovery_confirm_s", np.float64),
+        ("camera_max_age_s", np.float64),
     ]
 )
 
 
 def params_record(p: AgentParams) -> np.ndarray:
     """The parameters as a one-element record array."""
+    if p.delay_samples > HISTORY - 2:
+        raise ValueError(
+            f"detection delay of {p.delay_samples} samples is longer than the "
+            f"{HISTORY - 2} samples of path the car keeps; raise the pre-filter gain"
+        )
     rec = np.zeros(1, dtype=PARAMS)
     values = {
         "controller": BANG_BANG if p.controller == "bang-bang" else IMPROVED,
@@ -139,6 +146,7 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "camera_x_m",
         "camera_y_m",
         "camera_heading_rad",
+        "camera_t_s",
         "fix_t_s",
         "boundary_x_m",
         "boundary_y_m",

@@ -37,6 +37,8 @@ def agent_step(p, states, rows, t_s, z_raw, out):
             _sample(p, c, rows[i], t_s, z, o)
         else:
             c.samples_rejected += 1
+            if c.started:
+                _slow_loop(p, c, t_s)
         o.turn_rate_cmd = c.turn_cmd_rad_s
         o.speed_cmd = c.speed_mps
         o.z_filt = c.z_hat if p.prefilter else (z if o.valid else np.nan)
@@ -74,19 +76,24 @@ def _sample(p, c, rows, t_s, z, o):
     elif np.isfinite(c.probation_until_s) and t_s > c.probation_until_s:
         recovery.confirm(c)
 
+    _slow_loop(p, c, t_s)
+    c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
+    c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
+
+
+@njit(cache=True)
+def _slow_loop(p, c, t_s):
+    """The slow loop (the paper's 2 Hz): is the car lost? Runs on rejected samples too, so a
+    car whose sensor has failed is declared lost rather than driving on blind."""
     if t_s >= c.next_control_t_s:
-        # The slow loop (the paper's 2 Hz): is the car lost?
         c.next_control_t_s += p.control_period_s
         if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
             recovery.start(c)
-    c.turn_cmd_rad_s = _turn_command(p, c, rows)
-    c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
 
 
 @njit(cache=True)
 def _on_crossing(p, c, rows, t_s):
     """Record a detected crossing, plan eq. 2's turn, end a recovery."""
-    c.crossings += 1
     back = dead_reckoning.pose_back(rows, c.k, p.delay_samples)
     now = dead_reckoning.pose_now(rows, c.k)
     crossing_t_s = t_s - p.delay_samples * p.sample_period_s
@@ -94,6 +101,7 @@ def _on_crossing(p, c, rows, t_s):
         # The side flipped back before the recovery was confirmed: a blip, search on.
         recovery.reject(c)
         return
+    c.crossings += 1
     if c.mode == recovery.RECOVERING:
         recovery.on_probation(c, t_s + p.recovery_confirm_s, crossing_t_s)
         tangent.forget(c)
@@ -118,7 +126,7 @@ def _on_crossing(p, c, rows, t_s):
 
 
 @njit(cache=True)
-def _turn_command(p, c, rows):
+def _turn_command(p, c, rows, t_s):
     """What to steer, within the car's limits.
 
     After a crossing (improved law): eq. 2's turn, executed as fast as the car allows, then
@@ -145,7 +153,7 @@ def _turn_command(p, c, rows):
         if not (same_way and abs(c.step_left_rad) <= braking):
             desired = base + extra
     if c.mode == recovery.RECOVERING:
-        desired = recovery.turn_rate(p, c)
+        desired = recovery.turn_rate(p, c, t_s)
     limit = p.max_turn_rate_rad_s
     desired = min(max(desired, -limit), limit)
     slew = p.turn_slew_rad_s2 * dt
@@ -169,6 +177,7 @@ def camera_update(states, capture_t_s, x_m, y_m, heading_rad):
         c.camera_x_m = x_m[i]
         c.camera_y_m = y_m[i]
         c.camera_heading_rad = heading_rad[i]
+        c.camera_t_s = capture_t_s
         if capture_t_s >= c.fix_t_s:
             c.boundary_x_m = x_m[i]
             c.boundary_y_m = y_m[i]

@@ -1,0 +1,53 @@
+"""The agent core refuses malformed calls and parameters, and notices a dead sensor."""
+
+import numpy as np
+import pytest
+
+from vehicle_agent.agent import AgentCore
+from vehicle_agent.params import AgentParams
+
+
+def test_camera_poses_must_match_the_cars():
+    agent = AgentCore(AgentParams(), 3)
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        agent.on_camera(0.0, [0.1], [0.2], [0.3])
+
+
+def test_samples_must_match_the_cars():
+    agent = AgentCore(AgentParams(), 2)
+    with pytest.raises(ValueError, match="expected 2 samples"):
+        agent.on_sample(0.0, [500.0])
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("controller", "bangbang", "controller"),
+        ("decision", "thresh", "decision"),
+        ("gain", 0.0, "gain"),
+        ("gain", 1.5, "gain"),
+        ("control_hz", -2.0, "control_hz"),
+        ("speed_mps", float("nan"), "speed_mps"),
+    ],
+)
+def test_bad_parameters_are_refused(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        AgentParams(**{field: value})
+
+
+def test_a_detection_delay_longer_than_the_path_history_is_refused():
+    with pytest.raises(ValueError, match="detection delay"):
+        AgentCore(AgentParams(detection_delay_samples=40.0), 1)
+
+
+def test_a_car_whose_sensor_fails_is_declared_lost():
+    p = AgentParams()
+    agent = AgentCore(p, 1)
+    agent.on_sample(0.0, [500.0])
+    t = 0.0
+    while t < p.lost_after + 1.0:
+        t += p.sample_period_s
+        out = agent.on_sample(t, [np.nan])
+        assert not out.valid[0]
+    assert agent.counters.lost_events[0] == 1
+    assert agent.counters.samples_rejected[0] > 0
