@@ -69,7 +69,7 @@ def car_metrics(
     explained = match_crossings(
         np.asarray(side), crossed, truth, max(1, round(MATCH_WINDOW_S / dt_s))
     )
-    on_tape = (signed >= -surface.black_width_m) & (signed < surface.teal_width_m)
+    on_tape = surface.on_tape(signed)
     return {
         "rms_cross_track_m": float(np.sqrt(np.mean(signed**2))),
         "max_cross_track_m": float(np.max(np.abs(signed))),

@@ -71,8 +71,12 @@ class TapeSurface:
         """GREY, BLACK or TEAL (int64, shape (...)) under points xy_m (..., 2) [m]."""
         s = self.signed_distance_m(xy_m)
         teal = (s >= 0.0) & (s < self.teal_width_m)
-        black = (s < 0.0) & (s >= -self.black_width_m)
-        return np.where(teal, TEAL, np.where(black, BLACK, GREY)).astype(np.int64)
+        return np.where(teal, TEAL, np.where(self.on_tape(s), BLACK, GREY)).astype(np.int64)
+
+    def on_tape(self, signed_distance_m) -> np.ndarray:
+        """True where a signed distance from the edge [m] lies over either strip."""
+        s = np.asarray(signed_distance_m)
+        return (s >= -self.black_width_m) & (s < self.teal_width_m)
 
 
 class _NearestSegmentGrid:

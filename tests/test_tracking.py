@@ -148,7 +148,7 @@ def test_a_car_off_the_tape_is_brought_back(runs, empty_scenario, start):
     rows, times = [], []
     for seed, r in zip(RECOVERY_SEEDS, results, strict=True):
         signed, _ = surface.locate(np.stack([r["x"], r["y"]], axis=-1))
-        on_tape = (signed >= -surface.black_width_m) & (signed < surface.teal_width_m)
+        on_tape = surface.on_tape(signed)
         window = int(round(TRACKING_WINDOW_S / (r["t"][1] - r["t"][0])))
         on_share = np.convolve(on_tape, np.ones(window) / window, mode="valid")
         crossings = np.convolve(r["crossed"].astype(float), np.ones(window), mode="valid")
