@@ -2,13 +2,13 @@
 
 import numpy as np
 
-from base_station.camera import CameraParams
+from base_station.camera import Camera, CameraParams
 from deploy.scenario import Scenario, convoy_order
 from sim_world import boundary as shapes
 from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
-from sim_world.world import CarSetup, SensorParams
+from sim_world.world import CarSetup, SensorParams, World
 from vehicle_agent.params import AgentParams
 
 
@@ -134,3 +134,25 @@ def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
         adc_gain=np.array([c.adc_gain for c in scenario.cars]),
         adc_offset=np.array([c.adc_offset for c in scenario.cars]),
     )
+
+
+def build_world(scenario: Scenario) -> World:
+    """The simulated testbed of a scenario (not yet reset)."""
+    surface = build_surface(scenario)
+    return World(
+        surface,
+        build_cars(scenario, surface.curve),
+        build_sensor(scenario),
+        build_physics(scenario),
+        scenario.seed,
+    )
+
+
+def build_camera_model(scenario: Scenario, car_ids) -> Camera:
+    """The overhead camera of a scenario, seeing the cars `car_ids`."""
+    return Camera(build_camera(scenario), car_ids, scenario.seed)
+
+
+def n_steps(scenario: Scenario) -> int:
+    """World steps of a run: one per sensor sample over `duration_s`, at least one."""
+    return max(1, round(scenario.duration_s * scenario.sensor.rate_hz))

@@ -8,13 +8,17 @@ usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to 
 from __future__ import annotations
 
 import argparse
+import importlib
+import json
 import logging
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from deploy.scenario import ScenarioError, load_scenario
+from deploy import part_cli
+from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
+from deploy.scenario import ScenarioError
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -35,48 +39,48 @@ def _fail(message: str) -> None:
 
 
 def _configure_run(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file")
+    add_scenario_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="output folder (default: runs/<name>)")
-    parser.add_argument("--clock", choices=("lockstep", "realtime"), help="override the clock")
     parser.add_argument(
         "--in-process", action="store_true", help="run every part in this one process"
     )
-    parser.add_argument("--seed", type=int, metavar="N", help="override the seed")
-    parser.add_argument("--duration", type=float, metavar="S", help="override duration_s")
+    add_fleet_argument(parser)
     parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override one scenario key (TOML value; repeatable), e.g. agent.gain=0.5",
+        "--tick-timeout",
+        type=float,
+        metavar="S",
+        help="lockstep: longest wait for a tick's answers before it proceeds [s wall] (default 1)",
     )
-    parser.add_argument("--cars", type=int, metavar="N", help="run with N cars")
+    parser.add_argument(
+        "--zenoh-port",
+        type=int,
+        metavar="PORT",
+        help="loopback port of the fleet's router (default: a free one)",
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
     try:
-        scenario = load_scenario(
-            args.scenario,
-            args.set,
-            seed=args.seed,
-            duration_s=args.duration,
-            clock=args.clock,
-            cars=args.cars,
-        )
+        scenario = scenario_from_args(args)
     except ScenarioError as exc:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
 
-    if not args.in_process:
-        _fail("separate-process runs are not available yet; use --in-process")
-        return EXIT_USAGE
+    if args.in_process:
+        from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
 
-    from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
+        metrics = run_in_process(scenario, out_dir)
+        print(format_summary(metrics, out_dir))
+        return EXIT_OK
 
-    metrics = run_in_process(scenario, out_dir)
-    print(format_summary(metrics, out_dir))
-    return EXIT_OK
+    from deploy.launcher import run_fleet
+
+    code = run_fleet(scenario, args, out_dir)
+    metrics_path = out_dir / "metrics.json"
+    if metrics_path.exists():
+        print(format_summary(json.loads(metrics_path.read_text()), out_dir))
+    return code
 
 
 def format_summary(metrics: Mapping[str, Any], out_dir: Path) -> str:
@@ -160,6 +164,18 @@ def _router(args: argparse.Namespace) -> int:
     return run(args)
 
 
+# ------------------------------------------------------------------------------------ parts
+
+
+def _part(module: str) -> Callable[[argparse.Namespace], int]:
+    """The handler of a fleet part: its module's ``run(args)``, imported only when used."""
+
+    def handler(args: argparse.Namespace) -> int:
+        return importlib.import_module(module).run(args)
+
+    return handler
+
+
 # -------------------------------------------------------------------------------------- main
 
 SUBCOMMANDS: dict[str, Subcommand] = {
@@ -169,6 +185,22 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     ),
     "router": Subcommand(
         "run the fleet's Zenoh router (loopback by default)", _configure_router, _router
+    ),
+    "sim": Subcommand(
+        "run the simulated testbed (world) of a fleet",
+        part_cli.configure_sim,
+        _part("sim_world.process"),
+    ),
+    "station": Subcommand(
+        "run the base station (overhead camera) of a fleet",
+        part_cli.configure_station,
+        _part("base_station.process"),
+    ),
+    "agent": Subcommand(
+        "run one car's agent", part_cli.configure_agent, _part("vehicle_agent.process")
+    ),
+    "status": Subcommand(
+        "list the live parts of a fleet", part_cli.configure_status, _part("deploy.status")
     ),
 }
 

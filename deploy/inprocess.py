@@ -10,12 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from base_station.camera import Camera
 from deploy import build
 from deploy.outputs import fleet_metrics, manifest, write_json
 from deploy.scenario import Scenario
 from deploy.trajectory import TrajectoryLog
-from sim_world.world import World
 from vehicle_agent.agent import AgentCore
 
 
@@ -24,25 +22,25 @@ class InProcessRun:
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
-        self.surface = build.build_surface(scenario)
-        self.sensor = build.build_sensor(scenario)
-        self.cars = build.build_cars(scenario, self.surface.curve)
+        self.world = build.build_world(scenario)
+        self.surface = self.world.surface
+        self.sensor = self.world.sensor
+        self.cars = self.world.cars
         self.agent_params = build.build_agent(scenario)
-        self.world = World(
-            self.surface, self.cars, self.sensor, build.build_physics(scenario), scenario.seed
-        )
-        self.camera = Camera(build.build_camera(scenario), self.cars.car_ids, scenario.seed)
+        self.camera = build.build_camera_model(scenario, self.cars.car_ids)
         self.agent = AgentCore(self.agent_params, len(self.cars.car_ids))
-        self.n_steps = max(1, round(scenario.duration_s * self.sensor.rate_hz))
+        self.n_steps = build.n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
 
     def step(self):
         obs = self.obs
         s = self.world.state
-        self.camera.capture(obs.t_s, s.x_m, s.y_m, s.heading_rad)
+        # Frames due now first, then this step's capture: a frame reaches the agents one step
+        # after its capture at the earliest, as it does across processes (base_station.process).
         for frame in self.camera.due(obs.t_s):
             self.agent.on_camera(frame.capture_t_s, frame.x_m, frame.y_m, frame.heading_rad)
+        self.camera.capture(obs.t_s, s.x_m, s.y_m, s.heading_rad)
         out = self.agent.on_sample(obs.t_s, obs.z_raw)
         self.log.add(
             obs.t_s,

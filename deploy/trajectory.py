@@ -42,6 +42,12 @@ class TrajectoryLog:
             self.crossed[k] = crossed
         self.n_steps += 1
 
+    def set_car(self, step: int, car_index: int, crossed: bool, **values):
+        """Fill one car's values of an added step (the agent's columns, arriving later)."""
+        for name, value in values.items():
+            self.columns[name][step, car_index] = value
+        self.crossed[step, car_index] = crossed
+
     def column(self, name: str) -> np.ndarray:
         return self.columns[name][: self.n_steps]
 

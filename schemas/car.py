@@ -92,6 +92,9 @@ class Telemetry(Message):
         description="lower CUSUM L ≤ 0 (eq. 4) [ADC counts]"
     )
     side: Side = Field(description="declared side: +1 teal (inside), −1 black, 0 undecided [-]")
+    crossed: bool = Field(
+        default=False, description="the declared side flipped at this sample (a crossing) [-]"
+    )
     mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
     turn_rate_cmd_rad_s: float = Field(
         description="commanded yaw rate, positive counter-clockwise [rad/s; body frame]"

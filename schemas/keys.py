@@ -7,11 +7,11 @@ Per car, published by the car's agent except ``sensor`` (world or radio bridge):
     tidemark/<fleet>/car/<id>/peer        PeerState
     tidemark/<fleet>/car/<id>/telemetry   Telemetry
     tidemark/<fleet>/car/<id>/crossing    CrossingEvent
-    tidemark/<fleet>/car/<id>/tick_done   TickDone
 
 Fleet-wide::
 
     tidemark/<fleet>/camera/frame         CameraFrame   (base station)
+    tidemark/<fleet>/camera/tick_done     TickDone      (base station, lockstep clock)
     tidemark/<fleet>/truth/poses          TruthPoses    (simulator only)
     tidemark/<fleet>/clock                ClockTick     (world, lockstep clock)
     tidemark/<fleet>/estop                EStop         (anyone)
@@ -42,8 +42,7 @@ CMD = "cmd"
 PEER = "peer"
 TELEMETRY = "telemetry"
 CROSSING = "crossing"
-TICK_DONE = "tick_done"
-CAR_TOPICS = (SENSOR, CMD, PEER, TELEMETRY, CROSSING, TICK_DONE)
+CAR_TOPICS = (SENSOR, CMD, PEER, TELEMETRY, CROSSING)
 """The last chunk of a per-car key ``tidemark/<fleet>/car/<id>/<topic>``."""
 
 ALIVE_ROLES = ("car", "station", "world", "bridge")
@@ -51,6 +50,7 @@ ALIVE_ROLES = ("car", "station", "world", "bridge")
 
 CAR_TEMPLATE = ROOT + "/{fleet}/car/{car_id}/{topic}"
 CAMERA_FRAME_TEMPLATE = ROOT + "/{fleet}/camera/frame"
+TICK_DONE_TEMPLATE = ROOT + "/{fleet}/camera/tick_done"
 TRUTH_POSES_TEMPLATE = ROOT + "/{fleet}/truth/poses"
 CLOCK_TEMPLATE = ROOT + "/{fleet}/clock"
 ESTOP_TEMPLATE = ROOT + "/{fleet}/estop"
@@ -135,9 +135,9 @@ def car_crossing(fleet: str, car_id: int) -> str:
     return _car(fleet, car_id, CROSSING, "keys.car_crossing")
 
 
-def tick_done(fleet: str, car_id: int) -> str:
-    """``tidemark/<fleet>/car/<id>/tick_done``: the car's `TickDone` answers to the clock."""
-    return _car(fleet, car_id, TICK_DONE, "keys.tick_done")
+def tick_done(fleet: str) -> str:
+    """``tidemark/<fleet>/camera/tick_done``: the base station's `TickDone` answers to the clock."""
+    return TICK_DONE_TEMPLATE.format(fleet=check_fleet(fleet, "keys.tick_done"))
 
 
 def camera_frame(fleet: str) -> str:

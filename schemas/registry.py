@@ -24,7 +24,7 @@ _KEYS: dict[type[Message], str] = {
     CameraFrame: keys.CAMERA_FRAME_TEMPLATE,
     TruthPoses: keys.TRUTH_POSES_TEMPLATE,
     ClockTick: keys.CLOCK_TEMPLATE,
-    TickDone: keys.CAR_TEMPLATE.replace("{topic}", keys.TICK_DONE),
+    TickDone: keys.TICK_DONE_TEMPLATE,
     EStop: keys.ESTOP_TEMPLATE,
 }
 

@@ -448,11 +448,6 @@ def test_cli_reports_bad_override(write, capsys):
     assert str(path) in err and "agent.speed" in err
 
 
-def test_cli_separate_processes_not_yet(write, capsys):
-    assert main(["run", str(write(""))]) == 2
-    assert "use --in-process" in capsys.readouterr().err
-
-
 def test_cli_usage_errors(capsys):
     assert main([]) == 2
     assert main(["run"]) == 2

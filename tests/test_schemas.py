@@ -146,9 +146,14 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         cars=st.lists(car_truths, max_size=8, unique_by=lambda car: car.car_id),
     ),
     ClockTick: st.builds(
-        ClockTick, sim_time_s=times, seq=counts, tick=counts, dt_s=finite(1e-6, 10.0)
+        ClockTick,
+        sim_time_s=times,
+        seq=counts,
+        tick=counts,
+        dt_s=finite(1e-6, 10.0),
+        camera_frames=st.none() | counts,
     ),
-    TickDone: st.builds(TickDone, sim_time_s=times, seq=counts, car_id=ids, tick=counts),
+    TickDone: st.builds(TickDone, sim_time_s=times, seq=counts, tick=counts, camera_frames=counts),
     EStop: st.builds(
         EStop,
         sim_time_s=times,
@@ -339,7 +344,7 @@ def test_rejects_an_unknown_type_name(name, match):
 
 
 def test_rejects_a_type_the_key_does_not_carry():
-    done = encode(TickDone(sim_time_s=1.0, seq=0, car_id=1, tick=4))
+    done = encode(TickDone(sim_time_s=1.0, seq=0, tick=4, camera_frames=2))
     with pytest.raises(SchemaError, match=r"t: unexpected message type 'TickDone' .*'Command'"):
         decode(done, Command, context="tidemark/f/car/1/cmd")
     assert decode(done, TickDone).tick == 4
@@ -349,7 +354,7 @@ def test_rejects_fields_of_another_type_under_a_type_name():
     raw = {"v": SCHEMA_VERSION, "t": "TickDone", "d": command().model_dump(mode="json")}
     with pytest.raises(
         SchemaError,
-        match=r"TickDone\.tick: missing field \(and 3 more: TickDone\.turn_rate_rad_s, ",
+        match=r"TickDone\.tick: missing field \(and 5 more: TickDone\.camera_frames, ",
     ):
         decode(payload(raw), TickDone)
 
@@ -448,7 +453,7 @@ def test_rejects_an_extra_field():
         (ClockTick, {"dt_s": 0.0}, r"ClockTick\.dt_s: .*greater than 0"),
         (EStop, {"source": "a b"}, r"EStop\.source: .*pattern"),
         (EStop, {"reason": "x" * 257}, r"EStop\.reason: .*at most 256 characters"),
-        (TickDone, {"car_id": MAX_CAR_ID + 1}, r"TickDone\.car_id: .*less than or equal to"),
+        (TickDone, {"camera_frames": -1}, r"TickDone\.camera_frames: .*greater than or equal"),
         (TickDone, {"tick": MAX_COUNT + 1}, r"TickDone\.tick: .*less than or equal to"),
     ],
 )
@@ -625,7 +630,7 @@ def _example(model: type[Message]) -> Message:
         CameraFrame: CameraFrame(**common, frame_index=60, capture_time_s=1.97, poses=[]),
         TruthPoses: TruthPoses(**common, cars=[]),
         ClockTick: ClockTick(**common, tick=100, dt_s=0.02),
-        TickDone: TickDone(**common, car_id=1, tick=100),
+        TickDone: TickDone(**common, tick=100, camera_frames=60),
         EStop: EStop(**common, source="operator", reason="test", engaged=True),
     }
     return examples[model]
@@ -642,7 +647,7 @@ def _example(model: type[Message]) -> Message:
         (keys.car_peer("demo", 3), "tidemark/demo/car/3/peer"),
         (keys.car_telemetry("fleet-A_1", 12), "tidemark/fleet-A_1/car/12/telemetry"),
         (keys.car_crossing("demo", 4), "tidemark/demo/car/4/crossing"),
-        (keys.tick_done("demo", 5), "tidemark/demo/car/5/tick_done"),
+        (keys.tick_done("demo"), "tidemark/demo/camera/tick_done"),
         (keys.camera_frame("demo"), "tidemark/demo/camera/frame"),
         (keys.truth_poses("demo"), "tidemark/demo/truth/poses"),
         (keys.clock("demo"), "tidemark/demo/clock"),
@@ -652,7 +657,6 @@ def _example(model: type[Message]) -> Message:
         (keys.alive("demo", "world"), "tidemark/demo/alive/world"),
         (keys.alive("demo", "bridge"), "tidemark/demo/alive/bridge"),
         (keys.all_cars("demo", "peer"), "tidemark/demo/car/*/peer"),
-        (keys.all_cars("demo", "tick_done"), "tidemark/demo/car/*/tick_done"),
         (keys.car_all("demo", 3), "tidemark/demo/car/3/*"),
         (keys.all_alive("demo"), "tidemark/demo/alive/**"),
         (keys.all_alive_cars("demo"), "tidemark/demo/alive/car/*"),
@@ -675,7 +679,7 @@ def test_key_templates_match_the_builders():
         "CameraFrame": keys.camera_frame("demo"),
         "TruthPoses": keys.truth_poses("demo"),
         "ClockTick": keys.clock("demo"),
-        "TickDone": keys.tick_done("demo", 4),
+        "TickDone": keys.tick_done("demo"),
         "EStop": keys.estop("demo"),
     }
     assert set(KEY_TEMPLATES) == set(MESSAGE_TYPES) == set(built)
@@ -689,7 +693,6 @@ CAR_BUILDERS = {
     "peer": keys.car_peer,
     "telemetry": keys.car_telemetry,
     "crossing": keys.car_crossing,
-    "tick_done": keys.tick_done,
 }
 
 

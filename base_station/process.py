@@ -1,0 +1,123 @@
+"""``tidemark station``: the overhead camera as a fleet process (DESIGN §1).
+
+A thin shell over `base_station.camera.Camera`. Its pose source is the simulator's
+``truth/poses``: at each world step the camera captures (at 30 Hz, with noise and missed tags) and
+the frames whose latency has passed go out on ``camera/frame`` with every seen car's pose.
+
+Under the lockstep clock the station answers world step k with the frames due by step k+1 and
+then a `TickDone` saying how many frames it has published; the world passes that count on in the
+next `ClockTick`, and every agent applies exactly those frames before that tick's samples. This
+is the in-process order (frames due, then the step's capture) spread over processes, and it makes
+the run the same whatever order messages arrive in. Under the realtime clock a frame goes out as
+soon as it is due.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import time
+
+from base_station.camera import CameraFrame as CameraModelFrame
+from deploy import build
+from deploy.part_args import fleet_name, scenario_from_args
+from deploy.zenoh_config import config_from_args
+from schemas import CameraFrame, CarPose, TickDone, TruthPoses, keys
+from tidemark.bus import FleetBus
+from tidemark.parts import EXIT_OK, PartReport, run_part
+from tidemark.stop_signals import stop_requested
+
+log = logging.getLogger(__name__)
+POLL_S = 0.1
+
+
+class StationProcess:
+    def __init__(self, scenario, bus: FleetBus, fleet: str):
+        self.bus = bus
+        self.lockstep = scenario.clock == "lockstep"
+        self.dt_s = 1.0 / scenario.sensor.rate_hz
+        car_ids = [c.id for c in scenario.cars]
+        self.car_ids = car_ids
+        self.camera = build.build_camera_model(scenario, car_ids)
+        self.frame_out = bus.sender(keys.camera_frame(fleet))
+        self.done_out = bus.sender(keys.tick_done(fleet))
+        self.frames_published = 0
+        self.last_truth_seq = -1
+        bus.subscribe(keys.truth_poses(fleet), "truth")
+        bus.declare_alive(keys.alive(fleet, "station"))
+
+    def on_truth(self, truth: TruthPoses) -> None:
+        if truth.seq <= self.last_truth_seq:
+            self.bus.health.drop("truth older than the last")
+            return
+        self.last_truth_seq = truth.seq
+        by_car = {c.car_id: c for c in truth.cars}
+        if set(by_car) != set(self.car_ids):
+            self.bus.health.drop("truth of other cars than the scenario's")
+            return
+        poses = [by_car[c] for c in self.car_ids]
+        t_s = truth.sim_time_s
+        self.camera.capture(
+            t_s, [p.x_m for p in poses], [p.y_m for p in poses], [p.heading_rad for p in poses]
+        )
+        tick = round(t_s / self.dt_s)
+        # Lockstep: the frames due by the next step, which the agents apply before it.
+        due_by = (tick + 1) * self.dt_s if self.lockstep else t_s
+        for frame in self.camera.due(due_by):
+            self._publish(frame, due_by)
+        if self.lockstep:
+            self.done_out.put(
+                TickDone(
+                    sim_time_s=t_s,
+                    seq=self.done_out.next_seq(),
+                    tick=tick,
+                    camera_frames=self.frames_published,
+                )
+            )
+
+    def _publish(self, frame: CameraModelFrame, sim_time_s: float) -> None:
+        poses = [
+            CarPose(
+                car_id=int(c),
+                x_m=float(frame.x_m[i]),
+                y_m=float(frame.y_m[i]),
+                heading_rad=float(frame.heading_rad[i]),
+            )
+            for i, c in enumerate(frame.car_ids)
+            if frame.seen[i] and math.isfinite(frame.x_m[i])
+        ]
+        self.frame_out.put(
+            CameraFrame(
+                sim_time_s=sim_time_s,
+                seq=self.frame_out.next_seq(),
+                frame_index=frame.frame_index,
+                capture_time_s=frame.capture_t_s,
+                poses=poses,
+            )
+        )
+        self.frames_published = frame.frame_index + 1
+
+    def handle(self, arrival) -> None:
+        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        truth = self.bus.decode(arrival, TruthPoses)
+        if truth is not None:
+            self.on_truth(truth)
+
+    def serve(self) -> None:
+        self.bus.dispatch_to(self.handle)
+        while not stop_requested():
+            time.sleep(POLL_S)
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_part(args, "station", _serve, config_from_args)
+
+
+def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
+    scenario = scenario_from_args(args)
+    station = StationProcess(scenario, bus, fleet_name(args, scenario))
+    report.extra = lambda: {"frames_published": station.frames_published}
+    print("tidemark station: publishing camera frames", flush=True)
+    station.serve()
+    return EXIT_OK

@@ -1,0 +1,263 @@
+"""``tidemark run SCENARIO.toml``: the fleet as separate OS processes (DESIGN §1, §5).
+
+The launcher starts a Zenoh router on a free loopback port, then the base station, one agent per
+car and the world, each with `subprocess` in its own process group (never a fork once Zenoh is
+open: the launcher itself never opens Zenoh). It supervises them until the world has run the
+scenario, then stops every child — SIGTERM, a grace period, SIGKILL of its process group — and
+writes ``manifest.json`` (every child's PID and exit code) and ``metrics.json`` (the world's
+metrics plus every part's health counters). Ctrl-C or SIGTERM stops the whole fleet the same way.
+
+Each child writes its output to ``logs/<part>.log`` and its report to ``parts/<part>.json`` in
+the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from contextlib import suppress
+from dataclasses import dataclass
+from pathlib import Path
+
+from deploy.outputs import manifest, write_json
+from deploy.part_args import fleet_name, forwarded
+from deploy.scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+ROUTER_START_S = 20.0
+"""Longest wait for the router to accept connections [s]."""
+GRACE_S = 5.0
+"""Time a child has to exit after SIGTERM before its process group is killed [s]."""
+POLL_S = 0.05
+
+
+@dataclass
+class Child:
+    """One process the launcher started."""
+
+    name: str
+    role: str
+    command: list[str]
+    proc: subprocess.Popen
+    car_id: int | None = None
+    killed: bool = False
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+
+def free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _accepts(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.settimeout(0.2)
+        return sock.connect_ex(("127.0.0.1", port)) == 0
+
+
+class Fleet:
+    """The children of one run, started and stopped together."""
+
+    def __init__(self, out_dir: Path):
+        self.out_dir = out_dir
+        self.children: list[Child] = []
+        (out_dir / "logs").mkdir(parents=True, exist_ok=True)
+        (out_dir / "parts").mkdir(parents=True, exist_ok=True)
+
+    def start(self, name: str, role: str, args: list[str], car_id: int | None = None) -> Child:
+        command = [sys.executable, "-m", "deploy.cli", *args]
+        if role != "router":
+            command += ["--report", str(self.out_dir / "parts" / f"{name}.json")]
+        with open(self.out_dir / "logs" / f"{name}.log", "w") as log_file:
+            proc = subprocess.Popen(
+                command,
+                stdin=subprocess.DEVNULL,
+                stdout=log_file,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its own process group, out of reach of the tty's ^C
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+        child = Child(name, role, command, proc, car_id)
+        self.children.append(child)
+        log.info("started %s (pid %d)", name, proc.pid)
+        return child
+
+    def stop(self, children: list[Child] | None = None, grace_s: float = GRACE_S) -> None:
+        """SIGTERM each running child, wait up to `grace_s`, then SIGKILL their groups."""
+        children = self.children if children is None else children
+        for child in children:
+            if child.proc.poll() is None:
+                with suppress(ProcessLookupError):
+                    child.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for child in children:
+            with suppress(subprocess.TimeoutExpired):
+                child.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        for child in children:
+            if child.proc.poll() is None:
+                child.killed = True
+                log.warning(
+                    "%s (pid %d) did not stop within %.1f s: killed", child.name, child.pid, grace_s
+                )
+            # The group also holds anything the child started; empty groups raise.
+            with suppress(ProcessLookupError, PermissionError):
+                os.killpg(child.pid, signal.SIGKILL)
+            with suppress(subprocess.TimeoutExpired):
+                child.proc.wait(timeout=grace_s)
+
+    def records(self) -> list[dict]:
+        return [
+            {
+                "name": c.name,
+                "role": c.role,
+                "car_id": c.car_id,
+                "pid": c.pid,
+                "exit_code": c.proc.returncode,
+                "killed_after_grace": c.killed,
+                "command": c.command,
+            }
+            for c in self.children
+        ]
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM to the launcher: stop the fleet (a second signal is ignored)."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self._previous = {}
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signal = signum
+
+    def restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+
+def warm_compiled_code(scenario: Scenario) -> None:
+    """Compile (or load from numba's cache) the world and agent kernels once, here, so the
+    children do not all compile them at the same time on a fresh checkout."""
+    from deploy.inprocess import InProcessRun
+
+    InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
+
+
+def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> int:
+    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    warm_compiled_code(scenario)
+    fleet_id = fleet_name(args, scenario)
+    port = getattr(args, "zenoh_port", None) or free_loopback_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    part_args = [*forwarded(args), "--fleet", fleet_id, "--connect", endpoint]
+    fleet = Fleet(out_dir)
+    stop = _StopRequest()
+    outcome = "failed"
+    try:
+        router = fleet.start("router", "router", ["router", "--listen", endpoint])
+        deadline = time.monotonic() + ROUTER_START_S
+        while not _accepts(port):
+            if router.proc.poll() is not None or time.monotonic() > deadline or stop.signal:
+                raise RuntimeError(f"the router did not start on {endpoint}; see logs/router.log")
+            time.sleep(POLL_S)
+        fleet.start("station", "station", ["station", *part_args])
+        for car in scenario.cars:
+            fleet.start(
+                f"agent-{car.id}",
+                "agent",
+                ["agent", "--car", str(car.id), *part_args],
+                car_id=car.id,
+            )
+        sim_args = ["sim", *part_args, "--out", str(out_dir)]
+        if getattr(args, "tick_timeout", None) is not None:
+            sim_args += ["--tick-timeout", str(args.tick_timeout)]
+        world = fleet.start("world", "world", sim_args)
+        outcome = _supervise(fleet, world, router, stop)
+    except RuntimeError as exc:
+        print(f"tidemark: {exc}", file=sys.stderr)
+    finally:
+        others = [c for c in fleet.children if c.role != "router"]
+        fleet.stop(others)
+        fleet.stop([c for c in fleet.children if c.role == "router"])
+        stop.restore()
+
+    reports = _read_reports(out_dir / "parts")
+    metrics_path = out_dir / "metrics.json"
+    if metrics_path.exists():
+        metrics = json.loads(metrics_path.read_text())
+        add_part_health(metrics, reports)
+        write_json(metrics_path, metrics)
+    extra = {
+        "mode": "processes",
+        "clock": scenario.clock,
+        "fleet": fleet_id,
+        "router_endpoint": endpoint,
+        "outcome": outcome,
+        "wall_time_s": time.time() - started,
+    }
+    write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
+    return 0 if outcome == "finished" and metrics_path.exists() else 1
+
+
+def _supervise(fleet: Fleet, world: Child, router: Child, stop: _StopRequest) -> str:
+    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'."""
+    reported: set[str] = set()
+    while True:
+        if stop.signal is not None:
+            print(
+                f"tidemark: {signal.Signals(stop.signal).name}: stopping the fleet", file=sys.stderr
+            )
+            return "stopped"
+        code = world.proc.poll()
+        if code is not None:
+            return "finished" if code == 0 else "failed"
+        if router.proc.poll() is not None:
+            print("tidemark: the router exited; stopping the fleet", file=sys.stderr)
+            return "failed"
+        for child in fleet.children:
+            if child.name not in reported and child.proc.poll() is not None:
+                reported.add(child.name)
+                print(
+                    f"tidemark: {child.name} (pid {child.pid}) exited with "
+                    f"{child.proc.returncode}; the fleet goes on",
+                    file=sys.stderr,
+                )
+        time.sleep(POLL_S)
+
+
+def _read_reports(parts_dir: Path) -> dict[str, dict]:
+    reports = {}
+    for path in sorted(parts_dir.glob("*.json")):
+        with suppress(OSError, json.JSONDecodeError):
+            reports[path.stem] = json.loads(path.read_text())
+    return reports
+
+
+def add_part_health(metrics: dict, reports: dict[str, dict]) -> None:
+    """Every part's health under ``metrics["processes"]``, the fleet's totals in ``fleet``."""
+    metrics["processes"] = {
+        name: {"pid": r.get("pid"), "exit_code": r.get("exit_code"), **r.get("health", {})}
+        | {k: v for k, v in r.items() if k.startswith("latency_")}
+        for name, r in reports.items()
+    }
+    fleet = metrics.setdefault("fleet", {})
+    health = [r.get("health", {}) for r in reports.values()]
+    fleet["messages_invalid"] = sum(h.get("messages_invalid", 0) for h in health)
+    fleet["messages_dropped"] = sum(h.get("messages_dropped", 0) for h in health)
+    fleet["messages_received"] = sum(h.get("messages_received", 0) for h in health)

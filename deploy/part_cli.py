@@ -1,0 +1,72 @@
+"""The command lines of the fleet's parts (``tidemark sim|station|agent``).
+
+Kept apart from the parts themselves so that building the ``tidemark`` parser imports none of
+the simulator, the agent core or their compiled kernels.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from deploy.part_args import add_fleet_argument, add_scenario_arguments
+from deploy.zenoh_config import add_zenoh_arguments
+
+TICK_TIMEOUT_S = 1.0
+"""Default lockstep wait for a tick's answers [s wall]."""
+STARTUP_TIMEOUT_S = 60.0
+"""Default wait for every scenario car's agent and the station before the first tick [s wall]."""
+
+
+def add_report_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--report", metavar="FILE", help="write this part's report (JSON) here when it ends"
+    )
+
+
+def configure_sim(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_fleet_argument(parser)
+    add_report_argument(parser)
+    parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    parser.add_argument(
+        "--tick-timeout",
+        type=float,
+        default=TICK_TIMEOUT_S,
+        metavar="S",
+        help=f"lockstep: longest wait for a tick's answers [s wall] (default {TICK_TIMEOUT_S:g})",
+    )
+    parser.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=STARTUP_TIMEOUT_S,
+        metavar="S",
+        help="longest wait for the scenario's agents and the station before the first tick "
+        f"[s wall] (default {STARTUP_TIMEOUT_S:g})",
+    )
+    add_zenoh_arguments(parser)
+
+
+def configure_station(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_fleet_argument(parser)
+    add_report_argument(parser)
+    add_zenoh_arguments(parser)
+
+
+def configure_agent(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--car", type=int, required=True, metavar="ID", help="the car's id")
+    configure_station(parser)
+
+
+def configure_status(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fleet", required=True, metavar="NAME", help="the fleet to look at")
+    parser.add_argument(
+        "--listen",
+        type=float,
+        default=1.0,
+        dest="listen_s",
+        metavar="S",
+        help="how long to count messages for the rates [s wall] (default 1)",
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_zenoh_arguments(parser)

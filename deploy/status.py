@@ -1,0 +1,122 @@
+"""``tidemark status --fleet NAME``: the live parts of a fleet, as its router knows them.
+
+The parts are the fleet's liveliness tokens (``tidemark/<fleet>/alive/**``): a part is listed
+while its process lives and gone within milliseconds of its death (its TCP link closes), or
+about a second after it freezes (the lease). For a second (``--listen``) the command also
+counts what each part publishes, for its message rate and the latest sim time it stamped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import msgpack
+import zenoh
+
+from deploy.zenoh_config import ZenohConfigError, config_from_args
+from schemas import keys
+
+WORLD_TOPICS = ("truth", "clock")
+STATION_TOPICS = ("camera",)
+
+
+@dataclass
+class PartStatus:
+    part: str
+    """``car/<id>``, ``station``, ``world`` or ``bridge``."""
+    alive: bool
+    messages_per_s: float = 0.0
+    last_sim_time_s: float | None = None
+
+
+def sender_of(key: str, fleet: str) -> str | None:
+    """Which part publishes on `key`: ``car/<id>`` for a car's own keys, ``world`` for the
+    samples, truth and clock, ``station`` for camera frames."""
+    tail = key.removeprefix(f"{keys.ROOT}/{fleet}/").split("/")
+    if tail[0] == "car" and len(tail) == 3:
+        return "world" if tail[2] == keys.SENSOR else f"car/{tail[1]}"
+    if tail[0] in WORLD_TOPICS:
+        return "world"
+    if tail[0] in STATION_TOPICS:
+        return "station"
+    return None
+
+
+def _sim_time(payload: bytes) -> float | None:
+    try:
+        body = msgpack.unpackb(payload).get("d", {})
+        value = body.get("sim_time_s")
+    except Exception:  # not ours to judge here: status only reads what it can
+        return None
+    return float(value) if isinstance(value, int | float) else None
+
+
+def fleet_status(session: zenoh.Session, fleet: str, listen_s: float) -> list[PartStatus]:
+    prefix = f"{keys.ROOT}/{fleet}/alive/"
+    alive = set()
+    for reply in session.liveliness().get(keys.all_alive(fleet), timeout=2.0):
+        if reply.ok is not None:
+            alive.add(str(reply.ok.key_expr).removeprefix(prefix))
+    counts: Counter[str] = Counter()
+    last_t: dict[str, float] = {}
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        part = sender_of(str(sample.key_expr), fleet)
+        if part is None:
+            return
+        counts[part] += 1
+        t = _sim_time(sample.payload.to_bytes())
+        if t is not None:
+            last_t[part] = max(t, last_t.get(part, t))
+
+    if listen_s > 0:
+        subscriber = session.declare_subscriber(keys.fleet_all(fleet), on_sample)
+        time.sleep(listen_s)
+        subscriber.undeclare()
+    parts = sorted(alive | set(counts), key=_part_order)
+    return [
+        PartStatus(p, p in alive, counts[p] / listen_s if listen_s > 0 else 0.0, last_t.get(p))
+        for p in parts
+    ]
+
+
+def _part_order(part: str) -> tuple[int, int, str]:
+    if part.startswith("car/"):
+        tail = part.removeprefix("car/")
+        return (1, int(tail) if tail.isdigit() else 0, part)
+    return (0, 0, part)
+
+
+def format_table(fleet: str, parts: list[PartStatus]) -> str:
+    lines = [f"fleet {fleet}: {sum(p.alive for p in parts)} live parts"]
+    lines.append(f"  {'part':<12} {'alive':<6} {'msgs/s':>8} {'sim time [s]':>13}")
+    for p in parts:
+        t = "-" if p.last_sim_time_s is None else f"{p.last_sim_time_s:.2f}"
+        alive = "yes" if p.alive else "no"
+        lines.append(f"  {p.part:<12} {alive:<6} {p.messages_per_s:>8.1f} {t:>13}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        keys.check_fleet(args.fleet, "--fleet")
+        config = config_from_args(args)
+    except (ZenohConfigError, ValueError) as exc:
+        print(f"tidemark: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    try:
+        with zenoh.open(config) as session:
+            parts = fleet_status(session, args.fleet, max(0.0, args.listen_s))
+    except zenoh.ZError as exc:
+        print(f"tidemark: cannot reach the fleet's router: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps([p.__dict__ for p in parts]))
+    else:
+        print(format_table(args.fleet, parts))
+    return 0

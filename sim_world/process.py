@@ -1,0 +1,436 @@
+"""``tidemark sim``: the simulated testbed as a fleet process (DESIGN §1, §3).
+
+A thin shell over `sim_world.world.World`: each world step it publishes the cars' true poses
+(``truth/poses``, for the base station's camera), the clock tick and every car's sensor sample,
+takes the agents' commands, and advances. Under the **lockstep** clock tick k proceeds once every
+live agent has answered it (its `Command` with ``for_tick = k``) and the base station has
+published the camera frames due by tick k+1 (its `TickDone`); a missing answer is a deadline miss
+and the tick proceeds after ``--tick-timeout``. Under the **realtime** clock the world steps on the
+wall clock, with whatever commands have arrived; a car whose command for the previous sample has
+not come by the next step is a deadline miss.
+
+Agents' telemetry fills the agent columns of ``trajectory.csv``; at the end the process writes
+``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from deploy import build
+from deploy.outputs import fleet_metrics, write_json
+from deploy.part_args import fleet_name, scenario_from_args
+from deploy.scenario import Scenario
+from deploy.trajectory import TrajectoryLog
+from deploy.zenoh_config import config_from_args
+from schemas import (
+    CarTruth,
+    ClockTick,
+    Command,
+    EStop,
+    SensorSamples,
+    Telemetry,
+    TickDone,
+    TruthPoses,
+    keys,
+)
+from tidemark.bus import Arrival, FleetBus
+from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
+from tidemark.stop_signals import stop_requested
+
+log = logging.getLogger(__name__)
+
+TELEMETRY_GRACE_S = 2.0
+"""How long the last telemetry may trail the last tick [s wall]."""
+POLL_S = 0.1
+
+
+@dataclass
+class Presence:
+    """Which parts are alive, from their liveliness tokens."""
+
+    cars: set[int] = field(default_factory=set)
+    station: bool = False
+
+    def update(self, arrival: Arrival, fleet: str) -> None:
+        tail = arrival.key.removeprefix(f"{keys.ROOT}/{fleet}/alive/")
+        if tail == "station":
+            self.station = not arrival.deleted
+        elif tail.startswith("car/"):
+            try:
+                car_id = int(tail.removeprefix("car/"))
+            except ValueError:
+                return
+            (self.cars.discard if arrival.deleted else self.cars.add)(car_id)
+
+
+class SimProcess:
+    """The world, its publishers and the bookkeeping of one run."""
+
+    def __init__(self, scenario: Scenario, bus: FleetBus, fleet: str, tick_timeout_s: float):
+        self.scenario = scenario
+        self.bus = bus
+        self.fleet = fleet
+        self.lockstep = scenario.clock == "lockstep"
+        self.tick_timeout_s = tick_timeout_s
+        self.world = build.build_world(scenario)
+        self.car_ids = [int(c) for c in self.world.cars.car_ids]
+        self.index_of = {car_id: i for i, car_id in enumerate(self.car_ids)}
+        n = len(self.car_ids)
+        self.n_steps = build.n_steps(scenario)
+        self.dt_s = self.world.dt_s
+        self.log = TrajectoryLog(self.world.cars.car_ids, self.n_steps)
+        for name in ("z_filt", "u_cusum", "l_cusum", "side", "steer"):
+            self.log.columns[name][:] = np.nan
+        self.telemetry_rows = np.zeros(n, dtype=int)
+        self.last_telemetry: dict[int, Telemetry] = {}
+        self.presence = Presence()
+        self.turn_cmd = np.zeros(n)
+        self.speed_cmd = np.zeros(n)
+        self.cmd_t_s = np.full(n, -np.inf)  # sample time the latest command answers
+        self.fresh = np.zeros(n, bool)
+        self.answered: set[int] = set()  # lockstep: cars that answered the current tick
+        self.tick = -1
+        self.camera_frames: int | None = None
+        self.station_done_tick = -1
+        self.estop = False
+        self.ticking = False
+        self.tick_started = 0.0
+        self.finished = threading.Event()
+        self.station_late = 0
+        self.misses_by_car = np.zeros(n, dtype=int)
+        self.ticks_by_car = np.zeros(n, dtype=int)
+        self.overruns = 0
+
+        self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
+        self.truth_out = bus.sender(keys.truth_poses(fleet))
+        self.clock_out = bus.sender(keys.clock(fleet))
+        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
+        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
+        bus.subscribe(keys.tick_done(fleet), "tick_done")
+        bus.subscribe(keys.estop(fleet), "estop")
+        bus.watch_alive(keys.all_alive(fleet), "alive")
+        bus.declare_alive(keys.alive(fleet, "world"))
+        bus.dispatch_to(self.handle)
+
+    # ------------------------------------------------------------------- messages
+
+    def handle(self, arrival: Arrival) -> None:
+        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        self._handle(arrival)
+        if self.lockstep and self.ticking and self._tick_answered():
+            self._next_tick()
+
+    def _handle(self, arrival: Arrival) -> None:
+        if arrival.kind == "alive":
+            self.presence.update(arrival, self.fleet)
+        elif arrival.kind == "cmd":
+            self._on_command(arrival)
+        elif arrival.kind == "telemetry":
+            self._on_telemetry(arrival)
+        elif arrival.kind == "tick_done":
+            done = self.bus.decode(arrival, TickDone)
+            if done is not None:
+                self.station_done_tick = max(self.station_done_tick, done.tick)
+                self.camera_frames = done.camera_frames
+        elif arrival.kind == "estop":
+            stop = self.bus.decode(arrival, EStop)
+            if stop is not None:
+                self.estop = stop.engaged
+                log.warning(
+                    "e-stop %s by %s: %s",
+                    "engaged" if stop.engaged else "released",
+                    stop.source,
+                    stop.reason,
+                )
+
+    def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
+        """The world's index of the car a message is of; None (counted) if it is not ours."""
+        try:
+            key_car = keys.car_id_from_key(arrival.key)
+        except ValueError:
+            key_car = None
+        if key_car != car_id:
+            self.bus.health.drop("car id differs from the key's")
+            return None
+        index = self.index_of.get(car_id)
+        if index is None:
+            self.bus.health.drop("unknown car")
+        return index
+
+    def _on_command(self, arrival: Arrival) -> None:
+        cmd = self.bus.decode(arrival, Command)
+        if cmd is None:
+            return
+        i = self._car_index(arrival, cmd.car_id)
+        if i is None:
+            return
+        if self.lockstep:
+            if cmd.for_tick != self.tick:
+                self.bus.health.drop("late or early for its tick")
+                return
+            self.answered.add(cmd.car_id)
+        elif cmd.sim_time_s < self.cmd_t_s[i]:
+            self.bus.health.drop("older than the last command")
+            return
+        self.turn_cmd[i] = cmd.turn_rate_rad_s
+        self.speed_cmd[i] = cmd.speed_mps
+        self.cmd_t_s[i] = cmd.sim_time_s
+        self.fresh[i] = True
+
+    def _on_telemetry(self, arrival: Arrival) -> None:
+        tm = self.bus.decode(arrival, Telemetry)
+        if tm is None:
+            return
+        i = self._car_index(arrival, tm.car_id)
+        if i is None:
+            return
+        step = round(tm.sim_time_s / self.dt_s)
+        if not (0 <= step < self.log.n_steps) or abs(step * self.dt_s - tm.sim_time_s) > 1e-9:
+            self.bus.health.drop("telemetry for no step of this run")
+            return
+        self.log.set_car(
+            step,
+            i,
+            tm.crossed,
+            z_filt=tm.z_filt,
+            u_cusum=tm.u_cusum,
+            l_cusum=tm.l_cusum,
+            side=tm.side,
+            steer=tm.turn_rate_cmd_rad_s,
+        )
+        self.telemetry_rows[i] += 1
+        previous = self.last_telemetry.get(tm.car_id)
+        if previous is None or tm.seq > previous.seq:
+            self.last_telemetry[tm.car_id] = tm
+
+    # ---------------------------------------------------------------------- steps
+
+    def publish_step(self, k: int, t_s: float, z_raw: np.ndarray) -> None:
+        s = self.world.state
+        self.tick = k
+        self.answered.clear()
+        self.truth_out.put(
+            TruthPoses(
+                sim_time_s=t_s,
+                seq=self.truth_out.next_seq(),
+                cars=[
+                    CarTruth(
+                        car_id=c,
+                        x_m=float(s.x_m[i]),
+                        y_m=float(s.y_m[i]),
+                        heading_rad=float(s.heading_rad[i]),
+                        speed_mps=float(s.speed_mps[i]),
+                    )
+                    for i, c in enumerate(self.car_ids)
+                ],
+            )
+        )
+        with_station = self.lockstep and self.presence.station
+        self.clock_out.put(
+            ClockTick(
+                sim_time_s=t_s,
+                seq=self.clock_out.next_seq(),
+                tick=k,
+                dt_s=self.dt_s,
+                camera_frames=self.camera_frames if with_station else None,
+            )
+        )
+        for i, c in enumerate(self.car_ids):
+            sender = self.sensor_out[c]
+            sender.put(
+                SensorSamples(
+                    sim_time_s=t_s,
+                    seq=sender.next_seq(),
+                    car_id=c,
+                    sample_period_s=self.dt_s,
+                    samples=[int(z_raw[i])],
+                )
+            )
+        self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
+
+    def advance(self) -> np.ndarray:
+        """Step the world with the commands held; returns the next samples."""
+        speed = np.zeros_like(self.speed_cmd) if self.estop else self.speed_cmd
+        obs = self.world.step(self.turn_cmd, speed, self.fresh.copy())
+        self.fresh[:] = False
+        return obs
+
+    def _live_cars(self) -> list[int]:
+        return [c for c in self.car_ids if c in self.presence.cars]
+
+    def wait_for_parts(self, timeout_s: float) -> None:
+        """Before the first tick: every scenario car's agent and the station, alive and
+        subscribed, or `timeout_s` wall seconds (the run starts with whoever is there)."""
+        deadline = time.monotonic() + timeout_s
+
+        def ready() -> bool:
+            with self.bus.lock:
+                cars = all(c in self.presence.cars for c in self.car_ids)
+                station = self.presence.station
+            subscribed = all(sender.matched() for sender in self.sensor_out.values())
+            return cars and station and subscribed and self.truth_out.matched()
+
+        while not ready() and time.monotonic() < deadline:
+            if stop_requested():
+                raise KeyboardInterrupt
+            time.sleep(0.02)
+        with self.bus.lock:
+            missing = [f"car {c}" for c in self.car_ids if c not in self.presence.cars]
+            if not self.presence.station:
+                missing.append("the station")
+            if missing:
+                log.warning("starting without %s", ", ".join(missing))
+            if self.presence.station:
+                self.camera_frames = 0
+
+    # ------------------------------------------------------------------ lockstep
+
+    def _tick_answered(self) -> bool:
+        if self.presence.station and self.station_done_tick < self.tick:
+            return False
+        return all(c in self.answered for c in self._live_cars())
+
+    def _next_tick(self) -> None:
+        """Close the current tick (answered or timed out) and publish the next one."""
+        for c in self._live_cars():
+            self.ticks_by_car[self.index_of[c]] += 1
+        obs = self.advance()
+        if self.tick + 1 >= self.n_steps:
+            self.ticking = False
+            self.finished.set()
+            return
+        self.publish_step(self.tick + 1, obs.t_s, obs.z_raw)
+        self.tick_started = time.monotonic()
+
+    def run_lockstep(self) -> bool:
+        """Ticks advance in the callbacks as answers complete them; this thread ends a tick
+        whose answers are late (deadline misses) and watches for a stop request."""
+        with self.bus.lock:
+            obs = self.world.reset()
+            self.ticking = True
+            self.publish_step(0, obs.t_s, obs.z_raw)
+            self.tick_started = time.monotonic()
+        while not self.finished.wait(POLL_S):
+            if stop_requested():
+                with self.bus.lock:
+                    self.ticking = False
+                return False
+            with self.bus.lock:
+                if self.ticking and time.monotonic() - self.tick_started > self.tick_timeout_s:
+                    for c in self._live_cars():
+                        if c not in self.answered:
+                            self._miss(c)
+                    if self.presence.station and self.station_done_tick < self.tick:
+                        self.station_late += 1
+                    self._next_tick()
+        return True
+
+    # ------------------------------------------------------------------ realtime
+
+    def run_realtime(self) -> bool:
+        """The world steps on the wall clock with the commands that have arrived."""
+        with self.bus.lock:
+            obs = self.world.reset()
+            self.publish_step(0, obs.t_s, obs.z_raw)
+        start = time.monotonic()
+        for k in range(1, self.n_steps + 1):
+            due = start + k * self.dt_s
+            while (left := due - time.monotonic()) > 0:
+                if stop_requested():
+                    return False
+                time.sleep(min(left, POLL_S))
+            with self.bus.lock:
+                if time.monotonic() - due > self.dt_s:
+                    self.overruns += 1
+                for c in self._live_cars():
+                    i = self.index_of[c]
+                    self.ticks_by_car[i] += 1
+                    if self.cmd_t_s[i] < obs.t_s:
+                        self._miss(c)
+                if k == self.n_steps:
+                    break
+                obs = self.advance()
+                self.publish_step(k, obs.t_s, obs.z_raw)
+        return True
+
+    def _miss(self, car_id: int) -> None:
+        self.misses_by_car[self.index_of[car_id]] += 1
+        self.bus.health.deadline_misses += 1
+
+    def wait_for_telemetry(self, grace_s: float) -> None:
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline:
+            with self.bus.lock:
+                if np.all(self.telemetry_rows >= self.ticks_by_car):
+                    return
+            time.sleep(0.01)
+
+    # -------------------------------------------------------------------- outputs
+
+    def metrics(self) -> dict:
+        counts = {}
+        for c in self.car_ids:
+            i = self.index_of[c]
+            tm = self.last_telemetry.get(c)
+            counts[c] = {
+                "deadline_misses": int(self.misses_by_car[i]),
+                "ticks_answered_due": int(self.ticks_by_car[i]),
+                "telemetry_rows": int(self.telemetry_rows[i]),
+            }
+            if tm is not None:
+                counts[c].update(
+                    lost_events=tm.lost_events,
+                    recoveries=tm.recoveries,
+                    samples_rejected=tm.samples_rejected,
+                )
+        ticks = int(self.ticks_by_car.sum())
+        health = {
+            "deadline_misses": int(self.misses_by_car.sum()),
+            "deadline_miss_rate": float(self.misses_by_car.sum() / ticks) if ticks else 0.0,
+            "world_overruns": self.overruns,
+            "station_late_ticks": self.station_late,
+            "messages_invalid": self.bus.health.invalid,
+            "messages_dropped": self.bus.health.dropped,
+        }
+        threshold_b = build.build_agent(self.scenario).threshold_b
+        return fleet_metrics(
+            self.log, self.world.surface, self.world.sensor, threshold_b, counts, health
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_part(args, "world", _serve, config_from_args)
+
+
+def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
+    scenario = scenario_from_args(args)
+    fleet = fleet_name(args, scenario)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sim = SimProcess(scenario, bus, fleet, args.tick_timeout)
+    report.extra = lambda: {"cars": sim.car_ids, "ticks": sim.tick + 1}
+    sim.wait_for_parts(args.startup_timeout)
+    print(
+        f"tidemark sim: {len(sim.car_ids)} cars, {scenario.clock}, {sim.n_steps} steps",
+        flush=True,
+    )
+    started = time.monotonic()
+    finished = sim.run_lockstep() if sim.lockstep else sim.run_realtime()
+    wall_s = time.monotonic() - started
+    sim.wait_for_telemetry(TELEMETRY_GRACE_S if finished else 0.2)
+    with bus.lock:
+        metrics = sim.metrics()
+    metrics["fleet"]["wall_time_s"] = wall_s
+    metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
+    sim.log.write_csv(out_dir / "trajectory.csv")
+    write_json(out_dir / "metrics.json", metrics)
+    print(f"tidemark sim: {'finished' if finished else 'stopped'} after {wall_s:.2f} s", flush=True)
+    return EXIT_OK if finished else EXIT_FAILED

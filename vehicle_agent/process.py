@@ -1,0 +1,309 @@
+"""``tidemark agent --car ID``: one car's brain as its own OS process (DESIGN §1).
+
+A thin shell over `vehicle_agent.agent.AgentCore` for one car. It reads only what the car would
+have: its own sensor samples (``car/<id>/sensor``), the overhead camera's frames
+(``camera/frame``) and the clock; it never sees ground truth. For every sensor message it
+publishes its telemetry (``car/<id>/telemetry``), a crossing event when the declared side flips
+(``car/<id>/crossing``) and its command (``car/<id>/cmd``).
+
+Under the lockstep clock the agent handles tick k once it has the tick, its sample of that tick
+and every camera frame the tick names (`ClockTick.camera_frames`), whatever order they came in;
+its command carries ``for_tick = k``. Under the realtime clock it acts on each sample as it
+arrives and applies camera frames as they arrive.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+
+import numpy as np
+
+from deploy import build
+from deploy.part_args import fleet_name, scenario_from_args
+from deploy.zenoh_config import config_from_args
+from schemas import (
+    CameraFrame,
+    ClockTick,
+    Command,
+    CrossingEvent,
+    SensorSamples,
+    Telemetry,
+    keys,
+)
+from tidemark.bus import Arrival, FleetBus
+from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
+from tidemark.stop_signals import stop_requested
+from vehicle_agent.agent import AgentCore, AgentOutput
+from vehicle_agent.recovery import RECOVERING
+
+log = logging.getLogger(__name__)
+
+POLL_S = 0.1
+FRAME_WAIT_S = 0.5
+"""Lockstep: longest wait for a tick's camera frames before acting without them [s wall]."""
+PENDING_LIMIT = 64
+"""Most samples or frames held back while waiting for their tick."""
+
+
+class LatencyLog:
+    """Sample-arrival-to-command times [ns], for the part report."""
+
+    def __init__(self) -> None:
+        self.ns: list[int] = []
+
+    def add(self, ns: int) -> None:
+        if len(self.ns) < 10_000_000:
+            self.ns.append(ns)
+
+    def summary(self) -> dict[str, float | int]:
+        if not self.ns:
+            return {"latency_samples": 0}
+        ms = np.asarray(self.ns) / 1e6
+        return {
+            "latency_samples": len(ms),
+            "latency_p50_ms": float(np.percentile(ms, 50)),
+            "latency_p99_ms": float(np.percentile(ms, 99)),
+            "latency_max_ms": float(ms.max()),
+        }
+
+
+class AgentProcess:
+    """One car's agent and its traffic."""
+
+    def __init__(self, scenario, bus: FleetBus, fleet: str, car_id: int):
+        self.bus = bus
+        self.car_id = car_id
+        self.lockstep = scenario.clock == "lockstep"
+        self.params = build.build_agent(scenario)
+        self.core = AgentCore(self.params, 1)
+        self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
+        self.telemetry_out = bus.sender(keys.car_telemetry(fleet, car_id))
+        self.crossing_out = bus.sender(keys.car_crossing(fleet, car_id))
+        self.latency = LatencyLog()
+        self.deadline_misses = 0
+        self.tick: ClockTick | None = None
+        self.ticks_seen = 0
+        self.samples: dict[float, tuple[SensorSamples, int]] = {}
+        self.frames: dict[int, CameraFrame] = {}
+        self.frames_applied = 0  # frame indices below this are applied (or given up on)
+        self.waiting_since: float | None = None
+        self.last_sample_seq = -1
+        bus.subscribe(keys.car_sensor(fleet, car_id), "sensor")
+        bus.subscribe(keys.camera_frame(fleet), "camera")
+        bus.subscribe(keys.clock(fleet), "clock")
+        bus.declare_alive(keys.alive(fleet, "car", car_id))
+
+    # ------------------------------------------------------------------- messages
+
+    def handle(self, arrival: Arrival) -> None:
+        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        if arrival.kind == "sensor":
+            msg = self.bus.decode(arrival, SensorSamples)
+            if msg is not None:
+                self._on_samples(msg, arrival.arrived_ns)
+        elif arrival.kind == "camera":
+            frame = self.bus.decode(arrival, CameraFrame)
+            if frame is not None:
+                self._on_frame(frame)
+        elif arrival.kind == "clock":
+            tick = self.bus.decode(arrival, ClockTick)
+            if tick is not None and self.lockstep:
+                self._on_tick(tick)
+        if self.lockstep:
+            self._try_tick()
+
+    def _on_samples(self, msg: SensorSamples, arrived_ns: int) -> None:
+        if msg.car_id != self.car_id:
+            self.bus.health.drop("samples of another car")
+            return
+        if msg.seq <= self.last_sample_seq:
+            self.bus.health.drop("samples older than the last")
+            return
+        self.last_sample_seq = msg.seq
+        if not self.lockstep:
+            self._act(msg, arrived_ns, None)
+            return
+        if len(self.samples) >= PENDING_LIMIT:
+            self.samples.pop(min(self.samples))
+            self.bus.health.drop("sample without its tick")
+        self.samples[msg.sim_time_s] = (msg, arrived_ns)
+
+    def _on_frame(self, frame: CameraFrame) -> None:
+        if frame.frame_index < self.frames_applied:
+            self.bus.health.drop("camera frame older than the last applied")
+            return
+        if not self.lockstep:
+            self._apply_frame(frame)
+            self.frames_applied = frame.frame_index + 1
+            return
+        if len(self.frames) >= PENDING_LIMIT:
+            self.frames.pop(min(self.frames))
+            self.bus.health.drop("camera frame without its tick")
+        self.frames[frame.frame_index] = frame
+
+    def _on_tick(self, tick: ClockTick) -> None:
+        if self.tick is not None:
+            if tick.tick <= self.tick.tick:
+                self.bus.health.drop("tick older than the pending one")
+                return
+            self.bus.health.drop("tick superseded before its sample came")
+        self.tick = tick
+        self.waiting_since = None
+        for t in [t for t in self.samples if t < tick.sim_time_s]:
+            del self.samples[t]
+            self.bus.health.drop("sample older than the tick")
+
+    def _try_tick(self) -> None:
+        tick = self.tick
+        if tick is None or tick.sim_time_s not in self.samples:
+            return
+        wanted = tick.camera_frames
+        if self.ticks_seen == 0 and wanted is not None:
+            # Joining a running fleet: frames published before this agent subscribed never come.
+            self.frames_applied = max(self.frames_applied, min(self.frames, default=wanted))
+        if wanted is not None and wanted > self.frames_applied:
+            have = max(self.frames, default=-1)
+            if have < wanted - 1:
+                now = time.monotonic()
+                if self.waiting_since is None:
+                    self.waiting_since = now
+                if now - self.waiting_since < FRAME_WAIT_S:
+                    return
+                self.deadline_misses += 1
+                self.bus.health.deadline_misses += 1
+            for index in sorted(i for i in self.frames if i < wanted):
+                self._apply_frame(self.frames.pop(index))
+            self.frames_applied = wanted
+        msg, arrived_ns = self.samples.pop(tick.sim_time_s)
+        self.tick = None
+        self.ticks_seen += 1
+        self._act(msg, arrived_ns, tick.tick)
+
+    def check_waiting(self) -> None:
+        """Called when nothing arrived: a frame wait may have run out."""
+        if self.lockstep and self.waiting_since is not None:
+            self._try_tick()
+
+    # -------------------------------------------------------------------- acting
+
+    def _apply_frame(self, frame: CameraFrame) -> None:
+        for pose in frame.poses:
+            if pose.car_id == self.car_id:
+                self.core.on_camera(
+                    frame.capture_time_s, [pose.x_m], [pose.y_m], [pose.heading_rad]
+                )
+                return
+        self.core.on_camera(frame.capture_time_s, [math.nan], [math.nan], [math.nan])
+
+    def _act(self, msg: SensorSamples, arrived_ns: int, for_tick: int | None) -> None:
+        n = len(msg.samples)
+        crossed = False
+        out: AgentOutput | None = None
+        for j, z in enumerate(msg.samples):
+            t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
+            out = self.core.on_sample(t_s, np.array([float(z)]))
+            crossed = crossed or bool(out.crossed[0])
+        assert out is not None  # a SensorSamples holds at least one sample
+        t_s = msg.sim_time_s
+        self._publish_telemetry(t_s, msg.samples[-1], out, crossed)
+        if crossed:
+            self._publish_crossing(t_s, int(out.side[0]))
+        self.cmd_out.put(
+            Command(
+                sim_time_s=t_s,
+                seq=self.cmd_out.next_seq(),
+                car_id=self.car_id,
+                turn_rate_rad_s=float(out.turn_rate_cmd[0]),
+                speed_mps=float(out.speed_cmd[0]),
+                for_tick=for_tick,
+            )
+        )
+        elapsed_ns = time.perf_counter_ns() - arrived_ns
+        self.latency.add(elapsed_ns)
+        if not self.lockstep and elapsed_ns > msg.sample_period_s * 1e9:
+            self.deadline_misses += 1
+            self.bus.health.deadline_misses += 1
+
+    def _publish_telemetry(self, t_s: float, z_raw: int, out: AgentOutput, crossed: bool) -> None:
+        state = self.core.states[0]
+        health = self.bus.health
+        self.telemetry_out.put(
+            Telemetry(
+                sim_time_s=t_s,
+                seq=self.telemetry_out.next_seq(),
+                car_id=self.car_id,
+                z_raw=z_raw,
+                z_filt=float(out.z_filt[0]),
+                u_cusum=float(out.upper[0]),
+                l_cusum=float(out.lower[0]),
+                side=int(out.side[0]),
+                crossed=crossed,
+                mode="recovering" if state["mode"] == RECOVERING else "tracking",
+                turn_rate_cmd_rad_s=float(out.turn_rate_cmd[0]),
+                speed_cmd_mps=float(out.speed_cmd[0]),
+                messages_received=health.received,
+                messages_invalid=health.invalid,
+                messages_dropped=health.dropped,
+                deadline_misses=health.deadline_misses,
+                samples_rejected=int(state["samples_rejected"]),
+                crossings_detected=int(state["crossings"]),
+                lost_events=int(state["lost_events"]),
+                recoveries=int(state["recoveries"]),
+            )
+        )
+
+    def _publish_crossing(self, t_s: float, side: int) -> None:
+        state = self.core.states[0]
+        x, y = float(state["camera_x_m"]), float(state["camera_y_m"])
+        seen = math.isfinite(x) and math.isfinite(y)
+        delay_s = self.params.delay_samples * self.params.sample_period_s
+        self.crossing_out.put(
+            CrossingEvent(
+                sim_time_s=t_s,
+                seq=self.crossing_out.next_seq(),
+                car_id=self.car_id,
+                side=side,
+                crossing_time_s=max(0.0, t_s - delay_s),
+                x_m=x if seen else None,
+                y_m=y if seen else None,
+            )
+        )
+
+    def serve(self) -> None:
+        self.bus.dispatch_to(self.handle)
+        while not stop_requested():
+            time.sleep(POLL_S if self.waiting_since is None else 0.01)
+            with self.bus.lock:
+                self.check_waiting()
+
+    def figures(self) -> dict:
+        state = self.core.states[0]
+        return {
+            **self.latency.summary(),
+            "agent_deadline_misses": self.deadline_misses,
+            "samples_rejected": int(state["samples_rejected"]),
+            "crossings_detected": int(state["crossings"]),
+            "lost_events": int(state["lost_events"]),
+            "recoveries": int(state["recoveries"]),
+        }
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_part(args, "agent", _serve, config_from_args, car_id=args.car)
+
+
+def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
+    scenario = scenario_from_args(args)
+    if args.car not in [c.id for c in scenario.cars]:
+        ids = ", ".join(str(c.id) for c in scenario.cars)
+        print(f"tidemark: {args.scenario}: cars: no car {args.car} (ids: {ids})", file=sys.stderr)
+        return EXIT_USAGE
+    agent = AgentProcess(scenario, bus, fleet_name(args, scenario), args.car)
+    report.extra = agent.figures
+    print(f"tidemark agent {args.car}: joined fleet", flush=True)
+    agent.serve()
+    return EXIT_OK
