@@ -4,12 +4,11 @@ A thin shell over `base_station.camera.Camera`. Its pose source is the simulator
 ``truth/poses``: at each world step the camera captures (at 30 Hz, with noise and missed tags) and
 the frames whose latency has passed go out on ``camera/frame`` with every seen car's pose.
 
-Under the lockstep clock the station answers world step k with the frames due by step k+1 and
-then a `TickDone` saying how many frames it has published; the world passes that count on in the
-next `ClockTick`, and every agent applies exactly those frames before that tick's samples. This
-is the in-process order (frames due, then the step's capture) spread over processes, and it makes
-the run the same whatever order messages arrive in. Under the realtime clock a frame goes out as
-soon as it is due.
+Under the lockstep clock the station sends, in answer to world step k, the frames due by step
+k+1 (stamped with that step's time): they are on their way a whole step before the agents need
+them, and each tick's samples tell an agent how many frames to apply first (the world keeps the
+camera's schedule). This is the in-process order — frames due, then the step's capture — spread
+over processes. Under the realtime clock a frame goes out as soon as it is due.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from base_station.camera import CameraFrame as CameraModelFrame
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
-from schemas import CameraFrame, CarPose, TickDone, TruthPoses, keys
+from schemas import CameraFrame, CarPose, TruthPoses, keys
 from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -41,7 +40,6 @@ class StationProcess:
         self.car_ids = car_ids
         self.camera = build.build_camera_model(scenario, car_ids)
         self.frame_out = bus.sender(keys.camera_frame(fleet))
-        self.done_out = bus.sender(keys.tick_done(fleet))
         self.frames_published = 0
         self.last_truth_seq = -1
         bus.subscribe(keys.truth_poses(fleet), "truth")
@@ -66,15 +64,6 @@ class StationProcess:
         due_by = (tick + 1) * self.dt_s if self.lockstep else t_s
         for frame in self.camera.due(due_by):
             self._publish(frame, due_by)
-        if self.lockstep:
-            self.done_out.put(
-                TickDone(
-                    sim_time_s=t_s,
-                    seq=self.done_out.next_seq(),
-                    tick=tick,
-                    camera_frames=self.frames_published,
-                )
-            )
 
     def _publish(self, frame: CameraModelFrame, sim_time_s: float) -> None:
         poses = [

@@ -11,9 +11,16 @@ Nothing else in tidemark defines a message, and this package imports nothing of 
 from schemas import keys
 from schemas.base import Message, Record
 from schemas.camera import CameraFrame, CarPose, CarTruth, TruthPoses
-from schemas.car import Command, CrossingEvent, PeerState, SensorSamples, Telemetry
+from schemas.car import (
+    Command,
+    CrossingEvent,
+    PeerState,
+    SensorSamples,
+    Telemetry,
+    TelemetrySample,
+)
 from schemas.codec import decode, encode
-from schemas.control import ClockTick, EStop, TickDone
+from schemas.control import ClockTick, EStop
 from schemas.errors import SchemaError
 from schemas.export import export_json_schemas
 from schemas.registry import KEY_TEMPLATES, MESSAGE_TYPES
@@ -36,7 +43,7 @@ __all__ = [
     "SchemaError",
     "SensorSamples",
     "Telemetry",
-    "TickDone",
+    "TelemetrySample",
     "TruthPoses",
     "decode",
     "encode",

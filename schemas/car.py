@@ -17,6 +17,7 @@ from schemas.base import (
     Mode,
     NonNegative,
     Positive,
+    Record,
     Role,
     Side,
 )
@@ -28,7 +29,9 @@ MAX_SAMPLES = 64
 class SensorSamples(Message):
     """Raw IR readings of one car since its last batch, oldest first (world or radio bridge → car).
 
-    Sample ``i`` of ``n`` was taken at ``sim_time_s − (n − 1 − i) · sample_period_s``.
+    Sample ``i`` of ``n`` was taken at ``sim_time_s − (n − 1 − i) · sample_period_s``. Under the
+    lockstep clock the world also says which tick the samples belong to (the agent's `Command`
+    answers it) and how many camera frames the agent applies before them.
     """
 
     car_id: CarId = Field(description="car whose sensor took the samples [id]")
@@ -43,6 +46,16 @@ class SensorSamples(Message):
     ] = Field(
         description=f"raw readings, oldest first, 1..{MAX_SAMPLES} of them "
         "[ADC counts, 0..1023; the car's IR sensor]"
+    )
+    tick: Count | None = Field(
+        default=None,
+        description="lockstep: the world tick of these samples; null under the realtime clock "
+        "and from the radio bridge [tick]",
+    )
+    camera_frames: Count | None = Field(
+        default=None,
+        description="lockstep: camera frames due by this tick — frame indices below this are "
+        "applied before these samples; null when there is no camera or no lockstep [frames]",
     )
 
 
@@ -79,11 +92,11 @@ class PeerState(Message):
     mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
 
 
-class Telemetry(Message):
-    """A car's filter state, command and health at one step (car's agent → recorder, station)."""
+class TelemetrySample(Record):
+    """A car's filter state and command after one sensor sample."""
 
-    car_id: CarId = Field(description="car the telemetry is of (the sender) [id]")
-    z_raw: AdcSample = Field(description="latest raw sample [ADC counts, 0..1023; IR sensor]")
+    sim_time_s: NonNegative = Field(description="time of the sample [s; sender's sim clock]")
+    z_raw: AdcSample = Field(description="raw sample [ADC counts, 0..1023; IR sensor]")
     z_filt: Annotated[float, Field(ge=0.0, le=1023.0)] = Field(
         description="pre-filtered reading ẑ (eqs. 5–6) [ADC counts, 0..1023; IR sensor]"
     )
@@ -92,14 +105,35 @@ class Telemetry(Message):
         description="lower CUSUM L ≤ 0 (eq. 4) [ADC counts]"
     )
     side: Side = Field(description="declared side: +1 teal (inside), −1 black, 0 undecided [-]")
-    crossed: bool = Field(
-        default=False, description="the declared side flipped at this sample (a crossing) [-]"
-    )
+    crossed: bool = Field(description="the declared side flipped at this sample (a crossing) [-]")
     mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
     turn_rate_cmd_rad_s: float = Field(
         description="commanded yaw rate, positive counter-clockwise [rad/s; body frame]"
     )
     speed_cmd_mps: NonNegative = Field(description="commanded forward speed [m/s; body frame]")
+
+
+def _increasing_times(samples: tuple[TelemetrySample, ...]) -> tuple[TelemetrySample, ...]:
+    times = [s.sim_time_s for s in samples]
+    if any(later <= earlier for earlier, later in zip(times, times[1:], strict=False)):
+        raise ValueError("sample times must increase")
+    return samples
+
+
+class Telemetry(Message):
+    """A car's filter state and command at each sample since its last telemetry, oldest first,
+    and its health counters (car's agent → world's trajectory and recording, station).
+
+    ``sim_time_s`` is the last sample's time. An agent sends a batch every few samples (and
+    when it goes idle), so telemetry costs a fraction of a message per sample.
+    """
+
+    car_id: CarId = Field(description="car the telemetry is of (the sender) [id]")
+    samples: Annotated[
+        tuple[TelemetrySample, ...],
+        Field(min_length=1, max_length=MAX_SAMPLES, strict=False),
+        AfterValidator(_increasing_times),
+    ] = Field(description=f"state after each sample, oldest first, 1..{MAX_SAMPLES} of them [-]")
     messages_received: Count = Field(description="messages received since start [count]")
     messages_invalid: Count = Field(
         description="messages dropped as invalid (failed decoding) since start [count]"

@@ -1,7 +1,6 @@
-"""Messages that run the fleet: the lockstep clock, agents' answers to it, and the e-stop.
+"""Messages that run the fleet: the lockstep clock and the e-stop.
 
-Keys (schemas.keys): ``tidemark/<fleet>/clock``, ``tidemark/<fleet>/camera/tick_done``,
-``tidemark/<fleet>/estop``.
+Keys (schemas.keys): ``tidemark/<fleet>/clock``, ``tidemark/<fleet>/estop``.
 """
 
 from __future__ import annotations
@@ -15,33 +14,14 @@ from schemas.base import Count, Message, NonNegative, Positive
 
 class ClockTick(Message):
     """The world is at ``sim_time_s`` and will advance by ``dt_s`` once every live agent has
-    answered this tick with its `Command` (``for_tick``) (lockstep clock; world → everyone).
-
-    ``camera_frames`` is how many camera frames the base station had published for delivery by
-    this tick (indices below it): an agent applies them all before this tick's sensor samples,
-    which makes a separate-process run deterministic whatever order its messages arrive in.
-    """
+    answered this tick with its `Command` (lockstep clock; world → whoever follows the run, e.g.
+    ``tidemark status``; an agent takes its tick from its `SensorSamples`)."""
 
     tick: Count = Field(description="tick index, from 0, +1 per world step [tick]")
     sim_time_s: NonNegative = Field(
         description="world's simulated time at this tick [s; world's sim clock]"
     )
     dt_s: Positive = Field(description="length of the step that follows [s; world's sim clock]")
-    camera_frames: Count | None = Field(
-        default=None,
-        description="camera frames published for delivery by this tick (frame indices below "
-        "this); null when no base station answers the clock [frames]",
-    )
-
-
-class TickDone(Message):
-    """The base station has published every camera frame due by the next tick (lockstep clock;
-    base station → world). The cars answer a tick with their `Command` instead."""
-
-    tick: Count = Field(description="tick answered, the `TruthPoses` tick it responds to [tick]")
-    camera_frames: Count = Field(
-        description="camera frames published so far: the next frame's index [frames]"
-    )
 
 
 class EStop(Message):

@@ -11,7 +11,6 @@ Per car, published by the car's agent except ``sensor`` (world or radio bridge):
 Fleet-wide::
 
     tidemark/<fleet>/camera/frame         CameraFrame   (base station)
-    tidemark/<fleet>/camera/tick_done     TickDone      (base station, lockstep clock)
     tidemark/<fleet>/truth/poses          TruthPoses    (simulator only)
     tidemark/<fleet>/clock                ClockTick     (world, lockstep clock)
     tidemark/<fleet>/estop                EStop         (anyone)
@@ -50,7 +49,6 @@ ALIVE_ROLES = ("car", "station", "world", "bridge")
 
 CAR_TEMPLATE = ROOT + "/{fleet}/car/{car_id}/{topic}"
 CAMERA_FRAME_TEMPLATE = ROOT + "/{fleet}/camera/frame"
-TICK_DONE_TEMPLATE = ROOT + "/{fleet}/camera/tick_done"
 TRUTH_POSES_TEMPLATE = ROOT + "/{fleet}/truth/poses"
 CLOCK_TEMPLATE = ROOT + "/{fleet}/clock"
 ESTOP_TEMPLATE = ROOT + "/{fleet}/estop"
@@ -133,11 +131,6 @@ def car_telemetry(fleet: str, car_id: int) -> str:
 def car_crossing(fleet: str, car_id: int) -> str:
     """``tidemark/<fleet>/car/<id>/crossing``: the car's `CrossingEvent`s."""
     return _car(fleet, car_id, CROSSING, "keys.car_crossing")
-
-
-def tick_done(fleet: str) -> str:
-    """``tidemark/<fleet>/camera/tick_done``: the base station's `TickDone` answers to the clock."""
-    return TICK_DONE_TEMPLATE.format(fleet=check_fleet(fleet, "keys.tick_done"))
 
 
 def camera_frame(fleet: str) -> str:

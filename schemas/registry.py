@@ -13,7 +13,7 @@ from schemas import keys
 from schemas.base import Message
 from schemas.camera import CameraFrame, TruthPoses
 from schemas.car import Command, CrossingEvent, PeerState, SensorSamples, Telemetry
-from schemas.control import ClockTick, EStop, TickDone
+from schemas.control import ClockTick, EStop
 
 _KEYS: dict[type[Message], str] = {
     SensorSamples: keys.CAR_TEMPLATE.replace("{topic}", keys.SENSOR),
@@ -24,7 +24,6 @@ _KEYS: dict[type[Message], str] = {
     CameraFrame: keys.CAMERA_FRAME_TEMPLATE,
     TruthPoses: keys.TRUTH_POSES_TEMPLATE,
     ClockTick: keys.CLOCK_TEMPLATE,
-    TickDone: keys.TICK_DONE_TEMPLATE,
     EStop: keys.ESTOP_TEMPLATE,
 }
 

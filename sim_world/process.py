@@ -3,11 +3,15 @@
 A thin shell over `sim_world.world.World`: each world step it publishes the cars' true poses
 (``truth/poses``, for the base station's camera), the clock tick and every car's sensor sample,
 takes the agents' commands, and advances. Under the **lockstep** clock tick k proceeds once every
-live agent has answered it (its `Command` with ``for_tick = k``) and the base station has
-published the camera frames due by tick k+1 (its `TickDone`); a missing answer is a deadline miss
-and the tick proceeds after ``--tick-timeout``. Under the **realtime** clock the world steps on the
-wall clock, with whatever commands have arrived; a car whose command for the previous sample has
-not come by the next step is a deadline miss.
+live agent has answered it (its `Command` with ``for_tick = k``); a missing answer is a deadline
+miss and the tick proceeds after ``--tick-timeout``. Each tick's samples say how many camera
+frames are due by then: the world keeps the camera's schedule (a copy of the camera model whose
+poses it ignores — when a frame is captured and delivered depends on time alone), so an agent
+applies exactly the frames it would in one process, whatever order messages arrive in.
+
+Under the **realtime** clock the world steps on the wall clock, with whatever commands have
+arrived; a car whose command for the previous sample has not come by the next step is a deadline
+miss.
 
 Agents' telemetry fills the agent columns of ``trajectory.csv``; at the end the process writes
 ``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
@@ -37,7 +41,6 @@ from schemas import (
     EStop,
     SensorSamples,
     Telemetry,
-    TickDone,
     TruthPoses,
     keys,
 )
@@ -98,13 +101,13 @@ class SimProcess:
         self.fresh = np.zeros(n, bool)
         self.answered: set[int] = set()  # lockstep: cars that answered the current tick
         self.tick = -1
-        self.camera_frames: int | None = None
-        self.station_done_tick = -1
+        self.camera_schedule = build.build_camera_model(scenario, self.car_ids)
+        self.camera_frames = 0  # frames due so far, by the camera's schedule
+        self._zeros = (np.zeros(n), np.zeros(n), np.zeros(n))
         self.estop = False
         self.ticking = False
         self.tick_started = 0.0
         self.finished = threading.Event()
-        self.station_late = 0
         self.misses_by_car = np.zeros(n, dtype=int)
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
@@ -114,7 +117,6 @@ class SimProcess:
         self.clock_out = bus.sender(keys.clock(fleet))
         bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
         bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
-        bus.subscribe(keys.tick_done(fleet), "tick_done")
         bus.subscribe(keys.estop(fleet), "estop")
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))
@@ -135,11 +137,6 @@ class SimProcess:
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
             self._on_telemetry(arrival)
-        elif arrival.kind == "tick_done":
-            done = self.bus.decode(arrival, TickDone)
-            if done is not None:
-                self.station_done_tick = max(self.station_done_tick, done.tick)
-                self.camera_frames = done.camera_frames
         elif arrival.kind == "estop":
             stop = self.bus.decode(arrival, EStop)
             if stop is not None:
@@ -192,21 +189,23 @@ class SimProcess:
         i = self._car_index(arrival, tm.car_id)
         if i is None:
             return
-        step = round(tm.sim_time_s / self.dt_s)
-        if not (0 <= step < self.log.n_steps) or abs(step * self.dt_s - tm.sim_time_s) > 1e-9:
-            self.bus.health.drop("telemetry for no step of this run")
-            return
-        self.log.set_car(
-            step,
-            i,
-            tm.crossed,
-            z_filt=tm.z_filt,
-            u_cusum=tm.u_cusum,
-            l_cusum=tm.l_cusum,
-            side=tm.side,
-            steer=tm.turn_rate_cmd_rad_s,
-        )
-        self.telemetry_rows[i] += 1
+        for sample in tm.samples:
+            step = round(sample.sim_time_s / self.dt_s)
+            on_grid = abs(step * self.dt_s - sample.sim_time_s) <= 1e-9
+            if not (0 <= step < self.log.n_steps and on_grid):
+                self.bus.health.drop("telemetry for no step of this run")
+                continue
+            self.log.set_car(
+                step,
+                i,
+                sample.crossed,
+                z_filt=sample.z_filt,
+                u_cusum=sample.u_cusum,
+                l_cusum=sample.l_cusum,
+                side=sample.side,
+                steer=sample.turn_rate_cmd_rad_s,
+            )
+            self.telemetry_rows[i] += 1
         previous = self.last_telemetry.get(tm.car_id)
         if previous is None or tm.seq > previous.seq:
             self.last_telemetry[tm.car_id] = tm
@@ -217,6 +216,8 @@ class SimProcess:
         s = self.world.state
         self.tick = k
         self.answered.clear()
+        self.camera_frames += len(self.camera_schedule.due(t_s))
+        self.camera_schedule.capture(t_s, *self._zeros)
         self.truth_out.put(
             TruthPoses(
                 sim_time_s=t_s,
@@ -233,16 +234,10 @@ class SimProcess:
                 ],
             )
         )
-        with_station = self.lockstep and self.presence.station
-        self.clock_out.put(
-            ClockTick(
-                sim_time_s=t_s,
-                seq=self.clock_out.next_seq(),
-                tick=k,
-                dt_s=self.dt_s,
-                camera_frames=self.camera_frames if with_station else None,
-            )
-        )
+        if self.lockstep and self.clock_out.matched():
+            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
+            self.clock_out.put(tick)
+        frames = self.camera_frames if self.lockstep and self.presence.station else None
         for i, c in enumerate(self.car_ids):
             sender = self.sensor_out[c]
             sender.put(
@@ -252,6 +247,8 @@ class SimProcess:
                     car_id=c,
                     sample_period_s=self.dt_s,
                     samples=[int(z_raw[i])],
+                    tick=k if self.lockstep else None,
+                    camera_frames=frames,
                 )
             )
         self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
@@ -288,14 +285,10 @@ class SimProcess:
                 missing.append("the station")
             if missing:
                 log.warning("starting without %s", ", ".join(missing))
-            if self.presence.station:
-                self.camera_frames = 0
 
     # ------------------------------------------------------------------ lockstep
 
     def _tick_answered(self) -> bool:
-        if self.presence.station and self.station_done_tick < self.tick:
-            return False
         return all(c in self.answered for c in self._live_cars())
 
     def _next_tick(self) -> None:
@@ -328,8 +321,6 @@ class SimProcess:
                     for c in self._live_cars():
                         if c not in self.answered:
                             self._miss(c)
-                    if self.presence.station and self.station_done_tick < self.tick:
-                        self.station_late += 1
                     self._next_tick()
         return True
 
@@ -396,7 +387,6 @@ class SimProcess:
             "deadline_misses": int(self.misses_by_car.sum()),
             "deadline_miss_rate": float(self.misses_by_car.sum() / ticks) if ticks else 0.0,
             "world_overruns": self.overruns,
-            "station_late_ticks": self.station_late,
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }

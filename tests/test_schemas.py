@@ -32,7 +32,7 @@ from schemas import (
     SchemaError,
     SensorSamples,
     Telemetry,
-    TickDone,
+    TelemetrySample,
     TruthPoses,
     decode,
     encode,
@@ -77,6 +77,34 @@ def crossing(x_m: st.SearchStrategy, y_m: st.SearchStrategy) -> st.SearchStrateg
     )
 
 
+TELEMETRY_SAMPLE = {
+    "sim_time_s": 2.0,
+    "z_raw": 500,
+    "z_filt": 480.5,
+    "u_cusum": 10.0,
+    "l_cusum": -3.0,
+    "side": 1,
+    "crossed": False,
+    "mode": "tracking",
+    "turn_rate_cmd_rad_s": 2.0,
+    "speed_cmd_mps": 0.3,
+}
+
+
+telemetry_samples = st.builds(
+    TelemetrySample,
+    sim_time_s=st.just(0.0),
+    z_raw=adc,
+    z_filt=finite(0.0, 1023.0),
+    u_cusum=finite(0.0, 1e6),
+    l_cusum=finite(-1e6, 0.0),
+    side=sides,
+    crossed=st.booleans(),
+    mode=modes,
+    turn_rate_cmd_rad_s=finite(),
+    speed_cmd_mps=finite(0.0, 10.0),
+)
+
 STRATEGIES: dict[type[Message], st.SearchStrategy] = {
     SensorSamples: st.builds(
         SensorSamples,
@@ -85,6 +113,8 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         car_id=ids,
         sample_period_s=finite(1e-6, 10.0),
         samples=st.lists(adc, min_size=1, max_size=64),
+        tick=st.none() | counts,
+        camera_frames=st.none() | counts,
     ),
     Command: st.builds(
         Command,
@@ -113,14 +143,9 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         sim_time_s=times,
         seq=counts,
         car_id=ids,
-        z_raw=adc,
-        z_filt=finite(0.0, 1023.0),
-        u_cusum=finite(0.0, 1e6),
-        l_cusum=finite(-1e6, 0.0),
-        side=sides,
-        mode=modes,
-        turn_rate_cmd_rad_s=finite(),
-        speed_cmd_mps=finite(0.0, 10.0),
+        samples=st.lists(telemetry_samples, min_size=1, max_size=8).map(
+            lambda rows: [r.model_copy(update={"sim_time_s": 0.02 * k}) for k, r in enumerate(rows)]
+        ),
         messages_received=counts,
         messages_invalid=counts,
         messages_dropped=counts,
@@ -151,9 +176,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         seq=counts,
         tick=counts,
         dt_s=finite(1e-6, 10.0),
-        camera_frames=st.none() | counts,
     ),
-    TickDone: st.builds(TickDone, sim_time_s=times, seq=counts, tick=counts, camera_frames=counts),
     EStop: st.builds(
         EStop,
         sim_time_s=times,
@@ -344,19 +367,19 @@ def test_rejects_an_unknown_type_name(name, match):
 
 
 def test_rejects_a_type_the_key_does_not_carry():
-    done = encode(TickDone(sim_time_s=1.0, seq=0, tick=4, camera_frames=2))
-    with pytest.raises(SchemaError, match=r"t: unexpected message type 'TickDone' .*'Command'"):
+    done = encode(ClockTick(sim_time_s=1.0, seq=0, tick=4, dt_s=0.02))
+    with pytest.raises(SchemaError, match=r"t: unexpected message type 'ClockTick' .*'Command'"):
         decode(done, Command, context="tidemark/f/car/1/cmd")
-    assert decode(done, TickDone).tick == 4
+    assert decode(done, ClockTick).tick == 4
 
 
 def test_rejects_fields_of_another_type_under_a_type_name():
-    raw = {"v": SCHEMA_VERSION, "t": "TickDone", "d": command().model_dump(mode="json")}
+    raw = {"v": SCHEMA_VERSION, "t": "ClockTick", "d": command().model_dump(mode="json")}
     with pytest.raises(
         SchemaError,
-        match=r"TickDone\.tick: missing field \(and 5 more: TickDone\.camera_frames, ",
+        match=r"ClockTick\.tick: missing field \(and 5 more: ClockTick\.dt_s, ",
     ):
-        decode(payload(raw), TickDone)
+        decode(payload(raw), ClockTick)
 
 
 @pytest.mark.parametrize("field", ["sim_time_s", "seq", "car_id", "turn_rate_rad_s", "speed_mps"])
@@ -435,6 +458,10 @@ def test_rejects_an_extra_field():
         decode(payload({"v": 1, "t": "CameraFrame", "d": body}), CameraFrame)
 
 
+def _sample(**change) -> dict:
+    return {"samples": [TELEMETRY_SAMPLE | change]}
+
+
 @pytest.mark.parametrize(
     ("model", "body", "match"),
     [
@@ -443,18 +470,24 @@ def test_rejects_an_extra_field():
         (SensorSamples, {"samples": [1024]}, r"samples\[0\]: .*less than or equal to 1023"),
         (SensorSamples, {"samples": [-1]}, r"samples\[0\]: .*greater than or equal to 0"),
         (SensorSamples, {"sample_period_s": 0.0}, r"sample_period_s: .*greater than 0"),
-        (Telemetry, {"side": 2}, r"Telemetry\.side: .*less than or equal to 1"),
-        (Telemetry, {"u_cusum": -1.0}, r"Telemetry\.u_cusum: .*greater than or equal to 0"),
-        (Telemetry, {"l_cusum": 1.0}, r"Telemetry\.l_cusum: .*less than or equal to 0"),
-        (Telemetry, {"mode": "asleep"}, r"Telemetry\.mode: .*'tracking', 'lost' or 'recovering'"),
+        (Telemetry, _sample(side=2), r"Telemetry\.samples\[0\]\.side: .*less than or equal to 1"),
+        (Telemetry, _sample(u_cusum=-1.0), r"samples\[0\]\.u_cusum: .*greater than or equal to 0"),
+        (Telemetry, _sample(l_cusum=1.0), r"samples\[0\]\.l_cusum: .*less than or equal to 0"),
+        (Telemetry, _sample(mode="asleep"), r"samples\[0\]\.mode: .*'tracking', 'lost' or"),
+        (Telemetry, {"samples": []}, r"Telemetry\.samples: .*at least 1 item"),
+        (
+            Telemetry,
+            {"samples": [TELEMETRY_SAMPLE, TELEMETRY_SAMPLE]},
+            r"Telemetry\.samples: .*sample times must increase",
+        ),
+        (SensorSamples, {"tick": -1}, r"SensorSamples\.tick: .*greater than or equal to 0"),
         (PeerState, {"role": "boss"}, r"PeerState\.role: .*'lead' or 'follower'"),
         (CrossingEvent, {"side": 0}, r"CrossingEvent\.side: .*not 0"),
         (CrossingEvent, {"x_m": 0.1, "y_m": None}, r"CrossingEvent: x_m and y_m .*together"),
         (ClockTick, {"dt_s": 0.0}, r"ClockTick\.dt_s: .*greater than 0"),
         (EStop, {"source": "a b"}, r"EStop\.source: .*pattern"),
         (EStop, {"reason": "x" * 257}, r"EStop\.reason: .*at most 256 characters"),
-        (TickDone, {"camera_frames": -1}, r"TickDone\.camera_frames: .*greater than or equal"),
-        (TickDone, {"tick": MAX_COUNT + 1}, r"TickDone\.tick: .*less than or equal to"),
+        (ClockTick, {"tick": MAX_COUNT + 1}, r"ClockTick\.tick: .*less than or equal to"),
     ],
 )
 def test_rejects_values_out_of_bounds(model, body, match):
@@ -609,14 +642,7 @@ def _example(model: type[Message]) -> Message:
         Telemetry: Telemetry(
             **common,
             car_id=1,
-            z_raw=500,
-            z_filt=480.5,
-            u_cusum=10.0,
-            l_cusum=-3.0,
-            side=1,
-            mode="tracking",
-            turn_rate_cmd_rad_s=2.0,
-            speed_cmd_mps=0.3,
+            samples=[TELEMETRY_SAMPLE],
             messages_received=10,
             messages_invalid=0,
             messages_dropped=0,
@@ -630,7 +656,6 @@ def _example(model: type[Message]) -> Message:
         CameraFrame: CameraFrame(**common, frame_index=60, capture_time_s=1.97, poses=[]),
         TruthPoses: TruthPoses(**common, cars=[]),
         ClockTick: ClockTick(**common, tick=100, dt_s=0.02),
-        TickDone: TickDone(**common, tick=100, camera_frames=60),
         EStop: EStop(**common, source="operator", reason="test", engaged=True),
     }
     return examples[model]
@@ -647,7 +672,6 @@ def _example(model: type[Message]) -> Message:
         (keys.car_peer("demo", 3), "tidemark/demo/car/3/peer"),
         (keys.car_telemetry("fleet-A_1", 12), "tidemark/fleet-A_1/car/12/telemetry"),
         (keys.car_crossing("demo", 4), "tidemark/demo/car/4/crossing"),
-        (keys.tick_done("demo"), "tidemark/demo/camera/tick_done"),
         (keys.camera_frame("demo"), "tidemark/demo/camera/frame"),
         (keys.truth_poses("demo"), "tidemark/demo/truth/poses"),
         (keys.clock("demo"), "tidemark/demo/clock"),
@@ -679,7 +703,6 @@ def test_key_templates_match_the_builders():
         "CameraFrame": keys.camera_frame("demo"),
         "TruthPoses": keys.truth_poses("demo"),
         "ClockTick": keys.clock("demo"),
-        "TickDone": keys.tick_done("demo"),
         "EStop": keys.estop("demo"),
     }
     assert set(KEY_TEMPLATES) == set(MESSAGE_TYPES) == set(built)

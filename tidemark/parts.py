@@ -51,6 +51,7 @@ class PartReport:
             "exit_code": exit_code,
             "started_unix_s": self.started_unix_s,
             "ended_unix_s": time.time(),
+            "cpu_s": time.process_time(),
         }
         if bus is not None:
             out["health"] = bus.health.as_dict()

@@ -1,14 +1,15 @@
 """``tidemark agent --car ID``: one car's brain as its own OS process (DESIGN §1).
 
 A thin shell over `vehicle_agent.agent.AgentCore` for one car. It reads only what the car would
-have: its own sensor samples (``car/<id>/sensor``), the overhead camera's frames
-(``camera/frame``) and the clock; it never sees ground truth. For every sensor message it
-publishes its telemetry (``car/<id>/telemetry``), a crossing event when the declared side flips
-(``car/<id>/crossing``) and its command (``car/<id>/cmd``).
+have: its own sensor samples (``car/<id>/sensor``) and the overhead camera's frames
+(``camera/frame``); it never sees ground truth. For every sensor message it publishes its
+command (``car/<id>/cmd``) and, when the declared side flips, a crossing event
+(``car/<id>/crossing``); its telemetry (``car/<id>/telemetry``) goes out every few samples as
+one batch, and whenever it has been idle for a moment.
 
-Under the lockstep clock the agent handles tick k once it has the tick, its sample of that tick
-and every camera frame the tick names (`ClockTick.camera_frames`), whatever order they came in;
-its command carries ``for_tick = k``. Under the realtime clock it acts on each sample as it
+Under the lockstep clock each sensor message names its tick and how many camera frames are due
+by then; the agent acts once it holds those frames (or after a bounded wait, a deadline miss),
+and its command answers the tick. Under the realtime clock it acts on each sample as it
 arrives and applies camera frames as they arrive.
 """
 
@@ -27,11 +28,11 @@ from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
 from schemas import (
     CameraFrame,
-    ClockTick,
     Command,
     CrossingEvent,
     SensorSamples,
     Telemetry,
+    TelemetrySample,
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
@@ -42,21 +43,27 @@ from vehicle_agent.recovery import RECOVERING
 
 log = logging.getLogger(__name__)
 
-POLL_S = 0.1
+IDLE_POLL_S = 0.01
 FRAME_WAIT_S = 0.5
 """Lockstep: longest wait for a tick's camera frames before acting without them [s wall]."""
-PENDING_LIMIT = 64
-"""Most samples or frames held back while waiting for their tick."""
+PENDING_FRAMES = 64
+"""Most camera frames held back while waiting for their tick."""
+TELEMETRY_BATCH = {"lockstep": 25, "realtime": 5}
+"""Samples per telemetry message (0.5 s and 0.1 s of samples at 50 Hz)."""
+IDLE_FLUSH_S = 0.05
+"""Telemetry still held after this long without a sample goes out [s wall]."""
 
 
 class LatencyLog:
     """Sample-arrival-to-command times [ns], for the part report."""
 
+    LIMIT = 10_000_000
+
     def __init__(self) -> None:
         self.ns: list[int] = []
 
     def add(self, ns: int) -> None:
-        if len(self.ns) < 10_000_000:
+        if len(self.ns) < self.LIMIT:
             self.ns.append(ns)
 
     def summary(self) -> dict[str, float | int]:
@@ -85,16 +92,17 @@ class AgentProcess:
         self.crossing_out = bus.sender(keys.car_crossing(fleet, car_id))
         self.latency = LatencyLog()
         self.deadline_misses = 0
-        self.tick: ClockTick | None = None
+        self.pending: tuple[SensorSamples, int] | None = None  # lockstep: waiting for frames
+        self.waiting_since: float | None = None
         self.ticks_seen = 0
-        self.samples: dict[float, tuple[SensorSamples, int]] = {}
         self.frames: dict[int, CameraFrame] = {}
         self.frames_applied = 0  # frame indices below this are applied (or given up on)
-        self.waiting_since: float | None = None
         self.last_sample_seq = -1
+        self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
+        self.telemetry: list[TelemetrySample] = []
+        self.last_act = time.monotonic()
         bus.subscribe(keys.car_sensor(fleet, car_id), "sensor")
         bus.subscribe(keys.camera_frame(fleet), "camera")
-        bus.subscribe(keys.clock(fleet), "clock")
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
     # ------------------------------------------------------------------- messages
@@ -109,12 +117,8 @@ class AgentProcess:
             frame = self.bus.decode(arrival, CameraFrame)
             if frame is not None:
                 self._on_frame(frame)
-        elif arrival.kind == "clock":
-            tick = self.bus.decode(arrival, ClockTick)
-            if tick is not None and self.lockstep:
-                self._on_tick(tick)
-        if self.lockstep:
-            self._try_tick()
+        if self.pending is not None:
+            self._try_pending()
 
     def _on_samples(self, msg: SensorSamples, arrived_ns: int) -> None:
         if msg.car_id != self.car_id:
@@ -124,13 +128,14 @@ class AgentProcess:
             self.bus.health.drop("samples older than the last")
             return
         self.last_sample_seq = msg.seq
-        if not self.lockstep:
-            self._act(msg, arrived_ns, None)
+        if not self.lockstep or msg.tick is None:
+            self._act(msg, arrived_ns)
             return
-        if len(self.samples) >= PENDING_LIMIT:
-            self.samples.pop(min(self.samples))
-            self.bus.health.drop("sample without its tick")
-        self.samples[msg.sim_time_s] = (msg, arrived_ns)
+        if self.pending is not None:
+            # The world gave up waiting for this agent and moved on to the next tick.
+            self.bus.health.drop("tick superseded while waiting for camera frames")
+        self.pending = (msg, arrived_ns)
+        self.waiting_since = None
 
     def _on_frame(self, frame: CameraFrame) -> None:
         if frame.frame_index < self.frames_applied:
@@ -140,34 +145,21 @@ class AgentProcess:
             self._apply_frame(frame)
             self.frames_applied = frame.frame_index + 1
             return
-        if len(self.frames) >= PENDING_LIMIT:
+        if len(self.frames) >= PENDING_FRAMES:
             self.frames.pop(min(self.frames))
             self.bus.health.drop("camera frame without its tick")
         self.frames[frame.frame_index] = frame
 
-    def _on_tick(self, tick: ClockTick) -> None:
-        if self.tick is not None:
-            if tick.tick <= self.tick.tick:
-                self.bus.health.drop("tick older than the pending one")
-                return
-            self.bus.health.drop("tick superseded before its sample came")
-        self.tick = tick
-        self.waiting_since = None
-        for t in [t for t in self.samples if t < tick.sim_time_s]:
-            del self.samples[t]
-            self.bus.health.drop("sample older than the tick")
-
-    def _try_tick(self) -> None:
-        tick = self.tick
-        if tick is None or tick.sim_time_s not in self.samples:
-            return
-        wanted = tick.camera_frames
-        if self.ticks_seen == 0 and wanted is not None:
-            # Joining a running fleet: frames published before this agent subscribed never come.
-            self.frames_applied = max(self.frames_applied, min(self.frames, default=wanted))
-        if wanted is not None and wanted > self.frames_applied:
-            have = max(self.frames, default=-1)
-            if have < wanted - 1:
+    def _try_pending(self) -> None:
+        """Act on the pending lockstep sample once its camera frames are in (or waited for)."""
+        assert self.pending is not None
+        msg, arrived_ns = self.pending
+        wanted = msg.camera_frames
+        if wanted is not None:
+            if self.ticks_seen == 0:
+                # Joining a running fleet: frames published before it subscribed never come.
+                self.frames_applied = max(self.frames_applied, min(self.frames, default=wanted))
+            if wanted > self.frames_applied and max(self.frames, default=-1) < wanted - 1:
                 now = time.monotonic()
                 if self.waiting_since is None:
                     self.waiting_since = now
@@ -177,16 +169,19 @@ class AgentProcess:
                 self.bus.health.deadline_misses += 1
             for index in sorted(i for i in self.frames if i < wanted):
                 self._apply_frame(self.frames.pop(index))
-            self.frames_applied = wanted
-        msg, arrived_ns = self.samples.pop(tick.sim_time_s)
-        self.tick = None
+            self.frames_applied = max(self.frames_applied, wanted)
+        self.pending = None
+        self.waiting_since = None
         self.ticks_seen += 1
-        self._act(msg, arrived_ns, tick.tick)
+        self._act(msg, arrived_ns)
 
-    def check_waiting(self) -> None:
-        """Called when nothing arrived: a frame wait may have run out."""
-        if self.lockstep and self.waiting_since is not None:
-            self._try_tick()
+    def on_idle(self) -> None:
+        """The main thread's periodic look (under the bus lock): a frame wait that has run out,
+        telemetry held too long."""
+        if self.pending is not None:
+            self._try_pending()
+        if self.telemetry and time.monotonic() - self.last_act > IDLE_FLUSH_S:
+            self._flush_telemetry()
 
     # -------------------------------------------------------------------- acting
 
@@ -199,27 +194,24 @@ class AgentProcess:
                 return
         self.core.on_camera(frame.capture_time_s, [math.nan], [math.nan], [math.nan])
 
-    def _act(self, msg: SensorSamples, arrived_ns: int, for_tick: int | None) -> None:
+    def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)
-        crossed = False
         out: AgentOutput | None = None
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_sample(t_s, np.array([float(z)]))
-            crossed = crossed or bool(out.crossed[0])
+            self._record(t_s, z, out)
+            if out.crossed[0]:
+                self._publish_crossing(t_s, int(out.side[0]))
         assert out is not None  # a SensorSamples holds at least one sample
-        t_s = msg.sim_time_s
-        self._publish_telemetry(t_s, msg.samples[-1], out, crossed)
-        if crossed:
-            self._publish_crossing(t_s, int(out.side[0]))
         self.cmd_out.put(
             Command(
-                sim_time_s=t_s,
+                sim_time_s=msg.sim_time_s,
                 seq=self.cmd_out.next_seq(),
                 car_id=self.car_id,
                 turn_rate_rad_s=float(out.turn_rate_cmd[0]),
                 speed_mps=float(out.speed_cmd[0]),
-                for_tick=for_tick,
+                for_tick=msg.tick,
             )
         )
         elapsed_ns = time.perf_counter_ns() - arrived_ns
@@ -227,24 +219,37 @@ class AgentProcess:
         if not self.lockstep and elapsed_ns > msg.sample_period_s * 1e9:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
+        self.last_act = time.monotonic()
+        if len(self.telemetry) >= self.telemetry_batch:
+            self._flush_telemetry()
 
-    def _publish_telemetry(self, t_s: float, z_raw: int, out: AgentOutput, crossed: bool) -> None:
-        state = self.core.states[0]
-        health = self.bus.health
-        self.telemetry_out.put(
-            Telemetry(
+    def _record(self, t_s: float, z_raw: int, out: AgentOutput) -> None:
+        mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
+        self.telemetry.append(
+            TelemetrySample(
                 sim_time_s=t_s,
-                seq=self.telemetry_out.next_seq(),
-                car_id=self.car_id,
                 z_raw=z_raw,
                 z_filt=float(out.z_filt[0]),
                 u_cusum=float(out.upper[0]),
                 l_cusum=float(out.lower[0]),
                 side=int(out.side[0]),
-                crossed=crossed,
-                mode="recovering" if state["mode"] == RECOVERING else "tracking",
+                crossed=bool(out.crossed[0]),
+                mode=mode,
                 turn_rate_cmd_rad_s=float(out.turn_rate_cmd[0]),
                 speed_cmd_mps=float(out.speed_cmd[0]),
+            )
+        )
+
+    def _flush_telemetry(self) -> None:
+        state = self.core.states[0]
+        health = self.bus.health
+        samples, self.telemetry = self.telemetry, []
+        self.telemetry_out.put(
+            Telemetry(
+                sim_time_s=samples[-1].sim_time_s,
+                seq=self.telemetry_out.next_seq(),
+                car_id=self.car_id,
+                samples=samples,
                 messages_received=health.received,
                 messages_invalid=health.invalid,
                 messages_dropped=health.dropped,
@@ -273,12 +278,17 @@ class AgentProcess:
             )
         )
 
+    # ------------------------------------------------------------------ the process
+
     def serve(self) -> None:
         self.bus.dispatch_to(self.handle)
         while not stop_requested():
-            time.sleep(POLL_S if self.waiting_since is None else 0.01)
+            time.sleep(IDLE_POLL_S)
             with self.bus.lock:
-                self.check_waiting()
+                self.on_idle()
+        with self.bus.lock:
+            if self.telemetry:
+                self._flush_telemetry()
 
     def figures(self) -> dict:
         state = self.core.states[0]
