@@ -1,0 +1,68 @@
+"""The serial radio link to real cars: the frames and their byte encoding.
+
+Pure code, no I/O and no clock reads::
+
+    from radio_bridge import CommandFrame, decode_frame, encode_frame
+
+    wire = encode_frame(CommandFrame(car_id=2, seq=7, command_seq=3, turn_rate_rad_s=0.4,
+                                     speed_mps=0.3))
+    frame = decode_frame(wire)
+"""
+
+from radio_bridge.cobs import cobs_decode, cobs_encode
+from radio_bridge.crc import crc16_ccitt_false
+from radio_bridge.errors import FRAME_ERROR_KINDS, FrameError
+from radio_bridge.frames import (
+    BROADCAST_CAR_ID,
+    MAX_RADIO_CAR_ID,
+    MAX_SAMPLES_PER_FRAME,
+    MIN_RADIO_CAR_ID,
+    PROTOCOL_VERSION,
+    CommandFrame,
+    Direction,
+    EStopFrame,
+    Frame,
+    FrameType,
+    PoseFrame,
+    SensorFrame,
+    StatusFrame,
+    WatchdogState,
+)
+from radio_bridge.protocol import (
+    MAX_ENCODED_FRAME_BYTES,
+    decode_frame,
+    encode_frame,
+    pack_frame,
+    raw_frame_size,
+    unpack_frame,
+    wire_frame_size,
+)
+
+__all__ = [
+    "BROADCAST_CAR_ID",
+    "FRAME_ERROR_KINDS",
+    "MAX_ENCODED_FRAME_BYTES",
+    "MAX_RADIO_CAR_ID",
+    "MAX_SAMPLES_PER_FRAME",
+    "MIN_RADIO_CAR_ID",
+    "PROTOCOL_VERSION",
+    "CommandFrame",
+    "Direction",
+    "EStopFrame",
+    "Frame",
+    "FrameError",
+    "FrameType",
+    "PoseFrame",
+    "SensorFrame",
+    "StatusFrame",
+    "WatchdogState",
+    "cobs_decode",
+    "cobs_encode",
+    "crc16_ccitt_false",
+    "decode_frame",
+    "encode_frame",
+    "pack_frame",
+    "raw_frame_size",
+    "unpack_frame",
+    "wire_frame_size",
+]
