@@ -1,12 +1,14 @@
-"""The serial radio link to real cars: the frames and their byte encoding.
+"""The serial radio link to real cars: frames, their byte encoding, a stream reader and link
+statistics.
 
-Pure code, no I/O and no clock reads::
+Pure code, no I/O and no clock reads: the bridge process feeds `FrameReader` what the serial
+port delivers and writes what `encode_frame` returns::
 
-    from radio_bridge import CommandFrame, decode_frame, encode_frame
+    from radio_bridge import CommandFrame, FrameReader, encode_frame
 
     wire = encode_frame(CommandFrame(car_id=2, seq=7, command_seq=3, turn_rate_rad_s=0.4,
                                      speed_mps=0.3))
-    frame = decode_frame(wire)
+    frames = FrameReader().feed(wire)
 """
 
 from radio_bridge.cobs import cobs_decode, cobs_encode
@@ -28,6 +30,7 @@ from radio_bridge.frames import (
     StatusFrame,
     WatchdogState,
 )
+from radio_bridge.link import LinkMonitor, LinkStats
 from radio_bridge.protocol import (
     MAX_ENCODED_FRAME_BYTES,
     decode_frame,
@@ -37,6 +40,7 @@ from radio_bridge.protocol import (
     unpack_frame,
     wire_frame_size,
 )
+from radio_bridge.stream import FrameReader
 
 __all__ = [
     "BROADCAST_CAR_ID",
@@ -51,7 +55,10 @@ __all__ = [
     "EStopFrame",
     "Frame",
     "FrameError",
+    "FrameReader",
     "FrameType",
+    "LinkMonitor",
+    "LinkStats",
     "PoseFrame",
     "SensorFrame",
     "StatusFrame",
