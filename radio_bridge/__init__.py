@@ -1,8 +1,8 @@
-"""The serial radio link to real cars: frames, their byte encoding, a stream reader and link
-statistics.
+"""The serial radio link to real cars: frames, their byte encoding, a stream reader, link
+statistics, and the car firmware's behaviour.
 
 Pure code, no I/O and no clock reads: the bridge process feeds `FrameReader` what the serial
-port delivers and writes what `encode_frame` returns::
+port delivers and writes what `encode_frame` returns; the car emulator runs `CarFirmware`::
 
     from radio_bridge import CommandFrame, FrameReader, encode_frame
 
@@ -14,6 +14,7 @@ port delivers and writes what `encode_frame` returns::
 from radio_bridge.cobs import cobs_decode, cobs_encode
 from radio_bridge.crc import crc16_ccitt_false
 from radio_bridge.errors import FRAME_ERROR_KINDS, FrameError
+from radio_bridge.firmware import COMMAND_TIMEOUT_S, CarFirmware, DriveOutput
 from radio_bridge.frames import (
     BROADCAST_CAR_ID,
     MAX_RADIO_CAR_ID,
@@ -44,14 +45,17 @@ from radio_bridge.stream import FrameReader
 
 __all__ = [
     "BROADCAST_CAR_ID",
+    "COMMAND_TIMEOUT_S",
     "FRAME_ERROR_KINDS",
     "MAX_ENCODED_FRAME_BYTES",
     "MAX_RADIO_CAR_ID",
     "MAX_SAMPLES_PER_FRAME",
     "MIN_RADIO_CAR_ID",
     "PROTOCOL_VERSION",
+    "CarFirmware",
     "CommandFrame",
     "Direction",
+    "DriveOutput",
     "EStopFrame",
     "Frame",
     "FrameError",
