@@ -15,7 +15,7 @@ import math
 import operator
 from dataclasses import dataclass
 from enum import Enum, IntEnum
-from typing import ClassVar
+from typing import Any, ClassVar
 
 PROTOCOL_VERSION = 1
 """The first byte of every frame; a frame of another version is rejected."""
@@ -109,16 +109,18 @@ class FixedPoint:
 
     def to_raw(self, field: str, value: float) -> int:
         """The nearest count to ``value``; a `ValueError` naming ``field`` if out of range."""
-        raw = round(value * self.counts_per_unit)
+        span = self.raw_max - self.raw_min + 1
         if self.wrap:
-            span = self.raw_max - self.raw_min + 1
+            turns = math.remainder(value, span / self.counts_per_unit)  # huge angles stay finite
+            raw = round(turns * self.counts_per_unit)
             return (raw - self.raw_min) % span + self.raw_min
-        if not self.raw_min <= raw <= self.raw_max:
+        scaled = value * self.counts_per_unit
+        if not (math.isfinite(scaled) and self.raw_min <= round(scaled) <= self.raw_max):
             raise ValueError(
                 f"{field}: {value!r} {self.unit} is out of range "
                 f"[{self.value_min:g}, {self.value_max:g}] {self.unit}"
             )
-        return raw
+        return round(scaled)
 
     def to_value(self, raw: int) -> float:
         """The value ``raw`` counts stand for [unit]."""
@@ -135,12 +137,12 @@ HEADING = FixedPoint(2**15 / math.pi, -(2**15), 2**15 - 1, "rad", wrap=True)
 """POSE heading: int16, 2π/65536 rad (≈ 0.0055°) per count, wrapped into [−π, π)."""
 
 
-def _integer(field: str, value: object, low: int, high: int) -> int:
+def _integer(field: str, value: Any, low: int, high: int) -> int:
     """``value`` as a Python int in ``low..high``, or a `ValueError` naming ``field``."""
     if isinstance(value, bool):
         raise ValueError(f"{field}: expected an integer, got {value!r}")
     try:
-        number = operator.index(value)  # type: ignore[arg-type]
+        number = operator.index(value)
     except TypeError:
         raise ValueError(f"{field}: expected an integer, got {value!r}") from None
     if not low <= number <= high:
@@ -148,12 +150,12 @@ def _integer(field: str, value: object, low: int, high: int) -> int:
     return number
 
 
-def _real(field: str, value: object) -> float:
+def _real(field: str, value: Any) -> float:
     """``value`` as a finite float, or a `ValueError` naming ``field``."""
     if isinstance(value, bool | str | bytes):
         raise ValueError(f"{field}: expected a number, got {value!r}")
     try:
-        number = float(value)  # type: ignore[arg-type]
+        number = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{field}: expected a number, got {value!r}") from None
     if not math.isfinite(number):
@@ -171,13 +173,12 @@ def _set(frame: object, name: str, value: object) -> None:
     object.__setattr__(frame, name, value)  # frozen dataclasses normalize in __post_init__
 
 
-def _check_header(frame: object, broadcast_allowed: bool = False) -> None:
+def _check_header(frame: Frame, broadcast_allowed: bool = False) -> None:
     owner = type(frame).__name__
     car_high = BROADCAST_CAR_ID if broadcast_allowed else MAX_RADIO_CAR_ID
-    car_id = frame.car_id  # type: ignore[attr-defined]
-    _set(frame, "car_id", _integer(f"{owner}.car_id", car_id, MIN_RADIO_CAR_ID, car_high))
-    seq = frame.seq  # type: ignore[attr-defined]
-    _set(frame, "seq", _integer(f"{owner}.seq", seq, 0, SEQ_MODULUS - 1))
+    car_id = _integer(f"{owner}.car_id", frame.car_id, MIN_RADIO_CAR_ID, car_high)
+    _set(frame, "car_id", car_id)
+    _set(frame, "seq", _integer(f"{owner}.seq", frame.seq, 0, SEQ_MODULUS - 1))
 
 
 @dataclass(frozen=True, slots=True)

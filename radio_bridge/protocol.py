@@ -67,6 +67,8 @@ def packed_samples_bytes(n_samples: int) -> int:
 def raw_frame_size(frame_type: FrameType, n_samples: int = 1) -> int:
     """Bytes of a frame before COBS: header, payload, CRC (``n_samples`` counts for SENSOR)."""
     if frame_type == FrameType.SENSOR:
+        if not 1 <= n_samples <= MAX_SAMPLES_PER_FRAME:
+            raise ValueError(f"n_samples: {n_samples}, expected 1..{MAX_SAMPLES_PER_FRAME}")
         payload = _SENSOR_FIXED.size + packed_samples_bytes(n_samples)
     else:
         payload = _FIXED_PAYLOAD_BYTES[FrameType(frame_type)]

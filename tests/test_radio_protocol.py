@@ -250,14 +250,14 @@ def test_command_values_are_quantized_to_their_resolution(turn, speed):
 @given(
     x=st.floats(POSITION.value_min, POSITION.value_max),
     y=st.floats(POSITION.value_min, POSITION.value_max),
-    heading=st.floats(-1e4, 1e4),
+    heading=st.one_of(st.floats(-1e4, 1e4), st.floats(allow_nan=False, allow_infinity=False)),
 )
 def test_pose_values_are_quantized_and_the_heading_wrapped(x, y, heading):
     frame = PoseFrame(1, 0, x, y, heading)
     assert abs(frame.x_m - x) <= POSITION.resolution / 2 + 1e-12
     assert abs(frame.y_m - y) <= POSITION.resolution / 2 + 1e-12
     assert -math.pi <= frame.heading_rad < math.pi
-    turned = math.remainder(frame.heading_rad - heading, 2 * math.pi)
+    turned = math.remainder(frame.heading_rad - math.remainder(heading, 2 * math.pi), 2 * math.pi)
     assert abs(turned) <= HEADING.resolution / 2 + 1e-9
     assert decode_frame(encode_frame(frame)) == frame
 
@@ -292,6 +292,8 @@ def test_frame_sizes():
     assert raw_frame_size(FrameType.COMMAND) == raw_frame_size(FrameType.POSE) == 13
     assert raw_frame_size(FrameType.ESTOP) == 8
     assert wire_frame_size(FrameType.COMMAND) == 15
+    with pytest.raises(ValueError, match="n_samples: 17, expected 1..16"):
+        raw_frame_size(FrameType.SENSOR, 17)
     longest = SensorFrame(1, 0, 2**32 - 1, [1023] * MAX_SAMPLES_PER_FRAME)
     assert len(encode_frame(longest)) - 1 == MAX_ENCODED_FRAME_BYTES == 33
 
@@ -405,6 +407,16 @@ OUT_OF_RANGE = [
         CommandFrame,
         dict(car_id=1, seq=0, command_seq=0, turn_rate_rad_s=0, speed_mps=False),
         "speed_mps: expected a number",
+    ),
+    (
+        CommandFrame,
+        dict(car_id=1, seq=0, command_seq=0, turn_rate_rad_s=-1e307, speed_mps=0),
+        r"CommandFrame.turn_rate_rad_s: -1e\+307 rad/s is out of range",
+    ),
+    (
+        CommandFrame,
+        dict(car_id=1, seq=0, command_seq=0, turn_rate_rad_s=0, speed_mps=1.7e308),
+        r"CommandFrame.speed_mps: 1.7e\+308 m/s is out of range",
     ),
     (
         CommandFrame,
