@@ -1,5 +1,5 @@
 """The serial radio link to real cars: frames, their byte encoding, a stream reader, link
-statistics, and the car firmware's behaviour.
+statistics, the car firmware's behaviour and the link budget (docs/radio.md).
 
 Pure code, no I/O and no clock reads: the bridge process feeds `FrameReader` what the serial
 port delivers and writes what `encode_frame` returns; the car emulator runs `CarFirmware`::
@@ -11,6 +11,7 @@ port delivers and writes what `encode_frame` returns; the car emulator runs `Car
     frames = FrameReader().feed(wire)
 """
 
+from radio_bridge.budget import LinkBudget, budget_table, frame_size_table, link_budget
 from radio_bridge.cobs import cobs_decode, cobs_encode
 from radio_bridge.crc import crc16_ccitt_false
 from radio_bridge.errors import FRAME_ERROR_KINDS, FrameError
@@ -61,17 +62,21 @@ __all__ = [
     "FrameError",
     "FrameReader",
     "FrameType",
+    "LinkBudget",
     "LinkMonitor",
     "LinkStats",
     "PoseFrame",
     "SensorFrame",
     "StatusFrame",
     "WatchdogState",
+    "budget_table",
     "cobs_decode",
     "cobs_encode",
     "crc16_ccitt_false",
     "decode_frame",
     "encode_frame",
+    "frame_size_table",
+    "link_budget",
     "pack_frame",
     "raw_frame_size",
     "unpack_frame",
