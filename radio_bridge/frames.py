@@ -108,7 +108,8 @@ class FixedPoint:
         return self.raw_max / self.counts_per_unit
 
     def to_raw(self, field: str, value: float) -> int:
-        """The nearest count to ``value``; a `ValueError` naming ``field`` if out of range."""
+        """The nearest count to ``value`` (wrapped, for an angle); a `ValueError` naming
+        ``field`` if out of range."""
         span = self.raw_max - self.raw_min + 1
         if self.wrap:
             turns = math.remainder(value, span / self.counts_per_unit)  # huge angles stay finite
@@ -163,10 +164,9 @@ def _real(field: str, value: Any) -> float:
     return number
 
 
-def _fixed(field: str, value: object, scale: FixedPoint) -> tuple[int, float]:
-    """``value`` in counts and as the value those counts stand for."""
-    raw = scale.to_raw(field, _real(field, value))
-    return raw, scale.to_value(raw)
+def _quantized(field: str, value: object, scale: FixedPoint) -> float:
+    """``value`` rounded to the nearest count of ``scale`` (and wrapped, for an angle)."""
+    return scale.to_value(scale.to_raw(field, _real(field, value)))
 
 
 def _set(frame: object, name: str, value: object) -> None:
@@ -282,10 +282,9 @@ class CommandFrame:
             "command_seq",
             _integer("CommandFrame.command_seq", self.command_seq, 0, SEQ_MODULUS - 1),
         )
-        _, turn = _fixed("CommandFrame.turn_rate_rad_s", self.turn_rate_rad_s, TURN_RATE)
+        turn = _quantized("CommandFrame.turn_rate_rad_s", self.turn_rate_rad_s, TURN_RATE)
         _set(self, "turn_rate_rad_s", turn)
-        _, speed = _fixed("CommandFrame.speed_mps", self.speed_mps, SPEED)
-        _set(self, "speed_mps", speed)
+        _set(self, "speed_mps", _quantized("CommandFrame.speed_mps", self.speed_mps, SPEED))
 
 
 @dataclass(frozen=True, slots=True)
@@ -306,9 +305,9 @@ class PoseFrame:
 
     def __post_init__(self) -> None:
         _check_header(self)
-        _set(self, "x_m", _fixed("PoseFrame.x_m", self.x_m, POSITION)[1])
-        _set(self, "y_m", _fixed("PoseFrame.y_m", self.y_m, POSITION)[1])
-        _set(self, "heading_rad", _fixed("PoseFrame.heading_rad", self.heading_rad, HEADING)[1])
+        _set(self, "x_m", _quantized("PoseFrame.x_m", self.x_m, POSITION))
+        _set(self, "y_m", _quantized("PoseFrame.y_m", self.y_m, POSITION))
+        _set(self, "heading_rad", _quantized("PoseFrame.heading_rad", self.heading_rad, HEADING))
 
 
 @dataclass(frozen=True, slots=True)
