@@ -36,6 +36,44 @@ class CameraFrame:
     """False where the car was not detected (its pose fields are NaN)."""
 
 
+class CameraSchedule:
+    """When the camera captures and when each frame is delivered: time alone decides.
+
+    A frame is captured at the first world step at or after each camera tick (one frame per
+    step at most: camera ticks that fall within one step are skipped) and delivered
+    `latency_s` later. The world keeps a schedule of its own to tell the agents, in lockstep,
+    which frames are due by each tick (sim_world.process).
+    """
+
+    def __init__(self, rate_hz: float, latency_s: float):
+        self.rate_hz = rate_hz
+        self.latency_s = latency_s
+        self._next_index = 0
+        self._in_flight: deque[tuple[int, float]] = deque()  # (index, capture time)
+        self.delivered_through = -1
+        """Index of the latest frame delivered (−1: none yet)."""
+
+    def capture_at(self, t_s: float) -> int | None:
+        """The index of the frame captured at t_s, or None when no camera tick is due."""
+        if self._next_index / self.rate_hz > t_s + 1e-9:
+            return None
+        j = self._next_index
+        while (self._next_index + 1) / self.rate_hz <= t_s + 1e-9:
+            self._next_index += 1
+        self._next_index += 1
+        self._in_flight.append((j, t_s))
+        return j
+
+    def deliver_until(self, t_s: float) -> int:
+        """How many captured frames are delivered by t_s (capture + latency ≤ t_s), oldest
+        first; `delivered_through` advances to the latest of them."""
+        n = 0
+        while self._in_flight and self._in_flight[0][1] + self.latency_s <= t_s + 1e-9:
+            self.delivered_through = self._in_flight.popleft()[0]
+            n += 1
+        return n
+
+
 class Camera:
     """Turns true poses into camera frames delivered `latency_s` after capture."""
 
@@ -43,17 +81,14 @@ class Camera:
         self.params = params
         self.car_ids = np.asarray(car_ids)
         self._noise = NoiseSource(seed, self.car_ids, 7, salt=2)
-        self._next_index = 0
+        self.schedule = CameraSchedule(params.rate_hz, params.latency_s)
         self._pending: deque[CameraFrame] = deque()
 
     def capture(self, t_s: float, x_m, y_m, heading_rad) -> CameraFrame | None:
         """Capture a frame if a camera tick falls due at or before t_s (one frame at most)."""
-        if self._next_index / self.params.rate_hz > t_s + 1e-9:
+        j = self.schedule.capture_at(t_s)
+        if j is None:
             return None
-        j = self._next_index
-        while (self._next_index + 1) / self.params.rate_hz <= t_s + 1e-9:
-            self._next_index += 1
-        self._next_index += 1
         p = self.params
         u = self._noise.uniforms(j)
         seen = u[6] >= p.dropout_prob
@@ -74,7 +109,8 @@ class Camera:
 
     def due(self, t_s: float) -> list[CameraFrame]:
         """Frames whose delivery time (capture + latency) has come by t_s, oldest first."""
-        out = []
-        while self._pending and self._pending[0].capture_t_s + self.params.latency_s <= t_s + 1e-9:
-            out.append(self._pending.popleft())
-        return out
+        return [self._pending.popleft() for _ in range(self.schedule.deliver_until(t_s))]
+
+    def delivery_time(self, frame: CameraFrame) -> float:
+        """When `frame` is delivered [s; sim clock]."""
+        return frame.capture_t_s + self.params.latency_s

@@ -1,14 +1,11 @@
 """``tidemark station``: the overhead camera as a fleet process (DESIGN §1).
 
 A thin shell over `base_station.camera.Camera`. Its pose source is the simulator's
-``truth/poses``: at each world step the camera captures (at 30 Hz, with noise and missed tags) and
-the frames whose latency has passed go out on ``camera/frame`` with every seen car's pose.
-
-Under the lockstep clock the station sends, in answer to world step k, the frames due by step
-k+1 (stamped with that step's time): they are on their way a whole step before the agents need
-them, and each tick's samples tell an agent how many frames to apply first (the world keeps the
-camera's schedule). This is the in-process order — frames due, then the step's capture — spread
-over processes. Under the realtime clock a frame goes out as soon as it is due.
+``truth/poses``, which the world sends at the steps where the camera captures (30 Hz, with
+noise and missed tags). Each frame goes out on ``camera/frame`` as soon as it is captured,
+stamped (``sim_time_s``) with the time it is delivered — capture plus the camera's latency: the
+agents hold a frame until their sim time reaches it, as the in-process loop does, and under the
+lockstep clock each tick tells them how many frames are due by then.
 """
 
 from __future__ import annotations
@@ -34,8 +31,6 @@ POLL_S = 0.1
 class StationProcess:
     def __init__(self, scenario, bus: FleetBus, fleet: str):
         self.bus = bus
-        self.lockstep = scenario.clock == "lockstep"
-        self.dt_s = 1.0 / scenario.sensor.rate_hz
         car_ids = [c.id for c in scenario.cars]
         self.car_ids = car_ids
         self.camera = build.build_camera_model(scenario, car_ids)
@@ -55,15 +50,16 @@ class StationProcess:
             self.bus.health.drop("truth of other cars than the scenario's")
             return
         poses = [by_car[c] for c in self.car_ids]
-        t_s = truth.sim_time_s
-        self.camera.capture(
-            t_s, [p.x_m for p in poses], [p.y_m for p in poses], [p.heading_rad for p in poses]
+        captured = self.camera.capture(
+            truth.sim_time_s,
+            [p.x_m for p in poses],
+            [p.y_m for p in poses],
+            [p.heading_rad for p in poses],
         )
-        tick = round(t_s / self.dt_s)
-        # Lockstep: the frames due by the next step, which the agents apply before it.
-        due_by = (tick + 1) * self.dt_s if self.lockstep else t_s
-        for frame in self.camera.due(due_by):
-            self._publish(frame, due_by)
+        if captured is None:
+            return
+        for frame in self.camera.due(math.inf):  # out now; the agents hold it until it is due
+            self._publish(frame, self.camera.delivery_time(frame))
 
     def _publish(self, frame: CameraModelFrame, sim_time_s: float) -> None:
         poses = [

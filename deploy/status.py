@@ -64,23 +64,30 @@ def fleet_status(session: zenoh.Session, fleet: str, listen_s: float) -> list[Pa
             alive.add(str(reply.ok.key_expr).removeprefix(prefix))
     counts: Counter[str] = Counter()
     last_t: dict[str, float] = {}
+    first_arrival: list[float] = []
 
     def on_sample(sample: zenoh.Sample) -> None:
         part = sender_of(str(sample.key_expr), fleet)
         if part is None:
             return
+        if not first_arrival:
+            first_arrival.append(time.monotonic())
         counts[part] += 1
         t = _sim_time(sample.payload.to_bytes())
         if t is not None:
             last_t[part] = max(t, last_t.get(part, t))
 
+    window_s = 0.0
     if listen_s > 0:
         subscriber = session.declare_subscriber(keys.fleet_all(fleet), on_sample)
+        started = time.monotonic()
         time.sleep(listen_s)
         subscriber.undeclare()
+        # From the first message: the subscription takes a moment to reach the publishers.
+        window_s = time.monotonic() - (first_arrival[0] if first_arrival else started)
     parts = sorted(alive | set(counts), key=_part_order)
     return [
-        PartStatus(p, p in alive, counts[p] / listen_s if listen_s > 0 else 0.0, last_t.get(p))
+        PartStatus(p, p in alive, counts[p] / window_s if window_s > 0 else 0.0, last_t.get(p))
         for p in parts
     ]
 

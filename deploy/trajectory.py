@@ -15,7 +15,7 @@ _COLUMN_FORMATS = {
     "z_filt": "%.3f",
     "u_cusum": "%.3f",
     "l_cusum": "%.3f",
-    "side": "%d",
+    "side": "%.0f",  # nan where a car sent no telemetry for the step
     "steer": "%.6f",
 }
 COLUMNS = tuple(_COLUMN_FORMATS)

@@ -5,9 +5,10 @@ A thin shell over `sim_world.world.World`: each world step it publishes the cars
 takes the agents' commands, and advances. Under the **lockstep** clock tick k proceeds once every
 live agent has answered it (its `Command` with ``for_tick = k``); a missing answer is a deadline
 miss and the tick proceeds after ``--tick-timeout``. Each tick's samples say how many camera
-frames are due by then: the world keeps the camera's schedule (a copy of the camera model whose
-poses it ignores — when a frame is captured and delivered depends on time alone), so an agent
-applies exactly the frames it would in one process, whatever order messages arrive in.
+frames are due by then: the world keeps the camera's schedule (when a frame is captured and
+delivered depends on time alone, `base_station.camera.CameraSchedule`), so an agent applies
+exactly the frames it would in one process, whatever order messages arrive in. The true poses go
+to the station only at the steps where the camera captures.
 
 Under the **realtime** clock the world steps on the wall clock, with whatever commands have
 arrived; a car whose command for the previous sample has not come by the next step is a deadline
@@ -28,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from base_station.camera import CameraSchedule
 from deploy import build
 from deploy.outputs import fleet_metrics, write_json
 from deploy.part_args import fleet_name, scenario_from_args
@@ -101,9 +103,8 @@ class SimProcess:
         self.fresh = np.zeros(n, bool)
         self.answered: set[int] = set()  # lockstep: cars that answered the current tick
         self.tick = -1
-        self.camera_schedule = build.build_camera_model(scenario, self.car_ids)
-        self.camera_frames = 0  # frames due so far, by the camera's schedule
-        self._zeros = (np.zeros(n), np.zeros(n), np.zeros(n))
+        camera = build.build_camera(scenario)
+        self.camera_schedule = CameraSchedule(camera.rate_hz, camera.latency_s)
         self.estop = False
         self.ticking = False
         self.tick_started = 0.0
@@ -213,11 +214,34 @@ class SimProcess:
     # ---------------------------------------------------------------------- steps
 
     def publish_step(self, k: int, t_s: float, z_raw: np.ndarray) -> None:
-        s = self.world.state
         self.tick = k
         self.answered.clear()
-        self.camera_frames += len(self.camera_schedule.due(t_s))
-        self.camera_schedule.capture(t_s, *self._zeros)
+        self.camera_schedule.deliver_until(t_s)
+        if self.camera_schedule.capture_at(t_s) is not None:
+            self._publish_truth(t_s)
+        if self.lockstep and self.clock_out.matched():
+            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
+            self.clock_out.put(tick)
+        due = self.camera_schedule.delivered_through + 1
+        frames = due if self.lockstep and self.presence.station else None
+        for i, c in enumerate(self.car_ids):
+            sender = self.sensor_out[c]
+            sender.put(
+                SensorSamples(
+                    sim_time_s=t_s,
+                    seq=sender.next_seq(),
+                    car_id=c,
+                    sample_period_s=self.dt_s,
+                    samples=[int(z_raw[i])],
+                    tick=k if self.lockstep else None,
+                    camera_frames=frames,
+                )
+            )
+        s = self.world.state
+        self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
+
+    def _publish_truth(self, t_s: float) -> None:
+        s = self.world.state
         self.truth_out.put(
             TruthPoses(
                 sim_time_s=t_s,
@@ -234,24 +258,6 @@ class SimProcess:
                 ],
             )
         )
-        if self.lockstep and self.clock_out.matched():
-            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
-            self.clock_out.put(tick)
-        frames = self.camera_frames if self.lockstep and self.presence.station else None
-        for i, c in enumerate(self.car_ids):
-            sender = self.sensor_out[c]
-            sender.put(
-                SensorSamples(
-                    sim_time_s=t_s,
-                    seq=sender.next_seq(),
-                    car_id=c,
-                    sample_period_s=self.dt_s,
-                    samples=[int(z_raw[i])],
-                    tick=k if self.lockstep else None,
-                    camera_frames=frames,
-                )
-            )
-        self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
 
     def advance(self) -> np.ndarray:
         """Step the world with the commands held; returns the next samples."""

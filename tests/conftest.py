@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import settings
+from zenoh_procs import Processes
 
 # Compiled functions compile on their first call, which can fall inside an example.
 settings.register_profile("tidemark", deadline=None)
@@ -116,3 +117,16 @@ def run_seeds(empty_scenario) -> Iterator[SeedRuns]:
         yield SeedRuns(pool, empty_scenario)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # runs no test is waiting for: dropped
+
+
+@pytest.fixture
+def processes() -> Iterator[Processes]:
+    """Every process a test starts (tests/zenoh_procs.py), ended by PID afterwards; the test
+    fails if any of them is still alive then."""
+    started = Processes()
+    try:
+        yield started
+    finally:
+        started.stop_all()
+    alive = started.still_alive()
+    assert not alive, f"processes still alive after the test: {alive}"

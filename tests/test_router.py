@@ -14,7 +14,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 
 import pytest
 import zenoh
@@ -70,17 +69,6 @@ with zenoh.open(client_config(connect=connect)) as session:
     print("token declared", flush=True)
     threading.Event().wait()
 """
-
-
-@pytest.fixture
-def processes() -> Iterator[Processes]:
-    started = Processes()
-    try:
-        yield started
-    finally:
-        started.stop_all()
-    alive = started.still_alive()
-    assert not alive, f"processes still alive after the test: {alive}"
 
 
 class Inbox:

@@ -10,7 +10,7 @@ one batch, and whenever it has been idle for a moment.
 Under the lockstep clock each sensor message names its tick and how many camera frames are due
 by then; the agent acts once it holds those frames (or after a bounded wait, a deadline miss),
 and its command answers the tick. Under the realtime clock it acts on each sample as it
-arrives and applies camera frames as they arrive.
+arrives, after applying the frames whose delivery time (their ``sim_time_s``) has come.
 """
 
 from __future__ import annotations
@@ -78,6 +78,14 @@ class LatencyLog:
         }
 
 
+def warm_up(params) -> None:
+    """Run the compiled step once on a scratch core: the first call loads the machine code
+    (tens of milliseconds), which must not land on the first sample of a run."""
+    scratch = AgentCore(params, 1)
+    scratch.on_camera(0.0, [0.0], [0.0], [0.0])
+    scratch.on_sample(0.0, np.array([500.0]))
+
+
 class AgentProcess:
     """One car's agent and its traffic."""
 
@@ -87,6 +95,7 @@ class AgentProcess:
         self.lockstep = scenario.clock == "lockstep"
         self.params = build.build_agent(scenario)
         self.core = AgentCore(self.params, 1)
+        warm_up(self.params)
         self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
         self.telemetry_out = bus.sender(keys.car_telemetry(fleet, car_id))
         self.crossing_out = bus.sender(keys.car_crossing(fleet, car_id))
@@ -129,6 +138,7 @@ class AgentProcess:
             return
         self.last_sample_seq = msg.seq
         if not self.lockstep or msg.tick is None:
+            self._apply_frames_due(msg.sim_time_s)
             self._act(msg, arrived_ns)
             return
         if self.pending is not None:
@@ -140,10 +150,6 @@ class AgentProcess:
     def _on_frame(self, frame: CameraFrame) -> None:
         if frame.frame_index < self.frames_applied:
             self.bus.health.drop("camera frame older than the last applied")
-            return
-        if not self.lockstep:
-            self._apply_frame(frame)
-            self.frames_applied = frame.frame_index + 1
             return
         if len(self.frames) >= PENDING_FRAMES:
             self.frames.pop(min(self.frames))
@@ -184,6 +190,12 @@ class AgentProcess:
             self._flush_telemetry()
 
     # -------------------------------------------------------------------- acting
+
+    def _apply_frames_due(self, t_s: float) -> None:
+        """Realtime: apply the held frames delivered by t_s, oldest first."""
+        for index in sorted(i for i, f in self.frames.items() if f.sim_time_s <= t_s + 1e-9):
+            self._apply_frame(self.frames.pop(index))
+            self.frames_applied = index + 1
 
     def _apply_frame(self, frame: CameraFrame) -> None:
         for pose in frame.poses:

@@ -1,0 +1,147 @@
+"""The fleet as separate OS processes over Zenoh (`tidemark run` without ``--in-process``).
+
+Real processes on loopback: the launcher starts a router, the world, the base station and one
+agent per car; these tests read what they write (trajectory.csv, metrics.json, manifest.json)
+and check that every process the launcher started is gone afterwards.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+from zenoh_procs import REPO_ROOT, Processes, is_alive, start_process, wait_until
+
+DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
+RUN_TIMEOUT_S = 180.0
+
+
+def tidemark(*args: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", *args]
+
+
+def run_to_end(processes: Processes, *args: str, timeout_s: float = RUN_TIMEOUT_S) -> int:
+    proc = processes.add(start_process(tidemark(*args)))
+    try:
+        code = proc.wait(timeout=timeout_s)
+    except Exception:
+        print(proc.output)
+        raise
+    proc.close_output()
+    assert code == 0, proc.output
+    return code
+
+
+def read(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def children_of(manifest: dict) -> list[dict]:
+    return manifest["processes"]
+
+
+def assert_all_ended(manifest: dict) -> None:
+    alive = [(p["name"], p["pid"]) for p in children_of(manifest) if is_alive(p["pid"])]
+    assert not alive, f"children still alive after the run: {alive}"
+
+
+def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processes, tmp_path):
+    common = [str(DEFAULT), "--duration", "12", "--seed", "11"]
+    run_to_end(processes, "run", *common, "--out", str(tmp_path / "procs"))
+    run_to_end(processes, "run", *common, "--in-process", "--out", str(tmp_path / "inproc"))
+
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    together = (tmp_path / "inproc" / "trajectory.csv").read_bytes()
+    assert separate.count(b"\n") == 1 + 3 * 600  # header + 3 cars × 600 steps
+    assert separate == together
+
+    manifest = read(tmp_path / "procs" / "manifest.json")
+    assert manifest["mode"] == "processes" and manifest["clock"] == "lockstep"
+    children = children_of(manifest)
+    roles = sorted(p["role"] for p in children)
+    assert roles == ["agent", "agent", "agent", "router", "station", "world"]
+    pids = [p["pid"] for p in children]
+    assert len(set(pids)) == len(pids) and os.getpid() not in pids
+    assert manifest["launcher_pid"] not in pids
+    assert all(p["exit_code"] == 0 for p in children), children
+    assert sorted(p["car_id"] for p in children if p["role"] == "agent") == [1, 2, 3]
+    assert_all_ended(manifest)
+
+    metrics = read(tmp_path / "procs" / "metrics.json")
+    fleet = metrics["fleet"]
+    assert fleet["deadline_misses"] == 0
+    assert fleet["messages_invalid"] == 0
+    assert set(metrics["processes"]) == {"world", "station", "agent-1", "agent-2", "agent-3"}
+    for name, part in metrics["processes"].items():
+        assert part["messages_received"] > 0, name
+        assert part["exit_code"] == 0, name
+
+
+def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes, tmp_path):
+    out = tmp_path / "rt"
+    run_to_end(
+        processes, "run", str(DEFAULT), "--clock", "realtime", "--duration", "20", "--out", str(out)
+    )
+    metrics = read(out / "metrics.json")
+    fleet = metrics["fleet"]
+    assert fleet["steps"] == 1000
+    assert fleet["deadline_miss_rate"] < 0.01, fleet
+    for car_id, car in metrics["cars"].items():
+        assert car["lost_events"] == 0, (car_id, car)
+        assert car["on_tape_fraction"] > 0.9, (car_id, car)
+    for name in ("agent-1", "agent-2", "agent-3"):
+        part = metrics["processes"][name]
+        assert part["latency_samples"] >= 900, part  # the agent answered nearly every sample
+    assert_all_ended(read(out / "manifest.json"))
+
+
+def test_cars_override_and_sigint_stop_the_whole_fleet(processes, tmp_path):
+    out = tmp_path / "stopped"
+    proc = processes.add(
+        start_process(
+            tidemark(
+                "run",
+                str(DEFAULT),
+                "--cars",
+                "2",
+                "--clock",
+                "realtime",
+                "--duration",
+                "600",
+                "--out",
+                str(out),
+            )
+        )
+    )
+    world_log = out / "logs" / "world.log"
+    wait_until(
+        lambda: world_log.exists() and "tidemark sim:" in world_log.read_text(),
+        90.0,
+        message="the world ticking",
+    )
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=30)
+    proc.close_output()
+    assert code == 1, proc.output  # stopped before the end of the scenario
+    manifest = read(out / "manifest.json")
+    assert manifest["outcome"] == "stopped"
+    children = children_of(manifest)
+    assert sorted(p["car_id"] for p in children if p["role"] == "agent") == [1, 2]
+    assert all(p["exit_code"] is not None for p in children)
+    assert not any(p["killed_after_grace"] for p in children), children
+    assert_all_ended(manifest)
+
+
+def test_a_bad_scenario_starts_nothing(processes, tmp_path):
+    proc = processes.add(
+        start_process(
+            tidemark("run", str(DEFAULT), "--set", "agent.gain=7", "--out", str(tmp_path / "bad"))
+        )
+    )
+    assert proc.wait(timeout=60) == 2
+    proc.close_output()
+    assert "agent.gain" in proc.output
+    assert not (tmp_path / "bad" / "manifest.json").exists()
