@@ -1,0 +1,101 @@
+"""The fleet as separate processes over Zenoh (`tidemark run` without ``--in-process``).
+
+- Lockstep speed: simulated seconds per wall second of the world's tick loop (the world's own
+  figure, `real_time_factor` in metrics.json; start-up not included) for 3 and 10 cars.
+- Realtime latency: sample arrival to command sent, measured inside each agent, for 3 cars over
+  20 s (p50 the median over agents, p99 the worst agent's).
+- Realtime capacity: the most car processes that run 10 s of realtime with under 1 % deadline
+  misses (a car's command for a sample missing when the world takes its next step).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from benchmarks.common import DEFAULT_SCENARIO, Row, table
+
+LOCKSTEP_S = 30.0
+REALTIME_S = 20.0
+CAPACITY_S = 10.0
+CAPACITY_STEPS = (5, 10, 15, 20, 25, 30, 40)
+RUN_TIMEOUT_S = 600.0
+
+
+def run_fleet(*args: str) -> dict:
+    """One `tidemark run` of the default scenario as separate processes; its metrics.json."""
+    with tempfile.TemporaryDirectory() as out:
+        command = [sys.executable, "-m", "deploy.cli", "run", str(DEFAULT_SCENARIO), *args]
+        done = subprocess.run(
+            [*command, "--out", out], capture_output=True, text=True, timeout=RUN_TIMEOUT_S
+        )
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+        return json.loads((Path(out) / "metrics.json").read_text())
+
+
+def lockstep_speed(n_cars: int, repeats: int) -> float:
+    runs = [
+        run_fleet("--cars", str(n_cars), "--duration", str(LOCKSTEP_S))["fleet"]
+        for _ in range(repeats)
+    ]
+    return statistics.median(r["real_time_factor"] for r in runs)
+
+
+def realtime_latency(repeats: int) -> tuple[float, float, float]:
+    p50s, p99s, misses = [], [], []
+    for _ in range(repeats):
+        m = run_fleet("--clock", "realtime", "--duration", str(REALTIME_S))
+        agents = [p for name, p in m["processes"].items() if name.startswith("agent-")]
+        p50s.append(statistics.median(a["latency_p50_ms"] for a in agents))
+        p99s.append(max(a["latency_p99_ms"] for a in agents))
+        misses.append(m["fleet"]["deadline_miss_rate"])
+    return statistics.median(p50s), statistics.median(p99s), statistics.median(misses)
+
+
+def realtime_capacity() -> int:
+    """The largest car count of `CAPACITY_STEPS` with < 1 % deadline misses (0 if none)."""
+    best = 0
+    for n in CAPACITY_STEPS:
+        fleet = run_fleet("--cars", str(n), "--clock", "realtime", "--duration", str(CAPACITY_S))
+        rate = fleet["fleet"]["deadline_miss_rate"]
+        print(f"  realtime, {n} cars: deadline-miss rate {100 * rate:.2f} %", flush=True)
+        if rate >= 0.01:
+            break
+        best = n
+    return best
+
+
+def main(repeats: int) -> list[Row]:
+    repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet run
+    rows = [
+        Row("lockstep, 3 cars", lockstep_speed(3, repeats), "x real time", floor=20.0),
+        Row("lockstep, 10 cars", lockstep_speed(10, repeats), "x real time", floor=5.0),
+    ]
+    p50, p99, miss = realtime_latency(repeats)
+    rows += [
+        Row("realtime 3 cars: sample-to-command p50", p50, "ms", digits=2),
+        Row(
+            "realtime 3 cars: sample-to-command p99",
+            p99,
+            "ms",
+            floor=5.0,
+            higher_is_better=False,
+            digits=2,
+        ),
+        Row(
+            "realtime 3 cars: deadline-miss rate",
+            100 * miss,
+            "%",
+            floor=1.0,
+            higher_is_better=False,
+            digits=2,
+        ),
+        Row("realtime capacity (< 1 % misses)", realtime_capacity(), "cars", floor=20.0, digits=0),
+    ]
+    print(table(f"fleet as separate processes (median of {repeats})", rows))
+    return rows
