@@ -25,11 +25,12 @@ CAR_STATE = np.dtype(
         ("side", np.int64),  # +1 teal, −1 black, 0 unknown
         ("mode", np.int64),  # TRACKING or RECOVERING
         ("last_cross_t_s", np.float64),
+        ("still_s", np.float64),  # time stood still (speed setpoint 0) since the last crossing
         ("next_control_t_s", np.float64),  # next tick of the slow loop
         ("speed_mps", np.float64),
         ("turn_cmd_rad_s", np.float64),
         ("step_left_rad", np.float64),  # what is left of eq. 2's turn
-        ("hold_turn_rad_s", np.float64),  # turn rate that follows the boundary's curvature
+        ("hold_curvature_1_m", np.float64),  # the boundary's curvature the hold follows
         ("hold_from_m", np.float64),
         ("hold_until_m", np.float64),
         # dead reckoning: ring buffer index (the rows live in a separate array)
@@ -79,6 +80,7 @@ SAMPLE_OUTPUT = np.dtype(
 PARAMS = np.dtype(
     [
         ("controller", np.int64),
+        ("speed_mps", np.float64),  # nominal speed: the turn limits below hold at it
         ("decision", np.int64),
         ("prefilter", np.bool_),
         ("gain", np.float64),

@@ -77,17 +77,27 @@ def _sample(p, c, rows, t_s, z, o):
         recovery.confirm(c)
 
     _slow_loop(p, c, t_s)
-    c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
-    c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
+    if c.speed_mps > 0.0:
+        c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
+        c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
+    else:
+        # Standing (the convoy's stop): the steering holds, the path and its heading stay put.
+        c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
 
 
 @njit(cache=True)
 def _slow_loop(p, c, t_s):
     """The slow loop (the paper's 2 Hz): is the car lost? Runs on rejected samples too, so a
-    car whose sensor has failed is declared lost rather than driving on blind."""
+    car whose sensor has failed is declared lost rather than driving on blind. Time spent
+    standing still (speed setpoint 0) does not count toward lost."""
+    if c.speed_mps <= 0.0:
+        c.still_s += p.sample_period_s
     if t_s >= c.next_control_t_s:
         c.next_control_t_s += p.control_period_s
-        if c.mode == recovery.TRACKING and recovery.is_lost(t_s, c.last_cross_t_s, p.lost_after_s):
+        driving_t_s = t_s - c.still_s
+        if c.mode == recovery.TRACKING and recovery.is_lost(
+            driving_t_s, c.last_cross_t_s, p.lost_after_s
+        ):
             recovery.start(c)
 
 
@@ -113,7 +123,7 @@ def _on_crossing(p, c, rows, t_s):
             alpha = min(max(alpha, 0.0), p.max_entry_rad)
             turn = crossing_turn(c.side, alpha, p.theta_ref_rad)
             c.step_left_rad = min(max(turn, -p.max_step_rad), p.max_step_rad)
-            c.hold_turn_rad_s = c.speed_mps * c.curvature_1_m
+            c.hold_curvature_1_m = c.curvature_1_m
             chord = c.last_chord_m if np.isfinite(c.last_chord_m) else 0.0
             c.hold_from_m = now[3]
             c.hold_until_m = now[3] + p.hold_chords * chord + p.hold_margin_m
@@ -121,6 +131,7 @@ def _on_crossing(p, c, rows, t_s):
             c.step_left_rad = 0.0
             c.hold_until_m = -np.inf
     c.last_cross_t_s = t_s
+    c.still_s = 0.0
     if not np.isfinite(c.probation_until_s):
         c.fix_t_s = crossing_t_s
 
@@ -141,7 +152,7 @@ def _turn_command(p, c, rows, t_s):
     if holding:
         overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
         trust = 1.0 - min(max(overdue, 0.0), 1.0)
-        base = trust * c.hold_turn_rad_s + p.hold_bias_fraction * arc
+        base = trust * (c.speed_mps * c.hold_curvature_1_m) + p.hold_bias_fraction * arc
     desired = base
     stepping = c.step_left_rad != 0.0
     if stepping:
@@ -154,9 +165,12 @@ def _turn_command(p, c, rows, t_s):
             desired = base + extra
     if c.mode == recovery.RECOVERING:
         desired = recovery.turn_rate(p, c, t_s)
-    limit = p.max_turn_rate_rad_s
+    # The car's turn-rate and servo limits scale with the speed setpoint (eq. 7 changes it):
+    # ω_max = 0.95·v·tan(δ_max)/L, ω̇_max = v·δ̇_max/L.
+    scale = c.speed_mps / p.speed_mps
+    limit = p.max_turn_rate_rad_s * scale
     desired = min(max(desired, -limit), limit)
-    slew = p.turn_slew_rad_s2 * dt
+    slew = p.turn_slew_rad_s2 * scale * dt
     turn = c.turn_cmd_rad_s + min(max(desired - c.turn_cmd_rad_s, -slew), slew)
     if stepping and c.mode == recovery.TRACKING:
         left = c.step_left_rad - (turn - base) * dt
