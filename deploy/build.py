@@ -9,6 +9,7 @@ from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
 from sim_world.world import CarSetup, SensorParams
+from vehicle_agent.convoy import ConvoyParams, gap_band_m
 from vehicle_agent.params import AgentParams
 
 
@@ -94,8 +95,36 @@ def build_agent(scenario: Scenario) -> AgentParams:
     )
 
 
+def build_convoy(scenario: Scenario) -> ConvoyParams | None:
+    """The convoy law's parameters; None when it is off or there is only one car."""
+    c = scenario.convoy
+    if not c.enabled or len(scenario.cars) < 2:
+        return None
+    return ConvoyParams(
+        order=tuple(convoy_order(scenario)),
+        speed_nominal_mps=scenario.agent.speed,
+        speed_low_mps=c.speed_low,
+        speed_high_mps=c.speed_high,
+        d_critical_m=c.d_critical_m,
+        hysteresis_m=c.hysteresis_m,
+        slow_gap_m=c.slow_gap_m,
+        stop_gap_m=c.stop_gap_m,
+        min_gap_m=c.min_gap_m,
+        rate_hz=c.rate_hz,
+        stale_after_s=c.stale_after_s,
+    )
+
+
+def gap_band(scenario: Scenario) -> tuple[float, float]:
+    """The band the convoy law keeps each gap in [m] (docs/convoy.md)."""
+    c = scenario.convoy
+    return gap_band_m(c.min_gap_m, c.d_critical_m, c.hysteresis_m)
+
+
 def _turn_limits(scenario: Scenario) -> dict:
-    """What the car's steering allows at the nominal speed, as the agent's firmware knows it."""
+    """What the car's steering allows at the nominal speed, as the agent's firmware knows it
+    (the agent scales both with its speed setpoint: they are limits of curvature and of its
+    rate of change along the path)."""
     c = scenario.car
     v = scenario.agent.speed
     return {

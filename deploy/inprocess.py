@@ -1,7 +1,8 @@
 """`tidemark run --in-process`: world, camera and every car's agent in one loop, one process.
 
 The same core objects the separate processes use, stepped in lockstep order: camera frames
-due → agents' sensor samples → commands → world step.
+due → the convoy law with the cars' reports of themselves (when a frame came) → agents' sensor
+samples → commands → world step.
 """
 
 import os
@@ -13,7 +14,7 @@ import numpy as np
 from base_station.camera import Camera
 from deploy import build
 from deploy.outputs import fleet_metrics, manifest, write_json
-from deploy.scenario import Scenario
+from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from sim_world.world import World
 from vehicle_agent.agent import AgentCore
@@ -28,11 +29,14 @@ class InProcessRun:
         self.sensor = build.build_sensor(scenario)
         self.cars = build.build_cars(scenario, self.surface.curve)
         self.agent_params = build.build_agent(scenario)
+        self.convoy = build.build_convoy(scenario)
         self.world = World(
             self.surface, self.cars, self.sensor, build.build_physics(scenario), scenario.seed
         )
         self.camera = Camera(build.build_camera(scenario), self.cars.car_ids, scenario.seed)
-        self.agent = AgentCore(self.agent_params, len(self.cars.car_ids))
+        self.agent = AgentCore(
+            self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
+        )
         self.n_steps = max(1, round(scenario.duration_s * self.sensor.rate_hz))
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
@@ -41,8 +45,12 @@ class InProcessRun:
         obs = self.obs
         s = self.world.state
         self.camera.capture(obs.t_s, s.x_m, s.y_m, s.heading_rad)
-        for frame in self.camera.due(obs.t_s):
+        frames = self.camera.due(obs.t_s)
+        for frame in frames:
             self.agent.on_camera(frame.capture_t_s, frame.x_m, frame.y_m, frame.heading_rad)
+        if self.convoy is not None and frames:
+            # Every car hears every other car's report of itself, as over Zenoh.
+            self.agent.update_convoy(obs.t_s, self.agent.peer_states())
         out = self.agent.on_sample(obs.t_s, obs.z_raw)
         self.log.add(
             obs.t_s,
@@ -74,13 +82,23 @@ class InProcessRun:
             }
             for i, car_id in enumerate(self.cars.car_ids)
         }
+        for member in self.agent.members:
+            counts[member.car_id]["convoy_stops"] = member.stops
+            counts[member.car_id]["peer_reports_rejected"] = member.rejected_total
         health = {
             "deadline_misses": 0,
             "messages_invalid": int(c.samples_rejected.sum()),
-            "messages_dropped": 0,
+            "messages_dropped": sum(m.rejected_total for m in self.agent.members),
         }
         return fleet_metrics(
-            self.log, self.surface, self.sensor, self.agent_params.threshold_b, counts, health
+            self.log,
+            self.surface,
+            self.sensor,
+            self.agent_params.threshold_b,
+            counts,
+            health,
+            convoy_order(self.scenario),
+            build.gap_band(self.scenario),
         )
 
 

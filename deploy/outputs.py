@@ -11,7 +11,7 @@ import numpy as np
 
 from deploy.scenario import Scenario, resolved_dict
 from deploy.trajectory import TrajectoryLog
-from sim_world.metrics import car_metrics
+from sim_world.metrics import car_metrics, convoy_gaps, gap_statistics, min_distance
 from sim_world.surface import TapeSurface
 from sim_world.world import SensorParams
 
@@ -44,11 +44,20 @@ def fleet_metrics(
     threshold_b: float,
     agent_counts: dict[int, dict],
     health: dict,
+    convoy_order: list[int] | None = None,
+    gap_band_m: tuple[float, float] | None = None,
 ) -> dict:
-    """metrics.json: one entry per car plus fleet-wide figures."""
+    """metrics.json: one entry per car plus fleet-wide figures.
+
+    With two cars or more, the fleet also gets `min_gap_m` (the smallest straight-line
+    distance between any two cars) and, given the convoy's order and the band its gaps should
+    stay in, `gaps`: per consecutive pair "<ahead>_<behind>", the statistics of its gap along
+    the boundary (`sim_world.metrics.convoy_gaps`), all from the true trajectory.
+    """
     cars = {}
+    arcs = []
     for i, car_id in enumerate(log.car_ids):
-        m = car_metrics(
+        m, arc = car_metrics(
             log.column("x")[:, i],
             log.column("y")[:, i],
             log.column("side")[:, i],
@@ -58,9 +67,11 @@ def fleet_metrics(
             0.5 * sensor.footprint_diameter_m,
             threshold_b,
             1.0 / sensor.rate_hz,
+            with_arc=True,
         )
         m.update(agent_counts.get(int(car_id), {}))
         cars[str(int(car_id))] = m
+        arcs.append(arc)
     fleet = {
         "cars": len(cars),
         "steps": log.n_steps,
@@ -68,6 +79,17 @@ def fleet_metrics(
         "lost_events": int(sum(c.get("lost_events", 0) for c in cars.values())),
         **health,
     }
+    if len(cars) >= 2 and log.n_steps:
+        fleet["min_gap_m"] = min_distance(log.column("x"), log.column("y"))
+    if convoy_order is not None and gap_band_m is not None and len(cars) >= 2 and log.n_steps:
+        index = {int(car_id): i for i, car_id in enumerate(log.car_ids)}
+        columns = np.stack([arcs[index[car_id]] for car_id in convoy_order], axis=1)
+        gaps = convoy_gaps(columns, surface.curve.length_m)
+        fleet["gap_band_m"] = [float(gap_band_m[0]), float(gap_band_m[1])]
+        fleet["gaps"] = {
+            f"{a}_{b}": gap_statistics(gaps[:, k], gap_band_m)
+            for k, (a, b) in enumerate(zip(convoy_order[:-1], convoy_order[1:], strict=True))
+        }
     return {"cars": cars, "fleet": fleet}
 
 

@@ -327,7 +327,7 @@ class AgentConfig(BaseModel):
 
 
 class ConvoyConfig(BaseModel):
-    """The convoy speed law (eq. 7) from peers' positions along the boundary."""
+    """The convoy speed law (eq. 7) from peers' positions along the path (docs/convoy.md)."""
 
     model_config = _CONFIG
 
@@ -335,10 +335,18 @@ class ConvoyConfig(BaseModel):
     order: list[int] = Field(
         default_factory=list, description="Car ids front to back; empty = ids ascending."
     )
-    speed_low: float = Field(0.25, gt=0, description="Speed when too close [m/s].")
-    speed_high: float = Field(0.36, gt=0, description="Speed when too far [m/s].")
-    d_critical_m: float = Field(0.35, gt=0, description="Target gap along the boundary [m].")
-    hysteresis_m: float = Field(0.05, ge=0, description="Hysteresis around d_critical [m].")
+    speed_low: float = Field(
+        0.25, gt=0, description="Speed of the car ahead of an open gap, or backing off [m/s]."
+    )
+    speed_high: float = Field(0.36, gt=0, description="Speed of the car behind an open gap [m/s].")
+    d_critical_m: float = Field(0.35, gt=0, description="D_critical (eq. 7): the gap kept [m].")
+    hysteresis_m: float = Field(
+        0.05, gt=0, description="Half-width h of the band around d_critical; guard's bands [m]."
+    )
+    slow_gap_m: float = Field(
+        0.22, gt=0, description="Below it the car behind slows to speed_low [m]."
+    )
+    stop_gap_m: float = Field(0.17, gt=0, description="Below it the car behind stops [m].")
     min_gap_m: float = Field(0.12, ge=0, description="Gap below which a pair is too close [m].")
     rate_hz: float = Field(1.0, gt=0, description="Convoy law rate [Hz].")
     stale_after_s: float = Field(1.0, gt=0, description="Ignore peer reports older than [s].")
@@ -355,6 +363,23 @@ class ConvoyConfig(BaseModel):
                 ("min_gap_m",),
                 f"expected min_gap_m < d_critical_m ({self.d_critical_m:g}), "
                 f"got {self.min_gap_m:g}",
+            )
+        if not self.min_gap_m < self.stop_gap_m:
+            raise _KeyedValueError(
+                ("stop_gap_m",),
+                f"expected stop_gap_m > min_gap_m ({self.min_gap_m:g}), got {self.stop_gap_m:g}",
+            )
+        if not self.stop_gap_m < self.slow_gap_m:
+            raise _KeyedValueError(
+                ("slow_gap_m",),
+                f"expected slow_gap_m > stop_gap_m ({self.stop_gap_m:g}), got {self.slow_gap_m:g}",
+            )
+        closed = self.d_critical_m - self.hysteresis_m
+        if not self.slow_gap_m < closed:
+            raise _KeyedValueError(
+                ("slow_gap_m",),
+                f"expected slow_gap_m < d_critical_m - hysteresis_m ({closed:g}), "
+                f"got {self.slow_gap_m:g}",
             )
         return self
 
@@ -465,6 +490,24 @@ class Scenario(BaseModel):
             raise _KeyedValueError(
                 ("convoy", "order"),
                 f"expected a permutation of the car ids {ids} (or []), got {order}",
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _convoy_speeds_around_nominal(self) -> Scenario:
+        """With the convoy law on for two cars or more, speed_low < agent.speed < speed_high."""
+        convoy, nominal = self.convoy, self.agent.speed
+        if not convoy.enabled or len(self.cars) < 2:
+            return self
+        if not convoy.speed_low < nominal:
+            raise _KeyedValueError(
+                ("convoy", "speed_low"),
+                f"expected speed_low < agent.speed ({nominal:g}), got {convoy.speed_low:g}",
+            )
+        if not nominal < convoy.speed_high:
+            raise _KeyedValueError(
+                ("convoy", "speed_high"),
+                f"expected speed_high > agent.speed ({nominal:g}), got {convoy.speed_high:g}",
             )
         return self
 

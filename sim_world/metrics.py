@@ -5,7 +5,9 @@ Definitions (docs/algorithm.md repeats them):
 - on_tape_fraction: share of samples with the sensor over either strip;
 - progress_efficiency: arc length advanced along the boundary ÷ distance driven;
 - laps: whole turns of arc length advanced;
-- false_crossings: detected crossings that no true crossing explains (see `match_crossings`).
+- false_crossings: detected crossings that no true crossing explains (see `match_crossings`);
+- convoy gaps: arc length along the edge between consecutive cars of the convoy order
+  (`convoy_gaps`), and the smallest straight-line distance between any two cars.
 """
 
 import numpy as np
@@ -53,8 +55,10 @@ def car_metrics(
     footprint_radius_m: float,
     threshold_b: float,
     dt_s: float,
-) -> dict:
-    """Metrics of one car from its per-sample true positions and the agent's decisions."""
+    with_arc: bool = False,
+):
+    """Metrics of one car from its per-sample true positions and the agent's decisions; with
+    `with_arc`, also the arc position of the nearest edge point at each sample [m]."""
     xy = np.stack([np.asarray(x_m), np.asarray(y_m)], axis=-1)
     signed, arc = surface.locate(xy)
     driven = float(np.sum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))))
@@ -70,7 +74,7 @@ def car_metrics(
         np.asarray(side), crossed, truth, max(1, round(MATCH_WINDOW_S / dt_s))
     )
     on_tape = surface.on_tape(signed)
-    return {
+    metrics = {
         "rms_cross_track_m": float(np.sqrt(np.mean(signed**2))),
         "max_cross_track_m": float(np.max(np.abs(signed))),
         "on_tape_fraction": float(np.mean(on_tape)),
@@ -81,4 +85,45 @@ def car_metrics(
         "crossings_detected": int(crossed.sum()),
         "false_crossings": int((crossed & ~explained).sum()),
         "true_crossings": int(np.count_nonzero(np.diff(truth))),
+    }
+    return (metrics, arc) if with_arc else metrics
+
+
+def convoy_gaps(arc_m, length_m: float) -> np.ndarray:
+    """Gaps along the boundary between consecutive cars of a convoy [m], from the true arc
+    positions `arc_m` of shape (steps, cars), cars in the convoy's order (front first).
+
+    The gap of a pair is the arc length from the car behind forward to the car ahead, wrapped
+    into [−L/2, L/2): negative when the car behind has got ahead.
+    """
+    arc = np.asarray(arc_m, dtype=float)
+    ahead, behind = arc[:, :-1], arc[:, 1:]
+    return (ahead - behind + 0.5 * length_m) % length_m - 0.5 * length_m
+
+
+def min_distance(x_m, y_m) -> float:
+    """The smallest straight-line distance between any two cars over a run [m], from
+    positions of shape (steps, cars)."""
+    x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+    n = x.shape[1]
+    if n < 2:
+        return float("nan")
+    i, j = np.triu_indices(n, k=1)
+    best = np.inf
+    for start in range(0, x.shape[0], 4096):
+        xs, ys = x[start : start + 4096], y[start : start + 4096]
+        best = min(best, float(np.min(np.hypot(xs[:, i] - xs[:, j], ys[:, i] - ys[:, j]))))
+    return best
+
+
+def gap_statistics(gaps_m, band_m: tuple[float, float]) -> dict:
+    """Mean, std, min, max of one pair's gaps [m], and the fraction of steps inside the band."""
+    g = np.asarray(gaps_m, dtype=float)
+    lo, hi = band_m
+    return {
+        "mean_m": float(np.mean(g)),
+        "std_m": float(np.std(g)),
+        "min_m": float(np.min(g)),
+        "max_m": float(np.max(g)),
+        "in_band_fraction": float(np.mean((g >= lo) & (g <= hi))),
     }

@@ -3,17 +3,24 @@
 Per sensor sample: pre-filter (eqs. 5–6) → CUSUM pair (eqs. 3–4) → side decision → steering
 (eq. 1 or eq. 2) with recovery after a missed boundary (vehicle_agent/step.py). The core never
 reads a clock or ground truth: time comes with the sample, position only from the overhead
-camera, and the camera serves recovery alone.
+camera, and the camera serves recovery and the convoy.
+
+With a convoy (`ConvoyParams`), each car's speed setpoint comes from its convoy law (eq. 7,
+vehicle_agent/convoy.py) instead of the nominal speed: `update_convoy(t_s, peers)` takes the
+others' reports and sets it; `peer_states()` gives what each car publishes of itself.
 """
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_agent import dead_reckoning
+from vehicle_agent import dead_reckoning, recovery
+from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
 from vehicle_agent.step import agent_step, camera_update
+from vehicle_agent.trail import Odometer
 
 
 @dataclass(frozen=True)
@@ -62,16 +69,38 @@ class AgentCounters:
 
 
 class AgentCore:
-    """Boundary following for `n_cars` cars that share one set of parameters."""
+    """Boundary following for `n_cars` cars that share one set of parameters, and optionally
+    each car's convoy law (`car_ids` name the cars in the convoy's order; default 1..n)."""
 
-    def __init__(self, params: AgentParams, n_cars: int = 1):
+    def __init__(
+        self,
+        params: AgentParams,
+        n_cars: int = 1,
+        convoy: ConvoyParams | None = None,
+        car_ids: Sequence[int] | None = None,
+    ):
         self.params = params
         self.n_cars = n_cars
+        self.car_ids = tuple(range(1, n_cars + 1) if car_ids is None else map(int, car_ids))
+        if len(self.car_ids) != n_cars:
+            raise ValueError(f"expected {n_cars} car ids, got {len(self.car_ids)}")
         self._params = params_record(params)[0]
         self.states = initial_state(params, n_cars)
         self._rows = dead_reckoning.new_rows(n_cars, HISTORY)
         self._out = np.zeros(n_cars, dtype=SAMPLE_OUTPUT)
         self.counters = AgentCounters(self.states)
+        self.convoy = convoy
+        self.members: list[ConvoyMember] = []
+        if convoy is not None:
+            if convoy.speed_nominal_mps != params.speed_mps:
+                raise ValueError(
+                    f"convoy's nominal speed {convoy.speed_nominal_mps:g} m/s is not the "
+                    f"agent's {params.speed_mps:g} m/s"
+                )
+            self.members = [ConvoyMember(i, convoy) for i in self.car_ids]
+            self._odometers = [Odometer(convoy.trail_spacing_m) for _ in self.car_ids]
+            self._progress_m = np.zeros(n_cars)
+            self._published_t_s = np.full(n_cars, -np.inf)
 
     def on_camera(self, capture_t_s: float, x_m, y_m, heading_rad):
         """A camera frame's poses of these cars (NaN where not seen), captured at capture_t_s."""
@@ -80,6 +109,49 @@ class AgentCore:
             shapes = [v.shape for v in poses]
             raise ValueError(f"camera poses must have shape ({self.n_cars},), got {shapes}")
         camera_update(self.states, float(capture_t_s), *poses)
+        if self.convoy is not None:
+            x, y = poses[0], poses[1]
+            for i, odometer in enumerate(self._odometers):
+                if np.isfinite(x[i]) and np.isfinite(y[i]):
+                    self._progress_m[i] = odometer.update(float(x[i]), float(y[i]))
+
+    def own_report(self, i: int) -> PeerReport:
+        """Car i's PeerState content: its last camera position and its progress (NaN before
+        its first camera pose); alive while it is tracking."""
+        c = self.states[i]
+        return PeerReport(
+            car_id=self.car_ids[i],
+            t_s=float(c["camera_t_s"]),
+            x_m=float(c["camera_x_m"]),
+            y_m=float(c["camera_y_m"]),
+            progress_m=float(self._progress_m[i]),
+            speed_mps=float(c["speed_mps"]),
+            alive=bool(c["mode"] == recovery.TRACKING),
+        )
+
+    def peer_states(self) -> list[PeerReport]:
+        """The reports these cars publish: each car whose camera pose is new since the last
+        call (a car not seen has nothing new to say)."""
+        reports = []
+        for i in range(self.n_cars):
+            report = self.own_report(i)
+            if np.isfinite(report.t_s) and report.t_s > self._published_t_s[i]:
+                self._published_t_s[i] = report.t_s
+                reports.append(report)
+        return reports
+
+    def update_convoy(self, t_s: float, peers: Iterable[PeerReport] = ()) -> list[ConvoyOutput]:
+        """Each car's convoy law at time t_s with the reports received since the last call
+        (a car's own report among them is ignored); sets each car's speed setpoint."""
+        if self.convoy is None:
+            raise RuntimeError("update_convoy() without a convoy: AgentCore(..., convoy=...)")
+        peers = list(peers)
+        outputs = []
+        for i, member in enumerate(self.members):
+            out = member.update(float(t_s), self.own_report(i), peers)
+            self.states["speed_mps"][i] = out.speed_mps
+            outputs.append(out)
+        return outputs
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""

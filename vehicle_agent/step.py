@@ -81,7 +81,9 @@ def _sample(p, c, rows, t_s, z, o):
         c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
         c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
     else:
-        # Standing (the convoy's stop): the steering holds, the path and its heading stay put.
+        # Standing (the convoy's stop): no turn is asked of a car that does not move (its
+        # servo would swing to full lock), and the path stays put.
+        c.turn_cmd_rad_s = 0.0
         c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
 
 
@@ -143,10 +145,15 @@ def _turn_command(p, c, rows, t_s):
     After a crossing (improved law): eq. 2's turn, executed as fast as the car allows, then
     the boundary's estimated curvature, trusted less as the next crossing grows overdue, plus
     a gentle Kemp arc toward the edge; once overdue (and always with bang-bang), eq. 1's arc.
+
+    Every turn rate and limit is set for the nominal speed and scales with the speed setpoint
+    (eq. 7 changes it), so the car steers the same path at any speed: ω, the step's rate, and
+    the car's own limits ω_max = 0.95·v·tan(δ_max)/L and ω̇_max = v·δ̇_max/L.
     """
     dt = p.sample_period_s
+    scale = c.speed_mps / p.speed_mps
     s_now = dead_reckoning.pose_now(rows, c.k)[3]
-    arc = arc_turn_rate(c.side, p.turn_rate_rad_s)
+    arc = arc_turn_rate(c.side, p.turn_rate_rad_s * scale)
     holding = s_now < c.hold_until_m
     base = arc
     if holding:
@@ -156,18 +163,16 @@ def _turn_command(p, c, rows, t_s):
     desired = base
     stepping = c.step_left_rad != 0.0
     if stepping:
-        extra = min(max(c.step_left_rad / dt, -p.step_rate_rad_s), p.step_rate_rad_s)
+        step_rate = p.step_rate_rad_s * scale
+        extra = min(max(c.step_left_rad / dt, -step_rate), step_rate)
         # Ease off early enough that the servo's return leaves no overshoot.
         rate_now = c.turn_cmd_rad_s - base
-        braking = rate_now * rate_now / (2.0 * p.turn_slew_rad_s2)
+        braking = rate_now * rate_now / (2.0 * (p.turn_slew_rad_s2 * scale))
         same_way = (rate_now > 0.0) == (c.step_left_rad > 0.0)
         if not (same_way and abs(c.step_left_rad) <= braking):
             desired = base + extra
     if c.mode == recovery.RECOVERING:
         desired = recovery.turn_rate(p, c, t_s)
-    # The car's turn-rate and servo limits scale with the speed setpoint (eq. 7 changes it):
-    # ω_max = 0.95·v·tan(δ_max)/L, ω̇_max = v·δ̇_max/L.
-    scale = c.speed_mps / p.speed_mps
     limit = p.max_turn_rate_rad_s * scale
     desired = min(max(desired, -limit), limit)
     slew = p.turn_slew_rad_s2 * scale * dt

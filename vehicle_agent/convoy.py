@@ -1,0 +1,463 @@
+"""The convoy speed law (eq. 7) of one car, from what the car knows of the others.
+
+Eq. 7 as printed is garbled; tidemark implements the law it describes (docs/convoy.md). For
+each consecutive pair of the convoy order, with D the pair's gap along the path the cars drive
+(`vehicle_agent/trail.py`) and h the hysteresis:
+
+    D > D_critical + h   the gap is open: the car ahead slows to speed_low and the car behind
+                         speeds up to speed_high, until D < D_critical − h        (eq. 7)
+    otherwise            both run at the nominal speed
+
+and a guard keeps the car behind off the car ahead (and off any other car whose trail it is
+on, such as a car back from a recovery out of its place in the order):
+
+    D < slow_gap         the car behind slows to speed_low, until D > slow_gap + h
+    D < stop_gap         it stops, until D > stop_gap + h
+
+A car that is not on its car ahead's trail (it has passed it, or is off to the side) counts
+its gap as open: in the order that car is almost a lap ahead.
+
+The car ahead of a car is its nearest live predecessor in the order; the lead is the first
+live car. A car is live while its latest report is fresh (at most `stale_after_s` old) and says
+it is tracking. Eq. 7 runs at `rate_hz`, below boundary following's rate as in the paper; the
+guard at every update, because at 1 Hz a car covers more than the margin it keeps.
+
+Nothing here reads a clock: time comes with the calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+from vehicle_agent.trail import Trail
+
+LEAD = "lead"
+FOLLOWER = "follower"
+REJECT_REASONS = ("unknown_car", "invalid", "future", "too_old", "out_of_order")
+"""Why a peer report is dropped: a car not in the order; a value that is not finite; a time
+stamp ahead of the receiver's clock (by more than `max_future_s`) or older than
+`stale_after_s`; not newer than the last report of the same car."""
+
+
+@dataclass(frozen=True)
+class ConvoyParams:
+    """The convoy law's parameters (the scenario's [convoy] table and the nominal speed)."""
+
+    order: tuple[int, ...]
+    """Car ids, front to back."""
+    speed_nominal_mps: float
+    speed_low_mps: float
+    speed_high_mps: float
+    d_critical_m: float
+    """D_critical of eq. 7: the gap along the path the law keeps [m]."""
+    hysteresis_m: float = 0.05
+    """Half-width h of the band [D_critical − h, D_critical + h], and the width of the guard's
+    bands [m]."""
+    slow_gap_m: float = 0.22
+    """Below it the car behind slows to speed_low [m]."""
+    stop_gap_m: float = 0.17
+    """Below it the car behind stops [m]."""
+    min_gap_m: float = 0.12
+    """The gap no pair should close to: the stop keeps its margin above it [m]."""
+    rate_hz: float = 1.0
+    """Rate of eq. 7 (the guard runs at every update) [Hz]."""
+    stale_after_s: float = 1.0
+    """A car whose latest report is older is absent [s]."""
+    max_future_s: float = 0.1
+    """A report stamped further ahead of the receiver's clock is rejected [s]."""
+    trail_spacing_m: float = 0.05
+    """Least distance between a trail's points, and the odometer's [m]."""
+    trail_length_m: float = field(default=math.nan)
+    """Progress a trail keeps behind its newest report; NaN: 3·D_critical [m]."""
+    trail_reach_m: float = 0.1
+    """A car further than this from another's trail is not on it (not following it) [m]."""
+
+    def __post_init__(self):
+        order = tuple(int(i) for i in self.order)
+        object.__setattr__(self, "order", order)
+        if len(set(order)) != len(order) or not order:
+            raise ValueError(f"order: expected distinct car ids, got {list(order)}")
+        for name in (
+            "speed_low_mps",
+            "speed_nominal_mps",
+            "speed_high_mps",
+            "d_critical_m",
+            "rate_hz",
+            "stale_after_s",
+            "trail_spacing_m",
+            "trail_reach_m",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        for name in ("hysteresis_m", "min_gap_m", "max_future_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+        if not self.speed_low_mps < self.speed_nominal_mps < self.speed_high_mps:
+            raise ValueError(
+                "expected speed_low_mps < speed_nominal_mps < speed_high_mps, got "
+                f"{self.speed_low_mps:g}, {self.speed_nominal_mps:g}, {self.speed_high_mps:g}"
+            )
+        if not self.min_gap_m < self.stop_gap_m < self.slow_gap_m < self.d_critical_m:
+            raise ValueError(
+                "expected min_gap_m < stop_gap_m < slow_gap_m < d_critical_m, got "
+                f"{self.min_gap_m:g}, {self.stop_gap_m:g}, {self.slow_gap_m:g}, "
+                f"{self.d_critical_m:g}"
+            )
+        if math.isnan(self.trail_length_m):
+            object.__setattr__(self, "trail_length_m", 3.0 * self.d_critical_m)
+        if not (math.isfinite(self.trail_length_m) and self.trail_length_m > 0):
+            raise ValueError(
+                f"trail_length_m: expected a finite number > 0, got {self.trail_length_m!r}"
+            )
+
+
+@dataclass(frozen=True)
+class PeerReport:
+    """What a car knows of one car at one instant: a PeerState's content.
+
+    The shells fill it from a PeerState message (alive: the sender's liveliness token is
+    present and its mode is "tracking") or, in one process, from the car's own camera pose.
+    """
+
+    car_id: int
+    t_s: float
+    """When the position was measured [s; sim clock]."""
+    x_m: float
+    """[m; world frame]"""
+    y_m: float
+    """[m; world frame]"""
+    progress_m: float
+    """The car's own estimate of the path it has driven [m] (`trail.Odometer`)."""
+    speed_mps: float = math.nan
+    """Its speed setpoint [m/s]; carries the position forward to the receiver's time (NaN:
+    not carried)."""
+    alive: bool = True
+    """Present and tracking the boundary."""
+
+
+@dataclass(frozen=True)
+class ConvoyOutput:
+    """One update's result for one car."""
+
+    speed_mps: float
+    """Speed setpoint [m/s]."""
+    role: str
+    """"lead" (no live car ahead of it) or "follower"."""
+    ahead_id: int | None
+    """The car ahead (nearest live predecessor in the order), if any."""
+    behind_id: int | None
+    """The car behind (nearest live successor in the order), if any."""
+    gap_ahead_m: float
+    """D to the car ahead at eq. 7's last run [m] (NaN: none, or not known; inf: this car has
+    passed it, or is not on its trail)."""
+    gap_behind_m: float
+    """D to the car behind at eq. 7's last run [m] (NaN: none, or not known; inf: it has passed
+    this car, or is not on its trail)."""
+    clearance_m: float
+    """The gap the guard used: D to the nearest live car whose trail this car is on [m]."""
+    law_ran: bool
+    """Eq. 7 was evaluated at this update (it runs at `rate_hz`)."""
+
+
+def gap_band_m(min_gap_m: float, d_critical_m: float, hysteresis_m: float) -> tuple[float, float]:
+    """The band the law keeps each gap in, along the boundary [m]: from min_gap_m, which the
+    guard keeps, to D_critical + 4h. Eq. 7 opens a gap at D_critical + h, but it looks once
+    per period: a middle car that has just stopped catching up and a slow car behind it part
+    at up to 0.1 m/s for a period before the next look (docs/convoy.md)."""
+    return (min_gap_m, d_critical_m + 4.0 * hysteresis_m)
+
+
+def hysteresis_above(active: bool, value: float, on_above: float, off_below: float) -> bool:
+    """A state that turns on when value > on_above and off when value < off_below (off when
+    the value is not known)."""
+    if not math.isfinite(value):
+        return False
+    return value >= off_below if active else value > on_above
+
+
+def hysteresis_below(active: bool, value: float, on_below: float, off_above: float) -> bool:
+    """A state that turns on when value < on_below and off when value > off_above (off when
+    the value is not known)."""
+    if not math.isfinite(value):
+        return False
+    return value <= off_above if active else value < on_below
+
+
+def convoy_speed(
+    p: ConvoyParams, catching_up: bool, waiting: bool, backing_off: bool, stopped: bool
+) -> float:
+    """The speed setpoint from the law's states [m/s] (eq. 7 and the guard).
+
+    Stopped, then backing off, win; a car whose gaps ahead and behind are both open keeps the
+    nominal speed (its neighbours close both).
+    """
+    if stopped:
+        return 0.0
+    if backing_off:
+        return p.speed_low_mps
+    if catching_up and not waiting:
+        return p.speed_high_mps
+    if waiting and not catching_up:
+        return p.speed_low_mps
+    return p.speed_nominal_mps
+
+
+class ConvoyLaw:
+    """Eq. 7 with hysteresis, and the guard, for one car; state as named flags.
+
+    `catching_up`: its gap ahead is open (speed_high); `waiting`: its gap behind is open
+    (speed_low); `backing_off`: its gap ahead is below slow_gap (speed_low); `stopped`: below
+    stop_gap (0).
+    """
+
+    def __init__(self, params: ConvoyParams):
+        self.params = params
+        self.catching_up = False
+        self.waiting = False
+        self.backing_off = False
+        self.stopped = False
+
+    def law_step(self, gap_ahead_m: float, gap_behind_m: float):
+        """Eq. 7: open above D_critical + h, closed again below D_critical − h."""
+        p = self.params
+        on, off = p.d_critical_m + p.hysteresis_m, p.d_critical_m - p.hysteresis_m
+        self.catching_up = hysteresis_above(self.catching_up, gap_ahead_m, on, off)
+        self.waiting = hysteresis_above(self.waiting, gap_behind_m, on, off)
+
+    def guard_step(self, gap_ahead_m: float):
+        """Slow below slow_gap, stop below stop_gap; each released h above its threshold."""
+        p = self.params
+        h = p.hysteresis_m
+        self.backing_off = hysteresis_below(
+            self.backing_off, gap_ahead_m, p.slow_gap_m, p.slow_gap_m + h
+        )
+        self.stopped = hysteresis_below(self.stopped, gap_ahead_m, p.stop_gap_m, p.stop_gap_m + h)
+
+    def forget_ahead(self):
+        """A new car ahead (or none): its gap is judged afresh."""
+        self.catching_up = False
+
+    def forget_behind(self):
+        """A new car behind (or none)."""
+        self.waiting = False
+
+    def forget_guard(self):
+        """Nothing known of where this car is."""
+        self.backing_off = self.stopped = False
+
+    @property
+    def speed_mps(self) -> float:
+        return convoy_speed(
+            self.params, self.catching_up, self.waiting, self.backing_off, self.stopped
+        )
+
+
+class ConvoyMember:
+    """One car in the convoy: what it knows of the others, and eq. 7 on top.
+
+    Call `update(t_s, own, peers)` whenever positions arrive (each camera frame): `own` is what
+    this car would publish as its PeerState, `peers` the reports received since the last call.
+    Bad reports are dropped and counted in `rejected` without touching the state.
+    """
+
+    def __init__(self, car_id: int, params: ConvoyParams):
+        if car_id not in params.order:
+            raise ValueError(f"car {car_id} is not in the convoy order {list(params.order)}")
+        self.car_id = car_id
+        self.params = params
+        self.law = ConvoyLaw(params)
+        self._index = params.order.index(car_id)
+        self.peers: dict[int, PeerReport] = {}
+        """The latest accepted report of each other car."""
+        self.trails = {
+            i: Trail(params.trail_spacing_m, params.trail_length_m)
+            for i in params.order
+            if i != car_id
+        }
+        self.own_trail = Trail(params.trail_spacing_m, params.trail_length_m)
+        self.own: PeerReport | None = None
+        self.rejected = dict.fromkeys(REJECT_REASONS, 0)
+        self.stops = 0
+        """Times the guard stopped the car."""
+        self.next_law_t_s = -math.inf
+        self.ahead_id: int | None = None
+        self.behind_id: int | None = None
+        self.gap_ahead_m = math.nan
+        """D to the car ahead at eq. 7's last run [m]."""
+        self.gap_behind_m = math.nan
+        """D to the car behind at eq. 7's last run [m]."""
+
+    def receive(self, report: PeerReport, t_s: float) -> bool:
+        """Take one report of another car at time t_s; False (and counted) if rejected. The
+        car's own id is ignored (not counted)."""
+        if report.car_id == self.car_id:
+            return False
+        reason = self._problem(report, t_s)
+        if reason is not None:
+            self.rejected[reason] += 1
+            return False
+        self.peers[report.car_id] = report
+        trail = self.trails[report.car_id]
+        if report.alive:
+            trail.add(report.x_m, report.y_m, report.progress_m)
+        else:
+            trail.clear()  # its path while searching says nothing of the boundary
+        return True
+
+    def _problem(self, report: PeerReport, t_s: float) -> str | None:
+        if report.car_id not in self.trails:
+            return "unknown_car"
+        if not _finite(report) or math.isinf(report.speed_mps):
+            return "invalid"
+        p = self.params
+        if report.t_s > t_s + p.max_future_s:
+            return "future"
+        if report.t_s < t_s - p.stale_after_s:
+            return "too_old"
+        last = self.peers.get(report.car_id)
+        if last is not None and report.t_s <= last.t_s:
+            return "out_of_order"
+        return None
+
+    def update(
+        self, t_s: float, own: PeerReport | None, peers: Iterable[PeerReport] = ()
+    ) -> ConvoyOutput:
+        """New reports in, speed setpoint out (eq. 7 at `rate_hz`, the guard every call).
+
+        `own` is this car's own report: its camera pose and progress (None, not finite or
+        stale: not known, and the car keeps the nominal speed; not alive: no eq. 7, only the
+        guard).
+        """
+        for report in peers:
+            self.receive(report, t_s)
+        self._take_own(own)
+        p = self.params
+        ahead = self._nearest_live(reversed(p.order[: self._index]), t_s)
+        behind = self._nearest_live(p.order[self._index + 1 :], t_s)
+        if ahead != self.ahead_id:
+            self.law.forget_ahead()
+            self.ahead_id = ahead
+        if behind != self.behind_id:
+            self.law.forget_behind()
+            self.behind_id = behind
+
+        me = self.own
+        clearance = math.nan
+        law_ran = False
+        if me is not None and t_s - me.t_s <= p.stale_after_s:
+            clearance = self._clearance(t_s, me)
+            was_stopped = self.law.stopped
+            self.law.guard_step(clearance)
+            self.stops += self.law.stopped and not was_stopped
+        else:
+            self.law.forget_guard()
+        if me is not None and self._is_live(me, t_s):
+            law_ran = t_s >= self.next_law_t_s
+            if law_ran:
+                self.gap_ahead_m = self.gap_behind_m = math.nan
+                if ahead is not None:
+                    front = self.peers[ahead]
+                    self.gap_ahead_m = self._gap(t_s, front, self.trails[ahead], me, self.own_trail)
+                if behind is not None:
+                    back = self.peers[behind]
+                    self.gap_behind_m = self._gap(
+                        t_s, me, self.own_trail, back, self.trails[behind]
+                    )
+                self.law.law_step(self.gap_ahead_m, self.gap_behind_m)
+                self._schedule(t_s)
+        else:
+            self.law.forget_ahead()
+            self.law.forget_behind()
+            self.gap_ahead_m = self.gap_behind_m = math.nan
+        return ConvoyOutput(
+            speed_mps=self.law.speed_mps,
+            role=LEAD if ahead is None else FOLLOWER,
+            ahead_id=ahead,
+            behind_id=behind,
+            gap_ahead_m=self.gap_ahead_m,
+            gap_behind_m=self.gap_behind_m,
+            clearance_m=clearance,
+            law_ran=law_ran,
+        )
+
+    def _gap(
+        self, t_s: float, front: PeerReport, front_trail: Trail, back: PeerReport, back_trail: Trail
+    ) -> float:
+        """D at t_s from the car `back` to the car `front` along front's trail; inf when back
+        has passed front (front is on back's trail): in the order, front is then almost a lap
+        ahead."""
+        reach = self.params.trail_reach_m
+        if math.isfinite(back_trail.gap_from(front.x_m, front.y_m, reach)):
+            return math.inf
+        gap = front_trail.gap_from(back.x_m, back.y_m, reach)
+        return gap + _moved(front, t_s) - _moved(back, t_s)
+
+    def _clearance(self, t_s: float, me: PeerReport) -> float:
+        """D to the nearest live car this car is following: any car whose trail it is on, and
+        which is not on this car's trail (so two cars never wait for each other); only cars
+        closer than slow_gap + h in a straight line are looked at (NaN: none) [m]."""
+        p = self.params
+        near_m = p.slow_gap_m + p.hysteresis_m
+        clearance = math.nan
+        for car_id, report in self.peers.items():
+            if not self._is_live(report, t_s):
+                continue
+            if math.hypot(report.x_m - me.x_m, report.y_m - me.y_m) >= near_m:
+                continue
+            gap = self._gap(t_s, report, self.trails[car_id], me, self.own_trail)
+            if math.isfinite(gap) and (math.isnan(clearance) or gap < clearance):
+                clearance = gap
+        return clearance
+
+    def _take_own(self, own: PeerReport | None):
+        if own is None or own.car_id != self.car_id:
+            return
+        if not _finite(own):
+            return
+        if self.own is not None and own.t_s <= self.own.t_s:
+            return
+        self.own = own
+        if own.alive:
+            self.own_trail.add(own.x_m, own.y_m, own.progress_m)
+        else:
+            self.own_trail.clear()
+
+    def _is_live(self, report: PeerReport, t_s: float) -> bool:
+        return report.alive and t_s - report.t_s <= self.params.stale_after_s
+
+    def _nearest_live(self, ids: Sequence[int] | Iterable[int], t_s: float) -> int | None:
+        for car_id in ids:
+            report = self.peers.get(car_id)
+            if report is not None and self._is_live(report, t_s):
+                return car_id
+        return None
+
+    def _schedule(self, t_s: float):
+        period = 1.0 / self.params.rate_hz
+        after = self.next_law_t_s + period
+        self.next_law_t_s = after if after > t_s else t_s + period
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+
+def _finite(report: PeerReport) -> bool:
+    isfinite = math.isfinite
+    return (
+        isfinite(report.t_s)
+        and isfinite(report.x_m)
+        and isfinite(report.y_m)
+        and isfinite(report.progress_m)
+    )
+
+
+def _moved(report: PeerReport, t_s: float) -> float:
+    """How far the car has gone since its report, at its speed setpoint [m] (0 if unknown)."""
+    if not math.isfinite(report.speed_mps):
+        return 0.0
+    return report.speed_mps * max(0.0, t_s - report.t_s)
