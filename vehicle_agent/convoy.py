@@ -173,16 +173,16 @@ def gap_band_m(min_gap_m: float, d_critical_m: float, hysteresis_m: float) -> tu
 
 def hysteresis_above(active: bool, value: float, on_above: float, off_below: float) -> bool:
     """A state that turns on when value > on_above and off when value < off_below (off when
-    the value is not known)."""
-    if not math.isfinite(value):
+    the value is not known: NaN)."""
+    if math.isnan(value):
         return False
     return value >= off_below if active else value > on_above
 
 
 def hysteresis_below(active: bool, value: float, on_below: float, off_above: float) -> bool:
     """A state that turns on when value < on_below and off when value > off_above (off when
-    the value is not known)."""
-    if not math.isfinite(value):
+    the value is not known: NaN)."""
+    if math.isnan(value):
         return False
     return value <= off_above if active else value < on_below
 
