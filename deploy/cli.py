@@ -80,7 +80,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def format_summary(metrics: Mapping[str, Any], out_dir: Path) -> str:
-    """A few lines for the terminal: per car laps, RMS cross-track error, lost events.
+    """A few lines for the terminal: per car laps, RMS cross-track error, lost events; per
+    convoy pair its gap statistics, and the closest two cars.
 
     Accepts per-car metrics under ``"cars"`` (or ``"per_car"``) either as a mapping
     ``car id -> metrics`` or as a list of metrics each carrying ``"id"`` (or ``"car"``).
@@ -92,6 +93,16 @@ def format_summary(metrics: Mapping[str, Any], out_dir: Path) -> str:
             f"rms cross-track {_number(car.get('rms_cross_track_m'), '.4f')} m, "
             f"lost events {_number(car.get('lost_events'))}"
         )
+    fleet = metrics.get("fleet")
+    gaps = fleet.get("gaps") if isinstance(fleet, Mapping) else None
+    if isinstance(gaps, Mapping):
+        for pair, g in gaps.items():
+            lines.append(
+                f"  gap {pair.replace('_', ' -> ')}: mean {_number(g.get('mean_m'), '.3f')} m, "
+                f"min {_number(g.get('min_m'), '.3f')} m, max {_number(g.get('max_m'), '.3f')} m, "
+                f"in band {_number(g.get('in_band_fraction'), '.1%')}"
+            )
+        lines.append(f"  closest two cars: {_number(fleet.get('min_gap_m'), '.3f')} m")
     recording = out_dir / "run.rrd"
     if recording.exists():
         lines.append(f"recording: {recording}")
