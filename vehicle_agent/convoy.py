@@ -28,7 +28,7 @@ Nothing here reads a clock: time comes with the calls.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from vehicle_agent.trail import Trail
@@ -429,7 +429,7 @@ class ConvoyMember:
     def _is_live(self, report: PeerReport, t_s: float) -> bool:
         return report.alive and t_s - report.t_s <= self.params.stale_after_s
 
-    def _nearest_live(self, ids: Sequence[int] | Iterable[int], t_s: float) -> int | None:
+    def _nearest_live(self, ids: Iterable[int], t_s: float) -> int | None:
         for car_id in ids:
             report = self.peers.get(car_id)
             if report is not None and self._is_live(report, t_s):
