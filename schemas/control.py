@@ -1,7 +1,6 @@
-"""Messages that run the fleet: the lockstep clock, agents' answers to it, and the e-stop.
+"""Messages that run the fleet: the lockstep clock and the e-stop.
 
-Keys (schemas.keys): ``tidemark/<fleet>/clock``, ``tidemark/<fleet>/car/<id>/tick_done``,
-``tidemark/<fleet>/estop``.
+Keys (schemas.keys): ``tidemark/<fleet>/clock``, ``tidemark/<fleet>/estop``.
 """
 
 from __future__ import annotations
@@ -10,25 +9,19 @@ from typing import Annotated
 
 from pydantic import Field
 
-from schemas.base import CarId, Count, Message, NonNegative, Positive
+from schemas.base import Count, Message, NonNegative, Positive
 
 
 class ClockTick(Message):
     """The world is at ``sim_time_s`` and will advance by ``dt_s`` once every live agent has
-    answered this tick with a `TickDone` (lockstep clock; world → everyone)."""
+    answered this tick with its `Command` (lockstep clock; world → whoever follows the run, e.g.
+    ``tidemark status``; an agent takes its tick from its `SensorSamples`)."""
 
     tick: Count = Field(description="tick index, from 0, +1 per world step [tick]")
     sim_time_s: NonNegative = Field(
         description="world's simulated time at this tick [s; world's sim clock]"
     )
     dt_s: Positive = Field(description="length of the step that follows [s; world's sim clock]")
-
-
-class TickDone(Message):
-    """An agent has finished its work for a tick (lockstep clock; car's agent → world)."""
-
-    car_id: CarId = Field(description="car whose agent answers (the sender) [id]")
-    tick: Count = Field(description="tick answered, the `ClockTick.tick` it responds to [tick]")
 
 
 class EStop(Message):

@@ -7,7 +7,6 @@ Per car, published by the car's agent except ``sensor`` (world or radio bridge):
     tidemark/<fleet>/car/<id>/peer        PeerState
     tidemark/<fleet>/car/<id>/telemetry   Telemetry
     tidemark/<fleet>/car/<id>/crossing    CrossingEvent
-    tidemark/<fleet>/car/<id>/tick_done   TickDone
 
 Fleet-wide::
 
@@ -42,8 +41,7 @@ CMD = "cmd"
 PEER = "peer"
 TELEMETRY = "telemetry"
 CROSSING = "crossing"
-TICK_DONE = "tick_done"
-CAR_TOPICS = (SENSOR, CMD, PEER, TELEMETRY, CROSSING, TICK_DONE)
+CAR_TOPICS = (SENSOR, CMD, PEER, TELEMETRY, CROSSING)
 """The last chunk of a per-car key ``tidemark/<fleet>/car/<id>/<topic>``."""
 
 ALIVE_ROLES = ("car", "station", "world", "bridge")
@@ -133,11 +131,6 @@ def car_telemetry(fleet: str, car_id: int) -> str:
 def car_crossing(fleet: str, car_id: int) -> str:
     """``tidemark/<fleet>/car/<id>/crossing``: the car's `CrossingEvent`s."""
     return _car(fleet, car_id, CROSSING, "keys.car_crossing")
-
-
-def tick_done(fleet: str, car_id: int) -> str:
-    """``tidemark/<fleet>/car/<id>/tick_done``: the car's `TickDone` answers to the clock."""
-    return _car(fleet, car_id, TICK_DONE, "keys.tick_done")
 
 
 def camera_frame(fleet: str) -> str:
