@@ -33,7 +33,7 @@ from base_station.camera import CameraSchedule
 from deploy import build
 from deploy.outputs import fleet_metrics, write_json
 from deploy.part_args import fleet_name, scenario_from_args
-from deploy.scenario import Scenario
+from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from deploy.zenoh_config import config_from_args
 from schemas import (
@@ -398,7 +398,14 @@ class SimProcess:
         }
         threshold_b = build.build_agent(self.scenario).threshold_b
         return fleet_metrics(
-            self.log, self.world.surface, self.world.sensor, threshold_b, counts, health
+            self.log,
+            self.world.surface,
+            self.world.sensor,
+            threshold_b,
+            counts,
+            health,
+            convoy_order(self.scenario),
+            build.gap_band(self.scenario),
         )
 
 
