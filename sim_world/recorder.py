@@ -1,0 +1,609 @@
+"""The Rerun recording of a run (DESIGN §5), a shell around its own `RecordingStream`.
+
+The recorder takes plain arrays: the world's true poses each step, each agent's signals, camera
+poses and events, keyed by car id. It buffers them as rows and writes them column-wise
+(`send_columns`) to one `.rrd` file at least every `flush_period_s` of wall time and on
+`close()`, which also writes the file's footer. Every row carries the sender's simulated time on
+the `sim_time` timeline (a duration) and its world step on `tick` (a sequence).
+
+Entity paths, per car id `<id>`:
+
+- static: `world/boundary` (the black/teal edge), `world/tape/black`, `world/tape/teal`;
+- each world step: `world/cars/<id>` (true position), `world/cars/<id>/heading` (arrow),
+  `cars/<id>/speed` [m/s], `convoy/gap/<a>_<b>` [m, straight line between consecutive cars];
+- every `trail_period_s` of simulated time: `world/cars/<id>/trail`, the car's path over the
+  last `trail_window_s`;
+- each agent step: `cars/<id>/sensor/raw`, `cars/<id>/sensor/filtered`, `cars/<id>/cusum/u`,
+  `cars/<id>/cusum/l` [ADC counts], `cars/<id>/side` (+1 teal, −1 black, 0 unknown),
+  `cars/<id>/steer` [rad/s];
+- each camera frame: `world/camera/<id>` (measured position and heading);
+- each event: `events/<id>` (text log).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from os import PathLike
+
+import numpy as np
+import rerun as rr
+
+from sim_world import recording_style as style
+from sim_world.drawing import TapeDrawing
+from sim_world.recording_blueprint import recording_blueprint
+
+APPLICATION_ID = "tidemark"
+SIM_TIME = "sim_time"
+TICK = "tick"
+TOP_VIEW_MARGIN_M = 0.08
+"""Asphalt shown around the tape in the top view [m]."""
+
+_LOG = logging.getLogger(__name__)
+_FLUSH_TIMEOUT_S = 30.0
+_EVENT_LEVELS = {"lost": "WARN"}
+"""Level of each event kind; any other kind is INFO."""
+
+
+class Recorder:
+    """Writes one run's recording to `path` for the cars `car_ids` (their colours follow this
+    order). `convoy_order` (car ids, front to back) names the gaps recorded; `name` titles the
+    recording in the viewer. Several processes can write parts of one recording: give them
+    the same `recording_id`. `clock` [s] is only read to decide when to flush.
+    """
+
+    def __init__(
+        self,
+        path: str | PathLike[str],
+        car_ids: Sequence[int],
+        drawing: TapeDrawing,
+        *,
+        recording_id: str,
+        convoy_order: Sequence[int] = (),
+        name: str | None = None,
+        flush_period_s: float = 0.5,
+        trail_period_s: float = 0.25,
+        trail_window_s: float = 4.0,
+        trail_spacing_s: float = 0.1,
+        strict: bool | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        ids = [int(c) for c in car_ids]
+        if len(set(ids)) != len(ids) or not ids:
+            raise ValueError(f"car_ids must be distinct and not empty, got {list(car_ids)}")
+        unknown = [c for c in convoy_order if int(c) not in ids]
+        if unknown:
+            raise ValueError(f"convoy_order names cars not recorded: {unknown}")
+        for label, value in (
+            ("flush_period_s", flush_period_s),
+            ("trail_period_s", trail_period_s),
+            ("trail_window_s", trail_window_s),
+            ("trail_spacing_s", trail_spacing_s),
+        ):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{label} must be finite and > 0, got {value}")
+        self.path = path
+        self.car_ids = tuple(ids)
+        self._index = {car_id: i for i, car_id in enumerate(ids)}
+        order = [self._index[int(c)] for c in convoy_order]
+        self._gap_pairs = np.array(list(zip(order[:-1], order[1:], strict=True)), int).reshape(
+            -1, 2
+        )
+        self._gap_paths = [f"convoy/gap/{ids[a]}_{ids[b]}" for a, b in self._gap_pairs]
+        self.flush_period_s = float(flush_period_s)
+        self._strict = strict
+        self._clock = clock
+        self._last_flush_s = clock()
+        self._closed = False
+        self.flushed_through_t_s = -math.inf
+        """Simulated time of the newest world step written to the file so far [s]."""
+        self._newest_t_s = -math.inf
+        self._newest_tick = -1
+
+        self._world = _Rows(4)  # x, y, heading, speed
+        self._agent = _Rows(6)  # raw, filtered, U, L, side, steer
+        self._camera = _Rows(3)  # x, y, heading
+        self._events: list[tuple[int, float, int, str, str]] = []
+        self._trail = _Trails(len(ids), trail_window_s, trail_spacing_s, trail_period_s)
+
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        self._rec.save(path)
+        if name:
+            self._rec.send_recording_name(name)
+        x_range, y_range = drawing.bounds_m(TOP_VIEW_MARGIN_M)
+        self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
+        self._log_static(drawing)
+
+    # ------------------------------------------------------------------------------- input
+
+    def add_world_step(self, tick: int, t_s: float, x_m, y_m, heading_rad, speed_mps) -> None:
+        """True poses of every car after world step `tick` at t_s [s]: arrays [m, m, rad, m/s]
+        of one value per car, in `car_ids` order."""
+        self._world.add(tick, t_s, None, (x_m, y_m, heading_rad, speed_mps))
+        self._newest_t_s, self._newest_tick = float(t_s), int(tick)
+        self._maybe_flush()
+
+    def add_world_steps(self, ticks, t_s, x_m, y_m, heading_rad, speed_mps) -> None:
+        """Several world steps at once: ticks and t_s [s] of shape (m,), the poses (m, cars)."""
+        self._world.add_block(ticks, t_s, None, (x_m, y_m, heading_rad, speed_mps))
+        if len(ticks):
+            self._newest_t_s, self._newest_tick = float(t_s[-1]), int(ticks[-1])
+        self._maybe_flush()
+
+    def add_agent_step(
+        self,
+        tick: int,
+        t_s: float,
+        *,
+        z_raw,
+        z_filt,
+        upper,
+        lower,
+        side,
+        steer_rad_s,
+        car_ids: Iterable[int] | None = None,
+    ) -> None:
+        """One sample through the agents of `car_ids` (default: every car), one value per car
+        in each: raw and filtered IR sample [counts], U and L [counts], declared side (+1 teal,
+        −1 black, 0 unknown), commanded turn rate [rad/s]."""
+        columns = (z_raw, z_filt, upper, lower, side, steer_rad_s)
+        self._agent.add(tick, t_s, self._indices(car_ids), columns)
+        self._maybe_flush()
+
+    def add_agent_steps(
+        self,
+        ticks,
+        t_s,
+        *,
+        z_raw,
+        z_filt,
+        upper,
+        lower,
+        side,
+        steer_rad_s,
+        car_ids: Iterable[int] | None = None,
+    ) -> None:
+        """Several agent steps at once: ticks and t_s [s] of shape (m,), each signal of shape
+        (m, cars) (as in `add_agent_step`)."""
+        columns = (z_raw, z_filt, upper, lower, side, steer_rad_s)
+        self._agent.add_block(ticks, t_s, self._indices(car_ids), columns)
+        self._maybe_flush()
+
+    def add_camera(
+        self, tick: int, t_s: float, x_m, y_m, heading_rad, car_ids: Iterable[int] | None = None
+    ) -> None:
+        """Measured poses [m, m, rad] of `car_ids` (default: every car) captured at t_s [s],
+        one value per car in each; NaN where a car was not seen."""
+        self._camera.add(tick, t_s, self._indices(car_ids), (x_m, y_m, heading_rad))
+        self._maybe_flush()
+
+    def add_camera_frames(
+        self, ticks, t_s, x_m, y_m, heading_rad, car_ids: Iterable[int] | None = None
+    ) -> None:
+        """Several camera frames at once: ticks and capture times t_s [s] of shape (m,), the
+        poses (m, cars) (as in `add_camera`)."""
+        self._camera.add_block(ticks, t_s, self._indices(car_ids), (x_m, y_m, heading_rad))
+        self._maybe_flush()
+
+    def add_event(self, tick: int, t_s: float, car_id: int, kind: str, text: str = "") -> None:
+        """An event of one car (`kind`: crossing, lost, recovered, ...), logged as
+        ``"<kind>: <text>"``; lost events at level WARN, others INFO."""
+        index = self._indices([car_id])[0]
+        message = f"{kind}: {text}" if text else kind
+        self._events.append(
+            (int(tick), float(t_s), int(index), message, _EVENT_LEVELS.get(kind, "INFO"))
+        )
+        self._maybe_flush()
+
+    # ------------------------------------------------------------------------------ output
+
+    def flush_due(self) -> bool:
+        """Whether the next call that adds rows will flush (a feeder that hands rows over in
+        blocks asks, so that its rows reach the file in time)."""
+        return self._clock() - self._last_flush_s >= self.flush_period_s
+
+    def flush(self) -> None:
+        """Write every buffered row and wait until the file holds them."""
+        self._check_open()
+        self._write_buffers()
+        self._rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
+        self._last_flush_s = self._clock()
+        self.flushed_through_t_s = self._newest_t_s
+        _LOG.info(
+            "recording %s flushed through sim_time %.3f s (tick %d)",
+            self.path,
+            self._newest_t_s,
+            self._newest_tick,
+        )
+
+    def close(self) -> None:
+        """Write everything and the file's footer; closing twice is harmless."""
+        if self._closed:
+            return
+        try:
+            self.flush()
+        finally:
+            self._closed = True
+            self._rec.disconnect()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ----------------------------------------------------------------------------- private
+
+    def _indices(self, car_ids: Iterable[int] | None) -> np.ndarray | None:
+        """Indices of car_ids in `car_ids` order; None for every car."""
+        if car_ids is None:
+            return None
+        try:
+            return np.array([self._index[int(c)] for c in np.atleast_1d(car_ids)], int)
+        except KeyError as exc:
+            raise ValueError(f"car {exc.args[0]} is not recorded (cars {self.car_ids})") from None
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"recording {self.path} is closed")
+
+    def _maybe_flush(self) -> None:
+        if self.flush_due():
+            self.flush()
+
+    def _log(self, path: str, *parts, static: bool = True) -> None:
+        self._rec.log(path, *parts, static=static, strict=self._strict)
+
+    def _send(self, path: str, index: list[rr.TimeColumn], columns) -> None:
+        self._rec.send_columns(path, indexes=index, columns=columns, strict=self._strict)
+
+    def _log_static(self, drawing: TapeDrawing) -> None:
+        # The 2D view draws +y downwards; this flip shows the world frame with y up.
+        self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]))
+        self._log(
+            "world/tape/black",
+            rr.LineStrips2D(
+                [drawing.black_xy_m],
+                radii=0.5 * drawing.black_width_m,
+                colors=[style.BLACK_TAPE_RGB],
+                draw_order=1.0,
+            ),
+        )
+        self._log(
+            "world/tape/teal",
+            rr.LineStrips2D(
+                [drawing.teal_xy_m],
+                radii=0.5 * drawing.teal_width_m,
+                colors=[style.TEAL_TAPE_RGB],
+                draw_order=1.0,
+            ),
+        )
+        self._log(
+            "world/boundary",
+            rr.LineStrips2D(
+                [drawing.edge_xy_m],
+                radii=style.EDGE_RADIUS_M,
+                colors=[style.EDGE_RGB],
+                draw_order=2.0,
+            ),
+        )
+        for i, car_id in enumerate(self.car_ids):
+            rgb = style.car_rgb(i)
+            self._log_car_styles(car_id, rgb)
+        for path in self._gap_paths:
+            pair = path.rsplit("/", 1)[1].replace("_", "–")
+            self._log(path, rr.SeriesLines(names=[f"gap {pair}"], widths=[1.5]))
+
+    def _log_car_styles(self, car_id: int, rgb: tuple[int, int, int]) -> None:
+        car = f"world/cars/{car_id}"
+        self._log(
+            car,
+            rr.Points2D.from_fields(
+                radii=style.CAR_RADIUS_M,
+                colors=[rgb],
+                labels=[str(car_id)],
+                show_labels=True,
+                draw_order=10.0,
+            ),
+        )
+        self._log(
+            f"{car}/heading",
+            rr.Arrows2D.from_fields(radii=style.HEADING_RADIUS_M, colors=[rgb], draw_order=11.0),
+        )
+        self._log(
+            f"{car}/trail",
+            rr.LineStrips2D.from_fields(
+                radii=style.TRAIL_RADIUS_M, colors=[style.with_alpha(rgb, 180)], draw_order=5.0
+            ),
+        )
+        camera = f"world/camera/{car_id}"
+        self._log(
+            camera,
+            rr.Points2D.from_fields(
+                radii=style.CAMERA_RADIUS_M, colors=[(255, 255, 255)], draw_order=12.0
+            ),
+            rr.Arrows2D.from_fields(radii=0.002, colors=[(255, 255, 255)], draw_order=12.0),
+        )
+        base = f"cars/{car_id}"
+        self._log(
+            f"{base}/sensor/raw",
+            rr.SeriesPoints(
+                names=["raw"],
+                colors=[style.with_alpha(rgb, style.RAW_ALPHA)],
+                marker_sizes=[1.0],
+            ),
+        )
+        self._log(
+            f"{base}/sensor/filtered",
+            rr.SeriesLines(names=["filtered"], colors=[rgb], widths=[1.5]),
+        )
+        self._log(
+            f"{base}/cusum/u", rr.SeriesLines(names=["U"], colors=[style.UPPER_RGB], widths=[1.5])
+        )
+        self._log(
+            f"{base}/cusum/l", rr.SeriesLines(names=["L"], colors=[style.LOWER_RGB], widths=[1.5])
+        )
+        self._log(f"{base}/side", rr.SeriesLines(names=["side"], colors=[rgb], widths=[1.0]))
+        self._log(f"{base}/steer", rr.SeriesLines(names=["steer"], colors=[rgb], widths=[1.0]))
+        self._log(f"{base}/speed", rr.SeriesLines(names=["speed"], colors=[rgb], widths=[1.5]))
+
+    def _write_buffers(self) -> None:
+        self._write_world()
+        ids = self.car_ids
+        index = _TimeIndex()
+        for i, ticks, times, v in self._agent.take(len(ids)):
+            base = f"cars/{ids[i]}"
+            rows = index(ticks, times)
+            for column, path in enumerate(_AGENT_PATHS):
+                self._send(f"{base}/{path}", rows, rr.Scalars.columns(scalars=v[:, column]))
+        for i, ticks, times, v in self._camera.take(len(ids)):
+            seen = np.all(np.isfinite(v), axis=1)
+            if not np.any(seen):
+                continue
+            xy = v[seen, :2]
+            direction = np.column_stack([np.cos(v[seen, 2]), np.sin(v[seen, 2])])
+            self._send(
+                f"world/camera/{ids[i]}",
+                index(ticks[seen], times[seen]),
+                [
+                    *rr.Points2D.columns(positions=xy),
+                    *rr.Arrows2D.columns(
+                        origins=xy, vectors=0.6 * style.HEADING_LENGTH_M * direction
+                    ),
+                ],
+            )
+        for i, rows in _by_car(self._events):
+            ticks, times, texts, levels = zip(
+                *((r[0], r[1], r[3], r[4]) for r in rows), strict=True
+            )
+            self._send(
+                f"events/{ids[i]}",
+                index(np.array(ticks), np.array(times)),
+                rr.TextLog.columns(text=list(texts), level=list(levels)),
+            )
+        self._events = []
+
+    def _write_world(self) -> None:
+        taken = self._world.take_every_car(len(self.car_ids))
+        if taken is None:
+            return
+        ticks, times, v = taken  # v: (steps, 4, cars)
+        rows = _TimeIndex()(ticks, times)
+        x, y = v[:, 0], v[:, 1]
+        for i, car_id in enumerate(self.car_ids):
+            car = f"world/cars/{car_id}"
+            xy = np.column_stack([x[:, i], y[:, i]])
+            direction = np.column_stack([np.cos(v[:, 2, i]), np.sin(v[:, 2, i])])
+            self._send(car, rows, rr.Points2D.columns(positions=xy))
+            self._send(
+                f"{car}/heading",
+                rows,
+                rr.Arrows2D.columns(origins=xy, vectors=style.HEADING_LENGTH_M * direction),
+            )
+            self._send(f"cars/{car_id}/speed", rows, rr.Scalars.columns(scalars=v[:, 3, i]))
+        for (a, b), path in zip(self._gap_pairs, self._gap_paths, strict=True):
+            gap_m = np.hypot(x[:, b] - x[:, a], y[:, b] - y[:, a])
+            self._send(path, rows, rr.Scalars.columns(scalars=gap_m))
+        strip_rows, strips = self._trail.add(times, np.stack([x, y], axis=-1))
+        if len(strip_rows):
+            trail_rows = _TimeIndex()(ticks[strip_rows], times[strip_rows])
+            for i, car_id in enumerate(self.car_ids):
+                self._send(
+                    f"world/cars/{car_id}/trail",
+                    trail_rows,
+                    rr.LineStrips2D.columns(strips=strips[:, i]),
+                )
+
+
+class _TimeIndex:
+    """The `tick` and `sim_time` columns of some rows, built once for every entity that
+    shares those rows (the same arrays as last time)."""
+
+    def __init__(self):
+        self._last: tuple[np.ndarray, np.ndarray, list[rr.TimeColumn]] | None = None
+
+    def __call__(self, ticks: np.ndarray, times: np.ndarray) -> list[rr.TimeColumn]:
+        if self._last is None or self._last[0] is not ticks or self._last[1] is not times:
+            columns = [rr.TimeColumn(TICK, sequence=ticks), rr.TimeColumn(SIM_TIME, duration=times)]
+            self._last = (ticks, times, columns)
+        return self._last[2]
+
+
+_AGENT_PATHS = ("sensor/raw", "sensor/filtered", "cusum/u", "cusum/l", "side", "steer")
+"""Entity path under cars/<id> of each column of the agent rows."""
+
+
+class _Rows:
+    """Rows waiting to be written, in blocks: per block its ticks, simulated times, the cars it
+    is about (indices, or None for every car) and `n_fields` values per row and car. Single
+    rows gather in a list until the next block or the next `take`."""
+
+    def __init__(self, n_fields: int):
+        self.n_fields = n_fields
+        self._blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]] = []
+        self._single: list[tuple[int, float, np.ndarray | None, np.ndarray]] = []
+
+    def add(self, tick: int, t_s: float, index: np.ndarray | None, columns) -> None:
+        """One row: `columns` holds n_fields arrays of one value per car (of `index`)."""
+        values = np.array(columns, dtype=np.float64)  # a copy, (n_fields, cars)
+        if values.ndim == 1:
+            values = values[:, None]
+        if values.shape[0] != self.n_fields or (
+            index is not None and values.shape[1] != len(index)
+        ):
+            cars = "every car" if index is None else f"{len(index)} cars"
+            raise ValueError(f"expected {self.n_fields} arrays of one value per car ({cars})")
+        if self._single and (self._single[-1][2] is None) != (index is None):
+            self._seal()
+        self._single.append((int(tick), float(t_s), index, values))
+
+    def add_block(self, ticks, t_s, index: np.ndarray | None, columns) -> None:
+        """Rows at `ticks`/`t_s` (m,): `columns` holds n_fields arrays of shape (m, cars)."""
+        ticks = np.array(ticks, dtype=np.int64).reshape(-1)
+        times = np.array(t_s, dtype=np.float64).reshape(-1)
+        values = np.array(columns, dtype=np.float64)  # a copy, (n_fields, m, cars)
+        if values.ndim == 2:
+            values = values[:, :, None]
+        m = len(ticks)
+        if (
+            len(times) != m
+            or values.shape[:2] != (self.n_fields, m)
+            or (index is not None and values.shape[2] != len(index))
+        ):
+            raise ValueError(
+                f"expected {m} ticks and times and {self.n_fields} arrays of shape "
+                f"({m}, cars), got {len(times)} times and arrays of shape {values.shape[1:]}"
+            )
+        self._seal()
+        self._blocks.append((ticks, times, index, values.transpose(1, 0, 2)))
+
+    def _seal(self) -> None:
+        """Turn the single rows into one block."""
+        rows, self._single = self._single, []
+        if not rows:
+            return
+        ticks = np.array([r[0] for r in rows], np.int64)
+        times = np.array([r[1] for r in rows])
+        if rows[0][2] is None:
+            values = np.concatenate([r[3] for r in rows])  # (m·n_fields, cars)
+            self._blocks.append((ticks, times, None, values.reshape(len(rows), self.n_fields, -1)))
+            return
+        for k, (_, _, index, values) in enumerate(rows):
+            self._blocks.append((ticks[k : k + 1], times[k : k + 1], index, values[None]))
+
+    def take_every_car(self, n_cars: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Empty a buffer whose rows are all about every car: ticks, times (m,) and values
+        (m, n_fields, n_cars); None when empty."""
+        self._seal()
+        blocks, self._blocks = self._blocks, []
+        if not blocks:
+            return None
+        values = np.concatenate([b[3] for b in blocks])
+        if values.shape[2] != n_cars:
+            raise ValueError(f"expected one value per car ({n_cars} cars), got {values.shape[2]}")
+        return (
+            np.concatenate([b[0] for b in blocks]),
+            np.concatenate([b[1] for b in blocks]),
+            values,
+        )
+
+    def take(self, n_cars: int) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        """Empty the buffer: per car index (ascending) its ticks, times and (m, n_fields)
+        values, in order of arrival."""
+        if all(b[2] is None for b in self._blocks) and all(r[2] is None for r in self._single):
+            taken = self.take_every_car(n_cars)
+            if taken is not None:
+                ticks, times, values = taken
+                for i in range(n_cars):
+                    yield i, ticks, times, values[:, :, i]
+            return
+        self._seal()
+        blocks, self._blocks = self._blocks, []
+        every = np.arange(n_cars)
+        index, ticks, times, values = [], [], [], []
+        for b_ticks, b_times, b_index, b_values in blocks:
+            cars = every if b_index is None else b_index
+            if b_values.shape[2] != len(cars):
+                raise ValueError(f"expected one value per car ({len(cars)} cars)")
+            index.append(np.tile(cars, len(b_ticks)))
+            ticks.append(np.repeat(b_ticks, len(cars)))
+            times.append(np.repeat(b_times, len(cars)))
+            values.append(b_values.transpose(0, 2, 1).reshape(-1, self.n_fields))
+        index, ticks, times = np.concatenate(index), np.concatenate(ticks), np.concatenate(times)
+        values = np.concatenate(values)
+        order = np.argsort(index, kind="stable")
+        index = index[order]
+        starts = np.flatnonzero(np.diff(index, prepend=-1))
+        for lo, hi in zip(starts, [*starts[1:], len(index)], strict=True):
+            rows = order[lo:hi]
+            yield int(index[lo]), ticks[rows], times[rows], values[rows]
+
+
+def _by_car(rows: list[tuple]) -> Iterator[tuple[int, list[tuple]]]:
+    """Rows whose third field is a car index, grouped by it, in order of arrival."""
+    groups: dict[int, list[tuple]] = {}
+    for row in rows:
+        groups.setdefault(row[2], []).append(row)
+    yield from sorted(groups.items())
+
+
+class _Trails:
+    """Each car's recent path as line strips, from the world steps in order.
+
+    A trail point is the first step in each `spacing_s` slot of simulated time; a strip is
+    handed out at the first step in each `period_s` slot: the points of the last `window_s`,
+    then the current position. Slots are fixed on the time axis, so the strips do not depend on
+    how the steps were split into calls. Every strip has the same number of points (a short one
+    repeats its oldest point), which lets them travel as one array.
+    """
+
+    def __init__(self, n_cars: int, window_s: float, spacing_s: float, period_s: float):
+        self._window_s = window_s
+        self._spacing_s = spacing_s
+        self._period_s = period_s
+        self._points = max(1, math.ceil(window_s / spacing_s))
+        self._point_t_s = np.zeros(0)
+        self._point_xy = np.zeros((0, n_cars, 2))
+        self._last_point_slot = -math.inf
+        self._last_strip_slot = -math.inf
+
+    def add(self, t_s: np.ndarray, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Steps at times t_s (m,) with positions xy_m (m, cars, 2); returns the rows (indices
+        into the m steps) that carry a strip, and the strips (rows, cars, points, 2)."""
+        new_points = _first_in_slot(t_s, self._spacing_s, self._last_point_slot)
+        strip_rows = np.flatnonzero(_first_in_slot(t_s, self._period_s, self._last_strip_slot))
+        self._last_point_slot = _slot(t_s[-1], self._spacing_s)
+        self._last_strip_slot = _slot(t_s[-1], self._period_s)
+        point_t = np.concatenate([self._point_t_s, t_s[new_points]])
+        point_xy = np.concatenate([self._point_xy, xy_m[new_points]])
+        # Strip k: the last `points` trail points before its step (but none older than the
+        # window; missing ones repeat the oldest), then the position at the step itself.
+        now_xy = xy_m[strip_rows]  # (strips, cars, 2)
+        now_t = t_s[strip_rows]
+        lo = np.searchsorted(point_t, now_t - self._window_s, side="right")
+        hi = np.searchsorted(point_t, now_t, side="left")
+        lo = np.maximum(lo, hi - self._points)
+        take = np.maximum(hi[:, None] - self._points + np.arange(self._points), lo[:, None])
+        if len(point_t):
+            past = point_xy[np.minimum(take, len(point_t) - 1)]  # (strips, points, cars, 2)
+            past = np.where((hi > lo)[:, None, None, None], past, now_xy[:, None])
+        else:
+            past = np.broadcast_to(
+                now_xy[:, None], (len(strip_rows), self._points, *now_xy.shape[1:])
+            )
+        strips = np.concatenate([past, now_xy[:, None]], axis=1).swapaxes(1, 2)
+        keep = point_t > t_s[-1] - self._window_s
+        self._point_t_s, self._point_xy = point_t[keep], point_xy[keep]
+        return strip_rows, strips
+
+
+def _slot(t_s, width_s: float):
+    # A sliver of slack so that times sampled on a grid land in their own slot.
+    return np.floor(np.asarray(t_s) / width_s + 1e-6)
+
+
+def _first_in_slot(t_s: np.ndarray, width_s: float, previous_slot: float) -> np.ndarray:
+    slots = _slot(t_s, width_s)
+    return slots != np.concatenate([[previous_slot], slots[:-1]])

@@ -1,0 +1,43 @@
+"""Colours and sizes of the recording, shared by what is logged and by the blueprint."""
+
+ASPHALT_RGB = (112, 112, 108)
+"""Background of the top view: the grey testbed."""
+BLACK_TAPE_RGB = (20, 20, 20)
+TEAL_TAPE_RGB = (0, 150, 150)
+EDGE_RGB = (235, 235, 235)
+"""The black/teal edge, drawn as a thin light line between the strips."""
+
+CAR_RGB = (
+    (255, 140, 0),  # orange
+    (255, 235, 59),  # yellow
+    (236, 64, 122),  # pink
+    (66, 133, 244),  # blue
+    (124, 252, 0),  # lime
+    (255, 255, 255),  # white
+    (171, 71, 188),  # purple
+    (255, 87, 34),  # red-orange
+)
+"""Car colours, in convoy order, repeating after eight cars; none close to grey, black or teal."""
+
+UPPER_RGB = (0, 200, 200)
+"""U, the sum that declares teal."""
+LOWER_RGB = (190, 190, 190)
+"""L, the sum that declares black (light grey: black would vanish on the dark plot)."""
+RAW_ALPHA = 110
+"""Raw samples are drawn as faint dots under the filtered line."""
+
+CAR_RADIUS_M = 0.022
+CAMERA_RADIUS_M = 0.008
+HEADING_LENGTH_M = 0.07
+HEADING_RADIUS_M = 0.004
+TRAIL_RADIUS_M = 0.003
+EDGE_RADIUS_M = 0.0015
+
+
+def car_rgb(index: int) -> tuple[int, int, int]:
+    """The colour of the car at `index` in the recorder's car order."""
+    return CAR_RGB[index % len(CAR_RGB)]
+
+
+def with_alpha(rgb: tuple[int, int, int], alpha: int) -> tuple[int, int, int, int]:
+    return (*rgb, alpha)
