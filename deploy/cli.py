@@ -2,7 +2,9 @@
 
 Each subcommand is one entry in `SUBCOMMANDS`: a help line, a function adding its arguments to
 its parser, and a handler ``(args) -> exit code``. Exit codes: 0 success, 1 a run failed, 2 bad
-usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr).
+usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr), 128 + N
+a run stopped early by signal N (143 for SIGTERM, 130 for SIGINT; its outputs cover the part
+run).
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         help="override one scenario key (TOML value; repeatable), e.g. agent.gain=0.5",
     )
     parser.add_argument("--cars", type=int, metavar="N", help="run with N cars")
+    parser.add_argument(
+        "--no-record", action="store_true", help="do not write the Rerun recording run.rrd"
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -72,9 +77,14 @@ def _run(args: argparse.Namespace) -> int:
         _fail("separate-process runs are not available yet; use --in-process")
         return EXIT_USAGE
 
-    from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
+    from deploy.inprocess import RunStopped, run_in_process  # lazy: the whole simulator
 
-    metrics = run_in_process(scenario, out_dir)
+    try:
+        metrics = run_in_process(scenario, out_dir, record=not args.no_record)
+    except RunStopped as stopped:
+        print(format_summary(stopped.metrics, out_dir))
+        _fail(f"run {stopped}; the outputs cover the part run")
+        return stopped.exit_code
     print(format_summary(metrics, out_dir))
     return EXIT_OK
 

@@ -464,8 +464,8 @@ def test_cli_usage_errors(capsys):
 def test_cli_in_process_prints_summary(write, tmp_path, monkeypatch, capsys):
     seen = {}
 
-    def fake_run(scenario, out_dir):
-        seen.update(scenario=scenario, out_dir=out_dir)
+    def fake_run(scenario, out_dir, record=True):
+        seen.update(scenario=scenario, out_dir=out_dir, record=record)
         return {"cars": {"1": {"laps": 2, "rms_cross_track_m": 0.0123, "lost_events": 0}}}
 
     fake = types.ModuleType("deploy.inprocess")
@@ -474,7 +474,7 @@ def test_cli_in_process_prints_summary(write, tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
     code = main(["run", str(write("")), "--in-process", "--out", str(out), "--seed", "4"])
     assert code == 0
-    assert seen["out_dir"] == out and seen["scenario"].seed == 4
+    assert seen["out_dir"] == out and seen["scenario"].seed == 4 and seen["record"]
     text = capsys.readouterr().out
     assert re.search(r"car 1: laps 2, rms cross-track 0\.0123 m, lost events 0", text)
 
