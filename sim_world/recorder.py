@@ -102,9 +102,9 @@ class Recorder:
         self._newest_t_s = -math.inf
         self._newest_tick = -1
 
-        self._world = _Rows(4)  # x, y, heading, speed
-        self._agent = _Rows(6)  # raw, filtered, U, L, side, steer
-        self._camera = _Rows(3)  # x, y, heading
+        self._world = _Rows(4, len(ids))  # x, y, heading, speed
+        self._agent = _Rows(6, len(ids))  # raw, filtered, U, L, side, steer
+        self._camera = _Rows(3, len(ids))  # x, y, heading
         self._events: list[tuple[int, float, int, str, str]] = []
         self._trail = _Trails(len(ids), trail_window_s, trail_spacing_s, trail_period_s)
 
@@ -285,7 +285,7 @@ class Recorder:
             rr.LineStrips2D(
                 [drawing.edge_xy_m],
                 radii=style.EDGE_RADIUS_M,
-                colors=[style.EDGE_RGB],
+                colors=[style.EDGE_RGBA],
                 draw_order=2.0,
             ),
         )
@@ -353,12 +353,12 @@ class Recorder:
         self._write_world()
         ids = self.car_ids
         index = _TimeIndex()
-        for i, ticks, times, v in self._agent.take(len(ids)):
+        for i, ticks, times, v in self._agent.take():
             base = f"cars/{ids[i]}"
             rows = index(ticks, times)
             for column, path in enumerate(_AGENT_PATHS):
                 self._send(f"{base}/{path}", rows, rr.Scalars.columns(scalars=v[:, column]))
-        for i, ticks, times, v in self._camera.take(len(ids)):
+        for i, ticks, times, v in self._camera.take():
             seen = np.all(np.isfinite(v), axis=1)
             if not np.any(seen):
                 continue
@@ -386,7 +386,7 @@ class Recorder:
         self._events = []
 
     def _write_world(self) -> None:
-        taken = self._world.take_every_car(len(self.car_ids))
+        taken = self._world.take_every_car()
         if taken is None:
             return
         ticks, times, v = taken  # v: (steps, 4, cars)
@@ -440,21 +440,23 @@ class _Rows:
     is about (indices, or None for every car) and `n_fields` values per row and car. Single
     rows gather in a list until the next block or the next `take`."""
 
-    def __init__(self, n_fields: int):
+    def __init__(self, n_fields: int, n_cars: int):
         self.n_fields = n_fields
+        self.n_cars = n_cars
         self._blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]] = []
         self._single: list[tuple[int, float, np.ndarray | None, np.ndarray]] = []
 
     def add(self, tick: int, t_s: float, index: np.ndarray | None, columns) -> None:
         """One row: `columns` holds n_fields arrays of one value per car (of `index`)."""
-        values = np.array(columns, dtype=np.float64)  # a copy, (n_fields, cars)
+        cars = self.n_cars if index is None else len(index)
+        values = _as_values(columns)  # a copy, (n_fields, cars)
         if values.ndim == 1:
             values = values[:, None]
-        if values.shape[0] != self.n_fields or (
-            index is not None and values.shape[1] != len(index)
-        ):
-            cars = "every car" if index is None else f"{len(index)} cars"
-            raise ValueError(f"expected {self.n_fields} arrays of one value per car ({cars})")
+        if values.shape != (self.n_fields, cars):
+            raise ValueError(
+                f"expected {self.n_fields} arrays of one value per car ({cars} cars), "
+                f"got shape {values.shape}"
+            )
         if self._single and (self._single[-1][2] is None) != (index is None):
             self._seal()
         self._single.append((int(tick), float(t_s), index, values))
@@ -463,18 +465,15 @@ class _Rows:
         """Rows at `ticks`/`t_s` (m,): `columns` holds n_fields arrays of shape (m, cars)."""
         ticks = np.array(ticks, dtype=np.int64).reshape(-1)
         times = np.array(t_s, dtype=np.float64).reshape(-1)
-        values = np.array(columns, dtype=np.float64)  # a copy, (n_fields, m, cars)
+        values = _as_values(columns)  # a copy, (n_fields, m, cars)
         if values.ndim == 2:
             values = values[:, :, None]
         m = len(ticks)
-        if (
-            len(times) != m
-            or values.shape[:2] != (self.n_fields, m)
-            or (index is not None and values.shape[2] != len(index))
-        ):
+        cars = self.n_cars if index is None else len(index)
+        if len(times) != m or values.shape != (self.n_fields, m, cars):
             raise ValueError(
                 f"expected {m} ticks and times and {self.n_fields} arrays of shape "
-                f"({m}, cars), got {len(times)} times and arrays of shape {values.shape[1:]}"
+                f"({m}, {cars}), got {len(times)} times and shape {values.shape}"
             )
         self._seal()
         self._blocks.append((ticks, times, index, values.transpose(1, 0, 2)))
@@ -493,7 +492,7 @@ class _Rows:
         for k, (_, _, index, values) in enumerate(rows):
             self._blocks.append((ticks[k : k + 1], times[k : k + 1], index, values[None]))
 
-    def take_every_car(self, n_cars: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def take_every_car(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Empty a buffer whose rows are all about every car: ticks, times (m,) and values
         (m, n_fields, n_cars); None when empty."""
         self._seal()
@@ -501,32 +500,28 @@ class _Rows:
         if not blocks:
             return None
         values = np.concatenate([b[3] for b in blocks])
-        if values.shape[2] != n_cars:
-            raise ValueError(f"expected one value per car ({n_cars} cars), got {values.shape[2]}")
         return (
             np.concatenate([b[0] for b in blocks]),
             np.concatenate([b[1] for b in blocks]),
             values,
         )
 
-    def take(self, n_cars: int) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    def take(self) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
         """Empty the buffer: per car index (ascending) its ticks, times and (m, n_fields)
         values, in order of arrival."""
         if all(b[2] is None for b in self._blocks) and all(r[2] is None for r in self._single):
-            taken = self.take_every_car(n_cars)
+            taken = self.take_every_car()
             if taken is not None:
                 ticks, times, values = taken
-                for i in range(n_cars):
+                for i in range(self.n_cars):
                     yield i, ticks, times, values[:, :, i]
             return
         self._seal()
         blocks, self._blocks = self._blocks, []
-        every = np.arange(n_cars)
+        every = np.arange(self.n_cars)
         index, ticks, times, values = [], [], [], []
         for b_ticks, b_times, b_index, b_values in blocks:
             cars = every if b_index is None else b_index
-            if b_values.shape[2] != len(cars):
-                raise ValueError(f"expected one value per car ({len(cars)} cars)")
             index.append(np.tile(cars, len(b_ticks)))
             ticks.append(np.repeat(b_ticks, len(cars)))
             times.append(np.repeat(b_times, len(cars)))
@@ -539,6 +534,16 @@ class _Rows:
         for lo, hi in zip(starts, [*starts[1:], len(index)], strict=True):
             rows = order[lo:hi]
             yield int(index[lo]), ticks[rows], times[rows], values[rows]
+
+
+def _as_values(columns) -> np.ndarray:
+    try:
+        return np.array(columns, dtype=np.float64)
+    except ValueError:  # arrays of different lengths
+        shapes = [np.shape(c) for c in columns]
+        raise ValueError(
+            f"expected {len(columns)} arrays of one shape, got shapes {shapes}"
+        ) from None
 
 
 def _by_car(rows: list[tuple]) -> Iterator[tuple[int, list[tuple]]]:

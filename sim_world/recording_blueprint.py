@@ -14,7 +14,7 @@ from sim_world.recording_style import ASPHALT_RGB
 
 GRID_MAX_CARS = 4
 """More cars than this get one tab each instead of one column each."""
-SERIES_WINDOW_S = 20.0
+SERIES_WINDOW_S = 10.0
 """The time series show the last this many simulated seconds before the time cursor."""
 
 
@@ -58,7 +58,7 @@ def recording_blueprint(
             *(rrb.Vertical(*views, name=f"car {c}") for c, views in zip(car_ids, rows, strict=True))
         )
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), right, column_shares=[2.0, 3.0]),
+        rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), right, column_shares=[5.0, 6.0]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline="sim_time", play_state="following", state="collapsed"),

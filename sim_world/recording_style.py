@@ -4,8 +4,9 @@ ASPHALT_RGB = (112, 112, 108)
 """Background of the top view: the grey testbed."""
 BLACK_TAPE_RGB = (20, 20, 20)
 TEAL_TAPE_RGB = (0, 150, 150)
-EDGE_RGB = (235, 235, 235)
-"""The black/teal edge, drawn as a thin light line between the strips."""
+EDGE_RGBA = (255, 255, 255, 110)
+"""The black/teal edge, drawn as a thin, faint line between the strips (a bright one makes the
+tape look like a raised rim)."""
 
 CAR_RGB = (
     (255, 140, 0),  # orange
@@ -31,7 +32,7 @@ CAMERA_RADIUS_M = 0.008
 HEADING_LENGTH_M = 0.07
 HEADING_RADIUS_M = 0.004
 TRAIL_RADIUS_M = 0.003
-EDGE_RADIUS_M = 0.0015
+EDGE_RADIUS_M = 0.0008
 
 
 def car_rgb(index: int) -> tuple[int, int, int]:

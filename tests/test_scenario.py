@@ -470,6 +470,7 @@ def test_cli_in_process_prints_summary(write, tmp_path, monkeypatch, capsys):
 
     fake = types.ModuleType("deploy.inprocess")
     fake.run_in_process = fake_run  # type: ignore[attr-defined]
+    fake.RunStopped = type("RunStopped", (Exception,), {})  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "deploy.inprocess", fake)
     out = tmp_path / "out"
     code = main(["run", str(write("")), "--in-process", "--out", str(out), "--seed", "4"])

@@ -1,0 +1,475 @@
+"""The Rerun recording (DESIGN §5): what run.rrd holds, that it is the run's own data, and that it
+survives SIGTERM (footer written) and SIGKILL (repaired, every flushed row kept).
+
+Recordings are read back with `rerun.chunk.RrdReader`; files are checked with `rerun rrd verify`.
+Processes are started with `subprocess` in their own process group and ended by their PID.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+from zenoh_procs import OutputProcess, stop_process
+
+from deploy.cli import main as tidemark
+from deploy.inprocess import RECORDING_NAME, InProcessRun
+from deploy.scenario import convoy_order, load_scenario
+from sim_world.boundary import ellipse
+from sim_world.drawing import tape_drawing
+from sim_world.recorder import Recorder
+from sim_world.rrd_files import RecordingError, repair_recording, verify_recording
+from sim_world.surface import TapeSurface
+from vehicle_agent.cusum import Cusum
+from vehicle_agent.prefilter import PreFilter
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
+DURATION_S = 6.0
+CARS = (1, 2, 3)
+STATIC_PATHS = ("/world/boundary", "/world/tape/black", "/world/tape/teal")
+PER_STEP = ("sensor/raw", "sensor/filtered", "cusum/u", "cusum/l", "side", "steer", "speed")
+FLUSHED = re.compile(r"flushed through sim_time (?P<t>[-\d.inf]+) s \(tick (?P<tick>-?\d+)\)")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def rerun_config(tmp_path_factory):
+    """The rerun tool keeps its config (analytics) in a folder of this module's own."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("xdg")))
+        yield
+
+
+@pytest.fixture
+def strict_rerun():
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(False)
+
+
+# ------------------------------------------------------------------------------- reading back
+
+
+def load(path: Path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a file without footer is read by a full scan
+        return RrdReader(path).stream().collect()
+
+
+def temporal(store) -> dict[str, pa.Table]:
+    """Every entity's temporal rows, sorted by tick."""
+    batches: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in store.stream():
+        if not chunk.is_static and "tick" in chunk.timeline_names:
+            batches.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    tables = {}
+    for path, parts in batches.items():
+        table = pa.Table.from_batches(parts, schema=parts[0].schema).combine_chunks()
+        tables[path] = table.sort_by("tick")
+    return tables
+
+
+def static_paths(store) -> set[str]:
+    return {chunk.entity_path for chunk in store.stream() if chunk.is_static}
+
+
+def ticks(table: pa.Table) -> np.ndarray:
+    return table.column("tick").to_numpy()
+
+
+def sim_time_s(table: pa.Table) -> np.ndarray:
+    return table.column("sim_time").cast(pa.int64()).to_numpy() * 1e-9
+
+
+def scalars(table: pa.Table) -> np.ndarray:
+    column = table.column("Scalars:scalars").combine_chunks()
+    assert np.all(column.value_lengths().to_numpy() == 1)
+    return column.flatten().to_numpy()
+
+
+def points(table: pa.Table, component: str = "Points2D:positions") -> np.ndarray:
+    column = table.column(component).combine_chunks()
+    assert np.all(column.value_lengths().to_numpy() == 1)
+    return np.asarray(column.flatten().flatten().to_numpy()).reshape(-1, 2)
+
+
+# --------------------------------------------------------------------------- in-process run
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A short 3-car in-process run recorded in strict mode: (run, path, store, tables)."""
+    scenario = load_scenario(DEFAULT, duration_s=DURATION_S)
+    path = tmp_path_factory.mktemp("inprocess") / RECORDING_NAME
+    rr.set_strict_mode(True)
+    try:
+        run = InProcessRun(scenario)
+        run.record_to(path)
+        run.run()
+        run.close_recording()
+    finally:
+        rr.set_strict_mode(False)
+    store = load(path)
+    return run, path, store, temporal(store)
+
+
+def test_every_entity_path_for_every_car(recorded):
+    run, _, store, tables = recorded
+    assert [int(c) for c in run.cars.car_ids] == list(CARS)
+    assert set(STATIC_PATHS) <= static_paths(store)
+    for car in CARS:
+        for path in (
+            f"/world/cars/{car}",
+            f"/world/cars/{car}/heading",
+            f"/world/cars/{car}/trail",
+            f"/world/camera/{car}",
+            f"/events/{car}",
+            *(f"/cars/{car}/{name}" for name in PER_STEP),
+        ):
+            assert path in tables, path
+    order = convoy_order(run.scenario)
+    for a, b in zip(order[:-1], order[1:], strict=True):
+        assert f"/convoy/gap/{a}_{b}" in tables
+
+
+def test_one_row_per_world_step_on_both_timelines(recorded):
+    run, _, _, tables = recorded
+    steps = run.n_steps
+    assert steps == round(DURATION_S * run.sensor.rate_hz)
+    for car in CARS:
+        for path in (f"/world/cars/{car}", f"/world/cars/{car}/heading"):
+            np.testing.assert_array_equal(ticks(tables[path]), np.arange(steps), err_msg=path)
+        for name in PER_STEP:
+            table = tables[f"/cars/{car}/{name}"]
+            np.testing.assert_array_equal(ticks(table), np.arange(steps))
+            np.testing.assert_allclose(sim_time_s(table), run.log.t[:steps], atol=1e-9)
+
+
+def test_the_recording_is_the_runs_own_data(recorded):
+    run, _, _, tables = recorded
+    log = run.log
+    for i, car in enumerate(CARS):
+        xy = points(tables[f"/world/cars/{car}"])
+        expected = np.column_stack([log.column("x")[:, i], log.column("y")[:, i]])
+        np.testing.assert_array_equal(xy, expected.astype(np.float32))
+        for name, column in (
+            ("sensor/raw", "z_raw"),
+            ("sensor/filtered", "z_filt"),
+            ("cusum/u", "u_cusum"),
+            ("cusum/l", "l_cusum"),
+            ("side", "side"),
+            ("steer", "steer"),
+            ("speed", "speed"),
+        ):
+            values = scalars(tables[f"/cars/{car}/{name}"])
+            np.testing.assert_array_equal(values, log.column(column)[:, i], err_msg=name)
+        heading = points(tables[f"/world/cars/{car}/heading"], "Arrows2D:vectors")
+        angle = np.arctan2(heading[:, 1], heading[:, 0])
+        np.testing.assert_allclose(
+            np.angle(np.exp(1j * (angle - log.column("heading")[:, i]))), 0.0, atol=1e-5
+        )
+
+
+def test_u_and_l_follow_from_the_recorded_raw_samples(recorded):
+    """The pre-filter (eqs. 5–6) and the CUSUM pair (eqs. 3–4) of vehicle_agent, fed the
+    recorded raw samples, give the recorded filtered samples, U and L."""
+    run, _, _, tables = recorded
+    p = run.agent_params
+    for car in CARS:
+        raw = scalars(tables[f"/cars/{car}/sensor/raw"])
+        prefilter = PreFilter(p.gain)
+        cusum = Cusum(p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold)
+        filtered, upper, lower, side = (np.empty(len(raw)) for _ in range(4))
+        for k, z in enumerate(raw):
+            filtered[k] = prefilter.step([z])[0]
+            cusum.step([filtered[k]])
+            upper[k], lower[k], side[k] = cusum.upper[0], cusum.lower[0], cusum.side[0]
+        assert np.ptp(raw) > 300 and np.count_nonzero(np.diff(side)) >= 4  # real crossings
+        np.testing.assert_allclose(scalars(tables[f"/cars/{car}/sensor/filtered"]), filtered)
+        np.testing.assert_allclose(scalars(tables[f"/cars/{car}/cusum/u"]), upper, atol=1e-9)
+        np.testing.assert_allclose(scalars(tables[f"/cars/{car}/cusum/l"]), lower, atol=1e-9)
+        np.testing.assert_array_equal(scalars(tables[f"/cars/{car}/side"]), side)
+
+
+def test_camera_trail_gap_and_events_rows(recorded):
+    run, _, _, tables = recorded
+    period_s = 1.0 / run.camera.params.rate_hz
+    for i, car in enumerate(CARS):
+        camera = tables[f"/world/camera/{car}"]
+        capture_s = sim_time_s(camera)
+        # delivered frames only, stamped with their capture times on the camera's grid
+        assert 0.8 * DURATION_S / period_s < len(camera) <= DURATION_S / period_s + 1
+        np.testing.assert_allclose(capture_s / period_s, np.round(capture_s / period_s), atol=0.6)
+        error = points(camera) - np.column_stack(
+            [np.interp(capture_s, run.log.t, run.log.column(c)[:, i]) for c in ("x", "y")]
+        )
+        assert np.sqrt(np.mean(error**2)) < 0.02  # camera noise, not another car
+
+        trail = tables[f"/world/cars/{car}/trail"]
+        assert abs(len(trail) - DURATION_S / 0.25) <= 1
+        strip = trail.column("LineStrips2D:strips")[len(trail) - 1].as_py()[0]
+        last = ticks(trail)[-1]
+        assert len(strip) > 10  # the recent path, ending at the car
+        assert strip[-1] == pytest.approx(
+            [run.log.column("x")[last, i], run.log.column("y")[last, i]], abs=1e-6
+        )
+
+        events = tables[f"/events/{car}"]
+        texts = events.column("TextLog:text").combine_chunks().flatten().to_pylist()
+        crossings = [t for t in texts if t.startswith("crossing")]
+        assert len(crossings) == int(run.agent.counters.crossings[i])
+    x, y = run.log.column("x"), run.log.column("y")
+    gap = scalars(tables["/convoy/gap/1_2"])
+    np.testing.assert_allclose(gap, np.hypot(x[:, 1] - x[:, 0], y[:, 1] - y[:, 0]))
+
+
+def test_the_file_verifies_and_ships_its_blueprint(recorded):
+    _, path, _, _ = recorded
+    check = verify_recording(path)
+    assert check.ok, check.output
+    reader = RrdReader(path)
+    assert [r.application_id for r in reader.recordings()] == ["tidemark"]
+    assert len(reader.blueprints()) == 1
+
+
+# ---------------------------------------------------------------------- the Recorder alone
+
+
+def small_drawing():
+    return tape_drawing(TapeSurface(ellipse(0.5, 0.3), 0.05, 0.05))
+
+
+class FakeClock:
+    def __init__(self):
+        self.now_s = 100.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+
+def test_telemetry_keyed_by_car_lands_on_that_car(tmp_path, strict_rerun):
+    path = tmp_path / "keyed.rrd"
+    with Recorder(path, [7, 3], small_drawing(), recording_id="keyed", strict=True) as rec:
+        for k in range(5):
+            t = 0.02 * k
+            rec.add_world_step(k, t, [0.1 * k, -0.1], [0.0, 0.2], [0.0, 1.0], [0.3, 0.31])
+            # one agent message per car, in either order, as they would arrive over the wire
+            for car, z in ((3, 800.0 + k), (7, 250.0 - k)):
+                rec.add_agent_step(
+                    k,
+                    t,
+                    car_ids=[car],
+                    z_raw=[z],
+                    z_filt=[z],
+                    upper=[0.0],
+                    lower=[-1.0],
+                    side=[1],
+                    steer_rad_s=[0.5],
+                )
+            rec.add_camera(k, t, [np.nan, 0.5], [np.nan, 0.2], [np.nan, 1.0])
+        rec.add_event(4, 0.08, 3, "lost", "no crossing for 4 s")
+    tables = temporal(load(path))
+    np.testing.assert_array_equal(scalars(tables["/cars/3/sensor/raw"]), 800.0 + np.arange(5))
+    np.testing.assert_array_equal(scalars(tables["/cars/7/sensor/raw"]), 250.0 - np.arange(5))
+    np.testing.assert_array_equal(
+        points(tables["/world/cars/7"])[:, 0], np.float32(0.1 * np.arange(5))
+    )
+    assert "/world/camera/7" not in tables  # never seen
+    assert len(tables["/world/camera/3"]) == 5
+    events = tables["/events/3"]
+    assert events.column("TextLog:text").combine_chunks().flatten().to_pylist() == [
+        "lost: no crossing for 4 s"
+    ]
+    assert events.column("TextLog:level").combine_chunks().flatten().to_pylist() == ["WARN"]
+    assert verify_recording(path).ok
+
+
+def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
+    n = 400
+    t = np.arange(n) * 0.02
+    x = np.column_stack([np.cos(t), 0.5 * np.cos(t)])
+    y = np.column_stack([np.sin(t), 0.5 * np.sin(t)])
+    h, v = np.zeros((n, 2)), np.full((n, 2), 0.3)
+    one, many = tmp_path / "block.rrd", tmp_path / "steps.rrd"
+    with Recorder(one, [1, 2], small_drawing(), recording_id="a") as rec:
+        rec.add_world_steps(np.arange(n), t, x, y, h, v)
+    clock = FakeClock()
+    with Recorder(many, [1, 2], small_drawing(), recording_id="b", clock=clock) as rec:
+        for k in range(n):
+            rec.add_world_step(k, t[k], x[k], y[k], h[k], v[k])
+            clock.now_s += 0.013  # flushes now and then, at other steps than the trail's
+    a, b = temporal(load(one)), temporal(load(many))
+    for car in (1, 2):
+        path = f"/world/cars/{car}/trail"
+        np.testing.assert_array_equal(ticks(a[path]), ticks(b[path]))
+        assert a[path].column("LineStrips2D:strips").equals(b[path].column("LineStrips2D:strips"))
+        np.testing.assert_array_equal(ticks(a[path])[:3], [0, 13, 25])  # every 0.25 s
+
+
+def test_rows_reach_the_file_within_the_flush_period(tmp_path):
+    clock = FakeClock()
+    path = tmp_path / "flush.rrd"
+    rec = Recorder(path, [1], small_drawing(), recording_id="f", flush_period_s=1.0, clock=clock)
+    try:
+        for k in range(10):
+            rec.add_world_step(k, 0.02 * k, [0.0], [0.0], [0.0], [0.3])
+        assert rec.flushed_through_t_s == -math.inf
+        clock.now_s += 1.0
+        rec.add_world_step(10, 0.2, [0.0], [0.0], [0.0], [0.3])
+        assert rec.flushed_through_t_s == pytest.approx(0.2)
+        on_disk = temporal(load(path))  # read while the recorder is still open
+        np.testing.assert_array_equal(ticks(on_disk["/world/cars/1"]), np.arange(11))
+        assert not verify_recording(path).ok  # no footer yet
+    finally:
+        rec.close()
+    rec.close()  # twice is harmless
+    assert verify_recording(path).ok
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.flush()
+
+
+def test_bad_input_names_what_is_wrong(tmp_path):
+    with Recorder(tmp_path / "bad.rrd", [1, 2], small_drawing(), recording_id="bad") as rec:
+        with pytest.raises(ValueError, match=r"one value per car \(2 cars\)"):
+            rec.add_world_step(0, 0.0, [0.0], [0.0], [0.0], [0.3])
+        with pytest.raises(ValueError, match="car 9 is not recorded"):
+            rec.add_event(0, 0.0, 9, "crossing")
+        with pytest.raises(ValueError, match=r"expected 6 arrays of one shape"):
+            rec.add_agent_step(
+                0,
+                0.0,
+                car_ids=[1],
+                z_raw=[1, 2],
+                z_filt=[1],
+                upper=[0],
+                lower=[0],
+                side=[1],
+                steer_rad_s=[0],
+            )
+    with pytest.raises(ValueError, match="convoy_order names cars not recorded"):
+        Recorder(tmp_path / "x.rrd", [1], small_drawing(), recording_id="x", convoy_order=[1, 2])
+    with pytest.raises(RecordingError, match="no such recording"):
+        repair_recording(tmp_path / "missing.rrd")
+
+
+def test_no_record_writes_no_recording(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = tidemark(
+        ["run", str(DEFAULT), "--in-process", "--out", str(out), "--duration", "1", "--no-record"]
+    )
+    assert code == 0
+    assert (out / "metrics.json").is_file() and not (out / RECORDING_NAME).exists()
+    assert "recording:" not in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------- signals, as a process
+
+LONG_RUN_S = "3600"  # never reached: the tests stop the run
+SIGNAL_CARS = 2
+"""Cars of the runs stopped by signals (few: a lockstep run writes about 2 MB per car and
+second of wall time, and checking a file takes time in proportion)."""
+
+
+def start_run(out: Path) -> OutputProcess:
+    return OutputProcess(
+        [sys.executable, "-m", "deploy.cli", "--log-level", "info", "run", str(DEFAULT)]
+        + ["--in-process", "--out", str(out), "--duration", LONG_RUN_S]
+        + ["--cars", str(SIGNAL_CARS)],
+    )
+
+
+class Flushes:
+    """The flushes a run reports on its log: (sim time [s], tick, monotonic time first seen)
+    for each, the time seen being at or after the flush happened."""
+
+    def __init__(self, proc: OutputProcess):
+        self.proc = proc
+        self._seen: dict[int, tuple[float, float]] = {}
+
+    def poll(self) -> list[tuple[float, int, float]]:
+        now = time.monotonic()
+        for line in self.proc.lines:
+            match = FLUSHED.search(line)
+            if match:
+                self._seen.setdefault(int(match["tick"]), (float(match["t"]), now))
+        return sorted((t_s, tick, seen) for tick, (t_s, seen) in self._seen.items() if tick > 0)
+
+    def wait_for(self, count: int, timeout_s: float) -> list[tuple[float, int, float]]:
+        """Poll until `count` flushes past the first step were reported."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            found = self.poll()
+            if len(found) >= count:
+                return found
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f"{len(found)} of {count} flushes:\n{self.proc.output}")
+            time.sleep(0.02)
+
+
+def test_sigterm_closes_the_recording_with_its_footer(tmp_path):
+    out = tmp_path / "term"
+    proc = start_run(out)
+    try:
+        Flushes(proc).wait_for(1, timeout_s=120)
+        proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=60)
+    finally:
+        stop_process(proc)
+    assert code == 128 + signal.SIGTERM, proc.output
+    assert "stopped by SIGTERM" in proc.output
+    check = verify_recording(out / RECORDING_NAME)
+    assert check.ok, check.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stopped_by"] == "SIGTERM" and manifest["processes"][0]["exit_code"] == 143
+    # every step run is in the outputs: the trajectory and the recording end at the same step
+    rows = (out / "trajectory.csv").read_text().splitlines()[1:]
+    steps = len(rows) // SIGNAL_CARS
+    tables = temporal(load(out / RECORDING_NAME))
+    for car in CARS[:SIGNAL_CARS]:
+        np.testing.assert_array_equal(ticks(tables[f"/world/cars/{car}"]), np.arange(steps))
+        np.testing.assert_array_equal(ticks(tables[f"/cars/{car}/cusum/u"]), np.arange(steps))
+    assert 0 < steps < float(LONG_RUN_S) * 50
+
+
+def test_after_sigkill_the_repaired_file_holds_every_flushed_row(tmp_path):
+    out = tmp_path / "kill"
+    proc = start_run(out)
+    flushes = Flushes(proc)
+    try:
+        first = flushes.wait_for(1, timeout_s=120)
+        while time.monotonic() < first[0][2] + 1.05:  # keep noting flushes for over a second
+            flushes.poll()
+            time.sleep(0.02)
+        killed_at = time.monotonic()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        stop_process(proc)
+    assert proc.returncode == -signal.SIGKILL
+    # the newest flush reported at least a second before the kill
+    safe_t_s = max(t for t, _, seen in flushes.poll() if seen <= killed_at - 1.0)
+
+    broken = out / RECORDING_NAME
+    assert not verify_recording(broken).ok  # no footer
+    repaired = repair_recording(broken, tmp_path / "repaired.rrd")
+    check = verify_recording(repaired)
+    assert check.ok, check.output
+    tables = temporal(load(repaired))
+    for car in CARS[:SIGNAL_CARS]:
+        for path in (f"/world/cars/{car}", f"/cars/{car}/cusum/u", f"/cars/{car}/cusum/l"):
+            table = tables[path]
+            assert sim_time_s(table)[-1] >= safe_t_s - 1e-9, path
+            np.testing.assert_array_equal(ticks(table), np.arange(len(table)), err_msg=path)
+    # repairing in place replaces the file
+    assert repair_recording(broken) == broken and verify_recording(broken).ok
