@@ -50,15 +50,18 @@ _EVENT_LEVELS = {"lost": "WARN"}
 class Recorder:
     """Writes one run's recording to `path` for the cars `car_ids` (their colours follow this
     order). `convoy_order` (car ids, front to back) names the gaps recorded; `name` titles the
-    recording in the viewer. Several processes can write parts of one recording: give them
-    the same `recording_id`. `clock` [s] is only read to decide when to flush.
+    recording in the viewer. `clock` [s] is only read to decide when to flush.
+
+    Several processes can write parts of one recording, one file each (merged afterwards with
+    `rerun rrd merge`): give them the same `recording_id`, and the `drawing` to one of them
+    only; that one logs the static world, the styles and the blueprint.
     """
 
     def __init__(
         self,
         path: str | PathLike[str],
         car_ids: Sequence[int],
-        drawing: TapeDrawing,
+        drawing: TapeDrawing | None,
         *,
         recording_id: str,
         convoy_order: Sequence[int] = (),
@@ -112,9 +115,10 @@ class Recorder:
         self._rec.save(path)
         if name:
             self._rec.send_recording_name(name)
-        x_range, y_range = drawing.bounds_m(TOP_VIEW_MARGIN_M)
-        self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
-        self._log_static(drawing)
+        if drawing is not None:
+            x_range, y_range = drawing.bounds_m(TOP_VIEW_MARGIN_M)
+            self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
+            self._log_static(drawing)
 
     # ------------------------------------------------------------------------------- input
 

@@ -1,8 +1,10 @@
-"""Checking and repairing `.rrd` files with the `rerun` command line tool, with timeouts.
+"""Checking, repairing and merging `.rrd` files with the `rerun` command line tool, with
+timeouts.
 
 A writer killed before `Recorder.close()` leaves a file without its footer: what was flushed is
 readable, but `rerun rrd verify` fails. `repair_recording` rewrites it through `rerun rrd
 optimize`, which reads everything flushed and writes a complete file (footer included).
+`merge_recordings` joins the files of several writers of one recording (same recording id).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import NamedTuple
 
 VERIFY_TIMEOUT_S = 60.0
 REPAIR_TIMEOUT_S = 120.0
+MERGE_TIMEOUT_S = 120.0
 
 
 class RecordingError(Exception):
@@ -85,6 +88,24 @@ def repair_recording(
         os.replace(scratch, target)
     finally:
         scratch.unlink(missing_ok=True)
+    return target
+
+
+def merge_recordings(
+    paths: list[str | PathLike[str]],
+    out_path: str | PathLike[str],
+    *,
+    timeout_s: float = MERGE_TIMEOUT_S,
+) -> Path:
+    """`rerun rrd merge`: one file holding every input's data; returns its path."""
+    target = Path(out_path)
+    sources = [os.fspath(p) for p in paths]
+    done = _run_cli(["rrd", "merge", *sources, "-o", str(target)], timeout_s, target)
+    if done.returncode != 0:
+        raise RecordingError(
+            f"{target}: rerun rrd merge failed ({done.returncode}): "
+            f"{(done.stdout + done.stderr).strip()[-500:]}"
+        )
     return target
 
 

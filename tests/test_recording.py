@@ -29,7 +29,12 @@ from deploy.scenario import convoy_order, load_scenario
 from sim_world.boundary import ellipse
 from sim_world.drawing import tape_drawing
 from sim_world.recorder import Recorder
-from sim_world.rrd_files import RecordingError, repair_recording, verify_recording
+from sim_world.rrd_files import (
+    RecordingError,
+    merge_recordings,
+    repair_recording,
+    verify_recording,
+)
 from sim_world.surface import TapeSurface
 from vehicle_agent.cusum import Cusum
 from vehicle_agent.prefilter import PreFilter
@@ -293,6 +298,37 @@ def test_telemetry_keyed_by_car_lands_on_that_car(tmp_path, strict_rerun):
     ]
     assert events.column("TextLog:level").combine_chunks().flatten().to_pylist() == ["WARN"]
     assert verify_recording(path).ok
+
+
+def test_writers_of_one_recording_merge_into_one(tmp_path):
+    """A world process logs the drawing and the poses; an agent process, without the drawing,
+    logs only its car's rows into a file of its own; merged, they are one recording."""
+    world, agent = tmp_path / "world.rrd", tmp_path / "agent.rrd"
+    with Recorder(world, [1, 2], small_drawing(), recording_id="shared") as rec:
+        for k in range(3):
+            rec.add_world_step(k, 0.02 * k, [0.0, 0.1], [0.0, 0.0], [0.0, 0.0], [0.3, 0.3])
+    with Recorder(agent, [1, 2], None, recording_id="shared") as rec:
+        for k in range(3):
+            rec.add_agent_step(
+                k,
+                0.02 * k,
+                car_ids=[2],
+                z_raw=[k],
+                z_filt=[k],
+                upper=[0],
+                lower=[0],
+                side=[0],
+                steer_rad_s=[0],
+            )
+    agent_only = load(agent)
+    assert not set(STATIC_PATHS) & static_paths(agent_only) and not RrdReader(agent).blueprints()
+    merged = merge_recordings([world, agent], tmp_path / "run.rrd")
+    assert verify_recording(merged).ok
+    assert [r.recording_id for r in RrdReader(merged).recordings()] == ["shared"]
+    tables = temporal(load(merged))
+    assert set(STATIC_PATHS) <= static_paths(load(merged))
+    np.testing.assert_array_equal(ticks(tables["/world/cars/2"]), [0, 1, 2])
+    np.testing.assert_array_equal(scalars(tables["/cars/2/sensor/raw"]), [0, 1, 2])
 
 
 def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
