@@ -122,16 +122,37 @@ class Recorder:
 
     # ------------------------------------------------------------------------------- input
 
-    def add_world_step(self, tick: int, t_s: float, x_m, y_m, heading_rad, speed_mps) -> None:
+    def add_world_step(
+        self,
+        tick: int,
+        t_s: float,
+        x_m,
+        y_m,
+        heading_rad,
+        speed_mps,
+        car_ids: Iterable[int] | None = None,
+    ) -> None:
         """True poses of every car after world step `tick` at t_s [s]: arrays [m, m, rad, m/s]
-        of one value per car, in `car_ids` order."""
-        self._world.add(tick, t_s, None, (x_m, y_m, heading_rad, speed_mps))
+        of one value per car, in `car_ids` order (default: the recorder's own order; any order
+        of every car is taken)."""
+        columns = self._every_car((x_m, y_m, heading_rad, speed_mps), car_ids)
+        self._world.add(tick, t_s, None, columns)
         self._newest_t_s, self._newest_tick = float(t_s), int(tick)
         self._maybe_flush()
 
-    def add_world_steps(self, ticks, t_s, x_m, y_m, heading_rad, speed_mps) -> None:
+    def add_world_steps(
+        self,
+        ticks,
+        t_s,
+        x_m,
+        y_m,
+        heading_rad,
+        speed_mps,
+        car_ids: Iterable[int] | None = None,
+    ) -> None:
         """Several world steps at once: ticks and t_s [s] of shape (m,), the poses (m, cars)."""
-        self._world.add_block(ticks, t_s, None, (x_m, y_m, heading_rad, speed_mps))
+        columns = self._every_car((x_m, y_m, heading_rad, speed_mps), car_ids)
+        self._world.add_block(ticks, t_s, None, columns)
         if len(ticks):
             self._newest_t_s, self._newest_tick = float(t_s[-1]), int(ticks[-1])
         self._maybe_flush()
@@ -248,6 +269,18 @@ class Recorder:
             return np.array([self._index[int(c)] for c in np.atleast_1d(car_ids)], int)
         except KeyError as exc:
             raise ValueError(f"car {exc.args[0]} is not recorded (cars {self.car_ids})") from None
+
+    def _every_car(self, columns, car_ids: Iterable[int] | None):
+        """`columns` (one value per car of `car_ids` in the last axis) in the recorder's order."""
+        if car_ids is None:
+            return columns
+        index = self._indices(car_ids)
+        if sorted(index.tolist()) != list(range(len(self.car_ids))):
+            raise ValueError(f"a world step holds every car {self.car_ids}, got {list(car_ids)}")
+        values = _as_values(columns)
+        ordered = np.empty_like(values)
+        ordered[..., index] = values
+        return ordered
 
     def _check_open(self) -> None:
         if self._closed:

@@ -268,7 +268,10 @@ def test_telemetry_keyed_by_car_lands_on_that_car(tmp_path, strict_rerun):
     with Recorder(path, [7, 3], small_drawing(), recording_id="keyed", strict=True) as rec:
         for k in range(5):
             t = 0.02 * k
-            rec.add_world_step(k, t, [0.1 * k, -0.1], [0.0, 0.2], [0.0, 1.0], [0.3, 0.31])
+            # true poses of every car in any order, as a TruthPoses message holds them
+            rec.add_world_step(
+                k, t, [-0.1, 0.1 * k], [0.2, 0.0], [1.0, 0.0], [0.31, 0.3], car_ids=[3, 7]
+            )
             # one agent message per car, in either order, as they would arrive over the wire
             for car, z in ((3, 800.0 + k), (7, 250.0 - k)):
                 rec.add_agent_step(
@@ -290,6 +293,7 @@ def test_telemetry_keyed_by_car_lands_on_that_car(tmp_path, strict_rerun):
     np.testing.assert_array_equal(
         points(tables["/world/cars/7"])[:, 0], np.float32(0.1 * np.arange(5))
     )
+    np.testing.assert_array_equal(scalars(tables["/cars/3/speed"]), np.full(5, 0.31))
     assert "/world/camera/7" not in tables  # never seen
     assert len(tables["/world/camera/3"]) == 5
     events = tables["/events/3"]
@@ -381,6 +385,8 @@ def test_bad_input_names_what_is_wrong(tmp_path):
             rec.add_world_step(0, 0.0, [0.0], [0.0], [0.0], [0.3])
         with pytest.raises(ValueError, match="car 9 is not recorded"):
             rec.add_event(0, 0.0, 9, "crossing")
+        with pytest.raises(ValueError, match="holds every car"):
+            rec.add_world_step(0, 0.0, [0.0], [0.0], [0.0], [0.3], car_ids=[2])
         with pytest.raises(ValueError, match=r"expected 6 arrays of one shape"):
             rec.add_agent_step(
                 0,
