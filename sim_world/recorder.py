@@ -119,6 +119,9 @@ class Recorder:
             x_range, y_range = drawing.bounds_m(TOP_VIEW_MARGIN_M)
             self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
             self._log_static(drawing)
+        # The static world and the layout go first into the file: a writer killed early
+        # still leaves a recording that shows the tape.
+        self._rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
 
     # ------------------------------------------------------------------------------- input
 

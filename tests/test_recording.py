@@ -248,6 +248,25 @@ def test_the_file_verifies_and_ships_its_blueprint(recorded):
     assert len(reader.blueprints()) == 1
 
 
+def test_a_torn_last_write_is_repaired_too(recorded, tmp_path):
+    """A kill in the middle of a write leaves half a message at the end: the repair keeps
+    what came before it."""
+    _, path, _, _ = recorded
+    torn = tmp_path / "torn.rrd"
+    data = path.read_bytes()
+    torn.write_bytes(data[: int(0.6 * len(data))])
+    repaired = repair_recording(torn, tmp_path / "repaired.rrd")
+    assert verify_recording(repaired).ok
+    tables = temporal(load(repaired))
+    assert set(STATIC_PATHS) <= static_paths(load(repaired))
+    per_step = [f"/world/cars/{car}" for car in CARS]
+    per_step += [f"/cars/{car}/{name}" for car in CARS for name in PER_STEP]
+    kept = [tables[name] for name in per_step if name in tables]
+    assert kept
+    for table in kept:  # a prefix of the run: from the first step, without holes
+        np.testing.assert_array_equal(ticks(table), np.arange(len(table)))
+
+
 # ---------------------------------------------------------------------- the Recorder alone
 
 
@@ -507,7 +526,9 @@ def test_after_sigkill_the_repaired_file_holds_every_flushed_row(tmp_path):
     repaired = repair_recording(broken, tmp_path / "repaired.rrd")
     check = verify_recording(repaired)
     assert check.ok, check.output
-    tables = temporal(load(repaired))
+    store = load(repaired)
+    assert set(STATIC_PATHS) <= static_paths(store)
+    tables = temporal(store)
     for car in CARS[:SIGNAL_CARS]:
         for path in (f"/world/cars/{car}", f"/cars/{car}/cusum/u", f"/cars/{car}/cusum/l"):
             table = tables[path]
