@@ -371,8 +371,8 @@ class Recorder:
             f"{base}/sensor/raw",
             rr.SeriesPoints(
                 names=["raw"],
-                colors=[style.with_alpha(rgb, style.RAW_ALPHA)],
-                marker_sizes=[1.0],
+                colors=[style.with_alpha(style.paler(rgb), style.RAW_ALPHA)],
+                marker_sizes=[style.RAW_MARKER_SIZE],
             ),
         )
         self._log(

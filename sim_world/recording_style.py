@@ -24,8 +24,9 @@ UPPER_RGB = (0, 200, 200)
 """U, the sum that declares teal."""
 LOWER_RGB = (190, 190, 190)
 """L, the sum that declares black (light grey: black would vanish on the dark plot)."""
-RAW_ALPHA = 110
-"""Raw samples are drawn as faint dots under the filtered line."""
+RAW_ALPHA = 170
+"""Raw samples are drawn as pale dots around the filtered line."""
+RAW_MARKER_SIZE = 1.5
 
 CAR_RADIUS_M = 0.022
 CAMERA_RADIUS_M = 0.008
@@ -42,3 +43,8 @@ def car_rgb(index: int) -> tuple[int, int, int]:
 
 def with_alpha(rgb: tuple[int, int, int], alpha: int) -> tuple[int, int, int, int]:
     return (*rgb, alpha)
+
+
+def paler(rgb: tuple[int, int, int], towards_white: float = 0.5) -> tuple[int, int, int]:
+    """The colour moved `towards_white` (0..1) of the way to white."""
+    return tuple(round(c + towards_white * (255 - c)) for c in rgb)
