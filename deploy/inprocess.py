@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from sim_world.recorder import Recorder
 
 RECORDING_NAME = "run.rrd"
-RECORD_EVERY_STEPS = 250
+RECORD_EVERY_STEPS = 1000
 """The log's rows and the camera frames go to the recorder in blocks of this many steps, or
 sooner when the recorder's next flush is due."""
 _EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
@@ -123,7 +123,8 @@ class InProcessRun:
     def _record(self, obs, frames, out):
         """Camera frames and events of this step; the log's rows in blocks."""
         rec, tick = self.recorder, obs.step
-        self._frames.extend((tick, frame) for frame in frames)
+        if frames:
+            self._frames.extend((tick, frame) for frame in frames)
         for k, view in enumerate(self._counters):
             now = view.tobytes()
             if now == self._counts[k]:

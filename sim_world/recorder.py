@@ -66,7 +66,7 @@ class Recorder:
         recording_id: str,
         convoy_order: Sequence[int] = (),
         name: str | None = None,
-        flush_period_s: float = 0.5,
+        flush_period_s: float = 0.8,
         trail_period_s: float = 0.25,
         trail_window_s: float = 4.0,
         trail_spacing_s: float = 0.1,
@@ -231,6 +231,11 @@ class Recorder:
         """Whether the next call that adds rows will flush (a feeder that hands rows over in
         blocks asks, so that its rows reach the file in time)."""
         return self._clock() - self._last_flush_s >= self.flush_period_s
+
+    def flush_if_due(self) -> None:
+        """Flush if `flush_period_s` has passed: for a feeder's idle loop, so that rows do not
+        wait for the next ones to reach the file."""
+        self._maybe_flush()
 
     def flush(self) -> None:
         """Write every buffered row and wait until the file holds them."""

@@ -390,6 +390,10 @@ def test_rows_reach_the_file_within_the_flush_period(tmp_path):
         on_disk = temporal(load(path))  # read while the recorder is still open
         np.testing.assert_array_equal(ticks(on_disk["/world/cars/1"]), np.arange(11))
         assert not verify_recording(path).ok  # no footer yet
+        rec.add_world_step(11, 0.22, [0.0], [0.0], [0.0], [0.3])
+        clock.now_s += 1.0
+        rec.flush_if_due()  # an idle feeder's loop: the last row reaches the file too
+        assert rec.flushed_through_t_s == pytest.approx(0.22)
     finally:
         rec.close()
     rec.close()  # twice is harmless
