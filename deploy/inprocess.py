@@ -23,20 +23,16 @@ import numpy as np
 from base_station.camera import Camera
 from deploy import build
 from deploy.outputs import fleet_metrics, manifest, write_json
-from deploy.scenario import Scenario, convoy_order
+from deploy.scenario import Scenario
 from deploy.trajectory import TrajectoryLog
 from sim_world.world import World
 from vehicle_agent.agent import AgentCore
 
 if TYPE_CHECKING:
+    from deploy.run_recording import RunRecording
     from sim_world.recorder import Recorder
 
 RECORDING_NAME = "run.rrd"
-RECORD_EVERY_STEPS = 1000
-"""The log's rows and the camera frames go to the recorder in blocks of this many steps, or
-sooner when the recorder's next flush is due."""
-_EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
-_SIDE_NAMES = {1: "teal", -1: "black"}
 
 
 class InProcessRun:
@@ -56,39 +52,22 @@ class InProcessRun:
         self.n_steps = max(1, round(scenario.duration_s * self.sensor.rate_hz))
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
-        self._tick0 = self.obs.step
+        self.tick0 = self.obs.step
         """World step of the log's first row."""
-        self.recorder: Recorder | None = None
-        self._counters: tuple[np.ndarray, ...] = ()
-        self._counts: list[bytes] = []
-        self._recorded_steps = 0
-        self._frames: list[tuple[int, object]] = []
-        """(tick of delivery, camera frame) not yet handed to the recorder."""
+        self.recording: RunRecording | None = None
 
     def record_to(self, path: Path, recording_id: str | None = None) -> Recorder:
-        """Record every following step into the `.rrd` file at `path`; returns the recorder
+        """Record every step from now on into the `.rrd` file at `path`; returns the recorder
         (`close_recording()` writes its footer)."""
-        from sim_world.drawing import tape_drawing
-        from sim_world.recorder import Recorder  # lazy: runs without a recording skip rerun
+        from deploy.run_recording import RunRecording  # lazy: runs without one skip rerun
 
-        self.recorder = Recorder(
-            path,
-            [int(c) for c in self.cars.car_ids],
-            tape_drawing(self.surface),
-            recording_id=recording_id or str(uuid.uuid4()),
-            convoy_order=convoy_order(self.scenario),
-            name=self.scenario.name,
-        )
-        # Views of the agent's counters, compared as bytes each step (cheaper than arrays).
-        self._counters = tuple(getattr(self.agent.counters, name) for name in _EVENT_COUNTERS)
-        self._counts = [view.tobytes() for view in self._counters]
-        return self.recorder
+        self.recording = RunRecording(self, path, recording_id or str(uuid.uuid4()))
+        return self.recording.recorder
 
     def close_recording(self):
         """Hand the last rows to the recorder and close it (writes the file's footer)."""
-        if self.recorder is not None:
-            self._record_log_rows()
-            self.recorder.close()
+        if self.recording is not None:
+            self.recording.close()
 
     @property
     def done(self) -> bool:
@@ -116,59 +95,9 @@ class InProcessRun:
             side=out.side,
             steer=out.turn_rate_cmd,
         )
-        if self.recorder is not None:
-            self._record(obs, frames, out)
+        if self.recording is not None:
+            self.recording.on_step(obs, frames, out)
         self.obs = self.world.step(out.turn_rate_cmd, out.speed_cmd)
-
-    def _record(self, obs, frames, out):
-        """Camera frames and events of this step; the log's rows in blocks."""
-        rec, tick = self.recorder, obs.step
-        if frames:
-            self._frames.extend((tick, frame) for frame in frames)
-        for k, view in enumerate(self._counters):
-            now = view.tobytes()
-            if now == self._counts[k]:
-                continue
-            before = np.frombuffer(self._counts[k], dtype=view.dtype)
-            for i in np.flatnonzero(view != before):
-                car_id = int(self.cars.car_ids[i])
-                kind, text = _event_text(_EVENT_COUNTERS[k], int(out.side[i]))
-                rec.add_event(tick, obs.t_s, car_id, kind, text)
-            self._counts[k] = now
-        if self.log.n_steps - self._recorded_steps >= RECORD_EVERY_STEPS or rec.flush_due():
-            self._record_log_rows()
-
-    def _record_log_rows(self):
-        """The trajectory rows not yet recorded (true poses and the agents' signals) and the
-        camera frames delivered meanwhile (stamped with their capture times)."""
-        if self._frames:
-            frames = [frame for _, frame in self._frames]
-            self.recorder.add_camera_frames(
-                [tick for tick, _ in self._frames],
-                [frame.capture_t_s for frame in frames],
-                [frame.x_m for frame in frames],
-                [frame.y_m for frame in frames],
-                [frame.heading_rad for frame in frames],
-            )
-            self._frames = []
-        lo, hi = self._recorded_steps, self.log.n_steps
-        if hi <= lo:
-            return
-        ticks = np.arange(lo, hi) + self._tick0
-        t_s = self.log.t[lo:hi]
-        c = {name: self.log.columns[name][lo:hi] for name in self.log.columns}
-        self.recorder.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
-        self.recorder.add_agent_steps(
-            ticks,
-            t_s,
-            z_raw=c["z_raw"],
-            z_filt=c["z_filt"],
-            upper=c["u_cusum"],
-            lower=c["l_cusum"],
-            side=c["side"],
-            steer_rad_s=c["steer"],
-        )
-        self._recorded_steps = hi
 
     def run(self):
         while not self.done:
@@ -262,15 +191,6 @@ def _stop_on_signals() -> Iterator[_StopRequest]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
-
-def _event_text(counter: str, side: int) -> tuple[str, str]:
-    """(kind, text) of the event a counter's change records."""
-    if counter == "crossings":
-        return "crossing", f"now on the {_SIDE_NAMES.get(side, 'unknown')} side"
-    if counter == "lost_events":
-        return "lost", "no crossing for too long; searching for the tape"
-    return "recovered", "the tape is found again"
 
 
 def trajectory_arrays(run: InProcessRun) -> dict[str, np.ndarray]:

@@ -295,6 +295,7 @@ class Recorder:
             raise RuntimeError(f"recording {self.path} is closed")
 
     def _maybe_flush(self) -> None:
+        self._check_open()
         if self.flush_due():
             self.flush()
 

@@ -239,6 +239,26 @@ def test_camera_trail_gap_and_events_rows(recorded):
     np.testing.assert_allclose(gap, np.hypot(x[:, 1] - x[:, 0], y[:, 1] - y[:, 0]))
 
 
+def test_lost_and_recovered_events_follow_the_agents_counters(tmp_path):
+    """The bang-bang law (Fig. 8) runs off the tape within half a minute and recovers."""
+    scenario = load_scenario(REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml", duration_s=30)
+    run = InProcessRun(scenario)
+    run.record_to(tmp_path / RECORDING_NAME)
+    run.run()
+    run.close_recording()
+    events = temporal(load(tmp_path / RECORDING_NAME))["/events/1"]
+    texts = events.column("TextLog:text").combine_chunks().flatten().to_pylist()
+    levels = events.column("TextLog:level").combine_chunks().flatten().to_pylist()
+    kinds = [text.split(":")[0] for text in texts]
+    c = run.agent.counters
+    assert c.lost_events[0] >= 1
+    assert kinds.count("lost") == c.lost_events[0] and kinds.count("recovered") == c.recoveries[0]
+    assert kinds.count("crossing") == c.crossings[0]
+    assert {level for kind, level in zip(kinds, levels, strict=True) if kind == "lost"} == {"WARN"}
+    lost_at = ticks(events)[kinds.index("lost")]
+    assert lost_at < ticks(events)[kinds.index("recovered")]
+
+
 def test_the_file_verifies_and_ships_its_blueprint(recorded):
     _, path, _, _ = recorded
     check = verify_recording(path)
@@ -400,6 +420,8 @@ def test_rows_reach_the_file_within_the_flush_period(tmp_path):
     assert verify_recording(path).ok
     with pytest.raises(RuntimeError, match="closed"):
         rec.flush()
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.add_event(12, 0.24, 1, "crossing")
 
 
 def test_bad_input_names_what_is_wrong(tmp_path):

@@ -1,0 +1,125 @@
+"""The recording of an in-process run: feeds a `Recorder` from an `InProcessRun`'s steps.
+
+The trajectory log already holds every step's poses and agent signals; they go to the recorder
+in blocks of `RECORD_EVERY_STEPS` steps (or sooner when its next flush is due), with the camera
+frames delivered meanwhile. Events are found at each step, from the agents' counters.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.lib.recfunctions import structured_to_unstructured
+
+from deploy.scenario import convoy_order
+from sim_world.drawing import tape_drawing
+from sim_world.recorder import Recorder
+
+if TYPE_CHECKING:
+    from base_station.camera import CameraFrame
+    from deploy.inprocess import InProcessRun
+    from sim_world.world import Observation
+    from vehicle_agent.agent import AgentOutput
+
+RECORD_EVERY_STEPS = 1000
+"""The log's rows and the camera frames go to the recorder in blocks of this many steps."""
+EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
+"""The agents' counters whose changes are recorded as events."""
+_SIDE_NAMES = {1: "teal", -1: "black"}
+
+
+class RunRecording:
+    """Records `run` into `path` from its next step on."""
+
+    def __init__(self, run: InProcessRun, path: Path, recording_id: str):
+        self.run = run
+        self.recorder = Recorder(
+            path,
+            [int(c) for c in run.cars.car_ids],
+            tape_drawing(run.surface),
+            recording_id=recording_id,
+            convoy_order=convoy_order(run.scenario),
+            name=run.scenario.name,
+        )
+        self._recorded_steps = run.log.n_steps
+        self._frames: list[tuple[int, CameraFrame]] = []
+        """(tick of delivery, frame) not yet handed to the recorder."""
+        # The counters as one (cars, 3) view of the agents' state records, compared as bytes
+        # each step (cheap); should the layout allow no view, a copy each step.
+        self._counter_view: np.ndarray | None = None
+        view = self._read_counts()
+        self._counter_view = view if np.shares_memory(view, run.agent.states) else None
+        self._counts = view.tobytes()
+
+    def on_step(self, obs: Observation, frames: list[CameraFrame], out: AgentOutput) -> None:
+        """After the log took step `obs.step`: its camera frames delivered, its events."""
+        tick = obs.step
+        if frames:
+            self._frames.extend((tick, frame) for frame in frames)
+        counts = self._read_counts()
+        now = counts.tobytes()
+        if now != self._counts:
+            before = np.frombuffer(self._counts, dtype=counts.dtype).reshape(counts.shape)
+            for i, k in zip(*np.nonzero(counts != before), strict=True):
+                kind, text = _event_text(EVENT_COUNTERS[k], int(out.side[i]))
+                car_id = int(self.run.cars.car_ids[i])
+                self.recorder.add_event(tick, obs.t_s, car_id, kind, text)
+            self._counts = now
+        waiting = self.run.log.n_steps - self._recorded_steps
+        if waiting >= RECORD_EVERY_STEPS or self.recorder.flush_due():
+            self._hand_over()
+
+    def close(self) -> None:
+        """Hand over the last rows and close the recorder (writes the file's footer)."""
+        self._hand_over()
+        self.recorder.close()
+
+    def _read_counts(self) -> np.ndarray:
+        if self._counter_view is not None:
+            return self._counter_view
+        states = self.run.agent.states
+        return structured_to_unstructured(states[list(EVENT_COUNTERS)], copy=False)
+
+    def _hand_over(self) -> None:
+        """The log's rows not yet recorded (true poses, agent signals) and the camera frames
+        delivered meanwhile (stamped with their capture times)."""
+        rec, log = self.recorder, self.run.log
+        if self._frames:
+            frames = [frame for _, frame in self._frames]
+            rec.add_camera_frames(
+                [tick for tick, _ in self._frames],
+                [frame.capture_t_s for frame in frames],
+                [frame.x_m for frame in frames],
+                [frame.y_m for frame in frames],
+                [frame.heading_rad for frame in frames],
+            )
+            self._frames = []
+        lo, hi = self._recorded_steps, log.n_steps
+        if hi <= lo:
+            return
+        ticks = np.arange(lo, hi) + self.run.tick0
+        t_s = log.t[lo:hi]
+        c = {name: log.columns[name][lo:hi] for name in log.columns}
+        rec.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
+        rec.add_agent_steps(
+            ticks,
+            t_s,
+            z_raw=c["z_raw"],
+            z_filt=c["z_filt"],
+            upper=c["u_cusum"],
+            lower=c["l_cusum"],
+            side=c["side"],
+            steer_rad_s=c["steer"],
+        )
+        self._recorded_steps = hi
+
+
+def _event_text(counter: str, side: int) -> tuple[str, str]:
+    """(kind, text) of the event a counter's change records."""
+    if counter == "crossings":
+        return "crossing", f"now on the {_SIDE_NAMES.get(side, 'unknown')} side"
+    if counter == "lost_events":
+        return "lost", "no crossing for too long; searching for the tape"
+    return "recovered", "the tape is found again"
