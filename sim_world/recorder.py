@@ -308,36 +308,27 @@ class Recorder:
     def _log_static(self, drawing: TapeDrawing) -> None:
         # The 2D view draws +y downwards; this flip shows the world frame with y up.
         self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]))
-        self._log(
-            "world/tape/black",
-            rr.LineStrips2D(
-                [drawing.black_xy_m],
-                radii=0.5 * drawing.black_width_m,
-                colors=[style.BLACK_TAPE_RGB],
-                draw_order=1.0,
+        for path, xy_m, radius_m, color, draw_order in (
+            (
+                "world/tape/black",
+                drawing.black_xy_m,
+                0.5 * drawing.black_width_m,
+                style.BLACK_TAPE_RGB,
+                1.0,
             ),
-        )
-        self._log(
-            "world/tape/teal",
-            rr.LineStrips2D(
-                [drawing.teal_xy_m],
-                radii=0.5 * drawing.teal_width_m,
-                colors=[style.TEAL_TAPE_RGB],
-                draw_order=1.0,
+            (
+                "world/tape/teal",
+                drawing.teal_xy_m,
+                0.5 * drawing.teal_width_m,
+                style.TEAL_TAPE_RGB,
+                1.0,
             ),
-        )
-        self._log(
-            "world/boundary",
-            rr.LineStrips2D(
-                [drawing.edge_xy_m],
-                radii=style.EDGE_RADIUS_M,
-                colors=[style.EDGE_RGBA],
-                draw_order=2.0,
-            ),
-        )
+            ("world/boundary", drawing.edge_xy_m, style.EDGE_RADIUS_M, style.EDGE_RGBA, 2.0),
+        ):
+            strip = rr.LineStrips2D([xy_m], radii=radius_m, colors=[color], draw_order=draw_order)
+            self._log(path, strip)
         for i, car_id in enumerate(self.car_ids):
-            rgb = style.car_rgb(i)
-            self._log_car_styles(car_id, rgb)
+            self._log_car_styles(car_id, style.car_rgb(i))
         for path in self._gap_paths:
             pair = path.rsplit("/", 1)[1].replace("_", "–")
             self._log(path, rr.SeriesLines(names=[f"gap {pair}"], widths=[1.5]))
@@ -409,7 +400,7 @@ class Recorder:
             if not np.any(seen):
                 continue
             xy = v[seen, :2]
-            direction = np.column_stack([np.cos(v[seen, 2]), np.sin(v[seen, 2])])
+            direction = _unit_vectors(v[seen, 2])
             self._send(
                 f"world/camera/{ids[i]}",
                 index(ticks[seen], times[seen]),
@@ -441,7 +432,7 @@ class Recorder:
         for i, car_id in enumerate(self.car_ids):
             car = f"world/cars/{car_id}"
             xy = np.column_stack([x[:, i], y[:, i]])
-            direction = np.column_stack([np.cos(v[:, 2, i]), np.sin(v[:, 2, i])])
+            direction = _unit_vectors(v[:, 2, i])
             self._send(car, rows, rr.Points2D.columns(positions=xy))
             self._send(
                 f"{car}/heading",
@@ -580,6 +571,11 @@ class _Rows:
         for lo, hi in zip(starts, [*starts[1:], len(index)], strict=True):
             rows = order[lo:hi]
             yield int(index[lo]), ticks[rows], times[rows], values[rows]
+
+
+def _unit_vectors(heading_rad: np.ndarray) -> np.ndarray:
+    """(m, 2) unit vectors along headings [rad; counter-clockwise from +x]."""
+    return np.column_stack([np.cos(heading_rad), np.sin(heading_rad)])
 
 
 def _as_values(columns) -> np.ndarray:

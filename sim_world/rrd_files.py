@@ -80,11 +80,7 @@ def repair_recording(
             timeout_s,
             source,
         )
-        if done.returncode != 0 or not scratch.is_file():
-            raise RecordingError(
-                f"{source}: rerun rrd optimize failed ({done.returncode}): "
-                f"{(done.stdout + done.stderr).strip()[-500:]}"
-            )
+        _check(done, source, scratch)
         os.replace(scratch, target)
     finally:
         scratch.unlink(missing_ok=True)
@@ -100,13 +96,18 @@ def merge_recordings(
     """`rerun rrd merge`: one file holding every input's data; returns its path."""
     target = Path(out_path)
     sources = [os.fspath(p) for p in paths]
-    done = _run_cli(["rrd", "merge", *sources, "-o", str(target)], timeout_s, target)
-    if done.returncode != 0:
-        raise RecordingError(
-            f"{target}: rerun rrd merge failed ({done.returncode}): "
-            f"{(done.stdout + done.stderr).strip()[-500:]}"
-        )
+    _check(
+        _run_cli(["rrd", "merge", *sources, "-o", str(target)], timeout_s, target), target, target
+    )
     return target
+
+
+def _check(done: subprocess.CompletedProcess, path, written: Path) -> None:
+    """RecordingError naming `path` unless the tool succeeded and wrote `written`."""
+    if done.returncode != 0 or not written.is_file():
+        command = " ".join(done.args[1:3])
+        output = (done.stdout + done.stderr).strip()[-500:]
+        raise RecordingError(f"{path}: rerun {command} failed ({done.returncode}): {output}")
 
 
 def _run_cli(args: list[str], timeout_s: float, path) -> subprocess.CompletedProcess:
