@@ -2,7 +2,9 @@
 
 Each subcommand is one entry in `SUBCOMMANDS`: a help line, a function adding its arguments to
 its parser, and a handler ``(args) -> exit code``. Exit codes: 0 success, 1 a run failed, 2 bad
-usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr).
+usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr), 128 + N
+a run stopped early by signal N (143 for SIGTERM, 130 for SIGINT; its outputs cover the part
+run).
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         metavar="PORT",
         help="loopback port of the fleet's router (default: a free one)",
     )
+    parser.add_argument(
+        "--no-record",
+        action="store_true",
+        help="do not write the Rerun recording run.rrd (in process; the fleet does not record yet)",
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -68,9 +75,14 @@ def _run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
 
     if args.in_process:
-        from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
+        from deploy.inprocess import RunStopped, run_in_process  # lazy: the whole simulator
 
-        metrics = run_in_process(scenario, out_dir)
+        try:
+            metrics = run_in_process(scenario, out_dir, record=not args.no_record)
+        except RunStopped as stopped:
+            print(format_summary(stopped.metrics, out_dir))
+            _fail(f"run {stopped}; the outputs cover the part run")
+            return stopped.exit_code
         print(format_summary(metrics, out_dir))
         return EXIT_OK
 

@@ -2,12 +2,22 @@
 
 The same core objects the separate processes use, stepped in lockstep order: camera frames
 due → the convoy law with the cars' reports of themselves (when a frame came) → agents' sensor
-samples → commands → world step.
+samples → commands → world step. A run can feed a Rerun recording (`InProcessRun.record_to`);
+`run_in_process` records by default and stops early, writing every output of the part already
+run, on SIGTERM or SIGINT.
 """
 
+from __future__ import annotations
+
 import os
+import signal
+import threading
 import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,6 +26,12 @@ from deploy.outputs import fleet_metrics, manifest, write_json
 from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from vehicle_agent.agent import AgentCore
+
+if TYPE_CHECKING:
+    from deploy.run_recording import RunRecording
+    from sim_world.recorder import Recorder
+
+RECORDING_NAME = "run.rrd"
 
 
 class InProcessRun:
@@ -36,6 +52,26 @@ class InProcessRun:
         self.n_steps = build.n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
+        self.tick0 = self.obs.step
+        """World step of the log's first row."""
+        self.recording: RunRecording | None = None
+
+    def record_to(self, path: Path, recording_id: str | None = None) -> Recorder:
+        """Record every step from now on into the `.rrd` file at `path`; returns the recorder
+        (`close_recording()` writes its footer)."""
+        from deploy.run_recording import RunRecording  # lazy: runs without one skip rerun
+
+        self.recording = RunRecording(self, path, recording_id or str(uuid.uuid4()))
+        return self.recording.recorder
+
+    def close_recording(self):
+        """Hand the last rows to the recorder and close it (writes the file's footer)."""
+        if self.recording is not None:
+            self.recording.close()
+
+    @property
+    def done(self) -> bool:
+        return self.log.n_steps >= self.n_steps
 
     def step(self):
         obs = self.obs
@@ -64,10 +100,12 @@ class InProcessRun:
             side=out.side,
             steer=out.turn_rate_cmd,
         )
+        if self.recording is not None:
+            self.recording.on_step(obs, frames, out)
         self.obs = self.world.step(out.turn_rate_cmd, out.speed_cmd)
 
     def run(self):
-        for _ in range(self.n_steps):
+        while not self.done:
             self.step()
 
     def metrics(self) -> dict:
@@ -100,20 +138,74 @@ class InProcessRun:
         )
 
 
-def run_in_process(scenario: Scenario, out_dir: Path) -> dict:
-    """Run the scenario and write metrics.json, trajectory.csv and manifest.json into out_dir."""
+class RunStopped(Exception):
+    """The run was stopped by a signal; its outputs cover the steps run before it."""
+
+    def __init__(self, signal_number: int, metrics: dict):
+        self.signal_number = signal_number
+        self.metrics = metrics
+        self.exit_code = 128 + signal_number
+        super().__init__(f"stopped by {signal.Signals(signal_number).name}")
+
+
+def run_in_process(scenario: Scenario, out_dir: Path, *, record: bool = True) -> dict:
+    """Run the scenario and write metrics.json, trajectory.csv, manifest.json and (with
+    `record`) run.rrd into out_dir; returns the metrics.
+
+    SIGTERM or SIGINT ends the run at the next step: the outputs of the steps run so far are
+    written, the recording closed with its footer, then RunStopped is raised.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    run = InProcessRun(scenario)
-    run.run()
-    metrics = run.metrics()
-    run.log.write_csv(out_dir / "trajectory.csv")
-    write_json(out_dir / "metrics.json", metrics)
-    process = {"role": "in-process", "pid": os.getpid(), "exit_code": 0}
-    extra = {"mode": "in-process", "wall_time_s": time.time() - started}
-    write_json(out_dir / "manifest.json", manifest(scenario, [process], extra))
+    extra: dict = {"mode": "in-process"}
+    with _stop_on_signals() as stop:
+        run = InProcessRun(scenario)
+        if record:
+            extra["recording_id"] = str(uuid.uuid4())
+            run.record_to(out_dir / RECORDING_NAME, extra["recording_id"])
+        try:
+            while not run.done and stop.signal_number is None:
+                run.step()
+        finally:
+            run.close_recording()
+        metrics = run.metrics()
+        run.log.write_csv(out_dir / "trajectory.csv")
+        write_json(out_dir / "metrics.json", metrics)
+        exit_code = 0
+        if stop.signal_number is not None:
+            exit_code = 128 + stop.signal_number
+            extra["stopped_by"] = signal.Signals(stop.signal_number).name
+        process = {"role": "in-process", "pid": os.getpid(), "exit_code": exit_code}
+        extra["wall_time_s"] = time.time() - started
+        write_json(out_dir / "manifest.json", manifest(scenario, [process], extra))
+    if stop.signal_number is not None:
+        raise RunStopped(stop.signal_number, metrics)
     return metrics
+
+
+class _StopRequest:
+    signal_number: int | None = None
+
+
+@contextmanager
+def _stop_on_signals() -> Iterator[_StopRequest]:
+    """While open, SIGTERM and SIGINT only note that the run should stop (main thread only:
+    elsewhere the handlers stay as they were); the previous handlers come back after."""
+    stop = _StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def note(signal_number, _frame):
+        stop.signal_number = signal_number
+
+    previous = {sig: signal.signal(sig, note) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def trajectory_arrays(run: InProcessRun) -> dict[str, np.ndarray]:
