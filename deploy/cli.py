@@ -62,7 +62,7 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-record",
         action="store_true",
-        help="do not write the Rerun recording run.rrd (in process; the fleet does not record yet)",
+        help="do not write the Rerun recording run.rrd",
     )
 
 

@@ -193,6 +193,8 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
         sim_args = ["sim", *part_args, "--out", str(out_dir)]
         if getattr(args, "tick_timeout", None) is not None:
             sim_args += ["--tick-timeout", str(args.tick_timeout)]
+        if getattr(args, "no_record", False):
+            sim_args += ["--no-record"]
         world = fleet.start("world", "world", sim_args)
         outcome = _supervise(fleet, world, router, stop)
     except RuntimeError as exc:
@@ -203,6 +205,8 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
         fleet.stop([c for c in fleet.children if c.role == "router"])
         stop.restore()
 
+    recording = out_dir / "run.rrd"
+    extra_recording = finish_recording(recording) if recording.exists() else {}
     reports = _read_reports(out_dir / "parts")
     metrics_path = out_dir / "metrics.json"
     if metrics_path.exists():
@@ -216,9 +220,25 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
         "router_endpoint": endpoint,
         "outcome": outcome,
         "wall_time_s": time.time() - started,
+        **extra_recording,
     }
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
     return 0 if outcome == "finished" and metrics_path.exists() else 1
+
+
+def finish_recording(path: Path) -> dict:
+    """A recording whose writer was killed has no footer: repair it (what was flushed stays)."""
+    from sim_world.rrd_files import RecordingError, repair_recording, verify_recording
+
+    try:
+        if verify_recording(path).ok:
+            return {"recording": "complete"}
+        repair_recording(path)
+        print(f"tidemark: {path} was not closed by its writer; repaired", file=sys.stderr)
+        return {"recording": "repaired"}
+    except RecordingError as exc:
+        print(f"tidemark: {path}: {exc}", file=sys.stderr)
+        return {"recording": f"broken: {exc}"}
 
 
 def _supervise(fleet: Fleet, world: Child, router: Child, stop: _StopRequest) -> str:

@@ -43,6 +43,10 @@ def configure_sim(parser: argparse.ArgumentParser) -> None:
         help="longest wait for the scenario's agents and the station before the first tick "
         f"[s wall] (default {STARTUP_TIMEOUT_S:g})",
     )
+    parser.add_argument("--no-record", action="store_true", help="do not write run.rrd")
+    parser.add_argument(
+        "--recording-id", metavar="ID", help="the Rerun recording id (default: a new UUID)"
+    )
     add_zenoh_arguments(parser)
 
 

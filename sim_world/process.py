@@ -14,16 +14,19 @@ Under the **realtime** clock the world steps on the wall clock, with whatever co
 arrived; a car whose command for the previous sample has not come by the next step is a deadline
 miss.
 
-Agents' telemetry fills the agent columns of ``trajectory.csv``; at the end the process writes
-``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
+Agents' telemetry fills the agent columns of ``trajectory.csv``; the process records the run in
+``run.rrd`` as it goes (`sim_world.fleet_recording`, unless ``--no-record``) and at the end
+writes ``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import threading
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +40,7 @@ from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from deploy.zenoh_config import config_from_args
 from schemas import (
+    CameraFrame,
     CarTruth,
     ClockTick,
     Command,
@@ -46,6 +50,7 @@ from schemas import (
     TruthPoses,
     keys,
 )
+from sim_world.fleet_recording import FleetRecording
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -112,6 +117,7 @@ class SimProcess:
         self.misses_by_car = np.zeros(n, dtype=int)
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
+        self.recording: FleetRecording | None = None
 
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
         self.truth_out = bus.sender(keys.truth_poses(fleet))
@@ -119,6 +125,7 @@ class SimProcess:
         bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
         bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
         bus.subscribe(keys.estop(fleet), "estop")
+        bus.subscribe(keys.camera_frame(fleet), "camera")
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))
         bus.dispatch_to(self.handle)
@@ -138,6 +145,10 @@ class SimProcess:
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
             self._on_telemetry(arrival)
+        elif arrival.kind == "camera":
+            frame = self.bus.decode(arrival, CameraFrame)
+            if frame is not None and self.recording is not None:
+                self.recording.on_frame(frame)
         elif arrival.kind == "estop":
             stop = self.bus.decode(arrival, EStop)
             if stop is not None:
@@ -210,6 +221,24 @@ class SimProcess:
         previous = self.last_telemetry.get(tm.car_id)
         if previous is None or tm.seq > previous.seq:
             self.last_telemetry[tm.car_id] = tm
+        if self.recording is not None:
+            self.recording.on_telemetry(tm)
+
+    def record(self, path: Path, recording_id: str) -> None:
+        """Record the run into `path` (run.rrd) from now on."""
+        self.recording = FleetRecording(
+            path,
+            self.log,
+            self.world.surface,
+            self.dt_s,
+            recording_id=recording_id,
+            convoy_order=convoy_order(self.scenario),
+            name=self.scenario.name,
+        )
+
+    def _record_ready(self) -> None:
+        if self.recording is not None:
+            self.recording.hand_over()
 
     # ---------------------------------------------------------------------- steps
 
@@ -318,6 +347,8 @@ class SimProcess:
             self.publish_step(0, obs.t_s, obs.z_raw)
             self.tick_started = time.monotonic()
         while not self.finished.wait(POLL_S):
+            with self.bus.lock:
+                self._record_ready()
             if stop_requested():
                 with self.bus.lock:
                     self.ticking = False
@@ -356,6 +387,7 @@ class SimProcess:
                     break
                 obs = self.advance()
                 self.publish_step(k, obs.t_s, obs.z_raw)
+                self._record_ready()
         return True
 
     def _miss(self, car_id: int) -> None:
@@ -420,9 +452,12 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     sim = SimProcess(scenario, bus, fleet, args.tick_timeout)
     report.extra = lambda: {"cars": sim.car_ids, "ticks": sim.tick + 1}
+    if not args.no_record:
+        sim.record(out_dir / "run.rrd", args.recording_id or str(uuid.uuid4()))
     sim.wait_for_parts(args.startup_timeout)
     print(
-        f"tidemark sim: {len(sim.car_ids)} cars, {scenario.clock}, {sim.n_steps} steps",
+        f"tidemark sim: {len(sim.car_ids)} cars, {scenario.clock}, {sim.n_steps} steps "
+        f"(pid {os.getpid()})",
         flush=True,
     )
     started = time.monotonic()
@@ -430,6 +465,8 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     wall_s = time.monotonic() - started
     sim.wait_for_telemetry(TELEMETRY_GRACE_S if finished else 0.2)
     with bus.lock:
+        if sim.recording is not None:
+            sim.recording.close()
         metrics = sim.metrics()
     metrics["fleet"]["wall_time_s"] = wall_s
     metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0

@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import sys
+import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+from test_recording import load, scalars, temporal, ticks
 from zenoh_procs import REPO_ROOT, Processes, is_alive, start_process, wait_until
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
@@ -24,7 +29,8 @@ def tidemark(*args: str) -> list[str]:
 
 
 def run_to_end(processes: Processes, *args: str, timeout_s: float = RUN_TIMEOUT_S) -> int:
-    proc = processes.add(start_process(tidemark(*args)))
+    config = Path(tempfile.mkdtemp(prefix="xdg-"))  # the rerun tool's analytics settings
+    proc = processes.add(start_process(tidemark(*args), env={"XDG_CONFIG_HOME": str(config)}))
     try:
         code = proc.wait(timeout=timeout_s)
     except Exception:
@@ -78,6 +84,19 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
     for name, part in metrics["processes"].items():
         assert part["messages_received"] > 0, name
         assert part["exit_code"] == 0, name
+
+    # The world recorded the run from its own steps and the agents' telemetry.
+    assert manifest["recording"] == "complete"
+    tables = temporal(load(tmp_path / "procs" / "run.rrd"))
+    columns = np.genfromtxt(tmp_path / "procs" / "trajectory.csv", delimiter=",", names=True)
+    for car in (1, 2, 3):
+        rows = columns[columns["car"] == car]
+        np.testing.assert_array_equal(ticks(tables[f"/world/cars/{car}"]), np.arange(600))
+        for path, column in (("cusum/u", "u_cusum"), ("cusum/l", "l_cusum")):
+            recorded = scalars(tables[f"/cars/{car}/{path}"])
+            np.testing.assert_allclose(recorded, rows[column], atol=1e-3, err_msg=path)
+        assert len(tables[f"/world/camera/{car}"]) > 300  # 30 Hz for 12 s, a few tags missed
+        assert f"/events/{car}" in tables
 
 
 def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes, tmp_path):
@@ -145,3 +164,31 @@ def test_a_bad_scenario_starts_nothing(processes, tmp_path):
     proc.close_output()
     assert "agent.gain" in proc.output
     assert not (tmp_path / "bad" / "manifest.json").exists()
+
+
+def test_a_killed_world_leaves_a_repaired_recording_and_no_children(processes, tmp_path):
+    out = tmp_path / "killed"
+    config = tmp_path / "xdg"
+    proc = processes.add(
+        start_process(
+            tidemark("run", str(DEFAULT), "--duration", "600", "--out", str(out)),
+            env={"XDG_CONFIG_HOME": str(config)},
+        )
+    )
+    world_log = out / "logs" / "world.log"
+    line = wait_until(
+        lambda: world_log.exists() and re.search(r"\(pid (\d+)\)", world_log.read_text()),
+        90.0,
+        message="the world ticking",
+    )
+    time.sleep(2.5)  # a couple of the recorder's flushes
+    os.kill(int(line.group(1)), signal.SIGKILL)
+    assert proc.wait(timeout=60) == 1, proc.output
+    proc.close_output()
+    manifest = read(out / "manifest.json")
+    assert manifest["outcome"] == "failed" and manifest["recording"] == "repaired"
+    world = next(p for p in children_of(manifest) if p["role"] == "world")
+    assert world["exit_code"] == -signal.SIGKILL
+    assert_all_ended(manifest)
+    tables = temporal(load(out / "run.rrd"))
+    assert len(tables["/world/cars/1"]) > 50  # the rows flushed before the kill

@@ -1,0 +1,120 @@
+"""The recording of a separate-process run, written by the world process (``run.rrd``).
+
+The world knows its own steps at once; the agents' signals reach it in telemetry batches a
+fraction of a second later, and the camera's frames from the base station. So the rows go to
+the `Recorder` `LAG_STEPS` behind the world (by then a step's telemetry has come; a row that
+never comes is recorded as NaN), in blocks, each time the world process looks (at least every
+0.1 s of wall time: the recorder flushes every 0.8 s). Events come from the telemetry: a
+crossing from each sample's ``crossed``, lost and recovered from the counters.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from deploy.trajectory import TrajectoryLog
+from schemas import CameraFrame, Telemetry
+from sim_world.drawing import tape_drawing
+from sim_world.recorder import Recorder
+from sim_world.surface import TapeSurface
+
+LAG_STEPS = 100
+"""Rows are handed over this many world steps behind the newest (2 s at 50 Hz)."""
+_SIDE_NAMES = {1: "teal", -1: "black"}
+
+
+class FleetRecording:
+    """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames."""
+
+    def __init__(
+        self,
+        path: Path,
+        log: TrajectoryLog,
+        surface: TapeSurface,
+        dt_s: float,
+        *,
+        recording_id: str,
+        convoy_order: list[int],
+        name: str,
+    ):
+        self.log = log
+        self.dt_s = dt_s
+        self.car_ids = [int(c) for c in log.car_ids]
+        self._index = {c: i for i, c in enumerate(self.car_ids)}
+        self.recorder = Recorder(
+            path,
+            self.car_ids,
+            tape_drawing(surface),
+            recording_id=recording_id,
+            convoy_order=convoy_order,
+            name=name,
+        )
+        self._recorded = 0
+        self._frames: list[tuple[int, float, np.ndarray]] = []
+        self._counts: dict[int, tuple[int, int]] = {}
+
+    def on_frame(self, frame: CameraFrame) -> None:
+        """A camera frame as the agents get it: recorded at its delivery step."""
+        poses = np.full((3, len(self.car_ids)), np.nan)
+        for pose in frame.poses:
+            i = self._index.get(pose.car_id)
+            if i is not None:
+                poses[:, i] = (pose.x_m, pose.y_m, pose.heading_rad)
+        self._frames.append((round(frame.sim_time_s / self.dt_s), frame.capture_time_s, poses))
+
+    def on_telemetry(self, tm: Telemetry) -> None:
+        """The events in one telemetry batch: crossings, and lost or recovered by the counters."""
+        rec = self.recorder
+        for sample in tm.samples:
+            if sample.crossed:
+                side = _SIDE_NAMES.get(sample.side, "unknown")
+                tick = round(sample.sim_time_s / self.dt_s)
+                rec.add_event(
+                    tick, sample.sim_time_s, tm.car_id, "crossing", f"now on the {side} side"
+                )
+        lost, recovered = self._counts.get(tm.car_id, (0, 0))
+        last = tm.samples[-1]
+        tick = round(last.sim_time_s / self.dt_s)
+        if tm.lost_events > lost:
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "lost", "lost the boundary")
+        if tm.recoveries > recovered:
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", "back on the boundary")
+        self._counts[tm.car_id] = (max(lost, tm.lost_events), max(recovered, tm.recoveries))
+
+    def hand_over(self, final: bool = False) -> None:
+        """The rows at least `LAG_STEPS` old (all of them when `final`) to the recorder."""
+        log, rec = self.log, self.recorder
+        hi = log.n_steps if final else log.n_steps - LAG_STEPS
+        if self._frames and (final or hi > self._recorded):
+            frames, self._frames = self._frames, []
+            rec.add_camera_frames(
+                [f[0] for f in frames],
+                [f[1] for f in frames],
+                [f[2][0] for f in frames],
+                [f[2][1] for f in frames],
+                [f[2][2] for f in frames],
+            )
+        lo = self._recorded
+        if hi <= lo:
+            return
+        ticks = np.arange(lo, hi)
+        t_s = log.t[lo:hi]
+        c = {name: log.columns[name][lo:hi] for name in log.columns}
+        rec.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
+        rec.add_agent_steps(
+            ticks,
+            t_s,
+            z_raw=c["z_raw"],
+            z_filt=c["z_filt"],
+            upper=c["u_cusum"],
+            lower=c["l_cusum"],
+            side=c["side"],
+            steer_rad_s=c["steer"],
+        )
+        self._recorded = hi
+
+    def close(self) -> None:
+        self.hand_over(final=True)
+        self.recorder.close()
