@@ -161,12 +161,6 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
     """Run `scenario` as separate processes into `out_dir`; the exit code (0 success)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    if scenario.convoy.enabled and len(scenario.cars) > 1:
-        print(
-            "tidemark: warning: the agent processes do not run the convoy law yet; every car "
-            "keeps its nominal speed (use --in-process for the convoy)",
-            file=sys.stderr,
-        )
     warm_compiled_code(scenario)
     fleet_id = fleet_name(args, scenario)
     port = getattr(args, "zenoh_port", None) or free_loopback_port()

@@ -75,21 +75,39 @@ class Command(Message):
 
 class PeerState(Message):
     """A car's own estimate of where it is and how it is doing, for the other cars' convoy law
-    (eq. 7) (car's agent → the other agents)."""
+    (eq. 7) (car's agent → the other agents).
+
+    The position is the overhead camera's latest pose of the car, measured at
+    ``measured_at_s``; before the camera has seen the car the position fields are null. Under
+    the lockstep clock an agent sends one at every tick where it applied camera frames
+    (``sim_time_s`` is that tick's time) and the others wait for it before they act.
+    """
 
     car_id: CarId = Field(description="car the state is of (the sender) [id]")
-    x_m: float = Field(description="x position [m; world frame]")
-    y_m: float = Field(description="y position [m; world frame]")
-    heading_rad: float = Field(
-        description="heading, counter-clockwise from +x, not wrapped [rad; world frame]"
+    measured_at_s: NonNegative | None = Field(
+        description="capture time of the camera pose below; null before the first "
+        "[s; sender's sim clock]"
     )
-    speed_mps: NonNegative = Field(description="forward speed [m/s; body frame]")
+    x_m: float | None = Field(description="x position, null before the first pose [m; world frame]")
+    y_m: float | None = Field(description="y position, null before the first pose [m; world frame]")
+    heading_rad: float | None = Field(
+        description="heading, counter-clockwise from +x, not wrapped; null before the first "
+        "pose [rad; world frame]"
+    )
+    speed_mps: NonNegative = Field(description="speed setpoint [m/s; body frame]")
     progress_m: float = Field(
-        description="arc length advanced along the boundary since the start, as the car "
-        "estimates it [m; along the boundary, counter-clockwise positive]"
+        description="path driven since the start, as the car estimates it from its camera "
+        "poses [m; along its path]"
     )
     role: Role = Field(description="place in the convoy: 'lead' or 'follower' [-]")
     mode: Mode = Field(description="'tracking', 'lost' or 'recovering' [-]")
+
+    @model_validator(mode="after")
+    def _position_with_its_time(self) -> PeerState:
+        given = [v is not None for v in (self.measured_at_s, self.x_m, self.y_m, self.heading_rad)]
+        if any(given) and not all(given):
+            raise ValueError("measured_at_s, x_m, y_m and heading_rad are given together or not")
+        return self
 
 
 class TelemetrySample(Record):

@@ -69,16 +69,22 @@ class Presence:
     cars: set[int] = field(default_factory=set)
     station: bool = False
 
-    def update(self, arrival: Arrival, fleet: str) -> None:
+    def update(self, arrival: Arrival, fleet: str) -> str | None:
+        """Take a token's arrival or departure; the part's name when that changed something."""
         tail = arrival.key.removeprefix(f"{keys.ROOT}/{fleet}/alive/")
         if tail == "station":
+            changed = self.station == arrival.deleted
             self.station = not arrival.deleted
-        elif tail.startswith("car/"):
+            return tail if changed else None
+        if tail.startswith("car/"):
             try:
                 car_id = int(tail.removeprefix("car/"))
             except ValueError:
-                return
+                return None
+            changed = (car_id in self.cars) == arrival.deleted
             (self.cars.discard if arrival.deleted else self.cars.add)(car_id)
+            return tail if changed else None
+        return None
 
 
 class SimProcess:
@@ -118,6 +124,7 @@ class SimProcess:
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
         self.recording: FleetRecording | None = None
+        self.presence_events: list[dict] = []
 
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
         self.truth_out = bus.sender(keys.truth_poses(fleet))
@@ -140,7 +147,9 @@ class SimProcess:
 
     def _handle(self, arrival: Arrival) -> None:
         if arrival.kind == "alive":
-            self.presence.update(arrival, self.fleet)
+            part = self.presence.update(arrival, self.fleet)
+            if part is not None and self.tick >= 0:
+                self._presence_event(part, "left" if arrival.deleted else "joined")
         elif arrival.kind == "cmd":
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
@@ -159,6 +168,17 @@ class SimProcess:
                     stop.source,
                     stop.reason,
                 )
+
+    def _presence_event(self, part: str, event: str) -> None:
+        """A part joined or left mid-run: kept for metrics.json, and in the recording."""
+        t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
+        self.presence_events.append(
+            {"sim_time_s": float(t_s), "tick": self.tick, "part": part, "event": event}
+        )
+        log.warning("%s %s at t = %.2f s", part, event, t_s)
+        car = part.removeprefix("car/")
+        if self.recording is not None and car.isdigit() and int(car) in self.index_of:
+            self.recording.recorder.add_event(self.tick, float(t_s), int(car), event)
 
     def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
         """The world's index of the car a message is of; None (counted) if it is not ours."""
@@ -468,6 +488,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         if sim.recording is not None:
             sim.recording.close()
         metrics = sim.metrics()
+    metrics["fleet"]["presence_events"] = sim.presence_events
     metrics["fleet"]["wall_time_s"] = wall_s
     metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
     sim.log.write_csv(out_dir / "trajectory.csv")

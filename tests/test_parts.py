@@ -27,6 +27,7 @@ from schemas import (
     Command,
     EStop,
     Message,
+    PeerState,
     SensorSamples,
     Telemetry,
     TelemetrySample,
@@ -325,3 +326,60 @@ def test_the_world_rejects_bad_commands_telemetry_and_estops_and_still_drives(pr
         for car in ("1", "2")
     }
     assert speeds["2"] > 0.2 and speeds["1"] == 0.0  # only car 2 was told to drive
+
+
+def test_a_convoy_agent_rejects_bad_peer_states_and_keeps_its_speed(processes, tmp_path):
+    port = free_loopback_port()
+    processes.router(port)
+    report = tmp_path / "agent.json"
+    convoy3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
+    agent = processes.add(
+        start_process(
+            part(
+                "agent",
+                port,
+                "--car",
+                "1",
+                str(convoy3),
+                "--clock",
+                "realtime",
+                "--report",
+                str(report),
+            )
+        )
+    )
+    agent.wait_for_line("joined fleet", START_S)
+    peer = PeerState(
+        sim_time_s=0.4,
+        seq=0,
+        car_id=2,
+        measured_at_s=0.37,
+        x_m=0.5,
+        y_m=0.1,
+        heading_rad=1.0,
+        speed_mps=0.3,
+        progress_m=0.2,
+        role="follower",
+        mode="tracking",
+    )
+    commands = Inbox()
+    with zenoh.open(client_config(connect=endpoint(port))) as session:
+        session.declare_subscriber(keys.car_cmd(FLEET, 1), commands)
+        peers = publish_when_matched(session, keys.car_peer(FLEET, 2))
+        sent = bad_payloads(peer, seed=3)
+        for payload in sent:
+            peers.put(payload)
+        stranger = publish_when_matched(session, keys.car_peer(FLEET, 99))
+        stranger.put(encode(peer.model_copy(update={"car_id": 99})))
+        sensor = publish_when_matched(session, keys.car_sensor(FLEET, 1))
+        sensor.put(
+            encode(
+                SensorSamples(sim_time_s=0.5, seq=0, car_id=1, sample_period_s=0.02, samples=[600])
+            )
+        )
+        wait_until(lambda: commands.items, 10.0, message="a command")
+        [(key, payload)] = commands.items
+        assert decode(payload, Command, context=key).speed_mps == 0.3  # nominal: nothing moved
+    result = stop_and_report(agent, report)
+    assert result["health"]["messages_invalid"] == len(sent)
+    assert result["health"]["dropped_by_reason"] == {"peer state of a car not in the convoy": 1}

@@ -130,6 +130,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         sim_time_s=times,
         seq=counts,
         car_id=ids,
+        measured_at_s=times,
         x_m=finite(),
         y_m=finite(),
         heading_rad=finite(),
@@ -631,6 +632,7 @@ def _example(model: type[Message]) -> Message:
         PeerState: PeerState(
             **common,
             car_id=1,
+            measured_at_s=1.97,
             x_m=0.1,
             y_m=0.2,
             heading_rad=0.3,

@@ -7,9 +7,15 @@ command (``car/<id>/cmd``) and, when the declared side flips, a crossing event
 (``car/<id>/crossing``); its telemetry (``car/<id>/telemetry``) goes out every few samples as
 one batch, and whenever it has been idle for a moment.
 
+With the convoy law on (eq. 7, vehicle_agent/convoy.py) it also publishes its PeerState
+(``car/<id>/peer``) whenever it has applied camera frames, and hears the other cars' and their
+liveliness tokens.
+
 Under the lockstep clock each sensor message names its tick and how many camera frames are due
-by then; the agent acts once it holds those frames (or after a bounded wait, a deadline miss),
-and its command answers the tick. Under the realtime clock it acts on each sample as it
+by then; the agent acts once it holds those frames (or after a bounded wait, a deadline miss) —
+and, with the convoy on, the PeerStates of that tick from every other live car of the convoy,
+as the in-process loop hands every car's report to every car — and its command answers the
+tick. Under the realtime clock it acts on each sample as it
 arrives, after applying the frames whose delivery time (their ``sim_time_s``) has come.
 """
 
@@ -18,6 +24,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 import time
 
@@ -25,11 +32,13 @@ import numpy as np
 
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
+from deploy.scenario import convoy_order
 from deploy.zenoh_config import config_from_args
 from schemas import (
     CameraFrame,
     Command,
     CrossingEvent,
+    PeerState,
     SensorSamples,
     Telemetry,
     TelemetrySample,
@@ -39,6 +48,7 @@ from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from vehicle_agent.agent import AgentCore, AgentOutput
+from vehicle_agent.convoy import PeerReport
 from vehicle_agent.recovery import RECOVERING
 
 log = logging.getLogger(__name__)
@@ -50,6 +60,8 @@ PENDING_FRAMES = 64
 """Most camera frames held back while waiting for their tick."""
 TELEMETRY_BATCH = {"lockstep": 25, "realtime": 5}
 """Samples per telemetry message (0.5 s and 0.1 s of samples at 50 Hz)."""
+PEER_WAIT_S = 0.5
+"""Lockstep: longest wait for the other cars' PeerStates of a tick [s wall]."""
 IDLE_FLUSH_S = 0.05
 """Telemetry still held after this long without a sample goes out [s wall]."""
 
@@ -94,7 +106,8 @@ class AgentProcess:
         self.car_id = car_id
         self.lockstep = scenario.clock == "lockstep"
         self.params = build.build_agent(scenario)
-        self.core = AgentCore(self.params, 1)
+        self.convoy = build.build_convoy(scenario)
+        self.core = AgentCore(self.params, 1, self.convoy, [car_id])
         warm_up(self.params)
         self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
         self.telemetry_out = bus.sender(keys.car_telemetry(fleet, car_id))
@@ -110,8 +123,22 @@ class AgentProcess:
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         self.telemetry: list[TelemetrySample] = []
         self.last_act = time.monotonic()
+        self.frames_done = False  # lockstep: the pending sample's frames are applied
+        self.applied_now = False  # ... and there were some (a convoy tick)
+        self.role = "follower"
+        self.car_order = [c.id for c in scenario.cars]
+        self.convoy_cars = [c for c in convoy_order(scenario) if c != car_id]
+        self.live_cars: set[int] = set()
+        self.peers_at: dict[float, dict[int, PeerState]] = {}  # lockstep: by tick time
+        self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
+        self.exchange_t_s: float | None = None
+        self.exchange_since = 0.0
         bus.subscribe(keys.car_sensor(fleet, car_id), "sensor")
         bus.subscribe(keys.camera_frame(fleet), "camera")
+        if self.convoy is not None:
+            self.peer_out = bus.sender(keys.car_peer(fleet, car_id))
+            bus.subscribe(keys.all_cars(fleet, keys.PEER), "peer")
+            bus.watch_alive(keys.all_alive_cars(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
     # ------------------------------------------------------------------- messages
@@ -126,6 +153,14 @@ class AgentProcess:
             frame = self.bus.decode(arrival, CameraFrame)
             if frame is not None:
                 self._on_frame(frame)
+        elif arrival.kind == "peer":
+            peer = self.bus.decode(arrival, PeerState)
+            if peer is not None:
+                self._on_peer(arrival.key, peer)
+        elif arrival.kind == "alive":
+            tail = arrival.key.rsplit("/", 1)[-1]
+            if tail.isdigit():
+                (self.live_cars.discard if arrival.deleted else self.live_cars.add)(int(tail))
         if self.pending is not None:
             self._try_pending()
 
@@ -138,7 +173,10 @@ class AgentProcess:
             return
         self.last_sample_seq = msg.seq
         if not self.lockstep or msg.tick is None:
-            self._apply_frames_due(msg.sim_time_s)
+            if self._apply_frames_due(msg.sim_time_s) and self.convoy is not None:
+                self._publish_peer_state(msg.sim_time_s)
+                heard, self.peer_news = self.peer_news, {}
+                self._update_convoy(msg.sim_time_s, heard)
             self._act(msg, arrived_ns)
             return
         if self.pending is not None:
@@ -146,6 +184,7 @@ class AgentProcess:
             self.bus.health.drop("tick superseded while waiting for camera frames")
         self.pending = (msg, arrived_ns)
         self.waiting_since = None
+        self.frames_done = self.applied_now = False
 
     def _on_frame(self, frame: CameraFrame) -> None:
         if frame.frame_index < self.frames_applied:
@@ -157,10 +196,33 @@ class AgentProcess:
         self.frames[frame.frame_index] = frame
 
     def _try_pending(self) -> None:
-        """Act on the pending lockstep sample once its camera frames are in (or waited for)."""
+        """Act on the pending lockstep sample once its camera frames (and, on a convoy tick,
+        the other cars' PeerStates) are in or waited for."""
         assert self.pending is not None
         msg, arrived_ns = self.pending
-        wanted = msg.camera_frames
+        if not self.frames_done and not self._apply_tick_frames(msg.camera_frames):
+            return
+        if self.convoy is not None and self.applied_now:
+            t_s = msg.sim_time_s
+            if self.exchange_t_s != t_s:
+                self.exchange_t_s, self.exchange_since = t_s, time.monotonic()
+                self._publish_peer_state(t_s)
+            heard = self.peers_at.get(t_s, {})
+            missing = [c for c in self.convoy_cars if c in self.live_cars and c not in heard]
+            if missing:
+                if time.monotonic() - self.exchange_since < PEER_WAIT_S:
+                    return
+                self._miss()
+            self._update_convoy(t_s, self.peers_at.pop(t_s, {}))
+            for old in [t for t in self.peers_at if t < t_s]:
+                del self.peers_at[old]
+        self.pending = None
+        self.waiting_since = None
+        self.ticks_seen += 1
+        self._act(msg, arrived_ns)
+
+    def _apply_tick_frames(self, wanted: int | None) -> bool:
+        """Apply the frames below index `wanted`; False while still waiting for them."""
         if wanted is not None:
             if self.ticks_seen == 0:
                 # Joining a running fleet: frames published before it subscribed never come.
@@ -170,16 +232,74 @@ class AgentProcess:
                 if self.waiting_since is None:
                     self.waiting_since = now
                 if now - self.waiting_since < FRAME_WAIT_S:
-                    return
-                self.deadline_misses += 1
-                self.bus.health.deadline_misses += 1
+                    return False
+                self._miss()
             for index in sorted(i for i in self.frames if i < wanted):
                 self._apply_frame(self.frames.pop(index))
+            self.applied_now = wanted > self.frames_applied
             self.frames_applied = max(self.frames_applied, wanted)
-        self.pending = None
-        self.waiting_since = None
-        self.ticks_seen += 1
-        self._act(msg, arrived_ns)
+        self.frames_done = True
+        return True
+
+    def _miss(self) -> None:
+        self.deadline_misses += 1
+        self.bus.health.deadline_misses += 1
+
+    # ---------------------------------------------------------------------- convoy
+
+    def _on_peer(self, key: str, peer: PeerState) -> None:
+        if peer.car_id == self.car_id:
+            return  # its own, heard back
+        if keys.car_id_from_key(key) != peer.car_id or peer.car_id not in self.convoy_cars:
+            self.bus.health.drop("peer state of a car not in the convoy")
+            return
+        if self.lockstep:
+            if len(self.peers_at) >= PENDING_FRAMES:
+                self.peers_at.pop(min(self.peers_at))
+                self.bus.health.drop("peer state without its tick")
+            self.peers_at.setdefault(peer.sim_time_s, {})[peer.car_id] = peer
+        else:
+            self.peer_news[peer.car_id] = peer
+
+    def _publish_peer_state(self, t_s: float) -> None:
+        """This car's report (new or not: in lockstep the others wait for one each tick)."""
+        self.core.peer_states()  # marks the report as published, as in one process
+        own = self.core.own_report(0)
+        seen = math.isfinite(own.t_s) and math.isfinite(own.x_m) and math.isfinite(own.y_m)
+        state = self.core.states[0]
+        heading = float(state["camera_heading_rad"])
+        self.peer_out.put(
+            PeerState(
+                sim_time_s=t_s,
+                seq=self.peer_out.next_seq(),
+                car_id=self.car_id,
+                measured_at_s=own.t_s if seen else None,
+                x_m=own.x_m if seen else None,
+                y_m=own.y_m if seen else None,
+                heading_rad=(heading if math.isfinite(heading) else 0.0) if seen else None,
+                speed_mps=max(0.0, own.speed_mps),
+                progress_m=own.progress_m if math.isfinite(own.progress_m) else 0.0,
+                role=self.role,
+                mode="tracking" if own.alive else "recovering",
+            )
+        )
+
+    def _update_convoy(self, t_s: float, heard: dict[int, PeerState]) -> None:
+        reports = [
+            PeerReport(
+                car_id=p.car_id,
+                t_s=p.measured_at_s,
+                x_m=p.x_m,
+                y_m=p.y_m,
+                progress_m=p.progress_m,
+                speed_mps=p.speed_mps,
+                alive=p.mode == "tracking",
+            )
+            for p in sorted(heard.values(), key=lambda p: self.car_order.index(p.car_id))
+            if p.measured_at_s is not None
+        ]
+        [out] = self.core.update_convoy(t_s, reports)
+        self.role = out.role if out.role in ("lead", "follower") else "follower"
 
     def on_idle(self) -> None:
         """The main thread's periodic look (under the bus lock): a frame wait that has run out,
@@ -191,11 +311,13 @@ class AgentProcess:
 
     # -------------------------------------------------------------------- acting
 
-    def _apply_frames_due(self, t_s: float) -> None:
-        """Realtime: apply the held frames delivered by t_s, oldest first."""
-        for index in sorted(i for i, f in self.frames.items() if f.sim_time_s <= t_s + 1e-9):
+    def _apply_frames_due(self, t_s: float) -> bool:
+        """Realtime: apply the held frames delivered by t_s, oldest first; whether any were."""
+        due = sorted(i for i, f in self.frames.items() if f.sim_time_s <= t_s + 1e-9)
+        for index in due:
             self._apply_frame(self.frames.pop(index))
             self.frames_applied = index + 1
+        return bool(due)
 
     def _apply_frame(self, frame: CameraFrame) -> None:
         for pose in frame.poses:
@@ -326,6 +448,6 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         return EXIT_USAGE
     agent = AgentProcess(scenario, bus, fleet_name(args, scenario), args.car)
     report.extra = agent.figures
-    print(f"tidemark agent {args.car}: joined fleet", flush=True)
+    print(f"tidemark agent {args.car}: joined fleet (pid {os.getpid()})", flush=True)
     agent.serve()
     return EXIT_OK

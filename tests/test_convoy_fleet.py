@@ -1,0 +1,188 @@
+"""The convoy as separate processes: the same run as in one process, and cars that drop out.
+
+Real processes over a real router (the launcher's). A car's agent is killed with SIGKILL in the
+middle of a lockstep run of convoy3 (front to back: cars 3, 2, 1); the test reads the world's
+trajectory and metrics afterwards.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+from zenoh_procs import REPO_ROOT, start_process, wait_until
+
+from deploy import build
+from deploy.scenario import load_scenario
+from sim_world.metrics import convoy_gaps
+
+CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
+START_S = 90.0
+FOLLOW_WITHIN_S = 40.0
+"""A follower whose car ahead dropped out closes up on the next one within this [s sim]."""
+
+
+def tidemark(*args: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", *args]
+
+
+def read_columns(path: Path) -> np.ndarray:
+    return np.genfromtxt(path, delimiter=",", names=True)
+
+
+def by_car(columns: np.ndarray, name: str, car: int) -> np.ndarray:
+    return columns[name][columns["car"] == car]
+
+
+def wait_for(path: Path, pattern: str, timeout_s: float = START_S) -> re.Match:
+    return wait_until(
+        lambda: path.exists() and re.search(pattern, path.read_text()),
+        timeout_s,
+        message=f"{pattern!r} in {path}",
+    )
+
+
+def world_time_s(endpoint: str) -> float:
+    """The world's latest sim time, as `tidemark status` sees it."""
+    status = start_process(
+        tidemark("status", "--fleet", "convoy3", "--connect", endpoint, "--json", "--listen", "0.3")
+    )
+    try:
+        assert status.wait(timeout=30) == 0, status.output
+    finally:
+        status.close_output()
+    parts = {p["part"]: p for p in json.loads(status.lines[-1])}
+    return parts.get("world", {}).get("last_sim_time_s") or 0.0
+
+
+def test_the_convoy_as_processes_matches_the_in_process_run(processes, tmp_path):
+    common = [str(CONVOY3), "--duration", "20", "--no-record"]
+    for mode, out in (([], "procs"), (["--in-process"], "inproc")):
+        proc = processes.add(
+            start_process(tidemark("run", *common, *mode, "--out", str(tmp_path / out)))
+        )
+        assert proc.wait(timeout=180) == 0, proc.output
+        proc.close_output()
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    assert separate == (tmp_path / "inproc" / "trajectory.csv").read_bytes()
+    speeds = read_columns(tmp_path / "procs" / "trajectory.csv")["speed"]
+    assert speeds.max() > 0.33  # the law sped a car up (nominal 0.30, bias ±10 %)
+
+
+def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins(processes, tmp_path):
+    out = tmp_path / "dropout"
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                "run",
+                str(CONVOY3),
+                "--duration",
+                "150",
+                "--tick-timeout",
+                "0.5",
+                "--no-record",
+                "--out",
+                str(out),
+            )
+        )
+    )
+    pid_2 = int(wait_for(out / "logs" / "agent-2.log", r"\(pid (\d+)\)").group(1))
+    wait_for(out / "logs" / "world.log", r"tidemark sim:")
+    endpoint = wait_for(out / "logs" / "router.log", r"listening on (\S+)").group(1)
+    wait_until(lambda: world_time_s(endpoint) > 20.0, START_S, message="20 s of the run")
+    os.kill(pid_2, signal.SIGKILL)
+    wait_until(lambda: world_time_s(endpoint) > 80.0, START_S, message="80 s of the run")
+    again = processes.add(
+        start_process(
+            tidemark(
+                "agent",
+                "--car",
+                "2",
+                str(CONVOY3),
+                "--duration",
+                "150",
+                "--fleet",
+                "convoy3",
+                "--connect",
+                endpoint,
+            )
+        )
+    )
+    again.wait_for_line("joined fleet", START_S)
+    assert launcher.wait(timeout=240) == 0, launcher.output
+    launcher.close_output()
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    events = [(e["part"], e["event"]) for e in metrics["fleet"]["presence_events"]]
+    assert events == [("car/2", "left"), ("car/2", "joined")], events
+    left_s, joined_s = (e["sim_time_s"] for e in metrics["fleet"]["presence_events"])
+    assert metrics["cars"]["1"]["lost_events"] == 0 and metrics["cars"]["3"]["lost_events"] == 0
+
+    columns = read_columns(out / "trajectory.csv")
+    t = by_car(columns, "t", 1)
+    speed_2 = by_car(columns, "speed", 2)
+    scenario = load_scenario(CONVOY3)
+    timeout_s = scenario.car.cmd_timeout_s
+    gone = (t > left_s + timeout_s + 0.5) & (t < joined_s)
+    assert gone.any() and np.all(speed_2[gone] == 0.0)  # the world's watchdog stopped it
+    assert speed_2[t > joined_s + 10.0].max() > 0.2  # and it drives again once rejoined
+
+    # Car 1 follows car 3 while car 2 is gone: their gap closes into the band.
+    surface = build.build_surface(scenario)
+    xy = {c: np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]) for c in (3, 1)}
+    arcs = [surface.locate(xy[c])[1] for c in (3, 1)]
+    gap = convoy_gaps(np.column_stack(arcs), surface.curve.length_m)[:, 0]
+    low, high = build.gap_band(scenario)
+    following = (t > left_s + FOLLOW_WITHIN_S) & (t < joined_s)
+    assert following.sum() > 250  # over 5 s of it
+    assert np.all((gap[following] > low) & (gap[following] < high)), gap[following]
+    before = t < left_s
+    assert np.all(gap[before] > 2 * low)  # two cars' gaps apart while car 2 drove between
+
+
+def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(processes, tmp_path):
+    out = tmp_path / "lead"
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                "run",
+                str(CONVOY3),
+                "--duration",
+                "90",
+                "--tick-timeout",
+                "0.5",
+                "--no-record",
+                "--out",
+                str(out),
+            )
+        )
+    )
+    pid_3 = int(wait_for(out / "logs" / "agent-3.log", r"\(pid (\d+)\)").group(1))
+    wait_for(out / "logs" / "world.log", r"tidemark sim:")
+    endpoint = wait_for(out / "logs" / "router.log", r"listening on (\S+)").group(1)
+    wait_until(lambda: world_time_s(endpoint) > 20.0, START_S, message="20 s of the run")
+    os.kill(pid_3, signal.SIGKILL)
+    assert launcher.wait(timeout=240) == 0, launcher.output
+    launcher.close_output()
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    [left] = metrics["fleet"]["presence_events"]
+    assert (left["part"], left["event"]) == ("car/3", "left")
+    assert metrics["cars"]["1"]["lost_events"] == 0 and metrics["cars"]["2"]["lost_events"] == 0
+    columns = read_columns(out / "trajectory.csv")
+    t = by_car(columns, "t", 2)
+    scenario = load_scenario(CONVOY3)
+    surface = build.build_surface(scenario)
+    xy = {c: np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]) for c in (2, 1)}
+    arcs = [surface.locate(xy[c])[1] for c in (2, 1)]
+    gap = convoy_gaps(np.column_stack(arcs), surface.curve.length_m)[:, 0]
+    low, high = build.gap_band(scenario)
+    after = t > left["sim_time_s"] + 5.0
+    assert after.sum() > 1000  # over 20 s of it
+    assert np.all((gap[after] > low) & (gap[after] < high)), gap[after]
+    assert by_car(columns, "speed", 2)[after].max() > 0.25  # the new lead drives on
