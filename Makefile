@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/tidemark run deploy/scenarios/default.toml --out runs/demo
+	$(VENV)/bin/tidemark run deploy/scenarios/convoy3.toml --out runs/demo
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
