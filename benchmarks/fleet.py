@@ -28,8 +28,13 @@ RUN_TIMEOUT_S = 600.0
 
 def run_fleet(*args: str) -> dict:
     """One `tidemark run` of the default scenario as separate processes; its metrics.json."""
+    return run_fleet_of(DEFAULT_SCENARIO, "--no-record", *args)
+
+
+def run_fleet_of(scenario: Path, *args: str) -> dict:
+    """One `tidemark run` of `scenario` as separate processes; its metrics.json."""
     with tempfile.TemporaryDirectory() as out:
-        command = [sys.executable, "-m", "deploy.cli", "run", str(DEFAULT_SCENARIO), *args]
+        command = [sys.executable, "-m", "deploy.cli", "run", str(scenario), *args]
         done = subprocess.run(
             [*command, "--out", out], capture_output=True, text=True, timeout=RUN_TIMEOUT_S
         )

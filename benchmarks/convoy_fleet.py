@@ -1,0 +1,75 @@
+"""The convoy (eq. 7) as separate processes: gap statistics and lockstep speed of 10 and 30 cars.
+
+The scenario of the in-process `convoy` benchmark (convoy3 grown to N cars with speed errors
+uniform in ±10 %, on an ellipse at least twice the convoy's length), handed to `tidemark run`
+as ``--cars N`` and ``--set`` overrides, so every part resolves it the same way. Gap figures
+come from the world's `metrics.json` (the true trajectory), pooled over the pairs whose cars
+held the tape, as in `benchmarks/convoy.py`; speed is the world's `real_time_factor`.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+from benchmarks.common import Row, table
+from benchmarks.convoy import CONVOY3, TAPE_M, convoy_scenario
+from benchmarks.fleet import run_fleet_of
+from deploy.scenario import resolved_dict
+
+SIZES = {10: 60.0, 30: 20.0}
+"""Cars → simulated seconds per run."""
+
+
+def overrides(n_cars: int, seed: int, duration_s: float) -> list[str]:
+    raw = resolved_dict(convoy_scenario(n_cars, seed, duration_s))
+    boundary = raw["world"]["boundary"]
+    sets = [f"world.boundary.a_m={boundary['a_m']!r}", f"world.boundary.b_m={boundary['b_m']!r}"]
+    sets += [f"cars[{i}].speed_bias={car['speed_bias']!r}" for i, car in enumerate(raw["cars"])]
+    args = ["--cars", str(n_cars), "--seed", str(seed), "--duration", str(duration_s)]
+    return args + ["--no-record"] + [arg for s in sets for arg in ("--set", s)]
+
+
+def measure(n_cars: int, seed: int, duration_s: float) -> dict:
+    metrics = run_fleet_of(CONVOY3, *overrides(n_cars, seed, duration_s))
+    cars, fleet = metrics["cars"], metrics["fleet"]
+    held = {c for c, m in cars.items() if m["lost_events"] == 0 and m["max_cross_track_m"] < TAPE_M}
+    gaps = [g for pair, g in fleet["gaps"].items() if set(pair.split("_")) <= held]
+    return {
+        "pairs": len(fleet["gaps"]),
+        "held": len(gaps),
+        "mean_m": statistics.fmean(g["mean_m"] for g in gaps),
+        "std_m": statistics.fmean(g["std_m"] for g in gaps),
+        "min_m": min(g["min_m"] for g in gaps),
+        "max_m": max(g["max_m"] for g in gaps),
+        "in_band": statistics.fmean(g["in_band_fraction"] for g in gaps),
+        "speed": fleet["real_time_factor"],
+        "misses": fleet["deadline_miss_rate"],
+    }
+
+
+def main(repeats: int) -> list[Row]:
+    repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet of processes
+    rows = []
+    for n_cars, duration_s in SIZES.items():
+        runs = [measure(n_cars, seed, duration_s) for seed in range(1, repeats + 1)]
+
+        def median(key: str, runs=runs) -> float:
+            return statistics.median(r[key] for r in runs)
+
+        held = sum(r["held"] for r in runs)
+        pairs = sum(r["pairs"] for r in runs)
+        print(
+            f"convoy as processes: {n_cars} cars, {duration_s:g} s simulated; pairs whose "
+            f"cars held the tape: {held} of {pairs}"
+        )
+        rows += [
+            Row(f"{n_cars} cars: mean gap", median("mean_m"), "m", digits=3),
+            Row(f"{n_cars} cars: gap std", median("std_m"), "m", digits=3),
+            Row(f"{n_cars} cars: smallest gap", median("min_m"), "m", digits=3),
+            Row(f"{n_cars} cars: largest gap", median("max_m"), "m", digits=3),
+            Row(f"{n_cars} cars: time in band", median("in_band"), "fraction", digits=4),
+            Row(f"{n_cars} cars: lockstep speed", median("speed"), "x real time", digits=2),
+            Row(f"{n_cars} cars: deadline-miss rate", 100 * median("misses"), "%", digits=2),
+        ]
+    print(table(f"convoy as separate processes, lockstep (median of {repeats})", rows))
+    return rows
