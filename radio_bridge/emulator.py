@@ -1,0 +1,238 @@
+"""`CarEmulator`: the cars' side of the radio, as a pure model — physics, sensors, firmware.
+
+The simulated testbed (`sim_world.world.World`, unchanged) drives each car with what its
+`CarFirmware` says (the last command, 500 ms watchdog, e-stop latch) and reads its IR sensor
+once per sample period; the firmware batches the samples into SENSOR frames, one per car per
+1/30 s slot (2, 2, 1 samples at 50 Hz), and sends a STATUS frame once a second. Every car hears
+every downlink byte, as on the radio, and keeps what is addressed to it.
+
+Time is passed in by the caller (`advance(now_s)`, `receive(data, now_s)`), in seconds since
+`reset` on a clock that never goes back; the emulator's process passes the wall clock. Sample
+``k`` is taken at ``k / rate_hz`` and has index ``k`` on every car, so the bridge's sample
+times (index × period) are the emulator's own times. Car ``i`` of ``n`` has its slots
+``i / n`` of a slot after the fleet's, as cars share the radio's air time.
+
+A world step at time ``t`` (the step's scheduled time, or later when the caller is late)
+applies each firmware's drive output at the moment the step is run, as `sim_world.process`
+does on the realtime clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from radio_bridge.firmware import CarFirmware
+from radio_bridge.frames import (
+    MAX_RADIO_CAR_ID,
+    MAX_SAMPLES_PER_FRAME,
+    MIN_RADIO_CAR_ID,
+    CommandFrame,
+    WatchdogState,
+)
+from radio_bridge.protocol import encode_frame
+from sim_world.world import CarState, Observation, World
+
+FRAME_RATE_HZ = 30.0
+"""SENSOR slots per car per second."""
+STATUS_RATE_HZ = 1.0
+"""STATUS frames per car per second."""
+BATTERY_MV = 7400
+"""The battery voltage the emulated cars report [mV] (two Li-ion cells)."""
+
+
+@dataclass(frozen=True, slots=True)
+class EmulatedStep:
+    """One world step: the observation and the cars' true state after it (arrays not shared
+    with later steps), and what each firmware was doing during it."""
+
+    observation: Observation
+    state: CarState
+    drive_state: tuple[WatchdogState, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class StateChange:
+    """A car's firmware changed state (e.g. running → watchdog) during the step at ``t_s``."""
+
+    car_id: int
+    t_s: float
+    before: WatchdogState
+    after: WatchdogState
+    command_age_s: float | None
+    """Age of the last command when the change was seen [s]; None before any command."""
+
+
+def check_radio_car_ids(car_ids) -> list[int]:
+    """The car ids as ints; a `ValueError` if one cannot be carried on the radio (1..254)."""
+    ids = [int(c) for c in car_ids]
+    bad = [c for c in ids if not MIN_RADIO_CAR_ID <= c <= MAX_RADIO_CAR_ID]
+    if bad:
+        raise ValueError(
+            f"cars: ids {bad} cannot run over the radio "
+            f"(radio car ids are {MIN_RADIO_CAR_ID}..{MAX_RADIO_CAR_ID})"
+        )
+    return ids
+
+
+class CarEmulator:
+    """The cars of a `World` behind their radio firmware."""
+
+    def __init__(
+        self,
+        world: World,
+        *,
+        frame_rate_hz: float = FRAME_RATE_HZ,
+        status_rate_hz: float = STATUS_RATE_HZ,
+        battery_mv: int = BATTERY_MV,
+    ) -> None:
+        for name, value in (("frame_rate_hz", frame_rate_hz), ("status_rate_hz", status_rate_hz)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a number > 0, got {value!r}")
+        self.world = world
+        self.car_ids = check_radio_car_ids(world.cars.car_ids)
+        self.firmware = [CarFirmware(c) for c in self.car_ids]
+        self.frame_period_s = 1.0 / frame_rate_hz
+        self.status_period_s = 1.0 / status_rate_hz
+        self.battery_mv = battery_mv
+        n = len(self.car_ids)
+        self._slot_phase_s = [i * self.frame_period_s / n for i in range(n)]
+        self._status_phase_s = [i * self.status_period_s / n for i in range(n)]
+        self._pending: list[list[int]] = [[] for _ in range(n)]
+        self._next_step = 1  # index of the next world step
+        self._next_slot = [0] * n
+        self._next_status = [0] * n
+        self._states = [WatchdogState.IDLE] * n
+        self._command_time_s: list[float | None] = [None] * n
+        self._now_s = 0.0
+        self.changes: list[StateChange] = []
+        """State changes not yet taken by the caller (`take_changes`)."""
+        self.frames_sent = 0
+        self.samples_dropped = 0  # samples beyond 16 per frame, dropped by the firmware
+        self.first: EmulatedStep | None = None
+
+    @property
+    def dt_s(self) -> float:
+        return self.world.dt_s
+
+    def reset(self) -> EmulatedStep:
+        """Place the cars and take sample 0 (at time 0)."""
+        obs = self.world.reset()
+        self._take_samples(obs)
+        self.first = EmulatedStep(obs, _copy_state(self.world.state), tuple(self._states))
+        return self.first
+
+    def receive(self, data: bytes, now_s: float) -> None:
+        """Downlink bytes heard at ``now_s`` [s]: every car's firmware gets all of them."""
+        self._now_s = max(self._now_s, now_s)
+        for i, fw in enumerate(self.firmware):
+            for frame in fw.receive(data, self._now_s):
+                if isinstance(frame, CommandFrame) and fw.command is frame:
+                    self._command_time_s[i] = self._now_s
+
+    def next_event_s(self) -> float:
+        """When the next step, slot or status falls due [s]."""
+        step = self._next_step * self.dt_s
+        slots = (
+            j * self.frame_period_s + phase
+            for j, phase in zip(self._next_slot, self._slot_phase_s, strict=True)
+        )
+        statuses = (
+            j * self.status_period_s + phase
+            for j, phase in zip(self._next_status, self._status_phase_s, strict=True)
+        )
+        return min(step, *slots, *statuses)
+
+    def advance(self, now_s: float) -> tuple[bytes, list[EmulatedStep]]:
+        """Run everything due by ``now_s`` [s] in time order: the uplink bytes to send and the
+        world steps taken."""
+        self._now_s = max(self._now_s, now_s)
+        out = bytearray()
+        steps: list[EmulatedStep] = []
+        while True:
+            event = self._next_due(now_s)
+            if event is None:
+                break
+            kind, i = event
+            if kind == "step":
+                steps.append(self._step())
+            elif kind == "slot":
+                self._next_slot[i] += 1
+                frame = self.firmware[i].sensor_frame(self._pending[i])
+                self.samples_dropped += max(0, len(self._pending[i]) - MAX_SAMPLES_PER_FRAME)
+                self._pending[i] = []
+                if frame is not None:
+                    out += encode_frame(frame)
+                    self.frames_sent += 1
+            else:
+                self._next_status[i] += 1
+                out += encode_frame(self.firmware[i].status_frame(self._now_s, self.battery_mv))
+                self.frames_sent += 1
+        return bytes(out), steps
+
+    def _next_due(self, now_s: float) -> tuple[str, int] | None:
+        """The earliest event due by ``now_s``; at equal times a step comes before slots."""
+        best: tuple[float, int, str, int] | None = None
+        step_t = self._next_step * self.dt_s
+        if step_t <= now_s + 1e-9:
+            best = (step_t, 0, "step", -1)
+        for i in range(len(self.car_ids)):
+            slot_t = self._next_slot[i] * self.frame_period_s + self._slot_phase_s[i]
+            status_t = self._next_status[i] * self.status_period_s + self._status_phase_s[i]
+            for t, rank, kind in ((slot_t, 1, "slot"), (status_t, 2, "status")):
+                if t <= now_s + 1e-9 and (best is None or (t, rank) < best[:2]):
+                    best = (t, rank, kind, i)
+        return None if best is None else (best[2], best[3])
+
+    def _step(self) -> EmulatedStep:
+        step_t = self._next_step * self.dt_s
+        self._next_step += 1
+        drives = [fw.drive(self._now_s) for fw in self.firmware]
+        for i, drive in enumerate(drives):
+            if drive.state is not self._states[i]:
+                issued = self._command_time_s[i]
+                age = None if issued is None else self._now_s - issued
+                self.changes.append(
+                    StateChange(self.car_ids[i], step_t, self._states[i], drive.state, age)
+                )
+                self._states[i] = drive.state
+        turn = np.array([d.turn_rate_rad_s for d in drives])
+        speed = np.array([d.speed_mps for d in drives])
+        # The firmware is the watchdog: the world holds whatever the firmware drives.
+        obs = self.world.step(turn, speed)
+        self._take_samples(obs)
+        return EmulatedStep(obs, _copy_state(self.world.state), tuple(self._states))
+
+    def _take_samples(self, obs: Observation) -> None:
+        for i, z in enumerate(obs.z_raw):
+            self._pending[i].append(int(z))
+
+    def take_changes(self) -> list[StateChange]:
+        """The firmware state changes since the last call, oldest first."""
+        changes, self.changes = self.changes, []
+        return changes
+
+    def figures(self) -> dict:
+        """What the cars counted, for the emulator's report."""
+        return {
+            "uplink_frames_sent": self.frames_sent,
+            "samples_dropped_by_firmware": self.samples_dropped,
+            "cars": {
+                str(c): {
+                    "frames_received": fw.frames_received,
+                    "frames_bad": fw.frames_bad,
+                    "commands_ignored": fw.commands_ignored,
+                    "last_command_seq": fw.last_command_seq,
+                    "reader": fw.reader.counts(),
+                }
+                for c, fw in zip(self.car_ids, self.firmware, strict=True)
+            },
+        }
+
+
+def _copy_state(state: CarState) -> CarState:
+    """The state as it is now: `World.step` replaces the arrays rather than writing into
+    them, so a new record holding the same arrays keeps this step's values."""
+    return CarState(**vars(state))

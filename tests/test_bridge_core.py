@@ -1,0 +1,375 @@
+"""The bridge's and the car emulator's pure cores: sample timing, lost cars, the downlink's
+schedule, the emulated firmware, and the whole loop closed in one process on a virtual clock
+(emulator → bytes → `FrameReader` → `Uplink` → agent core → `Downlink` → bytes → emulator)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deploy import build
+from deploy.scenario import load_scenario
+from radio_bridge import (
+    CommandFrame,
+    EStopFrame,
+    FrameReader,
+    PoseFrame,
+    SensorFrame,
+    StatusFrame,
+    WatchdogState,
+    encode_frame,
+)
+from radio_bridge.downlink import Downlink
+from radio_bridge.emulator import CarEmulator, check_radio_car_ids
+from radio_bridge.uplink import Uplink
+from vehicle_agent.agent import AgentCore
+
+DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
+PERIOD_S = 0.02
+
+
+def sensor(car_id: int, seq: int, counter: int, n: int = 2) -> SensorFrame:
+    return SensorFrame(car_id, seq, counter, tuple(range(100, 100 + n)))
+
+
+# --------------------------------------------------------------------------- uplink
+
+
+def test_samples_are_timed_by_their_index_times_the_period():
+    up = Uplink([1, 2], PERIOD_S)
+    batch = up.on_frame(sensor(1, 0, 10, 2), now_s=5.0)
+    assert batch is not None
+    assert batch.car_id == 1 and batch.samples_adc == (100, 101)
+    assert batch.last_sample_t_s == pytest.approx(11 * PERIOD_S)
+    nxt = up.on_frame(sensor(1, 1, 12, 1), now_s=5.03)
+    assert nxt.last_sample_t_s == pytest.approx(12 * PERIOD_S) and nxt.samples_skipped == 0
+
+
+def test_a_gap_in_the_sample_counter_is_counted_and_kept_in_the_times():
+    up = Uplink([1], PERIOD_S)
+    up.on_frame(sensor(1, 0, 0, 2), 0.0)
+    batch = up.on_frame(sensor(1, 2, 5, 2), 0.1)  # samples 2..4 and frame 1 lost
+    assert batch.samples_skipped == 3
+    assert batch.last_sample_t_s == pytest.approx(6 * PERIOD_S)
+    health = up.health(0.1)["cars"]["1"]
+    assert health["frames_missed"] == 1 and health["samples_missed"] == 3
+
+
+def test_the_sample_counter_unwraps_past_2_to_the_32():
+    up = Uplink([1], PERIOD_S)
+    up.on_frame(sensor(1, 0, 2**32 - 2, 2), 0.0)
+    batch = up.on_frame(sensor(1, 1, 0, 2), 0.04)
+    assert batch.last_sample_t_s == pytest.approx((2**32 + 1) * PERIOD_S)
+    assert batch.samples_skipped == 0
+
+
+def test_after_a_car_restart_times_go_on_from_the_last_by_the_silence():
+    up = Uplink([1], PERIOD_S)
+    up.on_frame(sensor(1, 500, 1000, 2), 10.0)  # samples 1000, 1001
+    batch = up.on_frame(sensor(1, 0, 0, 2), 12.0)  # rebooted: counting from 0 again
+    # 2 s of silence is 100 samples: the new frame's last sample is 100 after sample 1001
+    assert batch.last_sample_t_s == pytest.approx(1101 * PERIOD_S)
+    assert up.cars[1].clock.restarts == 1
+    after = up.on_frame(sensor(1, 1, 2, 1), 12.04)
+    assert after.last_sample_t_s == pytest.approx(1102 * PERIOD_S)
+
+
+def test_a_silent_car_is_lost_then_back():
+    up = Uplink([1, 2], PERIOD_S, silent_after_s=1.0)
+    up.on_frame(sensor(1, 0, 0), 0.0)
+    up.check_silent(0.9)
+    assert up.take_events() == []
+    up.check_silent(1.2)
+    (lost,) = up.take_events()
+    assert (lost.kind, lost.car_id) == ("lost", 1) and lost.silent_s == pytest.approx(1.2)
+    up.check_silent(3.0)  # reported once
+    assert up.take_events() == []
+    assert up.health(3.0)["cars"]["1"]["lost"] is True
+    up.on_frame(sensor(1, 1, 2), 3.5)
+    (back,) = up.take_events()
+    assert (back.kind, back.car_id) == ("back", 1) and back.silent_s == pytest.approx(3.5)
+    health = up.health(3.5)["cars"]
+    assert health["1"]["lost"] is False and health["1"]["lost_events"] == 1
+    assert health["2"]["heard"] is False and health["2"]["lost_events"] == 0  # never heard
+
+
+def test_unknown_cars_echoes_and_duplicates_are_counted_not_published():
+    up = Uplink([1], PERIOD_S)
+    assert up.on_frame(sensor(9, 0, 0), 0.0) is None
+    assert up.on_frame(CommandFrame(1, 0, 0, 0.1, 0.3), 0.0) is None
+    assert up.on_frame(sensor(1, 4, 0), 0.0) is not None
+    assert up.on_frame(sensor(1, 4, 0), 0.01) is None
+    status = StatusFrame(1, 5, 7400, WatchdogState.RUNNING, 10, 2, 3)
+    assert up.on_frame(status, 0.02) is None
+    health = up.health(0.02)
+    assert health["frames_unknown_car"] == 1
+    assert health["frames_wrong_direction"] == 1
+    assert health["frames_duplicate"] == 1
+    assert health["cars"]["1"]["car_status"]["watchdog_state"] == "running"
+
+
+def test_uplink_refuses_a_bad_period():
+    with pytest.raises(ValueError, match="sample_period_s"):
+        Uplink([1], 0.0)
+
+
+# ------------------------------------------------------------------------- downlink
+
+
+def commands(frames) -> list[CommandFrame]:
+    return [f for f in frames if isinstance(f, CommandFrame)]
+
+
+def test_a_new_command_goes_down_at_once_then_repeats_at_30_hz():
+    down = Downlink([1, 2])
+    assert down.due(0.0) == []  # never commanded: nothing
+    assert down.on_command(1, 70000, 0.4, 0.3, sim_time_s=1.0, now_s=0.0) is None
+    (frame,) = down.due(0.0)
+    assert isinstance(frame, CommandFrame)
+    assert (frame.car_id, frame.command_seq, frame.turn_rate_rad_s, frame.speed_mps) == (
+        1,
+        70000 % 65536,
+        0.4,
+        0.3,
+    )
+    assert down.due(0.01) == []
+    assert down.next_due_s() == pytest.approx(1 / 30)
+    (repeat,) = down.due(1 / 30)
+    assert repeat.command_seq == frame.command_seq and repeat.seq == frame.seq + 1
+
+
+def test_a_quiet_agent_gets_stops_for_a_second_then_nothing():
+    down = Downlink([1])
+    down.on_command(1, 5, 0.4, 0.3, 1.0, 0.0)
+    sent = []
+    t = 0.0
+    while t < 2.0:
+        sent += [(t, f) for f in down.due(t)]
+        t += 0.005
+    moving = [t for t, f in sent if f.speed_mps > 0]
+    stops = [(t, f) for t, f in sent if f.speed_mps == 0]
+    assert max(moving) <= 0.5
+    assert stops and min(t for t, _ in stops) == pytest.approx(0.5, abs=0.01)
+    assert max(t for t, _ in stops) <= 1.5 + 0.01
+    assert all(f.command_seq == 6 and f.turn_rate_rad_s == 0 for _, f in stops)
+    assert len(stops) == pytest.approx(30, abs=2)  # 1 s of stops at 30 Hz
+    (quiet,) = down.take_events()
+    assert (quiet.kind, quiet.car_id) == ("quiet", 1)
+    down.on_command(1, 7, 0.1, 0.3, 3.0, 2.0)
+    (back,) = down.take_events()
+    assert back.kind == "back"
+    assert commands(down.due(2.0))[0].speed_mps == 0.3
+
+
+def test_old_and_unencodable_commands_are_refused():
+    down = Downlink([1])
+    assert down.on_command(1, 1, 0.1, 0.3, 2.0, 0.0) is None
+    assert down.on_command(1, 2, 0.1, 0.3, 1.0, 0.0) == "older than the last command"
+    assert down.on_command(1, 3, 99.0, 0.3, 3.0, 0.0) == "outside the radio's range"
+    assert down.on_command(4, 3, 0.1, 0.3, 3.0, 0.0) == "unknown car"
+    (frame,) = down.due(0.0)
+    assert frame.command_seq == 1
+
+
+def test_estop_goes_to_every_car_at_once_repeats_and_is_released():
+    down = Downlink([1, 2])
+    down.on_estop(True, 1.0)
+    (engage,) = down.due(1.0)
+    assert isinstance(engage, EStopFrame) and engage.broadcast and engage.engaged
+    assert down.due(1.1) == []
+    assert len(down.due(1.2)) == 1  # 5 Hz while engaged
+    down.on_estop(True, 1.25)  # the same state again changes nothing
+    assert down.due(1.25) == []
+    down.on_estop(False, 1.3)
+    releases = []
+    for k in range(40):
+        releases += down.due(1.3 + 0.05 * k)
+    assert [f.engaged for f in releases] == [False] * 4  # the release and 3 repeats
+
+
+def test_the_latest_pose_goes_down_once():
+    down = Downlink([1])
+    assert down.on_pose(1, 0.1, 0.2, 3.0, 0.0) is None
+    assert down.on_pose(1, 0.3, 0.2, 3.0, 0.0) is None
+    (pose,) = down.due(0.0)
+    assert isinstance(pose, PoseFrame) and pose.x_m == pytest.approx(0.3)
+    assert down.due(0.1) == []
+    assert down.on_pose(1, 9.0, 0.0, 0.0, 0.0) == "outside the radio's range"
+
+
+# ------------------------------------------------------------------------- emulator
+
+
+def scenario(duration_s: float = 20.0, cars: int | None = None):
+    return load_scenario(DEFAULT, [], duration_s=duration_s, clock="realtime", cars=cars)
+
+
+def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status():
+    emu = CarEmulator(build.build_world(scenario(cars=2)))
+    emu.reset()
+    reader = FrameReader()
+    frames = []
+    t = 0.0
+    while t <= 3.0:
+        t = emu.next_event_s()
+        data, _ = emu.advance(t)
+        frames += reader.feed(data)
+    assert reader.rejected == 0
+    for car_id in (1, 2):
+        sensors = [f for f in frames if isinstance(f, SensorFrame) and f.car_id == car_id]
+        sizes = [len(f.samples_adc) for f in sensors]
+        assert set(sizes) <= {1, 2} and sum(sizes[3:9]) == 10  # five samples per three slots
+        counters = [f.sample_counter for f in sensors]
+        assert counters == list(np.cumsum([0, *sizes[:-1]]))  # every index, none skipped
+        statuses = [f for f in frames if isinstance(f, StatusFrame) and f.car_id == car_id]
+        assert len(statuses) == 3 or len(statuses) == 4
+        assert all(s.watchdog_state == WatchdogState.IDLE for s in statuses)
+        seqs = [f.seq for f in frames if f.car_id == car_id]
+        assert seqs == list(range(len(seqs)))
+
+
+def test_an_emulated_car_drives_its_command_and_stops_500_ms_after_the_last():
+    emu = CarEmulator(build.build_world(scenario(cars=1)))
+    emu.reset()
+    emu.receive(encode_frame(CommandFrame(1, 0, 1, 0.0, 0.3)), 0.0)
+    speeds = []
+    t = 0.0
+    while t < 1.5:
+        t = emu.next_event_s()
+        _, steps = emu.advance(t)
+        speeds += [(s.observation.t_s, float(s.state.speed_mps[0])) for s in steps]
+    assert max(v for t, v in speeds if t < 0.5) > 0.25
+    assert all(v == 0.0 for t, v in speeds if t > 0.5 + 0.021)
+    (running, watchdog) = emu.take_changes()
+    assert (running.before, running.after) == (WatchdogState.IDLE, WatchdogState.RUNNING)
+    assert watchdog.after == WatchdogState.WATCHDOG
+    assert watchdog.command_age_s == pytest.approx(0.5, abs=0.021)
+
+
+def test_cars_beyond_the_radios_ids_are_refused():
+    with pytest.raises(ValueError, match=r"ids \[300\] cannot run over the radio"):
+        check_radio_car_ids([1, 300])
+
+
+# ----------------------------------------------------------------- the closed loop
+
+
+class Noise:
+    """Flips each byte with probability `rate` (to a different value), counting them."""
+
+    def __init__(self, rate: float, seed: int):
+        self.rate = rate
+        self.rng = np.random.default_rng(seed)
+        self.flipped = 0
+
+    def __call__(self, data: bytes) -> bytes:
+        if not self.rate or not data:
+            return data
+        out = np.frombuffer(data, np.uint8).copy()
+        hit = self.rng.random(len(out)) < self.rate
+        out[hit] ^= self.rng.integers(1, 256, int(hit.sum()), dtype=np.uint8)
+        self.flipped += int(hit.sum())
+        return out.tobytes()
+
+
+def closed_loop(duration_s: float, byte_error_rate: float = 0.0) -> dict:
+    """A radio run on a virtual clock: every part's core, bytes between them, no I/O."""
+    sc = scenario(duration_s)
+    world = build.build_world(sc)
+    emu = CarEmulator(world)
+    ids = emu.car_ids
+    params = build.build_agent(sc)
+    agents = {c: AgentCore(params, 1) for c in ids}
+    camera = build.build_camera_model(sc, ids)
+    reader = FrameReader()
+    up = Uplink(ids, world.dt_s)
+    down = Downlink(ids)
+    noise_up, noise_down = Noise(byte_error_rate, 1), Noise(byte_error_rate, 2)
+    first = emu.reset()
+    xy = [np.stack([first.state.x_m, first.state.y_m], -1)]
+    n_steps = build.n_steps(sc)
+    seq = {c: 0 for c in ids}
+    now_s = 0.0
+    while len(xy) < n_steps:
+        previous_s, now_s = now_s, min(emu.next_event_s(), down.next_due_s())
+        assert now_s > previous_s or len(xy) == 1, f"the loop stalled at {now_s} s"
+        data, steps = emu.advance(now_s)
+        for step in steps:
+            s = step.state
+            xy.append(np.stack([s.x_m, s.y_m], -1))
+            for frame in camera.due(step.observation.t_s):
+                for i, c in enumerate(ids):
+                    agents[c].on_camera(
+                        frame.capture_t_s, frame.x_m[i : i + 1], frame.y_m[i : i + 1],
+                        frame.heading_rad[i : i + 1],
+                    )  # fmt: skip
+            camera.capture(step.observation.t_s, s.x_m, s.y_m, s.heading_rad)
+        for frame in reader.feed(noise_up(data)):
+            batch = up.on_frame(frame, now_s)
+            if batch is None:
+                continue
+            n = len(batch.samples_adc)
+            for j, z in enumerate(batch.samples_adc):
+                t_s = batch.last_sample_t_s - (n - 1 - j) * batch.sample_period_s
+                out = agents[batch.car_id].on_sample(t_s, np.array([float(z)]))
+            down.on_command(
+                batch.car_id,
+                seq[batch.car_id],
+                float(out.turn_rate_cmd[0]),
+                float(out.speed_cmd[0]),
+                batch.last_sample_t_s,
+                now_s,
+            )
+            seq[batch.car_id] += 1
+        downlink = b"".join(encode_frame(f) for f in down.due(now_s))
+        emu.receive(noise_down(downlink), now_s)
+    positions = np.array(xy[:n_steps])
+    signed, _ = world.surface.locate(positions)
+    return {
+        "rms_cross_track_m": np.sqrt(np.mean(signed**2, axis=0)),
+        "lost_events": [int(a.counters.lost_events[0]) for a in agents.values()],
+        "reader": reader,
+        "uplink": up,
+        "emulator": emu,
+        "noise": (noise_up, noise_down),
+    }
+
+
+@pytest.fixture(scope="module")
+def in_process_reference():
+    from deploy.inprocess import InProcessRun
+
+    run = InProcessRun(scenario(20.0))
+    run.run()
+    return run.metrics()
+
+
+def test_the_loop_over_the_radio_tracks_like_the_simulated_run(in_process_reference):
+    result = closed_loop(20.0)
+    reference = [in_process_reference["cars"][str(c)] for c in (1, 2, 3)]
+    assert result["lost_events"] == [0, 0, 0]
+    for rms, ref in zip(result["rms_cross_track_m"], reference, strict=True):
+        assert rms <= 2 * ref["rms_cross_track_m"], (rms, ref["rms_cross_track_m"])
+    assert result["reader"].rejected == 0
+
+
+def test_line_noise_is_counted_and_tracking_holds(in_process_reference):
+    result = closed_loop(20.0, byte_error_rate=1e-3)
+    reader, up, emu = result["reader"], result["uplink"], result["emulator"]
+    noise_up, noise_down = result["noise"]
+    assert noise_up.flipped > 0 and noise_down.flipped > 0
+    assert reader.rejected > 0 and reader.resyncs > 0
+    missed = sum(up.monitor[c].missed for c in up.monitor.car_ids())
+    # every flipped byte costs a frame or two (a flipped delimiter merges two frames)
+    assert noise_up.flipped <= missed <= 2 * noise_up.flipped + 3
+    assert reader.frames_good + missed == pytest.approx(emu.frames_sent, abs=3 * 3)
+    firmware_bad = sum(fw.frames_bad for fw in emu.firmware)
+    assert firmware_bad >= noise_down.flipped  # every car hears every downlink byte
+    reference = [in_process_reference["cars"][str(c)] for c in (1, 2, 3)]
+    assert result["lost_events"] == [0, 0, 0]
+    for rms, ref in zip(result["rms_cross_track_m"], reference, strict=True):
+        assert rms <= 2 * ref["rms_cross_track_m"]
+    assert not math.isnan(float(np.sum(result["rms_cross_track_m"])))
