@@ -23,16 +23,14 @@ import argparse
 import logging
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from deploy import build
-from deploy.outputs import fleet_metrics, write_json
 from deploy.part_args import fleet_name, scenario_from_args
+from deploy.run_log import Presence, RunLog
 from deploy.scenario import Scenario
-from deploy.trajectory import TrajectoryLog
 from deploy.zenoh_config import config_from_args
 from schemas import (
     CarTruth,
@@ -55,25 +53,6 @@ TELEMETRY_GRACE_S = 2.0
 POLL_S = 0.1
 
 
-@dataclass
-class Presence:
-    """Which parts are alive, from their liveliness tokens."""
-
-    cars: set[int] = field(default_factory=set)
-    station: bool = False
-
-    def update(self, arrival: Arrival, fleet: str) -> None:
-        tail = arrival.key.removeprefix(f"{keys.ROOT}/{fleet}/alive/")
-        if tail == "station":
-            self.station = not arrival.deleted
-        elif tail.startswith("car/"):
-            try:
-                car_id = int(tail.removeprefix("car/"))
-            except ValueError:
-                return
-            (self.cars.discard if arrival.deleted else self.cars.add)(car_id)
-
-
 class SimProcess:
     """The world, its publishers and the bookkeeping of one run."""
 
@@ -84,16 +63,12 @@ class SimProcess:
         self.lockstep = scenario.clock == "lockstep"
         self.tick_timeout_s = tick_timeout_s
         self.world = build.build_world(scenario)
-        self.car_ids = [int(c) for c in self.world.cars.car_ids]
-        self.index_of = {car_id: i for i, car_id in enumerate(self.car_ids)}
+        self.record = RunLog(scenario, self.world)
+        self.car_ids = self.record.car_ids
+        self.index_of = self.record.index_of
         n = len(self.car_ids)
         self.n_steps = build.n_steps(scenario)
         self.dt_s = self.world.dt_s
-        self.log = TrajectoryLog(self.world.cars.car_ids, self.n_steps)
-        for name in ("z_filt", "u_cusum", "l_cusum", "side", "steer"):
-            self.log.columns[name][:] = np.nan
-        self.telemetry_rows = np.zeros(n, dtype=int)
-        self.last_telemetry: dict[int, Telemetry] = {}
         self.presence = Presence()
         self.turn_cmd = np.zeros(n)
         self.speed_cmd = np.zeros(n)
@@ -148,25 +123,11 @@ class SimProcess:
                     stop.reason,
                 )
 
-    def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
-        """The world's index of the car a message is of; None (counted) if it is not ours."""
-        try:
-            key_car = keys.car_id_from_key(arrival.key)
-        except ValueError:
-            key_car = None
-        if key_car != car_id:
-            self.bus.health.drop("car id differs from the key's")
-            return None
-        index = self.index_of.get(car_id)
-        if index is None:
-            self.bus.health.drop("unknown car")
-        return index
-
     def _on_command(self, arrival: Arrival) -> None:
         cmd = self.bus.decode(arrival, Command)
         if cmd is None:
             return
-        i = self._car_index(arrival, cmd.car_id)
+        i = self.record.car_index(arrival, cmd.car_id, self.bus.health)
         if i is None:
             return
         if self.lockstep:
@@ -186,29 +147,9 @@ class SimProcess:
         tm = self.bus.decode(arrival, Telemetry)
         if tm is None:
             return
-        i = self._car_index(arrival, tm.car_id)
-        if i is None:
-            return
-        for sample in tm.samples:
-            step = round(sample.sim_time_s / self.dt_s)
-            on_grid = abs(step * self.dt_s - sample.sim_time_s) <= 1e-9
-            if not (0 <= step < self.log.n_steps and on_grid):
-                self.bus.health.drop("telemetry for no step of this run")
-                continue
-            self.log.set_car(
-                step,
-                i,
-                sample.crossed,
-                z_filt=sample.z_filt,
-                u_cusum=sample.u_cusum,
-                l_cusum=sample.l_cusum,
-                side=sample.side,
-                steer=sample.turn_rate_cmd_rad_s,
-            )
-            self.telemetry_rows[i] += 1
-        previous = self.last_telemetry.get(tm.car_id)
-        if previous is None or tm.seq > previous.seq:
-            self.last_telemetry[tm.car_id] = tm
+        i = self.record.car_index(arrival, tm.car_id, self.bus.health)
+        if i is not None:
+            self.record.on_telemetry(tm, i, self.bus.health)
 
     # ---------------------------------------------------------------------- steps
 
@@ -251,7 +192,7 @@ class SimProcess:
                     camera_frames=frames,
                 )
             )
-        self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
+        self.record.add_step(t_s, s, z_raw)
 
     def advance(self) -> np.ndarray:
         """Step the world with the commands held; returns the next samples."""
@@ -360,28 +301,20 @@ class SimProcess:
         deadline = time.monotonic() + grace_s
         while time.monotonic() < deadline:
             with self.bus.lock:
-                if np.all(self.telemetry_rows >= self.ticks_by_car):
+                if np.all(self.record.telemetry_rows >= self.ticks_by_car):
                     return
             time.sleep(0.01)
 
     # -------------------------------------------------------------------- outputs
 
     def metrics(self) -> dict:
-        counts = {}
-        for c in self.car_ids:
-            i = self.index_of[c]
-            tm = self.last_telemetry.get(c)
-            counts[c] = {
+        counts = {
+            c: {
                 "deadline_misses": int(self.misses_by_car[i]),
                 "ticks_answered_due": int(self.ticks_by_car[i]),
-                "telemetry_rows": int(self.telemetry_rows[i]),
             }
-            if tm is not None:
-                counts[c].update(
-                    lost_events=tm.lost_events,
-                    recoveries=tm.recoveries,
-                    samples_rejected=tm.samples_rejected,
-                )
+            for c, i in self.index_of.items()
+        }
         ticks = int(self.ticks_by_car.sum())
         health = {
             "deadline_misses": int(self.misses_by_car.sum()),
@@ -390,10 +323,7 @@ class SimProcess:
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }
-        threshold_b = build.build_agent(self.scenario).threshold_b
-        return fleet_metrics(
-            self.log, self.world.surface, self.world.sensor, threshold_b, counts, health
-        )
+        return self.record.metrics(counts, health)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -419,8 +349,8 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     with bus.lock:
         metrics = sim.metrics()
     metrics["fleet"]["wall_time_s"] = wall_s
-    metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
-    sim.log.write_csv(out_dir / "trajectory.csv")
-    write_json(out_dir / "metrics.json", metrics)
+    steps = sim.record.log.n_steps
+    metrics["fleet"]["real_time_factor"] = (steps * sim.dt_s) / wall_s if wall_s else 0
+    sim.record.write(out_dir, metrics)
     print(f"tidemark sim: {'finished' if finished else 'stopped'} after {wall_s:.2f} s", flush=True)
     return EXIT_OK if finished else EXIT_FAILED

@@ -29,7 +29,7 @@ from typing import Any, NamedTuple, TypeVar
 
 import zenoh
 
-from schemas import Message, SchemaError, codec
+from schemas import Message, SchemaError, codec, keys
 
 M = TypeVar("M", bound=Message)
 
@@ -84,6 +84,14 @@ class Health:
             "invalid_by_kind": dict(self.invalid_by_kind),
             "dropped_by_reason": dict(self.dropped_by_reason),
         }
+
+
+def key_names_car(arrival: Arrival, car_id: int) -> bool:
+    """Whether a per-car message's ``car_id`` is the car its key names (``.../car/<id>/...``)."""
+    try:
+        return keys.car_id_from_key(arrival.key) == car_id
+    except ValueError:
+        return False
 
 
 class Sender:
