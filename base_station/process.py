@@ -1,8 +1,14 @@
 """``tidemark station``: the overhead camera as a fleet process (DESIGN §1).
 
-A thin shell over `base_station.camera.Camera`. Its pose source is the simulator's
-``truth/poses``: at each world step the camera captures (at 30 Hz, with noise and missed tags) and
-the frames whose latency has passed go out on ``camera/frame`` with every seen car's pose.
+A thin shell over `base_station.camera.Camera`. Its pose source is ``truth/poses``: the
+simulator's ground truth, or an external tracker's poses of real (or emulated) cars — any
+process publishing `TruthPoses` there, stamped on the cars' sample clock (docs/radio.md; the
+car emulator is one). At each message the camera captures (at 30 Hz, with noise and missed
+tags; set them to 0 for a tracker that is already the measurement) and the frames whose latency
+has passed go out on ``camera/frame`` with every seen car's pose. A car missing from a message
+counts as not seen; a message with a car the scenario does not have is dropped. Messages come in
+order of ``seq``; one numbered at or below the last is stale unless it is also later in time
+(its sender restarted).
 
 Under the lockstep clock the station sends, in answer to world step k, the frames due by step
 k+1 (stamped with that step's time): they are on their way a whole step before the agents need
@@ -42,22 +48,27 @@ class StationProcess:
         self.frame_out = bus.sender(keys.camera_frame(fleet))
         self.frames_published = 0
         self.last_truth_seq = -1
+        self.last_truth_t_s = -math.inf
         bus.subscribe(keys.truth_poses(fleet), "truth")
         bus.declare_alive(keys.alive(fleet, "station"))
 
     def on_truth(self, truth: TruthPoses) -> None:
-        if truth.seq <= self.last_truth_seq:
+        if truth.seq <= self.last_truth_seq and truth.sim_time_s <= self.last_truth_t_s:
             self.bus.health.drop("truth older than the last")
             return
-        self.last_truth_seq = truth.seq
         by_car = {c.car_id: c for c in truth.cars}
-        if set(by_car) != set(self.car_ids):
+        if not set(by_car) <= set(self.car_ids):
             self.bus.health.drop("truth of other cars than the scenario's")
             return
-        poses = [by_car[c] for c in self.car_ids]
+        self.last_truth_seq = truth.seq
+        self.last_truth_t_s = truth.sim_time_s
+        poses = [by_car.get(c) for c in self.car_ids]
         t_s = truth.sim_time_s
         self.camera.capture(
-            t_s, [p.x_m for p in poses], [p.y_m for p in poses], [p.heading_rad for p in poses]
+            t_s,
+            [math.nan if p is None else p.x_m for p in poses],
+            [math.nan if p is None else p.y_m for p in poses],
+            [math.nan if p is None else p.heading_rad for p in poses],
         )
         tick = round(t_s / self.dt_s)
         # Lockstep: the frames due by the next step, which the agents apply before it.

@@ -11,6 +11,10 @@ Under the lockstep clock each sensor message names its tick and how many camera 
 by then; the agent acts once it holds those frames (or after a bounded wait, a deadline miss),
 and its command answers the tick. Under the realtime clock it acts on each sample as it
 arrives and applies camera frames as they arrive.
+
+Samples are taken in order of their ``seq``; one numbered at or below the last is dropped as
+stale unless it is also later in time: then its sender started numbering again (a radio bridge
+restarted) and it is taken.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from schemas import (
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
+from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from vehicle_agent.agent import AgentCore, AgentOutput
@@ -52,30 +57,6 @@ TELEMETRY_BATCH = {"lockstep": 25, "realtime": 5}
 """Samples per telemetry message (0.5 s and 0.1 s of samples at 50 Hz)."""
 IDLE_FLUSH_S = 0.05
 """Telemetry still held after this long without a sample goes out [s wall]."""
-
-
-class LatencyLog:
-    """Sample-arrival-to-command times [ns], for the part report."""
-
-    LIMIT = 10_000_000
-
-    def __init__(self) -> None:
-        self.ns: list[int] = []
-
-    def add(self, ns: int) -> None:
-        if len(self.ns) < self.LIMIT:
-            self.ns.append(ns)
-
-    def summary(self) -> dict[str, float | int]:
-        if not self.ns:
-            return {"latency_samples": 0}
-        ms = np.asarray(self.ns) / 1e6
-        return {
-            "latency_samples": len(ms),
-            "latency_p50_ms": float(np.percentile(ms, 50)),
-            "latency_p99_ms": float(np.percentile(ms, 99)),
-            "latency_max_ms": float(ms.max()),
-        }
 
 
 class AgentProcess:
@@ -98,6 +79,8 @@ class AgentProcess:
         self.frames: dict[int, CameraFrame] = {}
         self.frames_applied = 0  # frame indices below this are applied (or given up on)
         self.last_sample_seq = -1
+        self.last_sample_t_s = -math.inf
+        self.sender_restarts = 0
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         self.telemetry: list[TelemetrySample] = []
         self.last_act = time.monotonic()
@@ -125,9 +108,14 @@ class AgentProcess:
             self.bus.health.drop("samples of another car")
             return
         if msg.seq <= self.last_sample_seq:
-            self.bus.health.drop("samples older than the last")
-            return
+            if msg.sim_time_s <= self.last_sample_t_s:
+                self.bus.health.drop("samples older than the last")
+                return
+            # Numbered from 0 again but later in time: the sender (a radio bridge) restarted.
+            self.sender_restarts += 1
+            log.warning("car %d: the sensor samples' sender restarted", self.car_id)
         self.last_sample_seq = msg.seq
+        self.last_sample_t_s = msg.sim_time_s
         if not self.lockstep or msg.tick is None:
             self._act(msg, arrived_ns)
             return
@@ -295,6 +283,7 @@ class AgentProcess:
         return {
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
+            "sample_sender_restarts": self.sender_restarts,
             "samples_rejected": int(state["samples_rejected"]),
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),
