@@ -13,7 +13,7 @@ import numpy as np
 from vehicle_agent import dead_reckoning
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
-from vehicle_agent.step import agent_step, camera_update
+from vehicle_agent.step import agent_coast, agent_step, camera_update
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,14 @@ class AgentCore:
             shapes = [v.shape for v in poses]
             raise ValueError(f"camera poses must have shape ({self.n_cars},), got {shapes}")
         camera_update(self.states, float(capture_t_s), *poses)
+
+    def on_missed(self, t_s: float, n_missed) -> None:
+        """Samples that never arrived, ``n_missed`` per car [count ≥ 0], the last of them due
+        at t_s: each car drove on with its last command meanwhile (dead reckoning advances)."""
+        n = np.ascontiguousarray(n_missed, dtype=np.int64).reshape(-1)
+        if n.size != self.n_cars:
+            raise ValueError(f"expected {self.n_cars} counts of missed samples, got {n.size}")
+        agent_coast(self._params, self.states, self._rows, float(t_s), np.maximum(n, 0))
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""

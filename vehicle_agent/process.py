@@ -14,7 +14,9 @@ arrives and applies camera frames as they arrive.
 
 Samples are taken in order of their ``seq``; one numbered at or below the last is dropped as
 stale unless it is also later in time: then its sender started numbering again (a radio bridge
-restarted) and it is taken.
+restarted) and it is taken. Samples that never came (a gap in the times: frames lost on the
+radio) are driven through on dead reckoning with the last command, for at most the car's
+command timeout (``car.cmd_timeout_s``: after that the car has stopped).
 """
 
 from __future__ import annotations
@@ -59,6 +61,17 @@ IDLE_FLUSH_S = 0.05
 """Telemetry still held after this long without a sample goes out [s wall]."""
 
 
+def warm_up(params) -> None:
+    """Call every compiled function of the core once, on a throwaway core: numba loads cached
+    code at a function's first call (tens of milliseconds), which must not delay the first
+    command of a realtime run."""
+    core = AgentCore(params, 1)
+    core.on_sample(0.0, np.array([500.0]))
+    core.on_camera(0.0, [0.0], [0.0], [0.0])
+    core.on_missed(params.sample_period_s, [1])
+    core.on_sample(2 * params.sample_period_s, np.array([500.0]))
+
+
 class AgentProcess:
     """One car's agent and its traffic."""
 
@@ -68,6 +81,7 @@ class AgentProcess:
         self.lockstep = scenario.clock == "lockstep"
         self.params = build.build_agent(scenario)
         self.core = AgentCore(self.params, 1)
+        warm_up(self.params)
         self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
         self.telemetry_out = bus.sender(keys.car_telemetry(fleet, car_id))
         self.crossing_out = bus.sender(keys.car_crossing(fleet, car_id))
@@ -81,6 +95,9 @@ class AgentProcess:
         self.last_sample_seq = -1
         self.last_sample_t_s = -math.inf
         self.sender_restarts = 0
+        self.last_acted_t_s = -math.inf
+        self.samples_missed = 0
+        self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         self.telemetry: list[TelemetrySample] = []
         self.last_act = time.monotonic()
@@ -182,9 +199,23 @@ class AgentProcess:
                 return
         self.core.on_camera(frame.capture_time_s, [math.nan], [math.nan], [math.nan])
 
+    def _coast_over_gap(self, msg: SensorSamples) -> None:
+        """Samples missing before ``msg`` (lost on a radio link): the car drove on with its
+        last command meanwhile, for at most the car's command timeout (then it stopped)."""
+        if not math.isfinite(self.last_acted_t_s):
+            return
+        period = msg.sample_period_s
+        first_t_s = msg.sim_time_s - (len(msg.samples) - 1) * period
+        missed = round((first_t_s - self.last_acted_t_s) / period) - 1
+        if missed > 0:
+            self.samples_missed += missed
+            self.core.on_missed(first_t_s - period, [min(missed, self.max_coast_samples)])
+
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)
         out: AgentOutput | None = None
+        self._coast_over_gap(msg)
+        self.last_acted_t_s = msg.sim_time_s
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_sample(t_s, np.array([float(z)]))
@@ -284,6 +315,7 @@ class AgentProcess:
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
             "sample_sender_restarts": self.sender_restarts,
+            "samples_missed": self.samples_missed,
             "samples_rejected": int(state["samples_rejected"]),
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),

@@ -168,6 +168,22 @@ def _turn_command(p, c, rows, t_s):
 
 
 @njit(cache=True)
+def agent_coast(p, states, rows, t_s, n_missed):
+    """Samples that never arrived (lost on a radio link), the last of them due at t_s: car i
+    drove on with its last command for n_missed[i] sample periods. Its dead reckoning advances
+    by them; nothing is measured or decided but the slow loop's lost check at t_s."""
+    for i in range(states.shape[0]):
+        c = states[i]
+        if not c.started or n_missed[i] <= 0:
+            continue
+        for _ in range(n_missed[i]):
+            c.k = dead_reckoning.advance(
+                rows[i], c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s
+            )
+        _slow_loop(p, c, t_s)
+
+
+@njit(cache=True)
 def camera_update(states, capture_t_s, x_m, y_m, heading_rad):
     """A camera frame's poses (NaN where the car was not seen), captured at capture_t_s."""
     for i in range(states.shape[0]):
