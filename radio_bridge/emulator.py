@@ -6,11 +6,18 @@ once per sample period; the firmware batches the samples into SENSOR frames, one
 1/30 s slot (2, 2, 1 samples at 50 Hz), and sends a STATUS frame once a second. Every car hears
 every downlink byte, as on the radio, and keeps what is addressed to it.
 
-Time is passed in by the caller (`advance(now_s)`, `receive(data, now_s)`), in seconds since
-`reset` on a clock that never goes back; the emulator's process passes the wall clock. Sample
-``k`` is taken at ``k / rate_hz`` and has index ``k`` on every car, so the bridge's sample
-times (index × period) are the emulator's own times. Car ``i`` of ``n`` has its slots
-``i / n`` of a slot after the fleet's, as cars share the radio's air time.
+Time is passed in by the caller (`advance(now_s)`, `receive(data, now_s)`), in seconds on a
+clock that never goes back; the emulator's process passes the wall clock.
+
+**The start line.** `reset` takes sample 0 with every car standing at its start pose, and
+`advance` sends it up at once, and again (the same frame: the bridge drops it as a duplicate)
+every slot to a car not yet commanded, in case it was lost. The run's clock starts
+(``origin_s``) when every car's firmware drives a command, or ``start_timeout_s`` after the
+first `advance` for a fleet with a car nobody commands. From then on sample ``k`` is taken at
+``origin_s + k / rate_hz`` and has index ``k`` on every car, so the bridge's sample times
+(index × period) are the run's own times, and step 1 is every car's first driven step, as in a
+simulated run (sample 0 of a standing car reads the same whenever it is taken). Car ``i`` of
+``n`` has its slots ``i / n`` of a slot after the fleet's, as cars share the radio's air time.
 
 A world step at time ``t`` (the step's scheduled time, or later when the caller is late)
 applies each firmware's drive output at the moment the step is run, as `sim_world.process`
@@ -41,6 +48,10 @@ STATUS_RATE_HZ = 1.0
 """STATUS frames per car per second."""
 BATTERY_MV = 7400
 """The battery voltage the emulated cars report [mV] (two Li-ion cells)."""
+START_TIMEOUT_S = 5.0
+"""Longest wait at the start line for every car to be commanded [s]."""
+START_POLL_S = 0.005
+"""How often the start line is looked at while waiting [s]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +98,7 @@ class CarEmulator:
         frame_rate_hz: float = FRAME_RATE_HZ,
         status_rate_hz: float = STATUS_RATE_HZ,
         battery_mv: int = BATTERY_MV,
+        start_timeout_s: float = START_TIMEOUT_S,
     ) -> None:
         for name, value in (("frame_rate_hz", frame_rate_hz), ("status_rate_hz", status_rate_hz)):
             if not (math.isfinite(value) and value > 0):
@@ -106,7 +118,14 @@ class CarEmulator:
         self._next_status = [0] * n
         self._states = [WatchdogState.IDLE] * n
         self._command_time_s: list[float | None] = [None] * n
-        self._now_s = 0.0
+        self._now_s = -math.inf
+        self.start_timeout_s = start_timeout_s
+        self._waiting_since_s: float | None = None
+        self._first_frames: list[bytes] = []
+        self._next_repeat_s = math.inf
+        self.origin_s: float | None = None
+        """When the run's clock started [s; the caller's clock]; None at the start line."""
+        self.started_by_timeout = False
         self.changes: list[StateChange] = []
         """State changes not yet taken by the caller (`take_changes`)."""
         self.frames_sent = 0
@@ -124,16 +143,28 @@ class CarEmulator:
         self.first = EmulatedStep(obs, _copy_state(self.world.state), tuple(self._states))
         return self.first
 
+    def _clock(self, now_s: float) -> None:
+        if not math.isfinite(now_s):
+            raise ValueError(f"now_s: expected a finite time, got {now_s!r}")
+        self._now_s = max(self._now_s, now_s)
+
     def receive(self, data: bytes, now_s: float) -> None:
         """Downlink bytes heard at ``now_s`` [s]: every car's firmware gets all of them."""
-        self._now_s = max(self._now_s, now_s)
+        self._clock(now_s)
         for i, fw in enumerate(self.firmware):
             for frame in fw.receive(data, self._now_s):
                 if isinstance(frame, CommandFrame) and fw.command is frame:
                     self._command_time_s[i] = self._now_s
 
     def next_event_s(self) -> float:
-        """When the next step, slot or status falls due [s]."""
+        """When the next step, slot or status falls due [s; the caller's clock]."""
+        if self.origin_s is None:
+            if self._waiting_since_s is None:
+                return max(0.0, self._now_s)  # at once (a caller's clock starts at 0 or later)
+            return self._now_s + START_POLL_S
+        return self.origin_s + self._next_event_rel_s()
+
+    def _next_event_rel_s(self) -> float:
         step = self._next_step * self.dt_s
         slots = (
             j * self.frame_period_s + phase
@@ -148,11 +179,13 @@ class CarEmulator:
     def advance(self, now_s: float) -> tuple[bytes, list[EmulatedStep]]:
         """Run everything due by ``now_s`` [s] in time order: the uplink bytes to send and the
         world steps taken."""
-        self._now_s = max(self._now_s, now_s)
+        self._clock(now_s)
         out = bytearray()
         steps: list[EmulatedStep] = []
+        if self.origin_s is None and not self._at_start_line(out):
+            return bytes(out), steps
         while True:
-            event = self._next_due(now_s)
+            event = self._next_due(self._now_s - self.origin_s)
             if event is None:
                 break
             kind, i = event
@@ -172,8 +205,32 @@ class CarEmulator:
                 self.frames_sent += 1
         return bytes(out), steps
 
+    def _at_start_line(self, out: bytearray) -> bool:
+        """Send sample 0 once; True (the clock started) once every car drives a command."""
+        now_s = self._now_s
+        if self._waiting_since_s is None:
+            self._waiting_since_s = now_s
+            self._next_repeat_s = now_s
+            for i, fw in enumerate(self.firmware):
+                self._first_frames.append(encode_frame(fw.sensor_frame(self._pending[i])))
+                self._pending[i] = []
+        waiting = [fw.state(now_s) is not WatchdogState.RUNNING for fw in self.firmware]
+        first_time = now_s == self._waiting_since_s
+        if first_time or (any(waiting) and now_s >= self._next_repeat_s):
+            self._next_repeat_s = now_s + self.frame_period_s
+            for frame, wait in zip(self._first_frames, waiting, strict=True):
+                if wait or first_time:
+                    out += frame
+                    self.frames_sent += 1
+        timed_out = now_s - self._waiting_since_s >= self.start_timeout_s
+        if not any(waiting) or timed_out:
+            self.origin_s = now_s
+            self.started_by_timeout = any(waiting)
+        return self.origin_s is not None
+
     def _next_due(self, now_s: float) -> tuple[str, int] | None:
-        """The earliest event due by ``now_s``; at equal times a step comes before slots."""
+        """The earliest event due by ``now_s`` [s since the origin]; at equal times a step
+        comes before slots."""
         best: tuple[float, int, str, int] | None = None
         step_t = self._next_step * self.dt_s
         if step_t <= now_s + 1e-9:
@@ -187,7 +244,7 @@ class CarEmulator:
         return None if best is None else (best[2], best[3])
 
     def _step(self) -> EmulatedStep:
-        step_t = self._next_step * self.dt_s
+        step_t = self._next_step * self.dt_s  # [s since the origin]
         self._next_step += 1
         drives = [fw.drive(self._now_s) for fw in self.firmware]
         for i, drive in enumerate(drives):
@@ -217,6 +274,7 @@ class CarEmulator:
     def figures(self) -> dict:
         """What the cars counted, for the emulator's report."""
         return {
+            "started_by_timeout": self.started_by_timeout,
             "uplink_frames_sent": self.frames_sent,
             "samples_dropped_by_firmware": self.samples_dropped,
             "cars": {
