@@ -52,6 +52,15 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         help="lockstep: longest wait for a tick's answers before it proceeds [s wall] (default 1)",
     )
     parser.add_argument(
+        "--world",
+        choices=("sim", "radio"),
+        default="sim",
+        help="what the agents drive: the simulated world (default) or real cars through the "
+        "radio bridge on --port (realtime clock; run the cars or `tidemark emulate-cars` on the "
+        "other end)",
+    )
+    part_cli.add_port_arguments(parser, required=False)
+    parser.add_argument(
         "--zenoh-port",
         type=int,
         metavar="PORT",
@@ -66,6 +75,17 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+    if args.world == "radio":
+        problem = None
+        if args.in_process:
+            problem = "--world radio runs separate processes; it cannot be --in-process"
+        elif not args.port:
+            problem = "--world radio needs --port DEV, the radio's serial port"
+        elif args.clock == "lockstep":
+            problem = "--world radio runs on the realtime clock; --clock lockstep is not possible"
+        if problem:
+            _fail(problem)
+            return EXIT_USAGE
 
     if args.in_process:
         from deploy.inprocess import run_in_process  # lazy: pulls in the whole simulator
@@ -198,6 +218,16 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     ),
     "agent": Subcommand(
         "run one car's agent", part_cli.configure_agent, _part("vehicle_agent.process")
+    ),
+    "bridge": Subcommand(
+        "run the radio bridge to real cars on a serial port (in place of sim)",
+        part_cli.configure_bridge,
+        _part("radio_bridge.process"),
+    ),
+    "emulate-cars": Subcommand(
+        "run emulated cars at the far end of a serial radio link (the bridge's counterpart)",
+        part_cli.configure_emulator,
+        _part("radio_bridge.emulator_process"),
     ),
     "status": Subcommand(
         "list the live parts of a fleet", part_cli.configure_status, _part("deploy.status")

@@ -9,6 +9,12 @@ metrics plus every part's health counters). Ctrl-C or SIGTERM stops the whole fl
 
 Each child writes its output to ``logs/<part>.log`` and its report to ``parts/<part>.json`` in
 the output folder.
+
+With ``--world radio`` the bridge (``tidemark bridge --port DEV``) takes the world's place, on the
+realtime clock: the run ends the scenario's duration after the bridge published its first
+samples, and ``metrics.json`` holds what the parts know without ground truth — the agents'
+counters and the radio link's health per car (the car emulator, if it is the other end, writes
+the ground-truth metrics into its own folder).
 """
 
 from __future__ import annotations
@@ -161,11 +167,16 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
     """Run `scenario` as separate processes into `out_dir`; the exit code (0 success)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
+    radio = getattr(args, "world", "sim") == "radio"
+    if radio:
+        scenario = scenario.model_copy(update={"clock": "realtime"})
     warm_compiled_code(scenario)
     fleet_id = fleet_name(args, scenario)
     port = getattr(args, "zenoh_port", None) or free_loopback_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     part_args = [*forwarded(args), "--fleet", fleet_id, "--connect", endpoint]
+    if radio:
+        part_args += ["--clock", "realtime"]
     fleet = Fleet(out_dir)
     stop = _StopRequest()
     outcome = "failed"
@@ -184,10 +195,20 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
                 ["agent", "--car", str(car.id), *part_args],
                 car_id=car.id,
             )
-        sim_args = ["sim", *part_args, "--out", str(out_dir)]
-        if getattr(args, "tick_timeout", None) is not None:
-            sim_args += ["--tick-timeout", str(args.tick_timeout)]
-        world = fleet.start("world", "world", sim_args)
+        if radio:
+            world = fleet.start("bridge", "bridge", _bridge_args(args, part_args, scenario))
+            print(
+                f"tidemark: the bridge is on {args.port}; start the cars, or on the port's other "
+                f"end: tidemark emulate-cars {args.scenario} --port OTHER_END --fleet {fleet_id} "
+                f"--connect {endpoint} --clock realtime --out DIR",
+                file=sys.stderr,
+                flush=True,
+            )
+        else:
+            sim_args = ["sim", *part_args, "--out", str(out_dir)]
+            if getattr(args, "tick_timeout", None) is not None:
+                sim_args += ["--tick-timeout", str(args.tick_timeout)]
+            world = fleet.start("world", "world", sim_args)
         outcome = _supervise(fleet, world, router, stop)
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
@@ -199,12 +220,15 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
 
     reports = _read_reports(out_dir / "parts")
     metrics_path = out_dir / "metrics.json"
+    if radio and "bridge" in reports:
+        write_json(metrics_path, radio_metrics(scenario, reports))
     if metrics_path.exists():
         metrics = json.loads(metrics_path.read_text())
         add_part_health(metrics, reports)
         write_json(metrics_path, metrics)
     extra = {
         "mode": "processes",
+        "world": "radio" if radio else "sim",
         "clock": scenario.clock,
         "fleet": fleet_id,
         "router_endpoint": endpoint,
@@ -213,6 +237,40 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
     }
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
     return 0 if outcome == "finished" and metrics_path.exists() else 1
+
+
+def _bridge_args(args: argparse.Namespace, part_args: list[str], scenario: Scenario) -> list[str]:
+    return [
+        "bridge",
+        *part_args,
+        "--port",
+        str(args.port),
+        "--baud",
+        str(args.baud),
+        "--end-after",
+        repr(float(scenario.duration_s)),
+    ]
+
+
+def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
+    """metrics.json of a run over the radio: per car the agent's counters and the link's
+    health as the bridge saw it; the bridge's figures under ``radio``."""
+    bridge = reports["bridge"].get("bridge", {})
+    links = bridge.get("uplink", {}).get("cars", {})
+    cars = {}
+    for car in scenario.cars:
+        agent = reports.get(f"agent-{car.id}", {})
+        counters = ("crossings_detected", "lost_events", "recoveries", "samples_rejected")
+        cars[str(car.id)] = {k: agent[k] for k in counters if k in agent}
+        cars[str(car.id)]["link"] = links.get(str(car.id), {})
+    fleet = {
+        "cars": len(cars),
+        "world": "radio",
+        "lost_events": sum(c.get("lost_events", 0) for c in cars.values()),
+        "cars_lost_on_the_radio": sum(link.get("lost_events", 0) for link in links.values()),
+        "radio_frames": bridge.get("frames", {}),
+    }
+    return {"cars": cars, "fleet": fleet, "radio": bridge}
 
 
 def _supervise(fleet: Fleet, world: Child, router: Child, stop: _StopRequest) -> str:

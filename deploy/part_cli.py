@@ -1,4 +1,4 @@
-"""The command lines of the fleet's parts (``tidemark sim|station|agent``).
+"""The command lines of the fleet's parts (``tidemark sim|station|agent|bridge|emulate-cars``).
 
 Kept apart from the parts themselves so that building the ``tidemark`` parser imports none of
 the simulator, the agent core or their compiled kernels.
@@ -15,6 +15,13 @@ TICK_TIMEOUT_S = 1.0
 """Default lockstep wait for a tick's answers [s wall]."""
 STARTUP_TIMEOUT_S = 60.0
 """Default wait for every scenario car's agent and the station before the first tick [s wall]."""
+BAUD = 115200
+"""Default baud rate of the radio's serial port (docs/radio.md)."""
+SILENT_AFTER_S = 1.0
+"""Default silence after which the bridge reports a car lost [s wall] (radio_bridge.uplink)."""
+AGENT_TIMEOUT_S = 0.5
+"""Default age after which the bridge stops repeating an agent's command [s wall]
+(radio_bridge.downlink)."""
 
 
 def add_report_argument(parser: argparse.ArgumentParser) -> None:
@@ -69,4 +76,72 @@ def configure_status(parser: argparse.ArgumentParser) -> None:
         help="how long to count messages for the rates [s wall] (default 1)",
     )
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_zenoh_arguments(parser)
+
+
+def add_port_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    parser.add_argument(
+        "--port",
+        metavar="DEV",
+        required=required,
+        help="serial port of the radio, e.g. /dev/ttyUSB0 (reopened when it comes back)",
+    )
+    parser.add_argument(
+        "--baud",
+        type=int,
+        default=BAUD,
+        metavar="N",
+        help=f"baud rate of the serial port (default {BAUD})",
+    )
+
+
+def configure_bridge(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_fleet_argument(parser)
+    add_report_argument(parser)
+    add_port_arguments(parser)
+    parser.add_argument(
+        "--poses",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="relay the camera's poses to the cars as POSE frames (default: yes)",
+    )
+    parser.add_argument(
+        "--silent-after",
+        type=float,
+        default=SILENT_AFTER_S,
+        metavar="S",
+        help=f"report a car lost after this long without a frame [s] (default {SILENT_AFTER_S:g})",
+    )
+    parser.add_argument(
+        "--agent-timeout",
+        type=float,
+        default=AGENT_TIMEOUT_S,
+        metavar="S",
+        help="send stops instead of an agent's command once it is this old [s] "
+        f"(default {AGENT_TIMEOUT_S:g})",
+    )
+    parser.add_argument(
+        "--end-after",
+        type=float,
+        metavar="S",
+        help="end S seconds after the first samples published (default: run until stopped)",
+    )
+    add_zenoh_arguments(parser)
+
+
+def configure_emulator(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_fleet_argument(parser)
+    add_report_argument(parser)
+    add_port_arguments(parser)
+    parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    parser.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=STARTUP_TIMEOUT_S,
+        metavar="S",
+        help="longest wait for the bridge, the station, the agents and the port before the "
+        f"cars start [s wall] (default {STARTUP_TIMEOUT_S:g})",
+    )
     add_zenoh_arguments(parser)

@@ -22,7 +22,9 @@ from sim_world.world import CarState, World
 from tidemark.bus import Arrival, Health, key_names_car
 
 AGENT_COLUMNS = ("z_filt", "u_cusum", "l_cusum", "side", "steer")
-"""Columns of trajectory.csv that come from the agents' telemetry (NaN until it arrives)."""
+"""Columns of trajectory.csv that come from the agents' telemetry: NaN until it arrives, but
+``side``, an integer column, 0 (undecided) — a step whose sample never reached its agent (lost
+on a radio link) keeps those values."""
 
 
 @dataclass
@@ -59,7 +61,7 @@ class RunLog:
         self.dt_s = world.dt_s
         self.log = TrajectoryLog(world.cars.car_ids, build.n_steps(scenario))
         for name in AGENT_COLUMNS:
-            self.log.columns[name][:] = np.nan
+            self.log.columns[name][:] = 0 if name == "side" else np.nan
         self.telemetry_rows = np.zeros(len(self.car_ids), dtype=int)
         self.last_telemetry: dict[int, Telemetry] = {}
 
