@@ -74,6 +74,9 @@ class StateChange:
     after: WatchdogState
     command_age_s: float | None
     """Age of the last command when the change was seen [s]; None before any command."""
+    seen_s: float
+    """When the change was seen [s; the caller's clock]: ``t_s`` is when the step was due, later
+    when the caller runs late."""
 
 
 def check_radio_car_ids(car_ids) -> list[int]:
@@ -252,7 +255,9 @@ class CarEmulator:
                 issued = self._command_time_s[i]
                 age = None if issued is None else self._now_s - issued
                 self.changes.append(
-                    StateChange(self.car_ids[i], step_t, self._states[i], drive.state, age)
+                    StateChange(
+                        self.car_ids[i], step_t, self._states[i], drive.state, age, self._now_s
+                    )
                 )
                 self._states[i] = drive.state
         turn = np.array([d.turn_rate_rad_s for d in drives])

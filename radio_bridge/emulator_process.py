@@ -12,7 +12,8 @@ turns them into camera frames. It also collects the agents' telemetry, as the wo
 the end writes ``trajectory.csv`` and ``metrics.json`` into ``--out`` (ground truth is known
 here), so a run over the radio compares with a simulated one. ``metrics.json["emulator"]`` adds
 the wall-clock start (``wall_start_unix_s``: sample time 0), every firmware state change
-(running → watchdog, ...) and the firmware's counters.
+(running → watchdog, ...: the step's time ``t_s``, the wall clock when it was seen, the age of
+the last command then) and the firmware's counters.
 
 It waits for the bridge, the station and every car's agent to be alive (``--startup-timeout``)
 and for the port to open, sends every car's first sample, starts the clock once every car is
@@ -65,6 +66,7 @@ class EmulatorProcess:
         self.overruns = 0
         self.max_late_s = 0.0
         self.wall_start_unix_s: float | None = None
+        self.started_unix_s = 0.0  # the wall clock when the loop's clock was 0
         self.truth_out = bus.sender(keys.truth_poses(fleet))
         bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
         bus.watch_alive(keys.all_alive(fleet), "alive")
@@ -116,7 +118,7 @@ class EmulatorProcess:
     def run(self) -> bool:
         """The scenario's duration on the wall clock; False if stopped before the end."""
         started = time.monotonic()
-        started_unix_s = time.time()
+        started_unix_s = self.started_unix_s = time.time()
         with self.bus.lock:
             self._record(self.cars.reset())
         while not self.record.full:
@@ -188,6 +190,7 @@ class EmulatorProcess:
                     "before": change.before.name.lower(),
                     "after": change.after.name.lower(),
                     "command_age_s": change.command_age_s,
+                    "seen_unix_s": self.started_unix_s + change.seen_s,
                 }
             )
 

@@ -1,0 +1,156 @@
+"""A serial cable for tests: two pseudo-terminals whose masters a thread joins, with line noise.
+
+Each end is a pty pair (`pty.openpty`, the slave in raw mode) reached through a symlink in a
+test folder — ``<folder>/cars`` and ``<folder>/bridge`` — so a process opens the symlink with
+pyserial as it would ``/dev/ttyUSB0``. The relay thread copies bytes from one master to the
+other, never blocking: what the other side cannot take at once is dropped (as a radio link does
+when nobody listens). With ``byte_error_rate`` each byte is replaced by a different one with
+that probability (seeded), counted per direction.
+
+On the uplink (cars → bridge) the relay also counts frames as the bridge should see them: a
+frame (the bytes up to a 0x00 in the clean stream) is *intact* when none of its bytes, its 0x00
+nor the 0x00 before it was changed (a changed 0x00 merges two frames into one bad chunk).
+
+`unplug(end)` closes an end's pty and removes its symlink (the process on it sees its port
+fail, then cannot reopen it); `plug(end)` makes a new pty behind the same symlink.
+"""
+
+from __future__ import annotations
+
+import os
+import pty
+import random
+import select
+import threading
+import tty
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ENDS = ("cars", "bridge")
+
+
+@dataclass
+class Direction:
+    """What the relay did with the bytes going one way."""
+
+    bytes_relayed: int = 0
+    bytes_dropped: int = 0
+    bytes_flipped: int = 0
+    frames: int = 0
+    frames_damaged: int = 0
+    _frame_damaged: bool = field(default=False, repr=False)
+    _delimiter_damaged: bool = field(default=False, repr=False)
+    _frame_bytes: int = field(default=0, repr=False)
+
+    @property
+    def frames_intact(self) -> int:
+        return self.frames - self.frames_damaged
+
+    def account(self, clean: bytes, sent: bytes) -> None:
+        """Count frames in ``clean`` as delivered (changed into ``sent``)."""
+        for before, after in zip(clean, sent, strict=True):
+            if before != 0:
+                self._frame_bytes += 1
+                self._frame_damaged |= before != after
+                continue
+            if self._frame_bytes:
+                self.frames += 1
+                damaged = self._frame_damaged or self._delimiter_damaged or after != 0
+                self.frames_damaged += damaged
+            self._delimiter_damaged = after != 0
+            self._frame_damaged = False
+            self._frame_bytes = 0
+
+
+class PtyRelay:
+    """Two ptys joined by a relay thread; `start` it, `close` it at the end."""
+
+    def __init__(self, folder: Path, byte_error_rate: float = 0.0, seed: int = 0) -> None:
+        self.folder = Path(folder)
+        self.byte_error_rate = byte_error_rate
+        self._rng = random.Random(seed)
+        self._lock = threading.Lock()
+        self._fds: dict[str, tuple[int, int] | None] = dict.fromkeys(ENDS)
+        self.up = Direction()  # cars → bridge
+        self.down = Direction()  # bridge → cars
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="pty-relay", daemon=True)
+        for end in ENDS:
+            self.plug(end)
+
+    def path(self, end: str) -> str:
+        return str(self.folder / end)
+
+    def plug(self, end: str) -> None:
+        """A new pty for ``end`` behind its symlink."""
+        master, slave = pty.openpty()
+        tty.setraw(slave)  # no echo, no line editing: bytes pass as they are
+        os.set_blocking(master, False)
+        link = self.folder / end
+        tmp = self.folder / f".{end}.tmp"
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(os.ttyname(slave))
+        os.replace(tmp, link)
+        with self._lock:
+            self._fds[end] = (master, slave)
+
+    def unplug(self, end: str) -> None:
+        """Close ``end``'s pty and remove its symlink."""
+        with self._lock:
+            fds, self._fds[end] = self._fds[end], None
+        (self.folder / end).unlink(missing_ok=True)
+        if fds is not None:
+            for fd in fds:
+                os.close(fd)
+
+    def start(self) -> PtyRelay:
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+        for end in ENDS:
+            self.unplug(end)
+
+    def _noisy(self, data: bytes, direction: Direction) -> bytes:
+        if not self.byte_error_rate:
+            return data
+        out = bytearray(data)
+        for i in range(len(out)):
+            if self._rng.random() < self.byte_error_rate:
+                out[i] ^= self._rng.randrange(1, 256)
+                direction.bytes_flipped += 1
+        return bytes(out)
+
+    def _run(self) -> None:
+        routes = (("cars", "bridge", self.up), ("bridge", "cars", self.down))
+        while not self._stop.is_set():
+            with self._lock:
+                masters = {end: fds[0] for end, fds in self._fds.items() if fds is not None}
+            try:
+                ready, _, _ = select.select(list(masters.values()), [], [], 0.05)
+            except (OSError, ValueError):  # an end was unplugged meanwhile
+                continue
+            for source, target, direction in routes:
+                fd = masters.get(source)
+                if fd is None or fd not in ready:
+                    continue
+                try:
+                    data = os.read(fd, 4096)
+                except OSError:
+                    continue
+                sent = self._noisy(data, direction)
+                written = 0
+                with self._lock:
+                    out = self._fds[target]
+                    if out is not None:
+                        try:
+                            written = os.write(out[0], sent)
+                        except OSError:
+                            written = 0
+                direction.bytes_relayed += written
+                direction.bytes_dropped += len(sent) - written
+                if written:
+                    direction.account(data[:written], sent[:written])

@@ -1,0 +1,369 @@
+"""The radio bridge and the car emulator as real processes, over a serial cable made of ptys.
+
+A whole run goes agents ↔ Zenoh ↔ ``tidemark bridge`` ↔ pty ↔ relay ↔ pty ↔ ``tidemark
+emulate-cars``, with no ``tidemark sim``; the relay (tests/pty_relay.py) is a thread of the
+test that can inject line noise and unplug a port. Realtime runs of the default scenario's three
+cars; every process is ended by its PID and every wait is bounded.
+
+The reference is the in-process run of the same scenario and duration (which a lockstep
+``tidemark sim`` run matches bit for bit). A radio run adds the radio's delays — a sample waits
+up to one 1/30 s slot to go up, a command up to one 1/50 s step to act — and the wall clock's
+jitter, so it is not the same run; it must track as well: no lost events, every car on the tape
+at least 95 % of the time, RMS cross-track within 2× the reference's, and at least the
+reference's laps minus one.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from pty_relay import PtyRelay
+from zenoh_procs import Processes, endpoint, free_loopback_port, start_process
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
+CARS = (1, 2, 3)
+COMMAND_TIMEOUT_S = 0.5
+STEP_S = 0.02
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def tidemark(*args: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", *args]
+
+
+@pytest.fixture
+def processes() -> Iterator[Processes]:
+    started = Processes()
+    try:
+        yield started
+    finally:
+        started.stop_all()
+    alive = started.still_alive()
+    assert not alive, f"processes still alive after the test: {alive}"
+
+
+@pytest.fixture
+def relay(tmp_path) -> Iterator[PtyRelay]:
+    folder = tmp_path / "ports"
+    folder.mkdir()
+    cable = PtyRelay(folder, seed=11).start()
+    try:
+        yield cable
+    finally:
+        cable.close()
+
+
+_REFERENCES: dict[float, dict] = {}
+
+
+def reference(duration_s: float) -> dict:
+    """Per car (by id string), the in-process run's metrics."""
+    if duration_s not in _REFERENCES:
+        from deploy.inprocess import InProcessRun
+        from deploy.scenario import load_scenario
+
+        run = InProcessRun(load_scenario(DEFAULT, [], duration_s=duration_s, clock="realtime"))
+        run.run()
+        _REFERENCES[duration_s] = run.metrics()["cars"]
+    return _REFERENCES[duration_s]
+
+
+def tracks_like_the_reference(metrics: dict, duration_s: float) -> dict[str, list[str]]:
+    """Per car, what is not as in the reference run (nothing: it tracks like it)."""
+    ref = reference(duration_s)
+    problems: dict[str, list[str]] = {}
+    for car in map(str, CARS):
+        got, want = metrics["cars"][car], ref[car]
+        checks = {
+            f"lost events {got['lost_events']}": got["lost_events"] == want["lost_events"] == 0,
+            f"on tape {got['on_tape_fraction']:.3f}": got["on_tape_fraction"] >= 0.95,
+            f"rms {got['rms_cross_track_m']:.4f} m, reference {want['rms_cross_track_m']:.4f}": (
+                got["rms_cross_track_m"] <= 2 * want["rms_cross_track_m"]
+            ),
+            f"laps {got['laps']}, reference {want['laps']}": got["laps"] >= want["laps"] - 1,
+            f"false crossings {got['false_crossings']}": got["false_crossings"] <= 2,
+        }
+        problems[car] = [what for what, ok in checks.items() if not ok]
+    return problems
+
+
+def load(metrics: dict, bridge_report: Path) -> dict:
+    """How late the emulator and the agents' answers were: a busy machine shows here."""
+    bridge = json.loads(bridge_report.read_text())
+    return {
+        "world_overruns": metrics["fleet"]["world_overruns"],
+        "world_max_late_s": metrics["fleet"]["world_max_late_s"],
+        **{k: v for k, v in bridge.items() if k.startswith("agent_round_trip")},
+    }
+
+
+class Fleet:
+    """Router, station and agents started by hand, plus the bridge and the emulator."""
+
+    def __init__(self, processes: Processes, relay: PtyRelay, folder: Path, duration_s: float):
+        self.processes = processes
+        self.relay = relay
+        self.folder = folder
+        self.port = free_loopback_port()
+        self.common = [
+            str(DEFAULT),
+            "--clock",
+            "realtime",
+            "--duration",
+            str(duration_s),
+            "--fleet",
+            "radio-test",
+            "--connect",
+            endpoint(self.port),
+        ]
+        processes.router(self.port)
+        self.part("station", "station")
+        for car in CARS:
+            self.part(f"agent-{car}", "agent", "--car", str(car))
+        self.bridge = self.start_bridge()
+        # the cars' first bytes find the bridge reading (pyserial drops what waits at an open)
+        self.bridge.wait_for_line(" open at ", 30)
+        self.emulator = self.part(
+            "emulator",
+            "emulate-cars",
+            "--port",
+            relay.path("cars"),
+            "--out",
+            str(folder / "emulator"),
+        )
+
+    def part(self, name: str, command: str, *args: str):
+        report = self.folder / f"{name}.json"
+        return self.processes.add(
+            start_process(tidemark(command, *self.common, *args, "--report", str(report)))
+        )
+
+    def start_bridge(self, name: str = "bridge"):
+        return self.part(name, "bridge", "--port", self.relay.path("bridge"))
+
+    def report(self, name: str) -> dict:
+        report = json.loads((self.folder / f"{name}.json").read_text())
+        assert report["health"]["handler_errors"] == 0, (name, report)
+        return report
+
+    def wait_until_running(self, timeout_s: float = 60.0) -> None:
+        for car in CARS:
+            self.emulator.wait_for_line(f"car {car} at", timeout_s)
+            self.emulator.wait_for_line("-> running", timeout_s)
+
+    def finish(self, timeout_s: float) -> dict:
+        """Wait for the emulator's end, stop the rest; the emulator's metrics."""
+        code = self.emulator.wait(timeout=timeout_s)
+        assert code == 0, self.emulator.output
+        time.sleep(0.3)  # the bridge reads the last bytes
+        self.processes.stop_all()
+        return json.loads((self.folder / "emulator" / "metrics.json").read_text())
+
+
+def trajectory(folder: Path) -> dict[int, list[dict[str, float]]]:
+    """Per car, every step of the emulator's trajectory.csv."""
+    out: dict[int, list[dict[str, float]]] = {car: [] for car in CARS}
+    with open(folder / "emulator" / "trajectory.csv") as table:
+        for row in csv.DictReader(table):
+            out[int(row["car"])].append({k: float(v) for k, v in row.items()})
+    return out
+
+
+# ------------------------------------------------------------------------------ the tests
+
+
+def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes, relay):
+    """``tidemark run --world radio`` on one end of the cable, the emulator on the other."""
+    duration_s = 20.0
+    zenoh_port = free_loopback_port()
+    run_dir, emulator_dir = tmp_path / "run", tmp_path / "emulator"
+    common = [str(DEFAULT), "--duration", str(duration_s), "--fleet", "radio-run"]
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                "run",
+                *common,
+                "--world",
+                "radio",
+                "--port",
+                relay.path("bridge"),
+                "--out",
+                str(run_dir),
+                "--zenoh-port",
+                str(zenoh_port),
+            )
+        )
+    )
+    emulator = processes.add(
+        start_process(
+            tidemark(
+                "emulate-cars",
+                *common,
+                "--clock",
+                "realtime",
+                "--port",
+                relay.path("cars"),
+                "--connect",
+                endpoint(zenoh_port),
+                "--out",
+                str(emulator_dir),
+            )
+        )
+    )
+    assert emulator.wait(timeout=duration_s + 60) == 0, emulator.output
+    assert launcher.wait(timeout=30) == 0, launcher.output
+
+    metrics = json.loads((emulator_dir / "metrics.json").read_text())
+    problems = tracks_like_the_reference(metrics, duration_s)
+    assert not any(problems.values()), (problems, load(metrics, run_dir / "parts" / "bridge.json"))
+    steps = round(duration_s * 50)
+    assert metrics["fleet"]["steps"] == steps
+    for car in map(str, CARS):
+        assert metrics["cars"][car]["telemetry_rows"] >= steps - 5  # the last may trail
+        assert metrics["cars"][car]["watchdog_stops"] == 0
+
+    # The launcher's own outputs: the link as the bridge saw it, the agents' counters.
+    fleet = json.loads((run_dir / "metrics.json").read_text())
+    assert fleet["fleet"]["world"] == "radio"
+    assert fleet["radio"]["frames_rejected"] == 0
+    assert relay.up.bytes_dropped == relay.down.bytes_dropped == 0
+    for car in map(str, CARS):
+        link = fleet["cars"][car]["link"]
+        assert link["frames_missed"] == 0 and link["lost_events"] == 0, link
+        assert link["car_status"]["watchdog_state"] in ("running", "watchdog")
+        assert fleet["cars"][car]["lost_events"] == 0
+    for name, part in fleet["processes"].items():
+        assert part["handler_errors"] == 0 and part["exit_code"] == 0, (name, part)
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    assert manifest["world"] == "radio" and manifest["outcome"] == "finished"
+    assert manifest["scenario"]["clock"] == "realtime"
+    assert {p["role"] for p in manifest["processes"]} == {"router", "station", "agent", "bridge"}
+
+
+def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, processes, relay):
+    """SIGKILL the bridge: each car's firmware stops it 500 ms after its last command; a new
+    bridge brings the fleet back. Then the port is unplugged and plugged back: the bridge
+    reopens it and the fleet goes on again.
+
+    "Back" is: every car commanded and driving again, its agent acting on its samples again.
+    Not "on the tape": for the 500 ms before the watchdog a car holds its last command, which
+    can take it beyond the tape, and after a gap of seconds its agent declares itself lost and
+    recovers (docs/radio.md)."""
+    fleet = Fleet(processes, relay, tmp_path, duration_s=17.0)
+    fleet.wait_until_running()
+    time.sleep(3.0)
+    fleet.bridge.send_signal(signal.SIGKILL)
+    killed_unix_s = time.time()
+    fleet.bridge.wait(timeout=5)
+    time.sleep(1.0)
+    restarted_unix_s = time.time()
+    fleet.bridge = fleet.start_bridge("bridge-again")
+    fleet.bridge.wait_for_line("first samples published", 20)
+    time.sleep(3.0)
+    relay.unplug("bridge")
+    unplugged_unix_s = time.time()
+    fleet.bridge.wait_for_line("lost", 5)
+    time.sleep(1.0)
+    relay.plug("bridge")
+    fleet.bridge.wait_for_line("open again", 5)
+    metrics = fleet.finish(timeout_s=40)
+
+    restarted_s = restarted_unix_s - metrics["emulator"]["wall_start_unix_s"]
+    changes = metrics["emulator"]["firmware_changes"]
+    rows = trajectory(tmp_path)
+    for car in CARS:
+        mine = [c for c in changes if c["car_id"] == car]
+        stops = [c for c in mine if c["after"] == "watchdog"]
+        assert len(stops) == 2, mine  # the bridge killed, then the port unplugged
+        for stop, cut_unix_s in zip(stops, (killed_unix_s, unplugged_unix_s), strict=True):
+            # The car had commands until the cut, and its watchdog stopped it 500 ms after the
+            # last (on the emulator's clock, seen at the next step: up to one step later).
+            last_command_unix_s = stop["seen_unix_s"] - stop["command_age_s"]
+            assert cut_unix_s - 0.25 <= last_command_unix_s <= cut_unix_s + 0.01, (stop, cut_unix_s)
+            assert COMMAND_TIMEOUT_S <= stop["command_age_s"] <= COMMAND_TIMEOUT_S + STEP_S + 0.01
+        resumes = [c for c in mine if c["before"] == "watchdog" and c["after"] == "running"]
+        assert len(resumes) == 2, mine
+        assert restarted_s < resumes[0]["t_s"] < stops[1]["t_s"] < resumes[1]["t_s"]
+        for stop, resume in zip(stops, resumes, strict=True):
+            # the step that changed the state is stamped with its end; CSV times are rounded
+            during = stop["t_s"] + STEP_S / 2, resume["t_s"] - STEP_S / 2
+            still = [r["speed"] for r in rows[car] if during[0] < r["t"] < during[1]]
+            assert still and max(still) == 0.0
+            going = [r for r in rows[car] if resume["t_s"] + 1.0 < r["t"] < resume["t_s"] + 2.5]
+            assert going and min(r["speed"] for r in going) > 0.2  # driving again
+            # ... on its agent's commands: the agent's columns come from its telemetry
+            acted = sum(r["z_filt"] == r["z_filt"] for r in going)  # not NaN
+            assert acted >= 0.9 * len(going)
+        assert fleet.report(f"agent-{car}")["sample_sender_restarts"] == 1
+
+    again = fleet.report("bridge-again")["bridge"]
+    assert again["port"]["losses"] == 1 and again["port"]["opens"] == 2
+
+
+def test_line_noise_is_counted_and_tracking_holds(tmp_path, processes, relay):
+    """Bytes changed at a rate of 1e-3 both ways once the cars are tracking: every frame that
+    was hit is counted as rejected (and missing from its car's sequence), the agents drive
+    through the samples lost, and the fleet tracks as without noise."""
+    duration_s = 16.0
+    fleet = Fleet(processes, relay, tmp_path, duration_s)
+    fleet.wait_until_running()
+    time.sleep(1.0)  # the first crossings: the agent's start is not what is tested here
+    relay.byte_error_rate = 1e-3
+    metrics = fleet.finish(timeout_s=duration_s + 40)
+    bridge = fleet.report("bridge")["bridge"]
+
+    up, down = relay.up, relay.down
+    assert up.bytes_flipped > 0 and down.bytes_flipped > 0, (up, down)
+    assert up.bytes_dropped == down.bytes_dropped == 0
+    frames = bridge["frames"]
+    assert bridge["frames_rejected"] > 0 and frames["resyncs"] > 0, frames
+    # every intact frame decoded, every damaged one rejected
+    assert frames["frames_good"] == up.frames_intact, (frames, up)
+    cars = bridge["uplink"]["cars"]
+    missed = sum(cars[str(c)]["frames_missed"] for c in CARS)
+    assert up.frames_damaged - len(CARS) <= missed <= up.frames_damaged, (missed, up)
+    assert frames["bytes_fed"] == bridge["port"]["bytes_read"] == up.bytes_relayed
+    # the cars' own counters: every car hears every downlink byte, and tells the bridge
+    for car in map(str, CARS):
+        firmware = metrics["emulator"]["cars"][car]
+        assert firmware["frames_bad"] > 0, firmware
+        assert cars[car]["car_status"]["frames_bad"] > 0, cars[car]
+    # the agents drove through the samples lost with their frames
+    for car in CARS:
+        assert fleet.report(f"agent-{car}")["samples_missed"] == cars[str(car)]["samples_missed"]
+    assert sum(cars[str(c)]["samples_missed"] for c in CARS) > 0
+    # About 2 % of the frames each way are lost: now and then (about one car-run of 20 s in 60,
+    # tests/test_bridge_core.py) a car loses samples or a command at a crossing, overshoots
+    # and must recover. So two of the three cars track as without noise; a fault of the link
+    # would hit them all.
+    problems = tracks_like_the_reference(metrics, duration_s)
+    assert sum(not p for p in problems.values()) >= 2, (
+        problems,
+        load(metrics, tmp_path / "bridge.json"),
+    )
+
+
+def test_the_bridge_refuses_cars_the_radio_cannot_carry(tmp_path, processes):
+    bad = tmp_path / "big.toml"
+    bad.write_text("[[cars]]\nid = 300\n", encoding="utf-8")
+    port = free_loopback_port()
+    processes.router(port)
+    bridge = processes.add(
+        start_process(
+            tidemark(
+                "bridge", str(bad), "--port", str(tmp_path / "none"), "--connect", endpoint(port)
+            )
+        )
+    )
+    assert bridge.wait(timeout=30) == 2
+    bridge.close_output()
+    assert "ids [300] cannot run over the radio" in bridge.output
