@@ -4,4 +4,4 @@ Each benchmark module has ``run(repeats) -> list[Row]``; `__main__` names the ma
 prints one table per benchmark. Figures are medians over repeats, each repeat on fresh objects.
 """
 
-BENCHMARKS = ("agent_core", "world_speed")
+BENCHMARKS = ("agent_core", "world_speed", "bridge")
