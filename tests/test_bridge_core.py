@@ -326,6 +326,14 @@ def test_missed_samples_advance_dead_reckoning_with_the_last_command():
     assert after[DISTANCE] - before[DISTANCE] == pytest.approx(5 * speed * PERIOD_S)
     core.on_missed(26 * PERIOD_S, [0])
     assert int(core.states[0]["k"]) == k1
+    # standing still after the watchdog: no motion, and the lost check's clock pauses
+    last_cross, next_control = (
+        float(core.states[0][f]) for f in ("last_cross_t_s", "next_control_t_s")
+    )
+    core.on_missed(30 * PERIOD_S, [0], 2.0)
+    assert int(core.states[0]["k"]) == k1
+    assert float(core.states[0]["last_cross_t_s"]) == pytest.approx(last_cross + 2.0)
+    assert float(core.states[0]["next_control_t_s"]) >= next_control + 2.0
     with pytest.raises(ValueError, match="missed samples"):
         core.on_missed(0.0, [1, 2])
 

@@ -81,13 +81,25 @@ class AgentCore:
             raise ValueError(f"camera poses must have shape ({self.n_cars},), got {shapes}")
         camera_update(self.states, float(capture_t_s), *poses)
 
-    def on_missed(self, t_s: float, n_missed) -> None:
-        """Samples that never arrived, ``n_missed`` per car [count ≥ 0], the last of them due
-        at t_s: each car drove on with its last command meanwhile (dead reckoning advances)."""
-        n = np.ascontiguousarray(n_missed, dtype=np.int64).reshape(-1)
+    def on_missed(self, t_s: float, n_driven, stood_s=0.0) -> None:
+        """Samples that never arrived, the last of them due at t_s: each car drove on with its
+        last command for ``n_driven`` sample periods [count ≥ 0] (dead reckoning advances), then
+        stood still for ``stood_s`` [s ≥ 0] (its command had timed out; the lost check's clock
+        pauses meanwhile)."""
+        n = np.ascontiguousarray(n_driven, dtype=np.int64).reshape(-1)
         if n.size != self.n_cars:
             raise ValueError(f"expected {self.n_cars} counts of missed samples, got {n.size}")
-        agent_coast(self._params, self.states, self._rows, float(t_s), np.maximum(n, 0))
+        stood = np.broadcast_to(np.asarray(stood_s, dtype=np.float64), (self.n_cars,))
+        if not np.all(np.isfinite(stood)):
+            raise ValueError(f"stood_s must be finite, got {stood_s!r}")
+        agent_coast(
+            self._params,
+            self.states,
+            self._rows,
+            float(t_s),
+            np.maximum(n, 0),
+            np.ascontiguousarray(np.maximum(stood, 0.0)),
+        )
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""

@@ -16,7 +16,9 @@ Samples are taken in order of their ``seq``; one numbered at or below the last i
 stale unless it is also later in time: then its sender started numbering again (a radio bridge
 restarted) and it is taken. Samples that never came (a gap in the times: frames lost on the
 radio) are driven through on dead reckoning with the last command, for at most the car's
-command timeout (``car.cmd_timeout_s``: after that the car has stopped).
+command timeout (``car.cmd_timeout_s``); after that the car stood still, and the lost check's
+clock pauses for that time (a bridge restarted after seconds finds its cars where they stopped,
+not lost).
 """
 
 from __future__ import annotations
@@ -201,7 +203,7 @@ class AgentProcess:
 
     def _coast_over_gap(self, msg: SensorSamples) -> None:
         """Samples missing before ``msg`` (lost on a radio link): the car drove on with its
-        last command meanwhile, for at most the car's command timeout (then it stopped)."""
+        last command meanwhile, for at most the car's command timeout; then it stood still."""
         if not math.isfinite(self.last_acted_t_s):
             return
         period = msg.sample_period_s
@@ -209,7 +211,8 @@ class AgentProcess:
         missed = round((first_t_s - self.last_acted_t_s) / period) - 1
         if missed > 0:
             self.samples_missed += missed
-            self.core.on_missed(first_t_s - period, [min(missed, self.max_coast_samples)])
+            driven = min(missed, self.max_coast_samples)
+            self.core.on_missed(first_t_s - period, [driven], (missed - driven) * period)
 
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)

@@ -168,18 +168,25 @@ def _turn_command(p, c, rows, t_s):
 
 
 @njit(cache=True)
-def agent_coast(p, states, rows, t_s, n_missed):
+def agent_coast(p, states, rows, t_s, n_driven, stood_s):
     """Samples that never arrived (lost on a radio link), the last of them due at t_s: car i
-    drove on with its last command for n_missed[i] sample periods. Its dead reckoning advances
-    by them; nothing is measured or decided but the slow loop's lost check at t_s."""
+    drove on with its last command for n_driven[i] sample periods, then stood still (its
+    firmware's watchdog) for stood_s[i] seconds. Dead reckoning advances by the driven samples;
+    the times the lost check and a recovery's probation count from move on by the standing
+    time, as a car standing still cannot cross the boundary. Nothing is measured or decided
+    but the slow loop's lost check at t_s."""
     for i in range(states.shape[0]):
         c = states[i]
-        if not c.started or n_missed[i] <= 0:
+        if not c.started or (n_driven[i] <= 0 and stood_s[i] <= 0.0):
             continue
-        for _ in range(n_missed[i]):
+        for _ in range(n_driven[i]):
             c.k = dead_reckoning.advance(
                 rows[i], c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s
             )
+        if stood_s[i] > 0.0:
+            c.last_cross_t_s += stood_s[i]
+            c.next_control_t_s += stood_s[i]
+            c.probation_until_s += stood_s[i]  # inf (no probation) stays inf
         _slow_loop(p, c, t_s)
 
 
