@@ -34,12 +34,13 @@ class PartStatus:
     last_sim_time_s: float | None = None
 
 
-def sender_of(key: str, fleet: str) -> str | None:
-    """Which part publishes on `key`: ``car/<id>`` for a car's own keys, ``world`` for the
-    samples, truth and clock, ``station`` for camera frames."""
+def sender_of(key: str, fleet: str, samples_from: str = "world") -> str | None:
+    """Which part publishes on `key`: ``car/<id>`` for a car's own keys, `samples_from` for the
+    samples (``world``, or ``bridge`` when real cars are on the radio), ``world`` for the truth
+    and clock, ``station`` for camera frames."""
     tail = key.removeprefix(f"{keys.ROOT}/{fleet}/").split("/")
     if tail[0] == "car" and len(tail) == 3:
-        return "world" if tail[2] == keys.SENSOR else f"car/{tail[1]}"
+        return samples_from if tail[2] == keys.SENSOR else f"car/{tail[1]}"
     if tail[0] in WORLD_TOPICS:
         return "world"
     if tail[0] in STATION_TOPICS:
@@ -62,11 +63,12 @@ def fleet_status(session: zenoh.Session, fleet: str, listen_s: float) -> list[Pa
     for reply in session.liveliness().get(keys.all_alive(fleet), timeout=2.0):
         if reply.ok is not None:
             alive.add(str(reply.ok.key_expr).removeprefix(prefix))
+    samples_from = "bridge" if "bridge" in alive else "world"
     counts: Counter[str] = Counter()
     last_t: dict[str, float] = {}
 
     def on_sample(sample: zenoh.Sample) -> None:
-        part = sender_of(str(sample.key_expr), fleet)
+        part = sender_of(str(sample.key_expr), fleet, samples_from)
         if part is None:
             return
         counts[part] += 1

@@ -1,8 +1,13 @@
 """The serial radio link to real cars: frames, their byte encoding, a stream reader, link
-statistics, the car firmware's behaviour and the link budget (docs/radio.md).
+statistics, the car firmware's behaviour and the link budget (docs/radio.md); the bridge's
+up- and downlink (`radio_bridge.uplink`, `radio_bridge.downlink`) and the car emulator
+(`radio_bridge.emulator`).
 
-Pure code, no I/O and no clock reads: the bridge process feeds `FrameReader` what the serial
-port delivers and writes what `encode_frame` returns; the car emulator runs `CarFirmware`::
+All of that is pure code, no I/O and no clock reads. The shells are apart and not imported
+here: ``tidemark bridge`` (`radio_bridge.process`), ``tidemark emulate-cars``
+(`radio_bridge.emulator_process`) and their serial port (`radio_bridge.serial_link`). The
+bridge feeds `FrameReader` what the serial port delivers and writes what `encode_frame`
+returns; the car emulator runs `CarFirmware`::
 
     from radio_bridge import CommandFrame, FrameReader, encode_frame
 
