@@ -132,6 +132,7 @@ class CarEmulator:
         self.changes: list[StateChange] = []
         """State changes not yet taken by the caller (`take_changes`)."""
         self.frames_sent = 0
+        self.samples_sent = [0] * n  # per car, each sample counted once (not its repeats)
         self.samples_dropped = 0  # samples beyond 16 per frame, dropped by the firmware
         self.first: EmulatedStep | None = None
 
@@ -202,6 +203,7 @@ class CarEmulator:
                 if frame is not None:
                     out += encode_frame(frame)
                     self.frames_sent += 1
+                    self.samples_sent[i] += len(frame.samples_adc)
             else:
                 self._next_status[i] += 1
                 out += encode_frame(self.firmware[i].status_frame(self._now_s, self.battery_mv))
@@ -216,6 +218,7 @@ class CarEmulator:
             self._next_repeat_s = now_s
             for i, fw in enumerate(self.firmware):
                 self._first_frames.append(encode_frame(fw.sensor_frame(self._pending[i])))
+                self.samples_sent[i] += len(self._pending[i])
                 self._pending[i] = []
         waiting = [fw.state(now_s) is not WatchdogState.RUNNING for fw in self.firmware]
         first_time = now_s == self._waiting_since_s

@@ -46,7 +46,7 @@ from tidemark.stop_signals import stop_requested
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05
-TELEMETRY_GRACE_S = 1.0
+TELEMETRY_GRACE_S = 2.0
 """Longest wait at the end for the agents' last telemetry [s wall]."""
 
 
@@ -89,14 +89,13 @@ class EmulatorProcess:
     def wait_for_fleet(self, timeout_s: float) -> None:
         """Until the bridge, the station and every car's agent are alive and the port is open,
         or ``timeout_s`` wall seconds (then the run starts with whoever is there)."""
-        started = time.monotonic()
-        deadline = started + timeout_s
+        deadline = time.monotonic() + timeout_s
 
         def ready() -> bool:
             with self.bus.lock:
                 p = self.presence
                 parts = p.bridge and p.station and all(c in p.cars for c in self.record.car_ids)
-            return parts and self.link.ensure_open(time.monotonic() - started)
+            return parts and self.link.ensure_open(time.monotonic())
 
         while not ready() and time.monotonic() < deadline:
             if stop_requested():
@@ -124,20 +123,22 @@ class EmulatorProcess:
         while not self.record.full:
             if stop_requested():
                 return False
+            # The port keeps time on the monotonic clock itself (its backoff spans the wait
+            # for the fleet); the cars on the run's, from `started`.
             now_s = time.monotonic() - started
-            self.link.ensure_open(now_s)
+            self.link.ensure_open(time.monotonic())
             wait_s = min(POLL_S, max(0.0, self.cars.next_event_s() - now_s))
             port = self.link.fileno()
             if port is None:
                 time.sleep(wait_s)
             else:
                 select.select([port], [], [], wait_s)
+            data = self.link.read(time.monotonic())
             now_s = time.monotonic() - started
-            data = self.link.read(now_s)
             if data:
                 self.cars.receive(data, now_s)
             uplink, steps = self.cars.advance(now_s)
-            self.link.write(uplink, now_s)
+            self.link.write(uplink, time.monotonic())
             if self.wall_start_unix_s is None and self.cars.origin_s is not None:
                 self.wall_start_unix_s = started_unix_s + self.cars.origin_s
                 how = "after the start timeout" if self.cars.started_by_timeout else "commanded"
@@ -195,16 +196,15 @@ class EmulatorProcess:
             )
 
     def wait_for_telemetry(self, grace_s: float) -> None:
-        """Until the agents' telemetry stops growing for a moment, or ``grace_s``."""
+        """Until the agents' telemetry covers every sample sent, or ``grace_s`` (samples lost
+        on the way never get theirs)."""
         deadline = time.monotonic() + grace_s
-        last = -1
+        sent = np.minimum(self.cars.samples_sent, self.record.log.n_steps)
         while time.monotonic() < deadline:
-            time.sleep(0.2)
             with self.bus.lock:
-                rows = int(self.record.telemetry_rows.sum())
-            if rows == last:
-                return
-            last = rows
+                if np.all(self.record.telemetry_rows >= sent):
+                    return
+            time.sleep(0.02)
 
     def metrics(self) -> dict:
         stops = {c: 0 for c in self.cars.car_ids}

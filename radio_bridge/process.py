@@ -206,7 +206,10 @@ class BridgeProcess:
             wait_s = min(wait_s, max(0.0, self.link.next_attempt_s() - now_s))
         else:
             fds.append(port)
-        ready, _, _ = select.select(fds, [], [], wait_s)
+        try:
+            ready, _, _ = select.select(fds, [], [], wait_s)
+        except (OSError, ValueError):  # a callback's failed write closed the port meanwhile
+            return
         if self._wake_r in ready:
             try:
                 os.read(self._wake_r, 4096)

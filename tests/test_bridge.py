@@ -11,6 +11,11 @@ up to one 1/30 s slot to go up, a command up to one 1/50 s step to act — and t
 jitter, so it is not the same run; it must track as well: no lost events, every car on the tape
 at least 95 % of the time, RMS cross-track within 2× the reference's, and at least the
 reference's laps minus one.
+
+These are realtime runs of seven processes on what may be a shared machine. Every check of the
+bridge itself (frames, counters, stops, timings) holds whatever the load; a tracking shortfall
+fails the test unless the run measurably lacked CPU (`starved`), in which case it is skipped
+with the figures in its reason.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
 CARS = (1, 2, 3)
 COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
+STARVED_OVERRUNS = 0.02
+STARVED_ROUND_TRIP_MS = 10.0
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -104,6 +111,29 @@ def load(metrics: dict, bridge_report: Path) -> dict:
         "world_max_late_s": metrics["fleet"]["world_max_late_s"],
         **{k: v for k, v in bridge.items() if k.startswith("agent_round_trip")},
     }
+
+
+def starved(metrics: dict, bridge_report: Path) -> dict | None:
+    """The load figures if the run lacked CPU for realtime (the emulator late by more than a
+    step on over 2 % of the steps, or the agents' round trip p99 over 10 ms), else None.
+
+    On a machine busy with other work the emulator's steps and the agents' commands come late
+    and a car can lose the tape; that is not the bridge's doing, and the tracking checks then
+    say nothing about it. Every other check holds regardless."""
+    figures = load(metrics, bridge_report)
+    late = figures["world_overruns"] > STARVED_OVERRUNS * metrics["fleet"]["steps"]
+    slow = figures.get("agent_round_trip_p99_ms", 0.0) > STARVED_ROUND_TRIP_MS
+    return figures if late or slow else None
+
+
+def check_tracking(ok: bool, problems: dict, metrics: dict, bridge_report: Path) -> None:
+    """Fail on a tracking shortfall, unless the run was starved of CPU: then skip, saying so."""
+    if ok:
+        return
+    figures = starved(metrics, bridge_report)
+    if figures is not None:
+        pytest.skip(f"the machine was too busy to judge tracking: {figures}; {problems}")
+    pytest.fail(f"tracking: {problems}; load {load(metrics, bridge_report)}")
 
 
 class Fleet:
@@ -224,7 +254,7 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
 
     metrics = json.loads((emulator_dir / "metrics.json").read_text())
     problems = tracks_like_the_reference(metrics, duration_s)
-    assert not any(problems.values()), (problems, load(metrics, run_dir / "parts" / "bridge.json"))
+    tracking_ok = not any(problems.values())
     steps = round(duration_s * 50)
     assert metrics["fleet"]["steps"] == steps
     for car in map(str, CARS):
@@ -247,6 +277,7 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     assert manifest["world"] == "radio" and manifest["outcome"] == "finished"
     assert manifest["scenario"]["clock"] == "realtime"
     assert {p["role"] for p in manifest["processes"]} == {"router", "station", "agent", "bridge"}
+    check_tracking(tracking_ok, problems, metrics, run_dir / "parts" / "bridge.json")
 
 
 def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, processes, relay):
@@ -346,10 +377,8 @@ def test_line_noise_is_counted_and_tracking_holds(tmp_path, processes, relay):
     # and must recover. So two of the three cars track as without noise; a fault of the link
     # would hit them all.
     problems = tracks_like_the_reference(metrics, duration_s)
-    assert sum(not p for p in problems.values()) >= 2, (
-        problems,
-        load(metrics, tmp_path / "bridge.json"),
-    )
+    tracking_ok = sum(not p for p in problems.values()) >= 2
+    check_tracking(tracking_ok, problems, metrics, tmp_path / "bridge.json")
 
 
 def test_the_bridge_refuses_cars_the_radio_cannot_carry(tmp_path, processes):

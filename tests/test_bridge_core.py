@@ -223,6 +223,7 @@ def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status
         assert set(sizes) <= {1, 2} and sum(sizes[3:9]) == 10  # five samples per three slots
         counters = [f.sample_counter for f in sensors]
         assert counters == list(np.cumsum([0, *sizes[:-1]]))  # every index, none skipped
+        assert emu.samples_sent[car_id - 1] == sum(sizes)
         statuses = [f for f in frames if isinstance(f, StatusFrame) and f.car_id == car_id]
         assert len(statuses) == 3 or len(statuses) == 4
         assert all(s.watchdog_state == WatchdogState.IDLE for s in statuses)
