@@ -1,11 +1,20 @@
 """``tidemark station``: the overhead camera as a fleet process (DESIGN §1).
 
-A thin shell over `base_station.camera.Camera`. Its pose source is the simulator's
-``truth/poses``, which the world sends at the steps where the camera captures (30 Hz, with
-noise and missed tags). Each frame goes out on ``camera/frame`` as soon as it is captured,
-stamped (``sim_time_s``) with the time it is delivered — capture plus the camera's latency: the
-agents hold a frame until their sim time reaches it, as the in-process loop does, and under the
-lockstep clock each tick tells them how many frames are due by then.
+A thin shell over `base_station.camera.Camera`. Its pose source is ``truth/poses``: the
+simulator's ground truth, or an external tracker's poses of real (or emulated) cars — any
+process publishing `TruthPoses` there, stamped on the cars' sample clock (docs/radio.md; the
+car emulator is one). At each message the camera captures (at 30 Hz, with noise and missed
+tags; set them to 0 for a tracker that is already the measurement) and the frames whose latency
+has passed go out on ``camera/frame`` with every seen car's pose. A car missing from a message
+counts as not seen; a message with a car the scenario does not have is dropped. Messages come in
+order of ``seq``; one numbered at or below the last is stale unless it is also later in time
+(its sender restarted).
+
+Each frame goes out as soon as it is captured, stamped (``sim_time_s``) with the time it is
+delivered — capture plus the camera's latency: the agents hold a frame until their sim time
+reaches it, as the in-process loop does, and under the lockstep clock each tick tells them how
+many frames are due by then (the world keeps the camera's schedule). The simulated world sends
+its truth only at the steps where the camera captures.
 """
 
 from __future__ import annotations
@@ -37,24 +46,26 @@ class StationProcess:
         self.frame_out = bus.sender(keys.camera_frame(fleet))
         self.frames_published = 0
         self.last_truth_seq = -1
+        self.last_truth_t_s = -math.inf
         bus.subscribe(keys.truth_poses(fleet), "truth")
         bus.declare_alive(keys.alive(fleet, "station"))
 
     def on_truth(self, truth: TruthPoses) -> None:
-        if truth.seq <= self.last_truth_seq:
+        if truth.seq <= self.last_truth_seq and truth.sim_time_s <= self.last_truth_t_s:
             self.bus.health.drop("truth older than the last")
             return
-        self.last_truth_seq = truth.seq
         by_car = {c.car_id: c for c in truth.cars}
-        if set(by_car) != set(self.car_ids):
+        if not set(by_car) <= set(self.car_ids):
             self.bus.health.drop("truth of other cars than the scenario's")
             return
-        poses = [by_car[c] for c in self.car_ids]
+        self.last_truth_seq = truth.seq
+        self.last_truth_t_s = truth.sim_time_s
+        poses = [by_car.get(c) for c in self.car_ids]
         captured = self.camera.capture(
             truth.sim_time_s,
-            [p.x_m for p in poses],
-            [p.y_m for p in poses],
-            [p.heading_rad for p in poses],
+            [math.nan if p is None else p.x_m for p in poses],
+            [math.nan if p is None else p.y_m for p in poses],
+            [math.nan if p is None else p.heading_rad for p in poses],
         )
         if captured is None:
             return

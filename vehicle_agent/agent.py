@@ -19,7 +19,7 @@ from vehicle_agent import dead_reckoning, recovery
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
-from vehicle_agent.step import agent_step, camera_update
+from vehicle_agent.step import agent_coast, agent_step, camera_update
 from vehicle_agent.trail import Odometer
 
 
@@ -152,6 +152,26 @@ class AgentCore:
             self.states["speed_mps"][i] = out.speed_mps
             outputs.append(out)
         return outputs
+
+    def on_missed(self, t_s: float, n_driven, stood_s=0.0) -> None:
+        """Samples that never arrived, the last of them due at t_s: each car drove on with its
+        last command for ``n_driven`` sample periods [count ≥ 0] (dead reckoning advances), then
+        stood still for ``stood_s`` [s ≥ 0] (its command had timed out; the lost check's clock
+        pauses meanwhile)."""
+        n = np.ascontiguousarray(n_driven, dtype=np.int64).reshape(-1)
+        if n.size != self.n_cars:
+            raise ValueError(f"expected {self.n_cars} counts of missed samples, got {n.size}")
+        stood = np.broadcast_to(np.asarray(stood_s, dtype=np.float64), (self.n_cars,))
+        if not np.all(np.isfinite(stood)):
+            raise ValueError(f"stood_s must be finite, got {stood_s!r}")
+        agent_coast(
+            self._params,
+            self.states,
+            self._rows,
+            float(t_s),
+            np.maximum(n, 0),
+            np.ascontiguousarray(np.maximum(stood, 0.0)),
+        )
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""

@@ -17,6 +17,14 @@ and, with the convoy on, the PeerStates of that tick from every other live car o
 as the in-process loop hands every car's report to every car — and its command answers the
 tick. Under the realtime clock it acts on each sample as it
 arrives, after applying the frames whose delivery time (their ``sim_time_s``) has come.
+
+Samples are taken in order of their ``seq``; one numbered at or below the last is dropped as
+stale unless it is also later in time: then its sender started numbering again (a radio bridge
+restarted) and it is taken. Samples that never came (a gap in the times: frames lost on the
+radio) are driven through on dead reckoning with the last command, for at most the car's
+command timeout (``car.cmd_timeout_s``); after that the car stood still, and the lost check's
+clock pauses for that time (a bridge restarted after seconds finds its cars where they stopped,
+not lost).
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ from schemas import (
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
+from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from vehicle_agent.agent import AgentCore, AgentOutput
@@ -66,36 +75,15 @@ IDLE_FLUSH_S = 0.05
 """Telemetry still held after this long without a sample goes out [s wall]."""
 
 
-class LatencyLog:
-    """Sample-arrival-to-command times [ns], for the part report."""
-
-    LIMIT = 10_000_000
-
-    def __init__(self) -> None:
-        self.ns: list[int] = []
-
-    def add(self, ns: int) -> None:
-        if len(self.ns) < self.LIMIT:
-            self.ns.append(ns)
-
-    def summary(self) -> dict[str, float | int]:
-        if not self.ns:
-            return {"latency_samples": 0}
-        ms = np.asarray(self.ns) / 1e6
-        return {
-            "latency_samples": len(ms),
-            "latency_p50_ms": float(np.percentile(ms, 50)),
-            "latency_p99_ms": float(np.percentile(ms, 99)),
-            "latency_max_ms": float(ms.max()),
-        }
-
-
 def warm_up(params) -> None:
-    """Run the compiled step once on a scratch core: the first call loads the machine code
-    (tens of milliseconds), which must not land on the first sample of a run."""
-    scratch = AgentCore(params, 1)
-    scratch.on_camera(0.0, [0.0], [0.0], [0.0])
-    scratch.on_sample(0.0, np.array([500.0]))
+    """Call every compiled function of the core once, on a throwaway core: numba loads cached
+    code at a function's first call (tens of milliseconds), which must not delay the first
+    command of a realtime run."""
+    core = AgentCore(params, 1)
+    core.on_sample(0.0, np.array([500.0]))
+    core.on_camera(0.0, [0.0], [0.0], [0.0])
+    core.on_missed(params.sample_period_s, [1])
+    core.on_sample(2 * params.sample_period_s, np.array([500.0]))
 
 
 class AgentProcess:
@@ -120,6 +108,11 @@ class AgentProcess:
         self.frames: dict[int, CameraFrame] = {}
         self.frames_applied = 0  # frame indices below this are applied (or given up on)
         self.last_sample_seq = -1
+        self.last_sample_t_s = -math.inf
+        self.sender_restarts = 0
+        self.last_acted_t_s = -math.inf
+        self.samples_missed = 0
+        self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         self.telemetry: list[TelemetrySample] = []
         self.last_act = time.monotonic()
@@ -169,9 +162,14 @@ class AgentProcess:
             self.bus.health.drop("samples of another car")
             return
         if msg.seq <= self.last_sample_seq:
-            self.bus.health.drop("samples older than the last")
-            return
+            if msg.sim_time_s <= self.last_sample_t_s:
+                self.bus.health.drop("samples older than the last")
+                return
+            # Numbered from 0 again but later in time: the sender (a radio bridge) restarted.
+            self.sender_restarts += 1
+            log.warning("car %d: the sensor samples' sender restarted", self.car_id)
         self.last_sample_seq = msg.seq
+        self.last_sample_t_s = msg.sim_time_s
         if not self.lockstep or msg.tick is None:
             if self._apply_frames_due(msg.sim_time_s) and self.convoy is not None:
                 self._publish_peer_state(msg.sim_time_s)
@@ -328,9 +326,24 @@ class AgentProcess:
                 return
         self.core.on_camera(frame.capture_time_s, [math.nan], [math.nan], [math.nan])
 
+    def _coast_over_gap(self, msg: SensorSamples) -> None:
+        """Samples missing before ``msg`` (lost on a radio link): the car drove on with its
+        last command meanwhile, for at most the car's command timeout; then it stood still."""
+        if not math.isfinite(self.last_acted_t_s):
+            return
+        period = msg.sample_period_s
+        first_t_s = msg.sim_time_s - (len(msg.samples) - 1) * period
+        missed = round((first_t_s - self.last_acted_t_s) / period) - 1
+        if missed > 0:
+            self.samples_missed += missed
+            driven = min(missed, self.max_coast_samples)
+            self.core.on_missed(first_t_s - period, [driven], (missed - driven) * period)
+
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)
         out: AgentOutput | None = None
+        self._coast_over_gap(msg)
+        self.last_acted_t_s = msg.sim_time_s
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_sample(t_s, np.array([float(z)]))
@@ -429,6 +442,8 @@ class AgentProcess:
         return {
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
+            "sample_sender_restarts": self.sender_restarts,
+            "samples_missed": self.samples_missed,
             "samples_rejected": int(state["samples_rejected"]),
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),
