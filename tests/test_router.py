@@ -120,7 +120,7 @@ def test_a_put_reaches_a_subscriber_through_the_router(processes: Processes) -> 
         # The subscription reaches the router, then the sender, asynchronously: a put made
         # before that is routed nowhere (it happened here). Wait for the match, then put once.
         publisher = sender.declare_publisher(KEY)
-        wait_until(lambda: publisher.matching_status, 5.0, message="a matching subscriber")
+        wait_until(lambda: publisher.matching_status.matching, 5.0, message="a matching subscriber")
         publisher.put(b"hello car 7")
         wait_until(inbox.items, 5.0, message="the sample to arrive")
         publisher.undeclare()
@@ -151,7 +151,9 @@ def test_a_client_started_before_the_router_waits_for_it(processes: Processes) -
 
     with open_client(port) as sender:
         publisher = sender.declare_publisher(KEY)
-        wait_until(lambda: publisher.matching_status, 5.0, message="the early client's subscriber")
+        wait_until(
+            lambda: publisher.matching_status.matching, 5.0, message="the early client's subscriber"
+        )
         publisher.put(b"after the router")
         client.wait_for_line("received after the router", 5.0)
         publisher.undeclare()
@@ -173,7 +175,9 @@ def test_a_client_survives_a_router_restart(processes: Processes) -> None:
     with open_client(port) as sender:
         publisher = sender.declare_publisher(KEY)
         # Matching again means the client reconnected and declared its subscription anew.
-        wait_until(lambda: publisher.matching_status, 10.0, message="the re-declared subscriber")
+        wait_until(
+            lambda: publisher.matching_status.matching, 10.0, message="the re-declared subscriber"
+        )
         publisher.put(b"after the restart")
         client.wait_for_line("received after the restart", 5.0)
         publisher.undeclare()
