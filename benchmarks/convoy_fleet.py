@@ -2,14 +2,18 @@
 
 The scenario of the in-process `convoy` benchmark (convoy3 grown to N cars with speed errors
 uniform in ±10 %, on an ellipse at least twice the convoy's length), handed to `tidemark run`
-as ``--cars N`` and ``--set`` overrides, so every part resolves it the same way. Gap figures
-come from the world's `metrics.json` (the true trajectory), pooled over the pairs whose cars
-held the tape, as in `benchmarks/convoy.py`; speed is the world's `real_time_factor`.
+as a scenario file of its own and ``--set`` overrides, so every part resolves it the same way.
+Gap figures come from the world's `metrics.json` (the true trajectory), pooled over the pairs
+whose cars held the tape, as in `benchmarks/convoy.py`; speed is the world's
+`real_time_factor`.
 """
 
 from __future__ import annotations
 
+import re
 import statistics
+import tempfile
+from pathlib import Path
 
 from benchmarks.common import Row, table
 from benchmarks.convoy import CONVOY3, TAPE_M, convoy_scenario
@@ -20,17 +24,32 @@ SIZES = {10: 60.0, 30: 20.0}
 """Cars → simulated seconds per run."""
 
 
+def scenario_file(n_cars: int, seed: int, duration_s: float, folder: Path) -> Path:
+    """The benchmark's scenario as a file of its own: convoy3's text with its cars and order
+    replaced (``--set`` cannot reach cars that ``--cars`` adds)."""
+    raw = resolved_dict(convoy_scenario(n_cars, seed, duration_s))
+    text = CONVOY3.read_text(encoding="utf-8").split("[[cars]]")[0]
+    text = re.sub(r"(?m)^order\s*=.*$", "", text)
+    cars = "".join(
+        f"\n[[cars]]\nid = {car['id']}\nspeed_bias = {car['speed_bias']!r}\n" for car in raw["cars"]
+    )
+    path = folder / f"convoy{n_cars}.toml"
+    path.write_text(text + cars, encoding="utf-8")
+    return path
+
+
 def overrides(n_cars: int, seed: int, duration_s: float) -> list[str]:
     raw = resolved_dict(convoy_scenario(n_cars, seed, duration_s))
     boundary = raw["world"]["boundary"]
     sets = [f"world.boundary.a_m={boundary['a_m']!r}", f"world.boundary.b_m={boundary['b_m']!r}"]
-    sets += [f"cars[{i}].speed_bias={car['speed_bias']!r}" for i, car in enumerate(raw["cars"])]
-    args = ["--cars", str(n_cars), "--seed", str(seed), "--duration", str(duration_s)]
-    return args + ["--no-record"] + [arg for s in sets for arg in ("--set", s)]
+    args = ["--seed", str(seed), "--duration", str(duration_s), "--no-record"]
+    return args + [arg for s in sets for arg in ("--set", s)]
 
 
 def measure(n_cars: int, seed: int, duration_s: float) -> dict:
-    metrics = run_fleet_of(CONVOY3, *overrides(n_cars, seed, duration_s))
+    with tempfile.TemporaryDirectory() as folder:
+        path = scenario_file(n_cars, seed, duration_s, Path(folder))
+        metrics = run_fleet_of(path, *overrides(n_cars, seed, duration_s))
     cars, fleet = metrics["cars"], metrics["fleet"]
     held = {c for c, m in cars.items() if m["lost_events"] == 0 and m["max_cross_track_m"] < TAPE_M}
     gaps = [g for pair, g in fleet["gaps"].items() if set(pair.split("_")) <= held]
