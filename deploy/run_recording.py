@@ -15,6 +15,7 @@ from numpy.lib.recfunctions import structured_to_unstructured
 
 from deploy.scenario import convoy_order
 from sim_world.drawing import tape_drawing
+from sim_world.fleet_recording import record_log_rows
 from sim_world.recorder import Recorder
 
 if TYPE_CHECKING:
@@ -99,20 +100,7 @@ class RunRecording:
         lo, hi = self._recorded_steps, log.n_steps
         if hi <= lo:
             return
-        ticks = np.arange(lo, hi) + self.run.tick0
-        t_s = log.t[lo:hi]
-        c = {name: log.columns[name][lo:hi] for name in log.columns}
-        rec.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
-        rec.add_agent_steps(
-            ticks,
-            t_s,
-            z_raw=c["z_raw"],
-            z_filt=c["z_filt"],
-            upper=c["u_cusum"],
-            lower=c["l_cusum"],
-            side=c["side"],
-            steer_rad_s=c["steer"],
-        )
+        record_log_rows(rec, log, lo, hi, self.run.tick0)
         self._recorded_steps = hi
 
 

@@ -25,6 +25,25 @@ LAG_STEPS = 100
 _SIDE_NAMES = {1: "teal", -1: "black"}
 
 
+def record_log_rows(rec: Recorder, log: TrajectoryLog, lo: int, hi: int, tick0: int = 0) -> None:
+    """Rows lo..hi−1 of a trajectory log (true poses and the agents' signals) to `rec`, row k
+    on tick ``tick0 + k``."""
+    ticks = np.arange(lo, hi) + tick0
+    t_s = log.t[lo:hi]
+    c = {name: log.columns[name][lo:hi] for name in log.columns}
+    rec.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
+    rec.add_agent_steps(
+        ticks,
+        t_s,
+        z_raw=c["z_raw"],
+        z_filt=c["z_filt"],
+        upper=c["u_cusum"],
+        lower=c["l_cusum"],
+        side=c["side"],
+        steer_rad_s=c["steer"],
+    )
+
+
 class FleetRecording:
     """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames."""
 
@@ -99,20 +118,7 @@ class FleetRecording:
         lo = self._recorded
         if hi <= lo:
             return
-        ticks = np.arange(lo, hi)
-        t_s = log.t[lo:hi]
-        c = {name: log.columns[name][lo:hi] for name in log.columns}
-        rec.add_world_steps(ticks, t_s, c["x"], c["y"], c["heading"], c["speed"])
-        rec.add_agent_steps(
-            ticks,
-            t_s,
-            z_raw=c["z_raw"],
-            z_filt=c["z_filt"],
-            upper=c["u_cusum"],
-            lower=c["l_cusum"],
-            side=c["side"],
-            steer_rad_s=c["steer"],
-        )
+        record_log_rows(rec, log, lo, hi)
         self._recorded = hi
 
     def close(self) -> None:
