@@ -35,25 +35,30 @@ class Presence:
     station: bool = False
     bridge: bool = False
 
-    def update(self, arrival: Arrival, fleet: str) -> None:
+    def update(self, arrival: Arrival, fleet: str) -> str | None:
+        """Take a token's arrival or departure; the part's name when that changed something."""
         tail = arrival.key.removeprefix(f"{keys.ROOT}/{fleet}/alive/")
-        if tail == "station":
-            self.station = not arrival.deleted
-        elif tail == "bridge":
-            self.bridge = not arrival.deleted
-        elif tail.startswith("car/"):
+        alive = not arrival.deleted
+        if tail in ("station", "bridge"):
+            changed = getattr(self, tail) != alive
+            setattr(self, tail, alive)
+            return tail if changed else None
+        if tail.startswith("car/"):
             try:
                 car_id = int(tail.removeprefix("car/"))
             except ValueError:
-                return
-            (self.cars.discard if arrival.deleted else self.cars.add)(car_id)
+                return None
+            changed = (car_id in self.cars) != alive
+            (self.cars.add if alive else self.cars.discard)(car_id)
+            return tail if changed else None
+        return None
 
 
 class RunLog:
     """The true trajectory of every car, one row per world step, with the agents' columns
     filled from their telemetry; and the run's metrics."""
 
-    def __init__(self, scenario: Scenario, world: World):
+    def __init__(self, scenario: Scenario, world: World, missing_side: float = 0.0):
         self.scenario = scenario
         self.world = world
         self.car_ids = [int(c) for c in world.cars.car_ids]
@@ -61,7 +66,7 @@ class RunLog:
         self.dt_s = world.dt_s
         self.log = TrajectoryLog(world.cars.car_ids, build.n_steps(scenario))
         for name in AGENT_COLUMNS:
-            self.log.columns[name][:] = 0 if name == "side" else np.nan
+            self.log.columns[name][:] = missing_side if name == "side" else np.nan
         self.telemetry_rows = np.zeros(len(self.car_ids), dtype=int)
         self.last_telemetry: dict[int, Telemetry] = {}
 

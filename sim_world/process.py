@@ -27,17 +27,15 @@ import os
 import threading
 import time
 import uuid
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from base_station.camera import CameraSchedule
 from deploy import build
-from deploy.outputs import fleet_metrics, write_json
 from deploy.part_args import fleet_name, scenario_from_args
+from deploy.run_log import Presence, RunLog
 from deploy.scenario import Scenario, convoy_order
-from deploy.trajectory import TrajectoryLog
 from deploy.zenoh_config import config_from_args
 from schemas import (
     CameraFrame,
@@ -62,31 +60,6 @@ TELEMETRY_GRACE_S = 2.0
 POLL_S = 0.1
 
 
-@dataclass
-class Presence:
-    """Which parts are alive, from their liveliness tokens."""
-
-    cars: set[int] = field(default_factory=set)
-    station: bool = False
-
-    def update(self, arrival: Arrival, fleet: str) -> str | None:
-        """Take a token's arrival or departure; the part's name when that changed something."""
-        tail = arrival.key.removeprefix(f"{keys.ROOT}/{fleet}/alive/")
-        if tail == "station":
-            changed = self.station == arrival.deleted
-            self.station = not arrival.deleted
-            return tail if changed else None
-        if tail.startswith("car/"):
-            try:
-                car_id = int(tail.removeprefix("car/"))
-            except ValueError:
-                return None
-            changed = (car_id in self.cars) == arrival.deleted
-            (self.cars.discard if arrival.deleted else self.cars.add)(car_id)
-            return tail if changed else None
-        return None
-
-
 class SimProcess:
     """The world, its publishers and the bookkeeping of one run."""
 
@@ -102,11 +75,9 @@ class SimProcess:
         n = len(self.car_ids)
         self.n_steps = build.n_steps(scenario)
         self.dt_s = self.world.dt_s
-        self.log = TrajectoryLog(self.world.cars.car_ids, self.n_steps)
-        for name in ("z_filt", "u_cusum", "l_cusum", "side", "steer"):
-            self.log.columns[name][:] = np.nan
-        self.telemetry_rows = np.zeros(n, dtype=int)
-        self.last_telemetry: dict[int, Telemetry] = {}
+        # A step whose telemetry never came reads nan, side included.
+        self.run_log = RunLog(scenario, self.world, missing_side=np.nan)
+        self.log = self.run_log.log
         self.presence = Presence()
         self.turn_cmd = np.zeros(n)
         self.speed_cmd = np.zeros(n)
@@ -181,18 +152,7 @@ class SimProcess:
             self.recording.recorder.add_event(self.tick, float(t_s), int(car), event)
 
     def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
-        """The world's index of the car a message is of; None (counted) if it is not ours."""
-        try:
-            key_car = keys.car_id_from_key(arrival.key)
-        except ValueError:
-            key_car = None
-        if key_car != car_id:
-            self.bus.health.drop("car id differs from the key's")
-            return None
-        index = self.index_of.get(car_id)
-        if index is None:
-            self.bus.health.drop("unknown car")
-        return index
+        return self.run_log.car_index(arrival, car_id, self.bus.health)
 
     def _on_command(self, arrival: Arrival) -> None:
         cmd = self.bus.decode(arrival, Command)
@@ -221,26 +181,7 @@ class SimProcess:
         i = self._car_index(arrival, tm.car_id)
         if i is None:
             return
-        for sample in tm.samples:
-            step = round(sample.sim_time_s / self.dt_s)
-            on_grid = abs(step * self.dt_s - sample.sim_time_s) <= 1e-9
-            if not (0 <= step < self.log.n_steps and on_grid):
-                self.bus.health.drop("telemetry for no step of this run")
-                continue
-            self.log.set_car(
-                step,
-                i,
-                sample.crossed,
-                z_filt=sample.z_filt,
-                u_cusum=sample.u_cusum,
-                l_cusum=sample.l_cusum,
-                side=sample.side,
-                steer=sample.turn_rate_cmd_rad_s,
-            )
-            self.telemetry_rows[i] += 1
-        previous = self.last_telemetry.get(tm.car_id)
-        if previous is None or tm.seq > previous.seq:
-            self.last_telemetry[tm.car_id] = tm
+        self.run_log.on_telemetry(tm, i, self.bus.health)
         if self.recording is not None:
             self.recording.on_telemetry(tm)
 
@@ -286,8 +227,7 @@ class SimProcess:
                     camera_frames=frames,
                 )
             )
-        s = self.world.state
-        self.log.add(t_s, x=s.x_m, y=s.y_m, heading=s.heading_rad, speed=s.speed_mps, z_raw=z_raw)
+        self.run_log.add_step(t_s, self.world.state, z_raw)
 
     def _publish_truth(self, t_s: float) -> None:
         s = self.world.state
@@ -418,28 +358,20 @@ class SimProcess:
         deadline = time.monotonic() + grace_s
         while time.monotonic() < deadline:
             with self.bus.lock:
-                if np.all(self.telemetry_rows >= self.ticks_by_car):
+                if np.all(self.run_log.telemetry_rows >= self.ticks_by_car):
                     return
             time.sleep(0.01)
 
     # -------------------------------------------------------------------- outputs
 
     def metrics(self) -> dict:
-        counts = {}
-        for c in self.car_ids:
-            i = self.index_of[c]
-            tm = self.last_telemetry.get(c)
-            counts[c] = {
+        counts = {
+            c: {
                 "deadline_misses": int(self.misses_by_car[i]),
                 "ticks_answered_due": int(self.ticks_by_car[i]),
-                "telemetry_rows": int(self.telemetry_rows[i]),
             }
-            if tm is not None:
-                counts[c].update(
-                    lost_events=tm.lost_events,
-                    recoveries=tm.recoveries,
-                    samples_rejected=tm.samples_rejected,
-                )
+            for c, i in self.index_of.items()
+        }
         ticks = int(self.ticks_by_car.sum())
         health = {
             "deadline_misses": int(self.misses_by_car.sum()),
@@ -448,17 +380,7 @@ class SimProcess:
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }
-        threshold_b = build.build_agent(self.scenario).threshold_b
-        return fleet_metrics(
-            self.log,
-            self.world.surface,
-            self.world.sensor,
-            threshold_b,
-            counts,
-            health,
-            convoy_order(self.scenario),
-            build.gap_band(self.scenario),
-        )
+        return self.run_log.metrics(counts, health)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -491,7 +413,6 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     metrics["fleet"]["presence_events"] = sim.presence_events
     metrics["fleet"]["wall_time_s"] = wall_s
     metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
-    sim.log.write_csv(out_dir / "trajectory.csv")
-    write_json(out_dir / "metrics.json", metrics)
+    sim.run_log.write(out_dir, metrics)
     print(f"tidemark sim: {'finished' if finished else 'stopped'} after {wall_s:.2f} s", flush=True)
     return EXIT_OK if finished else EXIT_FAILED

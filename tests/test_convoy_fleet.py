@@ -39,6 +39,16 @@ def by_car(columns: np.ndarray, name: str, car: int) -> np.ndarray:
     return columns[name][columns["car"] == car]
 
 
+def true_gap(columns: np.ndarray, scenario, ahead: int, behind: int) -> np.ndarray:
+    """The true gap along the boundary from car `behind` forward to car `ahead`, per step [m]."""
+    surface = build.build_surface(scenario)
+    arcs = [
+        surface.locate(np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]))[1]
+        for c in (ahead, behind)
+    ]
+    return convoy_gaps(np.column_stack(arcs), surface.curve.length_m)[:, 0]
+
+
 def wait_for(path: Path, pattern: str, timeout_s: float = START_S) -> re.Match:
     return wait_until(
         lambda: path.exists() and re.search(pattern, path.read_text()),
@@ -133,10 +143,7 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins(processes, tmp_pa
     assert speed_2[t > joined_s + 10.0].max() > 0.2  # and it drives again once rejoined
 
     # Car 1 follows car 3 while car 2 is gone: their gap closes into the band.
-    surface = build.build_surface(scenario)
-    xy = {c: np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]) for c in (3, 1)}
-    arcs = [surface.locate(xy[c])[1] for c in (3, 1)]
-    gap = convoy_gaps(np.column_stack(arcs), surface.curve.length_m)[:, 0]
+    gap = true_gap(columns, scenario, ahead=3, behind=1)
     low, high = build.gap_band(scenario)
     following = (t > left_s + FOLLOW_WITHIN_S) & (t < joined_s)
     assert following.sum() > 250  # over 5 s of it
@@ -177,10 +184,7 @@ def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(process
     columns = read_columns(out / "trajectory.csv")
     t = by_car(columns, "t", 2)
     scenario = load_scenario(CONVOY3)
-    surface = build.build_surface(scenario)
-    xy = {c: np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]) for c in (2, 1)}
-    arcs = [surface.locate(xy[c])[1] for c in (2, 1)]
-    gap = convoy_gaps(np.column_stack(arcs), surface.curve.length_m)[:, 0]
+    gap = true_gap(columns, scenario, ahead=2, behind=1)
     low, high = build.gap_band(scenario)
     after = t > left["sim_time_s"] + 5.0
     assert after.sum() > 1000  # over 20 s of it
