@@ -207,6 +207,21 @@ def _router(args: argparse.Namespace) -> int:
     return run(args)
 
 
+# ---------------------------------------------------------------------------------- figures
+
+
+def _configure_figures(parser: argparse.ArgumentParser) -> None:
+    from deploy.figures.command import configure
+
+    configure(parser)
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from deploy.figures.command import run
+
+    return run(args)
+
+
 # ------------------------------------------------------------------------------------ parts
 
 
@@ -225,6 +240,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "run": Subcommand("run a scenario and write its outputs", _configure_run, _run),
     "schema": Subcommand(
         "write the wire contract's JSON Schema files and their index", _configure_schema, _schema
+    ),
+    "figures": Subcommand(
+        "run the seeded scenarios and write the paper's Figs. 3-11 and a table of metrics",
+        _configure_figures,
+        _figures,
     ),
     "router": Subcommand(
         "run the fleet's Zenoh router (loopback by default)", _configure_router, _router
