@@ -19,7 +19,7 @@ import pytest
 from deploy.cli import main
 from deploy.figures.cases import CASES, CONVOY, FIG6, FIG7, PATH_CASES
 from deploy.figures.pipeline import FIGURE_FILES, METRICS_FILE
-from deploy.figures.signals import cusum_series, prefilter_series
+from deploy.figures.signals import cusum_series, prefilter_series, sums_before_reset
 from deploy.figures.tables import CAR_HEADER
 from deploy.scenario import convoy_order, load_scenario
 
@@ -91,7 +91,7 @@ def test_every_figure_is_a_png_of_sensible_size(made):
         assert path.is_file(), f"{name} was not written"
         width, height = _png_size(path)
         assert 500 <= width <= 2000 and 300 <= height <= 1500, (name, width, height)
-        assert 10_000 < path.stat().st_size < 500_000, (name, path.stat().st_size)
+        assert 5_000 < path.stat().st_size < 300_000, (name, path.stat().st_size)
     assert sorted(p.name for p in made["out"].glob("fig*.png")) == sorted(FIGURE_FILES.values())
 
 
@@ -159,6 +159,15 @@ def test_the_replayed_signals_are_the_cores(made):
     np.testing.assert_allclose(upper, raw["u_cusum"], atol=6e-4)
     np.testing.assert_allclose(lower, raw["l_cusum"], atol=6e-4)
     np.testing.assert_array_equal(side, raw["side"])
+    # Figs. 4-5 plot the sums before a flip's reset: the one that declared a crossing is past h,
+    # and between crossings they are the state itself.
+    u_eq3, l_eq4 = sums_before_reset(
+        raw["z_raw"], upper, lower, p.threshold_b, p.drift_up, p.drift_low
+    )
+    flipped = np.concatenate(([False], side[1:] != side[:-1]))
+    assert np.all(np.maximum(u_eq3, -l_eq4)[flipped] > p.flip_threshold)
+    np.testing.assert_array_equal(u_eq3[~flipped], upper[~flipped])
+    np.testing.assert_array_equal(l_eq4[~flipped], lower[~flipped])
     filtered = _trajectory(made["out"], FIG7.key)
     gain = load_scenario(FIG7.scenario_path).agent.gain
     np.testing.assert_allclose(prefilter_series(filtered["z_raw"], gain), filtered["z_filt"],

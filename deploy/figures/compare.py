@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from deploy.figures.cases import Case
-from deploy.figures.signals import Decisions, SensorStudy, noise_rms
+from deploy.figures.signals import Decisions, SensorStudy, clear_false, noise_rms
+from sim_world.metrics import MATCH_WINDOW_S
 
 CLEAN_ON_TAPE_FRACTION = 0.95
 """Tracking is clean with no lost event and the sensor over the tape at least this often."""
@@ -44,12 +45,23 @@ class DecisionCount:
 
     declared: int
     false: int
+    """Declared crossings no true crossing explains."""
+    false_positives: int
+    """False ones away from every true crossing (`signals.clear_false`), not merely early."""
     false_per_min: float
 
 
-def decision_count(decisions: Decisions, duration_s: float) -> DecisionCount:
+def decision_count(decisions: Decisions, study: SensorStudy) -> DecisionCount:
+    """Counts of one rule of the study over its whole run."""
     false = int(np.count_nonzero(decisions.false))
-    return DecisionCount(int(np.count_nonzero(decisions.crossed)), false, 60.0 * false / duration_s)
+    dt = float(study.t_s[1] - study.t_s[0])
+    clear = clear_false(decisions.false, study.truth, round(MATCH_WINDOW_S / dt))
+    return DecisionCount(
+        int(np.count_nonzero(decisions.crossed)),
+        false,
+        int(np.count_nonzero(clear)),
+        60.0 * false / study.duration_s,
+    )
 
 
 def tracking(car: Mapping) -> str:
@@ -156,14 +168,13 @@ def compare_convoy(case: Case, metrics: Mapping) -> Comparison:
 
 def compare_sensor(study: SensorStudy) -> list[Comparison]:
     """Figs. 3–5: the pre-filter's damping, and the false decisions on raw and filtered data."""
-    duration = study.duration_s
     raw_rms = noise_rms(study.raw.z, study.level)
     filtered_rms = noise_rms(study.filtered.z, study.level)
     theory = np.sqrt(study.gain / (2.0 - study.gain))
     fig3 = AGREES if filtered_rms < raw_rms else DIFFERS
-    threshold = decision_count(study.threshold, duration)
-    raw = decision_count(study.raw, duration)
-    filtered = decision_count(study.filtered, duration)
+    threshold = decision_count(study.threshold, study)
+    raw = decision_count(study.raw, study)
+    filtered = decision_count(study.filtered, study)
     if 0 < raw.false < threshold.false:
         fig4 = AGREES
     elif raw.false < threshold.false:
@@ -193,7 +204,8 @@ def compare_sensor(study: SensorStudy) -> list[Comparison]:
             fig4,
             f"{fig4.capitalize()}: on the same samples, the raw samples against B alone make "
             f"{threshold.false} false decisions ({threshold.false_per_min:.0f}/min), the CUSUM "
-            f"on them {raw.false} of its {raw.declared} ({raw.false_per_min:.1f}/min).",
+            f"on them {raw.false} of its {raw.declared} ({raw.false_per_min:.1f}/min), "
+            f"{raw.false_positives} of them false positives away from any true crossing.",
         ),
         Comparison(
             "5",
@@ -201,7 +213,8 @@ def compare_sensor(study: SensorStudy) -> list[Comparison]:
             fig5,
             f"{fig5.capitalize()}: the CUSUM on the pre-filtered samples makes false decisions "
             f"at {filtered.false} of its {filtered.declared} crossings "
-            f"({filtered.false_per_min:.1f}/min), against {raw.false} "
-            f"({raw.false_per_min:.1f}/min) on the raw samples.",
+            f"({filtered.false_per_min:.1f}/min; {filtered.false_positives} false positives), "
+            f"against {raw.false} ({raw.false_per_min:.1f}/min; {raw.false_positives}) on the "
+            "raw samples.",
         ),
     ]

@@ -15,12 +15,14 @@ from deploy.figures.tables import car_table, comparison_table, decision_table, g
 
 def _window_words(study: SensorStudy) -> str:
     t = study.t_s[study.window]
-    which = (
-        "the first such stretch after the start in which the raw-data CUSUM makes a false decision"
-        if study.window_shows_false_raw
-        else "the first such stretch after the start (the raw-data CUSUM makes no false "
-        "decision in any)"
-    )
+    shows = study.window_shows
+    if shows == "none":
+        which = "the first such stretch after the start (the raw-data CUSUM makes no false "
+        which += "decision in any)"
+    else:
+        which = f"the first such stretch after the start in which the raw-data CUSUM makes {shows}"
+        if shows == "a false decision":
+            which += " (none makes a false positive away from a true crossing)"
     return (
         f"Figs. 3–5 plot {t[0]:.2f}–{t[-1]:.2f} s of the {SENSOR_CASE.key} run "
         f"({SENSOR_CASE.label}): two passes over the teal strip, {which} (docs/figures.md). "
@@ -56,6 +58,7 @@ def results_markdown(
     document_path: Path,
     duration_scale: float,
     version: str,
+    out_dir: Path,
 ) -> str:
     """docs/results.md: the comparison with the paper, the metrics, and the figures (linked
     relative to where the document is written)."""
@@ -71,8 +74,9 @@ def results_markdown(
     )
     parts = [
         "# Results: the paper's figures, reproduced",
-        "Written by `tidemark figures --out DIR --results PATH"
-        f"{scale}` (tidemark {version}) from seeded in-process runs of {cases}. Every number "
+        f"Written by `tidemark figures --out {Path(out_dir).as_posix()} --results "
+        f"{Path(document_path).as_posix()}{scale}` (tidemark {version}) from seeded "
+        f"in-process runs of {cases}. Every number "
         "below comes from those runs (their metrics.json, and the replay of one run's samples "
         "for Figs. 3–5); docs/figures.md says how each figure is made and how each claim of "
         "the paper is tested. The paper reports no numbers for these runs, only its plots and "

@@ -126,6 +126,7 @@ def make_figures(
             results_path,
             scale,
             tidemark_version(),
+            out_dir,
         )
         results_path.write_text(text, encoding="utf-8")
     return FiguresOutput(files, metrics_path, results_path, comparisons, runs)

@@ -58,9 +58,18 @@ def plot_decisions(
     figure = new_figure(7.0, 5.0)
     top, bottom = figure.subplots(2, 1, sharex=True)
     _shade_teal(top, t, study.truth[w])
-    top.plot(t, decisions.upper[w], drawstyle="steps-mid", color=TEAL, lw=1.2, label="U(k), eq. 3")
+    # The sums as eqs. 3–4 give them at each sample, before a flip's reset: the sum that
+    # declares a crossing is seen passing ±h.
     top.plot(
-        t, decisions.lower[w], drawstyle="steps-mid", color=BLACK_TAPE, lw=1.2, label="L(k), eq. 4"
+        t, decisions.upper_eq3[w], drawstyle="steps-mid", color=TEAL, lw=1.2, label="U(k), eq. 3"
+    )
+    top.plot(
+        t,
+        decisions.lower_eq4[w],
+        drawstyle="steps-mid",
+        color=BLACK_TAPE,
+        lw=1.2,
+        label="L(k), eq. 4",
     )
     for level in (h, -h):
         top.axhline(level, color="grey", ls="--", lw=0.8)

@@ -19,7 +19,13 @@ from deploy.figures.errors import FiguresError
 from deploy.inprocess import InProcessRun
 from sim_world.metrics import MATCH_WINDOW_S, match_crossings, true_side
 from sim_world.sensor import footprint_level
-from vehicle_agent.cusum import UNKNOWN, Cusum, threshold_side
+from vehicle_agent.cusum import (
+    UNKNOWN,
+    Cusum,
+    cusum_lower_step,
+    cusum_upper_step,
+    threshold_side,
+)
 from vehicle_agent.prefilter import PreFilter
 
 
@@ -33,6 +39,11 @@ class Decisions:
     """U after each sample [ADC counts] (NaN for a rule without the CUSUM)."""
     lower: np.ndarray
     """L after each sample [ADC counts] (NaN for a rule without the CUSUM)."""
+    upper_eq3: np.ndarray
+    """U(k) as eq. 3 gives it at each sample, before the reset that a change of side makes:
+    the value that crossed +h (what Figs. 4–5 plot)."""
+    lower_eq4: np.ndarray
+    """L(k) as eq. 4 gives it at each sample, before the reset."""
     side: np.ndarray
     """Declared side: +1 teal, −1 black, 0 before the first decision."""
     crossed: np.ndarray
@@ -69,9 +80,14 @@ class SensorStudy:
     """The samples plotted: two passes over the teal strip (Fig. 3's two crossings)."""
 
     @property
-    def window_shows_false_raw(self) -> bool:
-        """The plotted window holds a false decision of the raw-data CUSUM."""
-        return bool(np.any(self.raw.false[self.window]))
+    def window_shows(self) -> str:
+        """What the plotted window holds of the raw-data CUSUM's false decisions: "a false
+        positive", "a false decision" (a true crossing declared early or late) or "none"."""
+        dt = float(self.t_s[1] - self.t_s[0])
+        clear = clear_false(self.raw.false, self.truth, round(MATCH_WINDOW_S / dt))
+        if np.any(clear[self.window]):
+            return "a false positive"
+        return "a false decision" if np.any(self.raw.false[self.window]) else "none"
 
     @property
     def duration_s(self) -> float:
@@ -99,6 +115,18 @@ def cusum_series(z, threshold_b, drift_up, drift_low, flip_threshold):
     return upper, lower, side, crossed
 
 
+def sums_before_reset(z, upper, lower, threshold_b, drift_up, drift_low):
+    """U(k) and L(k) by eqs. 3–4 from the state after the previous sample (0 before the first),
+    before the crossing rule resets them: where a flip was declared, the sum that caused it."""
+    z = np.asarray(z, dtype=float)
+    upper_prev = np.concatenate(([0.0], np.asarray(upper, dtype=float)[:-1]))
+    lower_prev = np.concatenate(([0.0], np.asarray(lower, dtype=float)[:-1]))
+    return (
+        cusum_upper_step(upper_prev, z, threshold_b, drift_up),
+        cusum_lower_step(lower_prev, z, threshold_b, drift_low),
+    )
+
+
 def threshold_series(z, threshold_b):
     """Side and crossed after each sample when the side is z > B alone (`threshold_side`)."""
     side = np.asarray(threshold_side(np.asarray(z, dtype=float), threshold_b), dtype=np.int64)
@@ -113,12 +141,31 @@ def teal_visits(truth) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def choose_window(t_s, truth, false_raw, settle_s: float, margin_s: float) -> slice:
+def clear_false(false, truth, clear_samples: int) -> np.ndarray:
+    """False decisions more than clear_samples from every true flip: false positives, not a
+    true crossing detected early or late."""
+    flips = np.flatnonzero(np.diff(np.asarray(truth)) != 0) + 1
+    at = np.flatnonzero(false)
+    clear = np.zeros(len(false), bool)
+    if len(flips) == 0:
+        clear[at] = True
+        return clear
+    nearest = np.searchsorted(flips, at)
+    before = np.abs(at - flips[np.clip(nearest - 1, 0, len(flips) - 1)])
+    after = np.abs(flips[np.clip(nearest, 0, len(flips) - 1)] - at)
+    clear[at[np.minimum(before, after) > clear_samples]] = True
+    return clear
+
+
+def choose_window(
+    t_s, truth, false_raw, settle_s: float, margin_s: float, clear_s: float = MATCH_WINDOW_S
+) -> slice:
     """Two consecutive passes over teal, as Fig. 3 shows, with margin_s before and after.
 
-    The first pair of visits that starts after settle_s and whose span holds a false decision
-    of the raw-data CUSUM (what Fig. 4 is there to show); the first pair after settle_s when
-    there is no such pair. FiguresError when the run has fewer than two visits after settle_s.
+    Of the pairs of visits that start after settle_s, the first whose span holds a false
+    positive of the raw-data CUSUM (a false decision more than clear_s from every true flip:
+    what Fig. 4 is there to show); else the first holding any false decision; else the first.
+    FiguresError when the run has fewer than two visits after settle_s.
     """
     t = np.asarray(t_s)
     dt = float(t[1] - t[0])
@@ -133,10 +180,12 @@ def choose_window(t_s, truth, false_raw, settle_s: float, margin_s: float) -> sl
         slice(max(0, a[0] - pad), min(len(t), b[1] + pad))
         for a, b in zip(visits[:-1], visits[1:], strict=True)
     ]
-    false_at = np.flatnonzero(false_raw)
-    for window in pairs:
-        if np.any((false_at >= window.start) & (false_at < window.stop)):
-            return window
+    false_raw = np.asarray(false_raw, bool)
+    for wanted in (clear_false(false_raw, truth, round(clear_s / dt)), false_raw):
+        at = np.flatnonzero(wanted)
+        for window in pairs:
+            if np.any((at >= window.start) & (at < window.stop)):
+                return window
     return pairs[0]
 
 
@@ -164,16 +213,23 @@ def sensor_study(run: InProcessRun, car_index: int = 0, margin_s: float = 0.3) -
     level = level * run.cars.adc_gain[car_index] + run.cars.adc_offset[car_index]
     window_samples = max(1, round(MATCH_WINDOW_S * sensor.rate_hz))
 
-    def decisions(z, upper, lower, side, crossed) -> Decisions:
+    def decisions(z, upper, lower, side, crossed, before_reset) -> Decisions:
         explained = match_crossings(side, crossed, truth, window_samples)
-        return Decisions(z, upper, lower, side, crossed, crossed & ~explained)
+        return Decisions(z, upper, lower, *before_reset, side, crossed, crossed & ~explained)
 
-    cusum = (p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold)
-    raw = decisions(z_raw, *cusum_series(z_raw, *cusum))
+    def cusum_decisions(z) -> Decisions:
+        upper, lower, side, crossed = cusum_series(
+            z, p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold
+        )
+        before = sums_before_reset(z, upper, lower, p.threshold_b, p.drift_up, p.drift_low)
+        return decisions(z, upper, lower, side, crossed, before)
+
+    raw = cusum_decisions(z_raw)
     z_filt = prefilter_series(z_raw, p.gain)
-    filtered = decisions(z_filt, *cusum_series(z_filt, *cusum))
+    filtered = cusum_decisions(z_filt)
     nan = np.full(n, np.nan)
-    threshold = decisions(z_raw, nan, nan, *threshold_series(z_raw, p.threshold_b))
+    side, crossed = threshold_series(z_raw, p.threshold_b)
+    threshold = decisions(z_raw, nan, nan, side, crossed, (nan, nan))
     settle_s = t[0] + min(5.0, 0.1 * (t[-1] - t[0]))
     return SensorStudy(
         t_s=t,

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import PathPatch
 from matplotlib.path import Path as MplPath
+from PIL import Image
 
 from deploy.figures.views import TapeRings
 
 DPI = 100
+PNG_COLORS = 128
+"""Colours of the saved PNG's palette: the figures use a few flat colours and their
+anti-aliased blends, and a palette keeps each file about a third of its full-colour size."""
 TEAL = "#1a9e96"
 BLACK_TAPE = "#202020"
 ASPHALT = "#e6e6e6"
@@ -30,8 +35,14 @@ def new_figure(width_in: float, height_in: float) -> Figure:
 
 
 def save_png(figure: Figure, path: Path) -> Path:
+    """Render on the Agg canvas and write a palette PNG of `PNG_COLORS` colours."""
     path = Path(path)
-    figure.savefig(path, format="png", dpi=DPI)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        palette = image.convert("RGB").quantize(PNG_COLORS, method=Image.Quantize.MEDIANCUT)
+        palette.save(path, format="PNG", optimize=True)
     return path
 
 

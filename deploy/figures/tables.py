@@ -108,32 +108,47 @@ def gap_table(metrics: Mapping) -> str:
 
 def decision_table(study: SensorStudy) -> str:
     """Figs. 3–5 over the whole run: noise, and crossings declared by each rule."""
-    duration = study.duration_s
     rules: list[tuple[str, str, DecisionCount, float]] = [
         (
             "z > B alone (eq. 1's test)",
             "raw",
-            decision_count(study.threshold, duration),
+            decision_count(study.threshold, study),
             noise_rms(study.raw.z, study.level),
         ),
         (
             "CUSUM (eqs. 3–4), Fig. 4",
             "raw",
-            decision_count(study.raw, duration),
+            decision_count(study.raw, study),
             noise_rms(study.raw.z, study.level),
         ),
         (
             "CUSUM (eqs. 3–4), Fig. 5",
             f"pre-filtered, G = {study.gain:g}",
-            decision_count(study.filtered, duration),
+            decision_count(study.filtered, study),
             noise_rms(study.filtered.z, study.level),
         ),
     ]
     rows = [
-        (rule, data, f"{noise:.1f}", str(c.declared), str(c.false), f"{c.false_per_min:.2f}")
+        (
+            rule,
+            data,
+            f"{noise:.1f}",
+            str(c.declared),
+            str(c.false),
+            str(c.false_positives),
+            f"{c.false_per_min:.2f}",
+        )
         for rule, data, c, noise in rules
     ]
-    header = ("decision", "samples", "noise rms [counts]", "crossings", "false", "false per min")
+    header = (
+        "decision",
+        "samples",
+        "noise rms [counts]",
+        "crossings",
+        "false",
+        "false positives",
+        "false per min",
+    )
     return markdown_table(header, rows)
 
 
