@@ -117,8 +117,8 @@ def compare_reference(case: Case, car: Mapping, others: Mapping[str, Mapping]) -
         case.paper_reports,
         verdict,
         f"{verdict.capitalize()}: tracking is {'clean' if clean else tracking(car)} and "
-        f"{rank} of the four single-car cases (fewest lost events, then lowest rms) "
-        f"({_tracking_words(car)}).",
+        f"{rank} of the four single-car cases (fewest lost events, then lowest rms); "
+        f"{_tracking_words(car)}.",
     )
 
 
@@ -135,7 +135,7 @@ def compare_fast(case: Case, car: Mapping, reference: Mapping) -> Comparison:
         verdict,
         f"{verdict.capitalize()}: the car {follows}, with departures {wider} than at 0.30 m/s "
         f"(max {100 * car['max_cross_track_m']:.1f} cm against "
-        f"{100 * reference['max_cross_track_m']:.1f} cm for Fig. 7) ({_tracking_words(car)}).",
+        f"{100 * reference['max_cross_track_m']:.1f} cm for Fig. 7); {_tracking_words(car)}.",
     )
 
 

@@ -40,7 +40,7 @@ def plot_path(
     ax.plot(x, y, color=car_color(0), lw=0.6, label="car path")
     ax.plot(x[:1], y[:1], "o", color=car_color(0), mec="white", ms=7, label="start")
     _limits(ax, rings, [path_m])
-    ax.legend(loc="upper right", fontsize=7)
+    figure.legend(loc="outside lower center", ncols=4, fontsize=7)
     ax.set_title(f"{subtitle}\n{_summary(car)}", fontsize=8)
     figure.suptitle(title)
     return save_png(figure, path)
@@ -76,7 +76,7 @@ def plot_snapshots(
             fontsize=7,
         )
     _limits(ax, rings, [])
-    ax.legend(loc="upper right", fontsize=7)
+    figure.legend(loc="outside lower center", ncols=4, fontsize=7)
     ax.set_title(f"snapshots {interval_s:g} s apart, superimposed", fontsize=8)
     figure.suptitle(title)
     return save_png(figure, path)
