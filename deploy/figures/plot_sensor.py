@@ -6,16 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.figures.signals import Decisions, SensorStudy
+from deploy.figures.signals import Decisions, SensorStudy, teal_visits
 from deploy.figures.style import BLACK_TAPE, FALSE_MARK, TEAL, TRUTH_SHADE, new_figure, save_png
 
 
 def _shade_teal(ax, t_s, truth) -> None:
     """Shade where the sensor was truly over teal (the paper's caption gives these times)."""
     dt = t_s[1] - t_s[0]
-    on = np.concatenate(([False], truth > 0, [False])).astype(np.int8)
-    edges = np.flatnonzero(np.diff(on))
-    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
+    for k, (a, b) in enumerate(teal_visits(truth)):
         ax.axvspan(
             t_s[a] - 0.5 * dt,
             t_s[b - 1] + 0.5 * dt,
