@@ -103,7 +103,6 @@ class SimProcess:
         bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
         bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
         bus.subscribe(keys.estop(fleet), "estop")
-        bus.subscribe(keys.camera_frame(fleet), "camera")
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))
         bus.dispatch_to(self.handle)
@@ -196,6 +195,7 @@ class SimProcess:
             convoy_order=convoy_order(self.scenario),
             name=self.scenario.name,
         )
+        self.bus.subscribe(keys.camera_frame(self.fleet), "camera")  # for the recording only
 
     def _record_ready(self) -> None:
         if self.recording is not None:
@@ -204,14 +204,11 @@ class SimProcess:
     # ---------------------------------------------------------------------- steps
 
     def publish_step(self, k: int, t_s: float, z_raw: np.ndarray) -> None:
+        """Step k's samples, then (off the agents' critical path) the truth and the clock."""
         self.tick = k
         self.answered.clear()
         self.camera_schedule.deliver_until(t_s)
-        if self.camera_schedule.capture_at(t_s) is not None:
-            self._publish_truth(t_s)
-        if self.lockstep and self.clock_out.matched():
-            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
-            self.clock_out.put(tick)
+        captured = self.camera_schedule.capture_at(t_s) is not None
         due = self.camera_schedule.delivered_through + 1
         frames = due if self.lockstep and self.presence.station else None
         for i, c in enumerate(self.car_ids):
@@ -227,6 +224,11 @@ class SimProcess:
                     camera_frames=frames,
                 )
             )
+        if captured:
+            self._publish_truth(t_s)
+        if self.lockstep and self.clock_out.matched():
+            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
+            self.clock_out.put(tick)
         self.run_log.add_step(t_s, self.world.state, z_raw)
 
     def _publish_truth(self, t_s: float) -> None:

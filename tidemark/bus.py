@@ -13,7 +13,10 @@ and uses the session the same way (DESIGN §4):
   payload is dropped, counted, and logged once per kind of problem — DESIGN principle 6);
 - the main thread only keeps time: timeouts, the wall clock, stop requests (`lock` guards what
   it reads);
-- publishers are express (sent at once, not batched) and number their messages (`Sender.seq`).
+- publishers number their messages (`Sender.seq`) and are not express: `put` hands the message
+  to Zenoh's transmit thread, which writes it at once when the link is idle (batching only under
+  back-pressure); an express put writes the socket itself, in the caller's thread, and cost a
+  lockstep tick of 3 cars about a fifth of its speed (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -142,7 +145,7 @@ class FleetBus:
 
     def sender(self, key: str) -> Sender:
         publisher = self.session.declare_publisher(
-            key, express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            key, express=False, congestion_control=zenoh.CongestionControl.BLOCK
         )
         self._keep.append(publisher)
         return Sender(publisher, key)

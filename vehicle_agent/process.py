@@ -49,7 +49,6 @@ from schemas import (
     PeerState,
     SensorSamples,
     Telemetry,
-    TelemetrySample,
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
@@ -114,7 +113,7 @@ class AgentProcess:
         self.samples_missed = 0
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
-        self.telemetry: list[TelemetrySample] = []
+        self.telemetry: list[dict] = []  # TelemetrySample fields
         self.last_act = time.monotonic()
         self.frames_done = False  # lockstep: the pending sample's frames are applied
         self.applied_now = False  # ... and there were some (a convoy tick)
@@ -344,12 +343,13 @@ class AgentProcess:
         out: AgentOutput | None = None
         self._coast_over_gap(msg)
         self.last_acted_t_s = msg.sim_time_s
+        crossings = []
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_sample(t_s, np.array([float(z)]))
             self._record(t_s, z, out)
             if out.crossed[0]:
-                self._publish_crossing(t_s, int(out.side[0]))
+                crossings.append((t_s, int(out.side[0])))
         assert out is not None  # a SensorSamples holds at least one sample
         self.cmd_out.put(
             Command(
@@ -363,6 +363,8 @@ class AgentProcess:
         )
         elapsed_ns = time.perf_counter_ns() - arrived_ns
         self.latency.add(elapsed_ns)
+        for t_s, side in crossings:  # after the command: the world waits for that
+            self._publish_crossing(t_s, side)
         if not self.lockstep and elapsed_ns > msg.sample_period_s * 1e9:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
@@ -372,19 +374,20 @@ class AgentProcess:
 
     def _record(self, t_s: float, z_raw: int, out: AgentOutput) -> None:
         mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
+        # The fields of a TelemetrySample, validated once per batch when it goes out.
         self.telemetry.append(
-            TelemetrySample(
-                sim_time_s=t_s,
-                z_raw=z_raw,
-                z_filt=float(out.z_filt[0]),
-                u_cusum=float(out.upper[0]),
-                l_cusum=float(out.lower[0]),
-                side=int(out.side[0]),
-                crossed=bool(out.crossed[0]),
-                mode=mode,
-                turn_rate_cmd_rad_s=float(out.turn_rate_cmd[0]),
-                speed_cmd_mps=float(out.speed_cmd[0]),
-            )
+            {
+                "sim_time_s": t_s,
+                "z_raw": z_raw,
+                "z_filt": float(out.z_filt[0]),
+                "u_cusum": float(out.upper[0]),
+                "l_cusum": float(out.lower[0]),
+                "side": int(out.side[0]),
+                "crossed": bool(out.crossed[0]),
+                "mode": mode,
+                "turn_rate_cmd_rad_s": float(out.turn_rate_cmd[0]),
+                "speed_cmd_mps": float(out.speed_cmd[0]),
+            }
         )
 
     def _flush_telemetry(self) -> None:
@@ -393,7 +396,7 @@ class AgentProcess:
         samples, self.telemetry = self.telemetry, []
         self.telemetry_out.put(
             Telemetry(
-                sim_time_s=samples[-1].sim_time_s,
+                sim_time_s=samples[-1]["sim_time_s"],
                 seq=self.telemetry_out.next_seq(),
                 car_id=self.car_id,
                 samples=samples,
