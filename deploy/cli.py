@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from deploy import part_cli
+from deploy import live_viewer, part_cli
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
 from deploy.scenario import ScenarioError
 
@@ -73,6 +73,7 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not write the Rerun recording run.rrd",
     )
+    live_viewer.add_viewer_arguments(parser)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -93,12 +94,22 @@ def _run(args: argparse.Namespace) -> int:
         if problem:
             _fail(problem)
             return EXIT_USAGE
+    port = None
+    if live_viewer.wanted(args):
+        if args.no_record:
+            _fail("--viewer shows the recording live; it cannot go with --no-record")
+            return EXIT_USAGE
+        try:
+            port = live_viewer.viewer_port(args)
+        except ValueError as exc:
+            _fail(str(exc))
+            return EXIT_USAGE
 
     if args.in_process:
         from deploy.inprocess import RunStopped, run_in_process  # lazy: the whole simulator
 
         try:
-            metrics = run_in_process(scenario, out_dir, record=not args.no_record)
+            metrics = run_in_process(scenario, out_dir, record=not args.no_record, viewer_port=port)
         except RunStopped as stopped:
             print(format_summary(stopped.metrics, out_dir))
             _fail(f"run {stopped}; the outputs cover the part run")
@@ -108,7 +119,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from deploy.launcher import run_fleet
 
-    code = run_fleet(scenario, args, out_dir)
+    code = run_fleet(scenario, args, out_dir, viewer_port=port)
     metrics_path = out_dir / "metrics.json"
     if metrics_path.exists():
         print(format_summary(json.loads(metrics_path.read_text()), out_dir))

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from deploy import build
+from deploy import build, live_viewer
 from deploy.outputs import fleet_metrics, manifest, write_json
 from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
@@ -56,12 +56,17 @@ class InProcessRun:
         """World step of the log's first row."""
         self.recording: RunRecording | None = None
 
-    def record_to(self, path: Path, recording_id: str | None = None) -> Recorder:
-        """Record every step from now on into the `.rrd` file at `path`; returns the recorder
-        (`close_recording()` writes its footer)."""
+    def record_to(
+        self, path: Path, recording_id: str | None = None, viewer_port: int | None = None
+    ) -> Recorder:
+        """Record every step from now on into the `.rrd` file at `path`, and serve it live on
+        127.0.0.1 at `viewer_port` if given; returns the recorder (`close_recording()` writes
+        its footer)."""
         from deploy.run_recording import RunRecording  # lazy: runs without one skip rerun
 
-        self.recording = RunRecording(self, path, recording_id or str(uuid.uuid4()))
+        self.recording = RunRecording(
+            self, path, recording_id or str(uuid.uuid4()), viewer_port=viewer_port
+        )
         return self.recording.recorder
 
     def close_recording(self):
@@ -148,9 +153,13 @@ class RunStopped(Exception):
         super().__init__(f"stopped by {signal.Signals(signal_number).name}")
 
 
-def run_in_process(scenario: Scenario, out_dir: Path, *, record: bool = True) -> dict:
+def run_in_process(
+    scenario: Scenario, out_dir: Path, *, record: bool = True, viewer_port: int | None = None
+) -> dict:
     """Run the scenario and write metrics.json, trajectory.csv, manifest.json and (with
-    `record`) run.rrd into out_dir; returns the metrics.
+    `record`) run.rrd into out_dir; returns the metrics. With `viewer_port` the recording is
+    served live on 127.0.0.1 there while it is written, and the command that opens a viewer
+    on it is printed (stderr).
 
     SIGTERM or SIGINT ends the run at the next step: the outputs of the steps run so far are
     written, the recording closed with its footer, then RunStopped is raised.
@@ -163,7 +172,10 @@ def run_in_process(scenario: Scenario, out_dir: Path, *, record: bool = True) ->
         run = InProcessRun(scenario)
         if record:
             extra["recording_id"] = str(uuid.uuid4())
-            run.record_to(out_dir / RECORDING_NAME, extra["recording_id"])
+            recorder = run.record_to(out_dir / RECORDING_NAME, extra["recording_id"], viewer_port)
+            if recorder.viewer_url is not None:
+                extra["viewer_url"] = recorder.viewer_url
+                live_viewer.announce(recorder.viewer_url)
         try:
             while not run.done and stop.signal_number is None:
                 run.step()

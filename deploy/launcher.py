@@ -32,6 +32,7 @@ from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 
+from deploy import live_viewer
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.scenario import Scenario
@@ -163,8 +164,12 @@ def warm_compiled_code(scenario: Scenario) -> None:
     InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
 
 
-def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> int:
-    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success)."""
+def run_fleet(
+    scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
+) -> int:
+    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success). With
+    `viewer_port` the process that records serves the recording live on 127.0.0.1 there, and
+    the command that opens a viewer on it is printed once it is up."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     radio = getattr(args, "world", "sim") == "radio"
@@ -210,8 +215,10 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
                 sim_args += ["--tick-timeout", str(args.tick_timeout)]
             if getattr(args, "no_record", False):
                 sim_args += ["--no-record"]
+            if viewer_port is not None:
+                sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
-        outcome = _supervise(fleet, world, router, stop)
+        outcome = _supervise(fleet, world, router, stop, viewer_port)
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
     finally:
@@ -240,6 +247,8 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
         "wall_time_s": time.time() - started,
         **extra_recording,
     }
+    if viewer_port is not None:
+        extra["viewer_url"] = live_viewer.viewer_url(viewer_port)
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
     return 0 if outcome == "finished" and metrics_path.exists() else 1
 
@@ -293,10 +302,17 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
     return {"cars": cars, "fleet": fleet, "radio": bridge}
 
 
-def _supervise(fleet: Fleet, world: Child, router: Child, stop: _StopRequest) -> str:
-    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'."""
+def _supervise(
+    fleet: Fleet, world: Child, router: Child, stop: _StopRequest, viewer_port: int | None = None
+) -> str:
+    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'. Once the
+    live recording's port (if any) accepts connections, say how to watch it."""
     reported: set[str] = set()
+    viewer_pending = viewer_port is not None
     while True:
+        if viewer_pending and _accepts(viewer_port):
+            viewer_pending = False
+            live_viewer.announce(live_viewer.viewer_url(viewer_port))
         if stop.signal is not None:
             print(
                 f"tidemark: {signal.Signals(stop.signal).name}: stopping the fleet", file=sys.stderr

@@ -54,7 +54,17 @@ def configure_sim(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--recording-id", metavar="ID", help="the Rerun recording id (default: a new UUID)"
     )
+    add_viewer_port_argument(parser)
     add_zenoh_arguments(parser)
+
+
+def add_viewer_port_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--viewer-port",
+        type=int,
+        metavar="PORT",
+        help="also serve the recording live on 127.0.0.1:PORT for a Rerun viewer",
+    )
 
 
 def configure_station(parser: argparse.ArgumentParser) -> None:

@@ -32,9 +32,12 @@ _SIDE_NAMES = {1: "teal", -1: "black"}
 
 
 class RunRecording:
-    """Records `run` into `path` from its next step on."""
+    """Records `run` into `path` from its next step on (served live at `viewer_port` too,
+    when given)."""
 
-    def __init__(self, run: InProcessRun, path: Path, recording_id: str):
+    def __init__(
+        self, run: InProcessRun, path: Path, recording_id: str, viewer_port: int | None = None
+    ):
         self.run = run
         self.recorder = Recorder(
             path,
@@ -43,6 +46,7 @@ class RunRecording:
             recording_id=recording_id,
             convoy_order=convoy_order(run.scenario),
             name=run.scenario.name,
+            viewer_port=viewer_port,
         )
         self._recorded_steps = run.log.n_steps
         self._frames: list[tuple[int, CameraFrame]] = []

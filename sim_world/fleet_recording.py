@@ -45,7 +45,8 @@ def record_log_rows(rec: Recorder, log: TrajectoryLog, lo: int, hi: int, tick0: 
 
 
 class FleetRecording:
-    """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames."""
+    """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames (served
+    live on 127.0.0.1 at `viewer_port`, if given)."""
 
     def __init__(
         self,
@@ -57,6 +58,7 @@ class FleetRecording:
         recording_id: str,
         convoy_order: list[int],
         name: str,
+        viewer_port: int | None = None,
     ):
         self.log = log
         self.dt_s = dt_s
@@ -69,6 +71,7 @@ class FleetRecording:
             recording_id=recording_id,
             convoy_order=convoy_order,
             name=name,
+            viewer_port=viewer_port,
         )
         self._recorded = 0
         self._frames: list[tuple[int, float, np.ndarray]] = []

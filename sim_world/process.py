@@ -185,8 +185,9 @@ class SimProcess:
         if self.recording is not None:
             self.recording.on_telemetry(tm)
 
-    def record(self, path: Path, recording_id: str) -> None:
-        """Record the run into `path` (run.rrd) from now on."""
+    def record(self, path: Path, recording_id: str, viewer_port: int | None = None) -> None:
+        """Record the run into `path` (run.rrd) from now on, served live on 127.0.0.1 at
+        `viewer_port` if given."""
         self.recording = FleetRecording(
             path,
             self.log,
@@ -195,7 +196,11 @@ class SimProcess:
             recording_id=recording_id,
             convoy_order=convoy_order(self.scenario),
             name=self.scenario.name,
+            viewer_port=viewer_port,
         )
+        url = self.recording.recorder.viewer_url
+        if url is not None:
+            print(f"tidemark sim: the recording is live at {url}", flush=True)
 
     def _record_ready(self) -> None:
         if self.recording is not None:
@@ -395,7 +400,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     sim = SimProcess(scenario, bus, fleet, args.tick_timeout)
     report.extra = lambda: {"cars": sim.car_ids, "ticks": sim.tick + 1}
     if not args.no_record:
-        sim.record(out_dir / "run.rrd", args.recording_id or str(uuid.uuid4()))
+        sim.record(out_dir / "run.rrd", args.recording_id or str(uuid.uuid4()), args.viewer_port)
     sim.wait_for_parts(args.startup_timeout)
     print(
         f"tidemark sim: {len(sim.car_ids)} cars, {scenario.clock}, {sim.n_steps} steps "

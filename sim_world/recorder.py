@@ -18,12 +18,18 @@ Entity paths, per car id `<id>`:
   `cars/<id>/steer` [rad/s];
 - each camera frame: `world/camera/<id>` (measured position and heading);
 - each event: `events/<id>` (text log).
+
+With `viewer_port` the recording is also served on 127.0.0.1 to Rerun viewers while it is
+written (a gRPC server in this process, `viewer_url`); a viewer that connects late gets
+everything logged before, up to `VIEWER_MEMORY_LIMIT`.
 """
 
 from __future__ import annotations
 
+import errno
 import logging
 import math
+import socket
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from os import PathLike
@@ -40,6 +46,11 @@ SIM_TIME = "sim_time"
 TICK = "tick"
 TOP_VIEW_MARGIN_M = 0.08
 """Asphalt shown around the tape in the top view [m]."""
+VIEWER_HOST = "127.0.0.1"
+"""The live viewer's server listens on loopback only."""
+VIEWER_MEMORY_LIMIT = "1GiB"
+"""What the live viewer's server keeps for viewers that connect late; past it the oldest rows
+are dropped from the server (never from the file), static ones never."""
 
 _LOG = logging.getLogger(__name__)
 _FLUSH_TIMEOUT_S = 30.0
@@ -55,6 +66,9 @@ class Recorder:
     Several processes can write parts of one recording, one file each (merged afterwards with
     `rerun rrd merge`): give them the same `recording_id`, and the `drawing` to one of them
     only; that one logs the static world, the styles and the blueprint.
+
+    `viewer_port` (a free TCP port) also serves the recording on 127.0.0.1 there, for a Rerun
+    viewer (`viewer_url`); an `OSError` names the port when it is taken.
     """
 
     def __init__(
@@ -72,6 +86,7 @@ class Recorder:
         trail_spacing_s: float = 0.1,
         strict: bool | None = None,
         clock: Callable[[], float] = time.monotonic,
+        viewer_port: int | None = None,
     ):
         ids = [int(c) for c in car_ids]
         if len(set(ids)) != len(ids) or not ids:
@@ -112,7 +127,17 @@ class Recorder:
         self._trail = _Trails(len(ids), trail_window_s, trail_spacing_s, trail_period_s)
 
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        self._rec.save(path)
+        self.viewer_url: str | None = None
+        """Where a Rerun viewer connects to watch the recording live (None: not served)."""
+        if viewer_port is None:
+            self._rec.save(path)
+        else:
+            _check_port_free(viewer_port)
+            server = rr.GrpcServerSink(
+                VIEWER_HOST, int(viewer_port), server_memory_limit=VIEWER_MEMORY_LIMIT
+            )
+            self._rec.set_sinks(rr.FileSink(path), server)
+            self.viewer_url = server.uri
         if name:
             self._rec.send_recording_name(name)
         if drawing is not None:
@@ -571,6 +596,19 @@ class _Rows:
         for lo, hi in zip(starts, [*starts[1:], len(index)], strict=True):
             rows = order[lo:hi]
             yield int(index[lo]), ticks[rows], times[rows], values[rows]
+
+
+def _check_port_free(port: int) -> None:
+    """Raise an OSError naming the port if nothing can listen on it on 127.0.0.1 (Rerun's
+    server would only fail later, at the first flush)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((VIEWER_HOST, int(port)))
+        except OSError as exc:
+            raise OSError(
+                exc.errno or errno.EADDRINUSE,
+                f"the live viewer's port {port} on {VIEWER_HOST} is not free: {exc.strerror}",
+            ) from None
 
 
 def _unit_vectors(heading_rad: np.ndarray) -> np.ndarray:
