@@ -263,6 +263,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         part_cli.configure_emulator,
         _part("radio_bridge.emulator_process"),
     ),
+    "record": Subcommand(
+        "record a fleet nobody simulates (a radio run) into run.rrd, from its messages",
+        part_cli.configure_recorder,
+        _part("sim_world.recorder_process"),
+    ),
     "status": Subcommand(
         "list the live parts of a fleet", part_cli.configure_status, _part("deploy.status")
     ),

@@ -14,7 +14,8 @@ With ``--world radio`` the bridge (``tidemark bridge --port DEV``) takes the wor
 realtime clock: the run ends the scenario's duration after the bridge published its first
 samples, and ``metrics.json`` holds what the parts know without ground truth — the agents'
 counters and the radio link's health per car (the car emulator, if it is the other end, writes
-the ground-truth metrics into its own folder).
+the ground-truth metrics into its own folder). ``run.rrd`` is written by ``tidemark record``,
+started before the bridge, from the fleet's messages (docs/recording.md, "Radio runs").
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ log = logging.getLogger(__name__)
 
 ROUTER_START_S = 20.0
 """Longest wait for the router to accept connections [s]."""
+RECORDER_START_S = 60.0
+"""Longest wait for a radio run's recorder to open run.rrd [s]."""
 GRACE_S = 5.0
 """Time a child has to exit after SIGTERM before its process group is killed [s]."""
 POLL_S = 0.05
@@ -201,6 +204,8 @@ def run_fleet(
                 car_id=car.id,
             )
         if radio:
+            if not getattr(args, "no_record", False):
+                _start_recorder(fleet, part_args, out_dir, viewer_port, stop)
             world = fleet.start("bridge", "bridge", _bridge_args(args, part_args, scenario))
             print(
                 f"tidemark: the bridge is on {args.port}; start the cars, or on the port's other "
@@ -222,9 +227,9 @@ def run_fleet(
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
     finally:
-        others = [c for c in fleet.children if c.role != "router"]
-        fleet.stop(others)
-        fleet.stop([c for c in fleet.children if c.role == "router"])
+        # The recorder last but the router: it still takes what the others send as they stop.
+        for roles in (("station", "agent", "bridge", "world"), ("recorder",), ("router",)):
+            fleet.stop([c for c in fleet.children if c.role in roles])
         stop.restore()
 
     recording = out_dir / "run.rrd"
@@ -251,6 +256,24 @@ def run_fleet(
         extra["viewer_url"] = live_viewer.viewer_url(viewer_port)
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
     return 0 if outcome == "finished" and metrics_path.exists() else 1
+
+
+def _start_recorder(
+    fleet: Fleet, part_args: list[str], out_dir: Path, viewer_port: int | None, stop: _StopRequest
+) -> Child:
+    """``tidemark record`` (a radio run's recording), waited for until it has subscribed and
+    opened ``run.rrd``, so that it misses nothing the cars' side publishes."""
+    args = ["record", *part_args, "--out", str(out_dir)]
+    if viewer_port is not None:
+        args += ["--viewer-port", str(viewer_port)]
+    (out_dir / "run.rrd").unlink(missing_ok=True)  # a former run's: the wait is for this one's
+    recorder = fleet.start("recorder", "recorder", args)
+    deadline = time.monotonic() + RECORDER_START_S
+    while not (out_dir / "run.rrd").exists():
+        if recorder.proc.poll() is not None or time.monotonic() > deadline or stop.signal:
+            raise RuntimeError("the recorder did not open run.rrd; see logs/recorder.log")
+        time.sleep(POLL_S)
+    return recorder
 
 
 def finish_recording(path: Path) -> dict:

@@ -1,4 +1,5 @@
-"""The command lines of the fleet's parts (``tidemark sim|station|agent|bridge|emulate-cars``).
+"""The command lines of the fleet's parts (``tidemark sim|station|agent|bridge|emulate-cars|
+record``).
 
 Kept apart from the parts themselves so that building the ``tidemark`` parser imports none of
 the simulator, the agent core or their compiled kernels.
@@ -65,6 +66,18 @@ def add_viewer_port_argument(parser: argparse.ArgumentParser) -> None:
         metavar="PORT",
         help="also serve the recording live on 127.0.0.1:PORT for a Rerun viewer",
     )
+
+
+def configure_recorder(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_fleet_argument(parser)
+    add_report_argument(parser)
+    parser.add_argument("--out", metavar="DIR", required=True, help="output folder (run.rrd)")
+    parser.add_argument(
+        "--recording-id", metavar="ID", help="the Rerun recording id (default: a new UUID)"
+    )
+    add_viewer_port_argument(parser)
+    add_zenoh_arguments(parser)
 
 
 def configure_station(parser: argparse.ArgumentParser) -> None:

@@ -44,6 +44,44 @@ def record_log_rows(rec: Recorder, log: TrajectoryLog, lo: int, hi: int, tick0: 
     )
 
 
+def frame_poses(frame: CameraFrame, index: dict[int, int]) -> np.ndarray:
+    """A camera frame's poses as (3, cars) x [m], y [m], heading [rad] in the order of `index`
+    (car id → column); NaN for a car the frame did not see."""
+    poses = np.full((3, len(index)), np.nan)
+    for pose in frame.poses:
+        i = index.get(pose.car_id)
+        if i is not None:
+            poses[:, i] = (pose.x_m, pose.y_m, pose.heading_rad)
+    return poses
+
+
+class TelemetryEvents:
+    """The events in the agents' telemetry, for a recorder: a crossing at each sample that
+    crossed, lost and recovered when a car's counter grew (at the batch's last sample)."""
+
+    def __init__(self, dt_s: float):
+        self.dt_s = dt_s
+        self._counts: dict[int, tuple[int, int]] = {}
+        """Per car, the lost and recovery counts already recorded."""
+
+    def record(self, rec: Recorder, tm: Telemetry) -> None:
+        for sample in tm.samples:
+            if sample.crossed:
+                side = _SIDE_NAMES.get(sample.side, "unknown")
+                tick = round(sample.sim_time_s / self.dt_s)
+                rec.add_event(
+                    tick, sample.sim_time_s, tm.car_id, "crossing", f"now on the {side} side"
+                )
+        lost, recovered = self._counts.get(tm.car_id, (0, 0))
+        last = tm.samples[-1]
+        tick = round(last.sim_time_s / self.dt_s)
+        if tm.lost_events > lost:
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "lost", "lost the boundary")
+        if tm.recoveries > recovered:
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", "back on the boundary")
+        self._counts[tm.car_id] = (max(lost, tm.lost_events), max(recovered, tm.recoveries))
+
+
 class FleetRecording:
     """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames (served
     live on 127.0.0.1 at `viewer_port`, if given)."""
@@ -75,35 +113,16 @@ class FleetRecording:
         )
         self._recorded = 0
         self._frames: list[tuple[int, float, np.ndarray]] = []
-        self._counts: dict[int, tuple[int, int]] = {}
+        self._events = TelemetryEvents(dt_s)
 
     def on_frame(self, frame: CameraFrame) -> None:
         """A camera frame as the agents get it: recorded at its delivery step."""
-        poses = np.full((3, len(self.car_ids)), np.nan)
-        for pose in frame.poses:
-            i = self._index.get(pose.car_id)
-            if i is not None:
-                poses[:, i] = (pose.x_m, pose.y_m, pose.heading_rad)
+        poses = frame_poses(frame, self._index)
         self._frames.append((round(frame.sim_time_s / self.dt_s), frame.capture_time_s, poses))
 
     def on_telemetry(self, tm: Telemetry) -> None:
         """The events in one telemetry batch: crossings, and lost or recovered by the counters."""
-        rec = self.recorder
-        for sample in tm.samples:
-            if sample.crossed:
-                side = _SIDE_NAMES.get(sample.side, "unknown")
-                tick = round(sample.sim_time_s / self.dt_s)
-                rec.add_event(
-                    tick, sample.sim_time_s, tm.car_id, "crossing", f"now on the {side} side"
-                )
-        lost, recovered = self._counts.get(tm.car_id, (0, 0))
-        last = tm.samples[-1]
-        tick = round(last.sim_time_s / self.dt_s)
-        if tm.lost_events > lost:
-            rec.add_event(tick, last.sim_time_s, tm.car_id, "lost", "lost the boundary")
-        if tm.recoveries > recovered:
-            rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", "back on the boundary")
-        self._counts[tm.car_id] = (max(lost, tm.lost_events), max(recovered, tm.recoveries))
+        self._events.record(self.recorder, tm)
 
     def hand_over(self, final: bool = False) -> None:
         """The rows at least `LAG_STEPS` old (all of them when `final`) to the recorder."""
