@@ -2,7 +2,7 @@
 
 The trajectory log already holds every step's poses and agent signals; they go to the recorder
 in blocks of `RECORD_EVERY_STEPS` steps (or sooner when its next flush is due), with the camera
-frames delivered meanwhile. Events are found at each step, from the agents' counters.
+frames delivered meanwhile and the events, found at each step from the agents' counters.
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ if TYPE_CHECKING:
     from vehicle_agent.agent import AgentOutput
 
 RECORD_EVERY_STEPS = 1000
-"""The log's rows and the camera frames go to the recorder in blocks of this many steps."""
+"""The log's rows, the camera frames and the events go to the recorder in blocks of this many
+steps, or sooner when its flush is due (asked every `FLUSH_CHECK_STEPS` steps)."""
+FLUSH_CHECK_STEPS = 10
 EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
 """The agents' counters whose changes are recorded as events."""
 _SIDE_NAMES = {1: "teal", -1: "black"}
@@ -49,8 +51,11 @@ class RunRecording:
             viewer_port=viewer_port,
         )
         self._recorded_steps = run.log.n_steps
-        self._frames: list[tuple[int, CameraFrame]] = []
-        """(tick of delivery, frame) not yet handed to the recorder."""
+        self._steps_waiting = 0
+        self._frames: list[tuple[int, list[CameraFrame]]] = []
+        """(tick of delivery, frames) not yet handed to the recorder."""
+        self._events: list[tuple[int, float, int, str, str]] = []
+        """(tick, sim time, car id, kind, text) not yet handed to the recorder."""
         # The counters as one (cars, 3) view of the agents' state records, compared as bytes
         # each step (cheap); should the layout allow no view, a copy each step.
         self._counter_view: np.ndarray | None = None
@@ -60,21 +65,27 @@ class RunRecording:
 
     def on_step(self, obs: Observation, frames: list[CameraFrame], out: AgentOutput) -> None:
         """After the log took step `obs.step`: its camera frames delivered, its events."""
-        tick = obs.step
         if frames:
-            self._frames.extend((tick, frame) for frame in frames)
-        counts = self._read_counts()
-        now = counts.tobytes()
+            self._frames.append((obs.step, frames))
+        now = self._read_counts().tobytes()
         if now != self._counts:
-            before = np.frombuffer(self._counts, dtype=counts.dtype).reshape(counts.shape)
-            for i, k in zip(*np.nonzero(counts != before), strict=True):
-                kind, text = _event_text(EVENT_COUNTERS[k], int(out.side[i]))
-                car_id = int(self.run.cars.car_ids[i])
-                self.recorder.add_event(tick, obs.t_s, car_id, kind, text)
-            self._counts = now
-        waiting = self.run.log.n_steps - self._recorded_steps
-        if waiting >= RECORD_EVERY_STEPS or self.recorder.flush_due():
+            self._note_events(obs, out, now)
+        self._steps_waiting += 1
+        waiting = self._steps_waiting
+        if waiting >= RECORD_EVERY_STEPS or (
+            waiting % FLUSH_CHECK_STEPS == 0 and self.recorder.flush_due()
+        ):
             self._hand_over()
+
+    def _note_events(self, obs: Observation, out: AgentOutput, counts_now: bytes) -> None:
+        """The events of the counters that changed at this step."""
+        dtype, shape = self._read_counts().dtype, self._read_counts().shape
+        before = np.frombuffer(self._counts, dtype=dtype).reshape(shape)
+        now = np.frombuffer(counts_now, dtype=dtype).reshape(shape)
+        for i, k in zip(*np.nonzero(now != before), strict=True):
+            kind, text = _event_text(EVENT_COUNTERS[k], int(out.side[i]))
+            self._events.append((obs.step, obs.t_s, int(self.run.cars.car_ids[i]), kind, text))
+        self._counts = counts_now
 
     def close(self) -> None:
         """Hand over the last rows and close the recorder (writes the file's footer)."""
@@ -88,13 +99,17 @@ class RunRecording:
         return structured_to_unstructured(states[list(EVENT_COUNTERS)], copy=False)
 
     def _hand_over(self) -> None:
-        """The log's rows not yet recorded (true poses, agent signals) and the camera frames
-        delivered meanwhile (stamped with their capture times)."""
+        """The log's rows not yet recorded (true poses, agent signals), the camera frames
+        delivered meanwhile (stamped with their capture times) and the events."""
         rec, log = self.recorder, self.run.log
+        if self._events:
+            rec.add_events(*zip(*self._events, strict=True))
+            self._events = []
         if self._frames:
-            frames = [frame for _, frame in self._frames]
+            ticks = [tick for tick, frames in self._frames for _ in frames]
+            frames = [frame for _, delivered in self._frames for frame in delivered]
             rec.add_camera_frames(
-                [tick for tick, _ in self._frames],
+                ticks,
                 [frame.capture_t_s for frame in frames],
                 [frame.x_m for frame in frames],
                 [frame.y_m for frame in frames],
@@ -102,10 +117,10 @@ class RunRecording:
             )
             self._frames = []
         lo, hi = self._recorded_steps, log.n_steps
-        if hi <= lo:
-            return
-        record_log_rows(rec, log, lo, hi, self.run.tick0)
-        self._recorded_steps = hi
+        if hi > lo:
+            record_log_rows(rec, log, lo, hi, self.run.tick0)
+            self._recorded_steps = hi
+        self._steps_waiting = 0
 
 
 def _event_text(counter: str, side: int) -> tuple[str, str]:

@@ -250,6 +250,23 @@ class Recorder:
         )
         self._maybe_flush()
 
+    def add_events(self, ticks, t_s, car_ids, kinds, texts) -> None:
+        """Several events at once: one tick, time [s], car id, kind and text each (as in
+        `add_event`)."""
+        index = self._indices(car_ids)
+        n = len(index)
+        if not len(ticks) == len(t_s) == len(kinds) == len(texts) == n:
+            raise ValueError(
+                f"expected one tick, time, car, kind and text per event, got {len(ticks)}, "
+                f"{len(t_s)}, {n}, {len(kinds)} and {len(texts)}"
+            )
+        for tick, t, i, kind, text in zip(ticks, t_s, index, kinds, texts, strict=True):
+            message = f"{kind}: {text}" if text else kind
+            self._events.append(
+                (int(tick), float(t), int(i), message, _EVENT_LEVELS.get(kind, "INFO"))
+            )
+        self._maybe_flush()
+
     # ------------------------------------------------------------------------------ output
 
     def flush_due(self) -> bool:
