@@ -276,7 +276,9 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["world"] == "radio" and manifest["outcome"] == "finished"
     assert manifest["scenario"]["clock"] == "realtime"
-    assert {p["role"] for p in manifest["processes"]} == {"router", "station", "agent", "bridge"}
+    roles = {p["role"] for p in manifest["processes"]}
+    assert roles == {"router", "station", "agent", "bridge", "recorder"}
+    assert manifest["recording"] == "complete"  # run.rrd: docs/recording.md, "Radio runs"
     check_tracking(tracking_ok, problems, metrics, run_dir / "parts" / "bridge.json")
 
 
