@@ -14,7 +14,8 @@ With ``--world radio`` the bridge (``tidemark bridge --port DEV``) takes the wor
 realtime clock: the run ends the scenario's duration after the bridge published its first
 samples, and ``metrics.json`` holds what the parts know without ground truth — the agents'
 counters and the radio link's health per car (the car emulator, if it is the other end, writes
-the ground-truth metrics into its own folder).
+the ground-truth metrics into its own folder). ``run.rrd`` is written by ``tidemark record``,
+started before the bridge, from the fleet's messages (docs/recording.md, "Radio runs").
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 
+from deploy import live_viewer
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.scenario import Scenario
@@ -40,6 +42,8 @@ log = logging.getLogger(__name__)
 
 ROUTER_START_S = 20.0
 """Longest wait for the router to accept connections [s]."""
+RECORDER_START_S = 60.0
+"""Longest wait for a radio run's recorder to open run.rrd [s]."""
 GRACE_S = 5.0
 """Time a child has to exit after SIGTERM before its process group is killed [s]."""
 POLL_S = 0.05
@@ -163,8 +167,12 @@ def warm_compiled_code(scenario: Scenario) -> None:
     InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
 
 
-def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> int:
-    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success)."""
+def run_fleet(
+    scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
+) -> int:
+    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success). With
+    `viewer_port` the process that records serves the recording live on 127.0.0.1 there, and
+    the command that opens a viewer on it is printed once it is up."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     radio = getattr(args, "world", "sim") == "radio"
@@ -196,6 +204,8 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
                 car_id=car.id,
             )
         if radio:
+            if not getattr(args, "no_record", False):
+                _start_recorder(fleet, part_args, out_dir, viewer_port, stop)
             world = fleet.start("bridge", "bridge", _bridge_args(args, part_args, scenario))
             print(
                 f"tidemark: the bridge is on {args.port}; start the cars, or on the port's other "
@@ -210,14 +220,16 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
                 sim_args += ["--tick-timeout", str(args.tick_timeout)]
             if getattr(args, "no_record", False):
                 sim_args += ["--no-record"]
+            if viewer_port is not None:
+                sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
-        outcome = _supervise(fleet, world, router, stop)
+        outcome = _supervise(fleet, world, router, stop, viewer_port)
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
     finally:
-        others = [c for c in fleet.children if c.role != "router"]
-        fleet.stop(others)
-        fleet.stop([c for c in fleet.children if c.role == "router"])
+        # The recorder last but the router: it still takes what the others send as they stop.
+        for roles in (("station", "agent", "bridge", "world"), ("recorder",), ("router",)):
+            fleet.stop([c for c in fleet.children if c.role in roles])
         stop.restore()
 
     recording = out_dir / "run.rrd"
@@ -240,8 +252,28 @@ def run_fleet(scenario: Scenario, args: argparse.Namespace, out_dir: Path) -> in
         "wall_time_s": time.time() - started,
         **extra_recording,
     }
+    if viewer_port is not None:
+        extra["viewer_url"] = live_viewer.viewer_url(viewer_port)
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
     return 0 if outcome == "finished" and metrics_path.exists() else 1
+
+
+def _start_recorder(
+    fleet: Fleet, part_args: list[str], out_dir: Path, viewer_port: int | None, stop: _StopRequest
+) -> Child:
+    """``tidemark record`` (a radio run's recording), waited for until it has subscribed and
+    opened ``run.rrd``, so that it misses nothing the cars' side publishes."""
+    args = ["record", *part_args, "--out", str(out_dir)]
+    if viewer_port is not None:
+        args += ["--viewer-port", str(viewer_port)]
+    (out_dir / "run.rrd").unlink(missing_ok=True)  # a former run's: the wait is for this one's
+    recorder = fleet.start("recorder", "recorder", args)
+    deadline = time.monotonic() + RECORDER_START_S
+    while not (out_dir / "run.rrd").exists():
+        if recorder.proc.poll() is not None or time.monotonic() > deadline or stop.signal:
+            raise RuntimeError("the recorder did not open run.rrd; see logs/recorder.log")
+        time.sleep(POLL_S)
+    return recorder
 
 
 def finish_recording(path: Path) -> dict:
@@ -293,10 +325,17 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
     return {"cars": cars, "fleet": fleet, "radio": bridge}
 
 
-def _supervise(fleet: Fleet, world: Child, router: Child, stop: _StopRequest) -> str:
-    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'."""
+def _supervise(
+    fleet: Fleet, world: Child, router: Child, stop: _StopRequest, viewer_port: int | None = None
+) -> str:
+    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'. Once the
+    live recording's port (if any) accepts connections, say how to watch it."""
     reported: set[str] = set()
+    viewer_pending = viewer_port is not None
     while True:
+        if viewer_pending and _accepts(viewer_port):
+            viewer_pending = False
+            live_viewer.announce(live_viewer.viewer_url(viewer_port))
         if stop.signal is not None:
             print(
                 f"tidemark: {signal.Signals(stop.signal).name}: stopping the fleet", file=sys.stderr

@@ -44,48 +44,27 @@ def record_log_rows(rec: Recorder, log: TrajectoryLog, lo: int, hi: int, tick0: 
     )
 
 
-class FleetRecording:
-    """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames."""
+def frame_poses(frame: CameraFrame, index: dict[int, int]) -> np.ndarray:
+    """A camera frame's poses as (3, cars) x [m], y [m], heading [rad] in the order of `index`
+    (car id → column); NaN for a car the frame did not see."""
+    poses = np.full((3, len(index)), np.nan)
+    for pose in frame.poses:
+        i = index.get(pose.car_id)
+        if i is not None:
+            poses[:, i] = (pose.x_m, pose.y_m, pose.heading_rad)
+    return poses
 
-    def __init__(
-        self,
-        path: Path,
-        log: TrajectoryLog,
-        surface: TapeSurface,
-        dt_s: float,
-        *,
-        recording_id: str,
-        convoy_order: list[int],
-        name: str,
-    ):
-        self.log = log
+
+class TelemetryEvents:
+    """The events in the agents' telemetry, for a recorder: a crossing at each sample that
+    crossed, lost and recovered when a car's counter grew (at the batch's last sample)."""
+
+    def __init__(self, dt_s: float):
         self.dt_s = dt_s
-        self.car_ids = [int(c) for c in log.car_ids]
-        self._index = {c: i for i, c in enumerate(self.car_ids)}
-        self.recorder = Recorder(
-            path,
-            self.car_ids,
-            tape_drawing(surface),
-            recording_id=recording_id,
-            convoy_order=convoy_order,
-            name=name,
-        )
-        self._recorded = 0
-        self._frames: list[tuple[int, float, np.ndarray]] = []
         self._counts: dict[int, tuple[int, int]] = {}
+        """Per car, the lost and recovery counts already recorded."""
 
-    def on_frame(self, frame: CameraFrame) -> None:
-        """A camera frame as the agents get it: recorded at its delivery step."""
-        poses = np.full((3, len(self.car_ids)), np.nan)
-        for pose in frame.poses:
-            i = self._index.get(pose.car_id)
-            if i is not None:
-                poses[:, i] = (pose.x_m, pose.y_m, pose.heading_rad)
-        self._frames.append((round(frame.sim_time_s / self.dt_s), frame.capture_time_s, poses))
-
-    def on_telemetry(self, tm: Telemetry) -> None:
-        """The events in one telemetry batch: crossings, and lost or recovered by the counters."""
-        rec = self.recorder
+    def record(self, rec: Recorder, tm: Telemetry) -> None:
         for sample in tm.samples:
             if sample.crossed:
                 side = _SIDE_NAMES.get(sample.side, "unknown")
@@ -101,6 +80,49 @@ class FleetRecording:
         if tm.recoveries > recovered:
             rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", "back on the boundary")
         self._counts[tm.car_id] = (max(lost, tm.lost_events), max(recovered, tm.recoveries))
+
+
+class FleetRecording:
+    """Feeds a `Recorder` from the world's trajectory log, telemetry and camera frames (served
+    live on 127.0.0.1 at `viewer_port`, if given)."""
+
+    def __init__(
+        self,
+        path: Path,
+        log: TrajectoryLog,
+        surface: TapeSurface,
+        dt_s: float,
+        *,
+        recording_id: str,
+        convoy_order: list[int],
+        name: str,
+        viewer_port: int | None = None,
+    ):
+        self.log = log
+        self.dt_s = dt_s
+        self.car_ids = [int(c) for c in log.car_ids]
+        self._index = {c: i for i, c in enumerate(self.car_ids)}
+        self.recorder = Recorder(
+            path,
+            self.car_ids,
+            tape_drawing(surface),
+            recording_id=recording_id,
+            convoy_order=convoy_order,
+            name=name,
+            viewer_port=viewer_port,
+        )
+        self._recorded = 0
+        self._frames: list[tuple[int, float, np.ndarray]] = []
+        self._events = TelemetryEvents(dt_s)
+
+    def on_frame(self, frame: CameraFrame) -> None:
+        """A camera frame as the agents get it: recorded at its delivery step."""
+        poses = frame_poses(frame, self._index)
+        self._frames.append((round(frame.sim_time_s / self.dt_s), frame.capture_time_s, poses))
+
+    def on_telemetry(self, tm: Telemetry) -> None:
+        """The events in one telemetry batch: crossings, and lost or recovered by the counters."""
+        self._events.record(self.recorder, tm)
 
     def hand_over(self, final: bool = False) -> None:
         """The rows at least `LAG_STEPS` old (all of them when `final`) to the recorder."""
