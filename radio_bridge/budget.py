@@ -7,7 +7,9 @@ share it); both are computed. Only ``max_load`` of the capacity is planned for, 
 for the radio's own framing, retries and timing jitter.
 
 Per car, per second: SENSOR frames (one per frame slot holding new samples: at 50 Hz samples
-and 30 Hz slots, two frames of 2 samples for each of 1 sample), STATUS frames, COMMAND frames
+and 30 Hz slots, two frames of 2 new samples for each of 1; each frame also carries again the
+new samples of the ``repeat_frames`` frames before it, 2 by default, so it holds the last
+0.1 s, 5 samples), STATUS frames, COMMAND frames
 (the latest command repeated every slot) and POSE frames. For the fleet: broadcast ESTOP frames,
 repeated while engaged.
 """
@@ -18,6 +20,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+from radio_bridge.firmware import REPEAT_FRAMES
 from radio_bridge.frames import MAX_SAMPLES_PER_FRAME, FrameType
 from radio_bridge.protocol import raw_frame_size, wire_frame_size
 
@@ -37,8 +40,10 @@ class LinkBudget:
     pose_rate_hz: float
     capacity_bytes_per_s: float
     """Bytes per second in one direction: baud / bits_per_byte [B/s]."""
+    repeat_frames: int
+    """Earlier frames whose samples each SENSOR frame carries again [count]."""
     samples_per_frame: float
-    """Mean IR samples per SENSOR frame [-]."""
+    """Mean IR samples per SENSOR frame, repeats included [-]."""
     uplink_per_car_bytes_per_s: float
     downlink_per_car_bytes_per_s: float
     downlink_fleet_bytes_per_s: float
@@ -69,22 +74,29 @@ def _non_negative(name: str, value: float) -> Fraction:
     return Fraction(value)
 
 
-def _sensor_bytes_per_s(frame_rate: Fraction, sample_rate: Fraction) -> tuple[Fraction, Fraction]:
-    """Mean SENSOR bytes per second and mean samples per frame, samples batched into slots."""
+def _sensor_bytes_per_s(
+    frame_rate: Fraction, sample_rate: Fraction, repeat_frames: int
+) -> tuple[Fraction, Fraction]:
+    """Mean SENSOR bytes per second and mean samples per frame, samples batched into slots and
+    each frame carrying the new samples of the ``repeat_frames`` frames before it too."""
+    window = repeat_frames + 1  # the slots whose new samples one frame carries
     if sample_rate <= frame_rate:  # at most one new sample per slot: a frame per sample
-        return sample_rate * wire_frame_size(FrameType.SENSOR, 1), Fraction(1)
+        n = min(window, MAX_SAMPLES_PER_FRAME)
+        return sample_rate * wire_frame_size(FrameType.SENSOR, n), Fraction(n)
     per_frame = sample_rate / frame_rate
-    fewer = math.floor(per_frame)
     if math.ceil(per_frame) > MAX_SAMPLES_PER_FRAME:
         raise ValueError(
             f"sample_rate_hz: {float(sample_rate):g} Hz needs {float(per_frame):.3g} samples per "
             f"frame at {float(frame_rate):g} Hz, more than {MAX_SAMPLES_PER_FRAME}"
         )
-    share_more = per_frame - fewer  # the share of slots that carry one sample more
+    # New samples spread evenly over the slots: `window` slots hold ⌊w·r⌋ or ⌈w·r⌉ of them.
+    carried = min(window * per_frame, Fraction(MAX_SAMPLES_PER_FRAME))
+    fewer = math.floor(carried)
+    share_more = carried - fewer  # the share of frames that carry one sample more
     mean_frame = (1 - share_more) * wire_frame_size(FrameType.SENSOR, fewer)
     if share_more:
         mean_frame += share_more * wire_frame_size(FrameType.SENSOR, fewer + 1)
-    return frame_rate * mean_frame, per_frame
+    return frame_rate * mean_frame, carried
 
 
 def _cars_that_fit(capacity: Fraction, fixed: Fraction, per_car: Fraction) -> int:
@@ -103,21 +115,28 @@ def link_budget(
     estop_rate_hz: float = 5.0,
     bits_per_byte: int = 10,
     max_load: float = 0.8,
+    repeat_frames: int = REPEAT_FRAMES,
 ) -> LinkBudget:
     """The link budget of ``n_cars`` cars on a serial radio link at ``baud`` [bit/s].
 
     ``frame_rate_hz``: SENSOR slots per car [Hz]; ``sample_rate_hz``: IR samples per car [Hz];
     ``status_rate_hz``, ``command_rate_hz``, ``pose_rate_hz``: frames per car [Hz];
     ``estop_rate_hz``: broadcast e-stop frames for the fleet [Hz]; ``bits_per_byte``: bits on
-    the wire per byte (10 for 8N1); ``max_load``: the share of capacity planned for (0..1].
+    the wire per byte (10 for 8N1); ``max_load``: the share of capacity planned for (0..1];
+    ``repeat_frames``: earlier frames whose samples each SENSOR frame carries again.
     """
-    for name, value in (("baud", baud), ("n_cars", n_cars), ("bits_per_byte", bits_per_byte)):
+    for name, value in (
+        ("baud", baud),
+        ("n_cars", n_cars),
+        ("bits_per_byte", bits_per_byte),
+        ("repeat_frames", repeat_frames),
+    ):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{name}: expected an integer, got {value!r}")
-    if baud <= 0 or bits_per_byte <= 0 or n_cars < 0:
+    if baud <= 0 or bits_per_byte <= 0 or n_cars < 0 or repeat_frames < 0:
         raise ValueError(
-            f"baud and bits_per_byte must be > 0 and n_cars ≥ 0, got {baud}, {bits_per_byte}, "
-            f"{n_cars}"
+            f"baud and bits_per_byte must be > 0, n_cars and repeat_frames ≥ 0, got {baud}, "
+            f"{bits_per_byte}, {n_cars}, {repeat_frames}"
         )
     load = _positive("max_load", max_load)
     if load > 1:
@@ -130,7 +149,7 @@ def link_budget(
     estop_rate = _non_negative("estop_rate_hz", estop_rate_hz)
 
     capacity = Fraction(baud, bits_per_byte)
-    sensor, samples_per_frame = _sensor_bytes_per_s(frame_rate, sample_rate)
+    sensor, samples_per_frame = _sensor_bytes_per_s(frame_rate, sample_rate, repeat_frames)
     uplink_car = sensor + status_rate * wire_frame_size(FrameType.STATUS)
     downlink_car = command_rate * wire_frame_size(FrameType.COMMAND)
     downlink_car += pose_rate * wire_frame_size(FrameType.POSE)
@@ -144,6 +163,7 @@ def link_budget(
         n_cars=n_cars,
         max_load=float(load),
         pose_rate_hz=float(pose_rate),
+        repeat_frames=repeat_frames,
         capacity_bytes_per_s=float(capacity),
         samples_per_frame=float(samples_per_frame),
         uplink_per_car_bytes_per_s=float(uplink_car),
@@ -173,6 +193,7 @@ def frame_size_table() -> str:
         ("SENSOR, 1 sample", FrameType.SENSOR, 1),
         ("SENSOR, 2 samples", FrameType.SENSOR, 2),
         ("SENSOR, 3 samples", FrameType.SENSOR, 3),
+        ("SENSOR, 5 samples", FrameType.SENSOR, 5),
         (f"SENSOR, {MAX_SAMPLES_PER_FRAME} samples", FrameType.SENSOR, MAX_SAMPLES_PER_FRAME),
         ("STATUS", FrameType.STATUS, 1),
         ("COMMAND", FrameType.COMMAND, 1),

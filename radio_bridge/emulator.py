@@ -198,12 +198,13 @@ class CarEmulator:
             elif kind == "slot":
                 self._next_slot[i] += 1
                 frame = self.firmware[i].sensor_frame(self._pending[i])
-                self.samples_dropped += max(0, len(self._pending[i]) - MAX_SAMPLES_PER_FRAME)
+                n_new = len(self._pending[i])
+                self.samples_dropped += max(0, n_new - MAX_SAMPLES_PER_FRAME)
                 self._pending[i] = []
                 if frame is not None:
                     out += encode_frame(frame)
                     self.frames_sent += 1
-                    self.samples_sent[i] += len(frame.samples_adc)
+                    self.samples_sent[i] += min(n_new, MAX_SAMPLES_PER_FRAME)
             else:
                 self._next_status[i] += 1
                 out += encode_frame(self.firmware[i].status_frame(self._now_s, self.battery_mv))

@@ -36,6 +36,9 @@ from radio_bridge.stream import FrameReader
 
 COMMAND_TIMEOUT_S = 0.5
 """A command older than this stops the car [s]."""
+REPEAT_FRAMES = 2
+"""Each SENSOR frame carries the new samples of this many frames before it again [count]: a
+lost frame's samples come with the next (docs/radio.md, "Redundancy")."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,7 +63,12 @@ class CarFirmware:
     rejections are ``frames_bad``), ``downlink`` (a `LinkMonitor` of the frames received).
     """
 
-    def __init__(self, car_id: int, command_timeout_s: float = COMMAND_TIMEOUT_S):
+    def __init__(
+        self,
+        car_id: int,
+        command_timeout_s: float = COMMAND_TIMEOUT_S,
+        repeat_frames: int = REPEAT_FRAMES,
+    ):
         if isinstance(car_id, bool) or not isinstance(car_id, int):
             raise ValueError(f"car_id: expected an integer, got {car_id!r}")
         if not MIN_RADIO_CAR_ID <= car_id <= MAX_RADIO_CAR_ID:
@@ -73,7 +81,12 @@ class CarFirmware:
             raise ValueError(
                 f"command_timeout_s: expected a finite number > 0, got {command_timeout_s!r}"
             )
+        if isinstance(repeat_frames, bool) or not isinstance(repeat_frames, int):
+            raise ValueError(f"repeat_frames: expected an integer, got {repeat_frames!r}")
+        if repeat_frames < 0:
+            raise ValueError(f"repeat_frames: expected an integer ≥ 0, got {repeat_frames!r}")
         self.car_id = car_id
+        self.repeat_frames = repeat_frames
         self.command_timeout_s = float(command_timeout_s)
         self.command: CommandFrame | None = None
         self.pose: PoseFrame | None = None
@@ -88,6 +101,7 @@ class CarFirmware:
         self._now_s = -math.inf
         self._uplink_seq = 0
         self._sample_counter = 0
+        self._recent: list[tuple[int, ...]] = []  # new samples of the last frames, oldest first
 
     @property
     def frames_bad(self) -> int:
@@ -160,16 +174,24 @@ class CarFirmware:
 
     def sensor_frame(self, samples_adc) -> SensorFrame | None:
         """The SENSOR frame for the samples taken since the last one, oldest first [ADC counts];
-        None when there are none. Beyond 16 samples the oldest are dropped (the sample counter
-        still counts them, so the bridge sees the gap)."""
-        samples = tuple(samples_adc)
-        if not samples:
+        None when there are none.
+
+        The frame carries the new samples of the last ``repeat_frames`` frames first, then the
+        new ones; ``sample_counter`` is the index of its first sample. Beyond 16 samples the
+        oldest repeats go first, then the oldest new samples (the sample counter still counts
+        them, so the bridge sees the gap)."""
+        new = tuple(samples_adc)
+        if not new:
             return None
-        dropped = max(0, len(samples) - MAX_SAMPLES_PER_FRAME)
-        first = (self._sample_counter + dropped) % SAMPLE_COUNTER_MODULUS
-        frame = SensorFrame(self.car_id, self._uplink_seq, first, samples[dropped:])
+        repeated = tuple(z for frame in self._recent for z in frame)
+        samples = (repeated + new)[-MAX_SAMPLES_PER_FRAME:]
+        counter = (self._sample_counter + len(new)) % SAMPLE_COUNTER_MODULUS
+        first = (counter - len(samples)) % SAMPLE_COUNTER_MODULUS
+        frame = SensorFrame(self.car_id, self._uplink_seq, first, samples)
+        self._sample_counter = counter
         self._next_seq()
-        self._sample_counter = (self._sample_counter + len(samples)) % SAMPLE_COUNTER_MODULUS
+        if self.repeat_frames:
+            self._recent = [*self._recent, new[-MAX_SAMPLES_PER_FRAME:]][-self.repeat_frames :]
         return frame
 
     def status_frame(self, now_s: float, battery_mv: int) -> StatusFrame:

@@ -24,8 +24,9 @@ class LinkStats:
       ``last_seq + d`` (mod 2¹⁶) with 1 ≤ d < 2¹⁵ means d − 1 were lost;
     - ``duplicates``: frames with the same ``seq`` as the one before;
     - ``restarts``: jumps back by ``seq`` (d ≥ 2¹⁵): counting starts again there, nothing missed;
-    - ``samples_received``, ``samples_missed``: IR samples in SENSOR frames, and samples skipped
-      by jumps forward of ``sample_counter`` (mod 2³²);
+    - ``samples_received``, ``samples_missed``: IR samples in SENSOR frames (each once: a sample
+      repeated in a later frame is not counted again), and samples skipped by jumps forward of
+      ``sample_counter`` (mod 2³²);
     - ``last_seq``: ``seq`` of the latest frame, None before the first.
     """
 
@@ -66,13 +67,19 @@ class LinkStats:
 
     def observe_samples(self, sample_counter: int, n_samples: int) -> int:
         """Count ``n_samples`` samples from index ``sample_counter``; returns the samples skipped
-        just before them (0 at the first frame, or after a jump back)."""
-        self.samples_received += n_samples
+        just before them (0 at the first frame, or after a jump back). Samples at the start of
+        the frame that were received before (a car repeating its last frames' samples) are
+        not counted again."""
         skipped = 0
+        new = n_samples
         if self._next_sample is not None:
             step = (sample_counter - self._next_sample) % SAMPLE_COUNTER_MODULUS
+            back = (self._next_sample - sample_counter) % SAMPLE_COUNTER_MODULUS
             if step < SAMPLE_COUNTER_MODULUS // 2:
                 skipped = step
+            elif back < n_samples:
+                new = n_samples - back
+        self.samples_received += new
         self.samples_missed += skipped
         self._next_sample = (sample_counter + n_samples) % SAMPLE_COUNTER_MODULUS
         return skipped

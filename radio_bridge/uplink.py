@@ -74,28 +74,36 @@ class SampleClock:
         self._offset = 0  # unwrapped index − raw counter, for the current run of the car
         self.restarts = 0
 
-    def place(self, sample_counter: int, n_samples: int, silent_s: float) -> tuple[int, int]:
-        """(unwrapped index of the frame's first sample, samples skipped before it).
+    def place(self, sample_counter: int, n_samples: int, silent_s: float) -> tuple[int, int, int]:
+        """(unwrapped index of the frame's first new sample, samples skipped before it, samples
+        at the frame's start already received).
 
-        ``silent_s``: time since the car's previous frame [s], used only when the counter went
-        back (a restart) to leave a gap as long as the silence.
+        A frame that starts up to ``n_samples − 1`` samples before the one expected repeats
+        samples already received (a car repeats its last frames' samples, docs/radio.md): they
+        are counted as repeated and only the rest are new. A counter further back means the car
+        started counting again (a restart): ``silent_s``, the time since the car's previous
+        frame [s], then leaves a gap as long as the silence.
         """
         if self.next_index is None:
-            first, skipped = sample_counter, 0
+            first, skipped, repeated = sample_counter, 0, 0
             self._offset = 0
         else:
             expected = (self.next_index - self._offset) % SAMPLE_COUNTER_MODULUS
             step = (sample_counter - expected) % SAMPLE_COUNTER_MODULUS
+            back = (expected - sample_counter) % SAMPLE_COUNTER_MODULUS
             if step < SAMPLE_COUNTER_MODULUS // 2:
-                first, skipped = self.next_index + step, step
+                first, skipped, repeated = self.next_index + step, step, 0
+            elif back < n_samples:  # the frame repeats ``back`` samples received before
+                first, skipped, repeated = self.next_index, 0, back
             else:  # the counter went back: the car started counting again
                 self.restarts += 1
                 gap = max(n_samples, round(silent_s / self.sample_period_s))
                 last = self.next_index - 1 + gap
-                first, skipped = last - n_samples + 1, 0
-        self._offset = first - sample_counter
-        self.next_index = first + n_samples
-        return first, skipped
+                first, skipped, repeated = last - n_samples + 1, 0, 0
+        new = n_samples - repeated
+        self._offset = first - (sample_counter + repeated)
+        self.next_index = first + new
+        return first, skipped, repeated
 
 
 class CarUplink:
@@ -110,6 +118,11 @@ class CarUplink:
         self.sensor_frames = 0
         self.status: StatusFrame | None = None
         self.status_frames = 0
+        self.samples_repeated = 0
+        """Samples that came again in a later frame (the car's redundancy), dropped [count]."""
+        self.frames_missed_samples_kept = 0
+        """Frames lost just before a SENSOR frame with no gap in its samples: the repeats
+        carried theirs (or a lost STATUS frame had none) [count]."""
 
     def health(self, now_s: float, monitor: LinkMonitor) -> dict:
         """This car's figures for the bridge's health report."""
@@ -122,6 +135,8 @@ class CarUplink:
             "sensor_frames": self.sensor_frames,
             "status_frames": self.status_frames,
             "sample_clock_restarts": self.clock.restarts,
+            "samples_repeated": self.samples_repeated,
+            "frames_missed_samples_kept": self.frames_missed_samples_kept,
         }
         if stats is not None:
             out.update(
@@ -186,8 +201,11 @@ class Uplink:
             car.lost = False
             self.events.append(LinkEvent("back", car.car_id, now_s, silent_s))
         car.last_heard_s = now_s
-        duplicate = car.car_id in self.monitor and self.monitor[car.car_id].last_seq == frame.seq
-        self.monitor.observe(frame)
+        stats = self.monitor[car.car_id] if car.car_id in self.monitor else None
+        duplicate = stats is not None and stats.last_seq == frame.seq
+        missed_before = 0 if stats is None else stats.missed
+        stats = self.monitor.observe(frame)
+        missed_frames = stats.missed - missed_before
         if duplicate:
             self.frames_duplicate += 1
             return None
@@ -197,13 +215,18 @@ class Uplink:
             return None
         assert isinstance(frame, SensorFrame)
         car.sensor_frames += 1
-        n = len(frame.samples_adc)
-        first, skipped = car.clock.place(frame.sample_counter, n, silent_s)
+        first, skipped, repeated = car.clock.place(
+            frame.sample_counter, len(frame.samples_adc), silent_s
+        )
+        samples = frame.samples_adc[repeated:]
+        car.samples_repeated += repeated
+        if missed_frames and not skipped:
+            car.frames_missed_samples_kept += missed_frames
         return SensorBatch(
             car_id=car.car_id,
-            last_sample_t_s=(first + n - 1) * self.sample_period_s,
+            last_sample_t_s=(first + len(samples) - 1) * self.sample_period_s,
             sample_period_s=self.sample_period_s,
-            samples_adc=frame.samples_adc,
+            samples_adc=samples,
             samples_skipped=skipped,
         )
 

@@ -57,6 +57,25 @@ def test_a_gap_in_the_sample_counter_is_counted_and_kept_in_the_times():
     assert health["frames_missed"] == 1 and health["samples_missed"] == 3
 
 
+def test_repeated_samples_are_published_once_and_fill_the_gap_of_a_lost_frame():
+    up = Uplink([1], PERIOD_S)
+    up.on_frame(SensorFrame(1, 0, 0, (10, 11)), 0.0)
+    again = up.on_frame(SensorFrame(1, 1, 0, (10, 11, 12, 13)), 0.03)
+    assert again.samples_adc == (12, 13) and again.samples_skipped == 0
+    assert again.last_sample_t_s == pytest.approx(3 * PERIOD_S)
+    # frame 2 (sample 14) lost: frame 3 repeats it, nothing is missing
+    after = up.on_frame(SensorFrame(1, 3, 2, (12, 13, 14, 15, 16)), 0.1)
+    assert after.samples_adc == (14, 15, 16) and after.samples_skipped == 0
+    health = up.health(0.1)["cars"]["1"]
+    assert health["frames_missed"] == 1 and health["samples_missed"] == 0
+    assert health["samples_received"] == 7 and health["samples_repeated"] == 4
+    assert health["frames_missed_samples_kept"] == 1
+    # further back than the frame is long: the car restarted, not a repeat
+    restarted = up.on_frame(SensorFrame(1, 0, 0, (20,)), 2.0)
+    assert up.cars[1].clock.restarts == 1 and restarted.samples_adc == (20,)
+    assert restarted.last_sample_t_s > after.last_sample_t_s
+
+
 def test_the_sample_counter_unwraps_past_2_to_the_32():
     up = Uplink([1], PERIOD_S)
     up.on_frame(sensor(1, 0, 2**32 - 2, 2), 0.0)
@@ -219,11 +238,13 @@ def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status
     assert reader.rejected == 0
     for car_id in (1, 2):
         sensors = [f for f in frames if isinstance(f, SensorFrame) and f.car_id == car_id]
-        sizes = [len(f.samples_adc) for f in sensors]
+        ends = [f.sample_counter + len(f.samples_adc) for f in sensors]
+        sizes = np.diff([0, *ends])  # new samples per frame
         assert set(sizes) <= {1, 2} and sum(sizes[3:9]) == 10  # five samples per three slots
-        counters = [f.sample_counter for f in sensors]
-        assert counters == list(np.cumsum([0, *sizes[:-1]]))  # every index, none skipped
-        assert emu.samples_sent[car_id - 1] == sum(sizes)
+        # each frame repeats the new samples of the two before it: none skipped, none lost
+        starts = [f.sample_counter for f in sensors]
+        assert starts == [0, 0, 0, *ends[:-3]]
+        assert emu.samples_sent[car_id - 1] == ends[-1]
         statuses = [f for f in frames if isinstance(f, StatusFrame) and f.car_id == car_id]
         assert len(statuses) == 3 or len(statuses) == 4
         assert all(s.watchdog_state == WatchdogState.IDLE for s in statuses)
@@ -253,8 +274,9 @@ def test_the_cars_wait_at_the_start_line_until_every_one_is_commanded():
     data, steps = emu.advance(12.001 + 0.1)
     assert [s.observation.t_s for s in steps] == pytest.approx([0.02, 0.04, 0.06, 0.08, 0.10])
     assert all(v > 0 for v in steps[0].state.speed_mps)  # step 1 is every car's first drive
-    counters = [f.sample_counter for f in reader.feed(data) if isinstance(f, SensorFrame)]
-    assert min(counters) == 1  # sample 0 went up once, at the start line
+    sensors = [f for f in reader.feed(data) if isinstance(f, SensorFrame)]
+    # sample 0 went up as a new sample once, at the start line; since then only as a repeat
+    assert min(f.sample_counter + len(f.samples_adc) - 1 for f in sensors) >= 1
 
 
 def test_without_commands_the_cars_start_after_the_timeout():

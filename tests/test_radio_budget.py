@@ -28,16 +28,20 @@ DOC = (Path(__file__).resolve().parents[1] / "docs" / "radio.md").read_text(enco
 def test_default_budget_by_hand():
     budget = link_budget()  # 115200 8N1, 3 cars, 50 Hz samples in 30 Hz frames, POSE on
     assert budget.capacity_bytes_per_s == 11520
-    assert budget.samples_per_frame == pytest.approx(5 / 3)
-    assert budget.uplink_per_car_bytes_per_s == pytest.approx(30 * (16 / 3 + 2 * 17 / 3) + 18)
-    assert budget.uplink_per_car_bytes_per_s == pytest.approx(518)
+    # each frame: its own 1⅔ new samples and the two frames' before: the last 5 samples
+    assert budget.repeat_frames == 2 and budget.samples_per_frame == 5
+    assert wire_frame_size(FrameType.SENSOR, 5) == 21
+    assert budget.uplink_per_car_bytes_per_s == 30 * 21 + 18 == 648
     assert budget.downlink_per_car_bytes_per_s == 30 * 15 + 30 * 15
     assert budget.downlink_fleet_bytes_per_s == 5 * 10
     assert budget.downlink_bytes_per_s == pytest.approx(3 * 900 + 50)
     assert budget.full_duplex_load == pytest.approx(2750 / 11520)
-    assert budget.half_duplex_load == pytest.approx((3 * 518 + 2750) / 11520)
+    assert budget.half_duplex_load == pytest.approx((3 * 648 + 2750) / 11520)
     assert budget.max_cars_full_duplex == math.floor((0.8 * 11520 - 50) / 900) == 10
-    assert budget.max_cars_half_duplex == math.floor((0.8 * 11520 - 50) / 1418) == 6
+    assert budget.max_cars_half_duplex == math.floor((0.8 * 11520 - 50) / 1548) == 5
+    plain = link_budget(repeat_frames=0)  # no repeats: 1⅔ samples, 2 frames of 17 B, 1 of 16
+    assert plain.samples_per_frame == pytest.approx(5 / 3)
+    assert plain.uplink_per_car_bytes_per_s == pytest.approx(30 * (16 / 3 + 2 * 17 / 3) + 18)
 
 
 @given(
@@ -64,11 +68,18 @@ def test_the_cars_that_fit_fit_and_one_more_does_not(baud, sample_rate_hz, pose_
 def test_sensor_frames_carry_the_samples_of_their_slot():
     # At or below the frame rate every sample goes in a frame of its own; above it, slots
     # carry ⌊r⌋ or ⌈r⌉ samples in the right mix.
-    slow = link_budget(sample_rate_hz=20.0, status_rate_hz=0.0)
+    slow = link_budget(sample_rate_hz=20.0, status_rate_hz=0.0, repeat_frames=0)
     assert slow.uplink_per_car_bytes_per_s == 20 * wire_frame_size(FrameType.SENSOR, 1)
-    even = link_budget(sample_rate_hz=60.0, status_rate_hz=0.0)
+    even = link_budget(sample_rate_hz=60.0, status_rate_hz=0.0, repeat_frames=0)
     assert even.uplink_per_car_bytes_per_s == 30 * wire_frame_size(FrameType.SENSOR, 2)
     assert even.samples_per_frame == 2
+    # with repeats a frame carries the new samples of the slots before it too, up to 16
+    slow = link_budget(sample_rate_hz=20.0, status_rate_hz=0.0, repeat_frames=2)
+    assert slow.uplink_per_car_bytes_per_s == 20 * wire_frame_size(FrameType.SENSOR, 3)
+    even = link_budget(sample_rate_hz=60.0, status_rate_hz=0.0, repeat_frames=2)
+    assert even.samples_per_frame == 6
+    fast = link_budget(sample_rate_hz=300.0, status_rate_hz=0.0, repeat_frames=2)
+    assert fast.samples_per_frame == 16
     with pytest.raises(ValueError, match="more than 16"):
         link_budget(sample_rate_hz=30.0 * 16.5)
 
@@ -78,7 +89,8 @@ def test_sensor_frames_carry_the_samples_of_their_slot():
     [
         (dict(baud=0), "baud and bits_per_byte must be > 0"),
         (dict(baud=115200.0), "baud: expected an integer"),
-        (dict(n_cars=-1), "n_cars ≥ 0"),
+        (dict(n_cars=-1), "n_cars and repeat_frames ≥ 0"),
+        (dict(repeat_frames=-1), "n_cars and repeat_frames ≥ 0"),
         (dict(frame_rate_hz=0.0), "frame_rate_hz: expected a number > 0"),
         (dict(pose_rate_hz=-1.0), "pose_rate_hz: expected a number ≥ 0"),
         (dict(status_rate_hz=math.nan), "status_rate_hz: expected a finite number"),

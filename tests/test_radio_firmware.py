@@ -160,6 +160,8 @@ def test_time_that_goes_back_or_is_not_a_number_is_refused():
         (dict(car_id=3, command_timeout_s=0.0), "command_timeout_s: expected a finite number > 0"),
         (dict(car_id=3, command_timeout_s=math.inf), "command_timeout_s: expected a finite"),
         (dict(car_id=3, command_timeout_s=None), "command_timeout_s: expected a number"),
+        (dict(car_id=3, repeat_frames=-1), "repeat_frames: expected an integer ≥ 0"),
+        (dict(car_id=3, repeat_frames=1.0), "repeat_frames: expected an integer"),
     ],
 )
 def test_bad_configuration_is_refused(kwargs, match):
@@ -171,7 +173,7 @@ def test_bad_configuration_is_refused(kwargs, match):
 
 
 def test_sensor_frames_number_samples_and_frames():
-    car = CarFirmware(CAR)
+    car = CarFirmware(CAR, repeat_frames=0)
     batches = [[500, 501], [502, 503], [504], [], [505, 506]]
     made = [car.sensor_frame(batch) for batch in batches]
     assert made[3] is None
@@ -181,16 +183,40 @@ def test_sensor_frames_number_samples_and_frames():
     assert [f.samples_adc for f in sent] == [(500, 501), (502, 503), (504,), (505, 506)]
 
 
+def test_sensor_frames_repeat_the_samples_of_the_two_frames_before():
+    car = CarFirmware(CAR)
+    batches = [[500, 501], [502, 503], [504], [], [505, 506]]
+    sent = [f for f in map(car.sensor_frame, batches) if f is not None]
+    assert [f.sample_counter for f in sent] == [0, 0, 0, 2]
+    assert [f.samples_adc for f in sent] == [
+        (500, 501),
+        (500, 501, 502, 503),
+        (500, 501, 502, 503, 504),
+        (502, 503, 504, 505, 506),
+    ]
+    # the bridge's count: every sample once, none missed, whichever frames are lost
+    for lost in ((), (1,), (2,), (1, 2)):
+        stats = LinkMonitor(Direction.UPLINK)
+        for i, frame in enumerate(sent):
+            if i not in lost:
+                stats.observe(frame)
+        assert (stats[CAR].samples_received, stats[CAR].samples_missed) == (7, 0), lost
+        assert stats[CAR].missed == len(lost)
+
+
 def test_more_samples_than_fit_drop_the_oldest_and_show_as_a_gap():
     car = CarFirmware(CAR)
     first = car.sensor_frame(range(20))
     second = car.sensor_frame([7])
     assert first.sample_counter == 4 and first.samples_adc == tuple(range(4, 20))
-    assert second.sample_counter == 20
+    # 16 fit: the oldest repeat makes way for the new sample
+    assert second.sample_counter == 5 and second.samples_adc == (*range(5, 20), 7)
     stats = LinkMonitor(Direction.UPLINK)
     stats.observe(SensorFrame(CAR, 2**16 - 1, 0, (1,)))  # the frame before: sample 0
     stats.observe(first)
     assert stats[CAR].samples_missed == 3
+    stats.observe(second)
+    assert (stats[CAR].samples_received, stats[CAR].samples_missed) == (18, 3)
 
 
 def test_bad_samples_are_refused_and_change_nothing():
