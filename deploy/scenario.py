@@ -267,6 +267,9 @@ class CarPhysics(BaseModel):
     speed_noise_std: float = Field(0.03, ge=0, description="Speed noise std [fraction of speed].")
     speed_noise_tau_s: float = Field(1.0, gt=0, description="Speed noise correlation time [s].")
     cmd_timeout_s: float = Field(0.5, gt=0, description="Stop when commands are this stale [s].")
+    turn_timeout_s: float = Field(
+        0.1, gt=0, description="Drive straight on (turn rate 0) when commands are this stale [s]."
+    )
 
 
 # --------------------------------------------------------------------------------- [camera]

@@ -20,7 +20,13 @@ from radio_bridge.budget import LinkBudget, budget_table, frame_size_table, link
 from radio_bridge.cobs import cobs_decode, cobs_encode
 from radio_bridge.crc import crc16_ccitt_false
 from radio_bridge.errors import FRAME_ERROR_KINDS, FrameError
-from radio_bridge.firmware import COMMAND_TIMEOUT_S, CarFirmware, DriveOutput
+from radio_bridge.firmware import (
+    COMMAND_TIMEOUT_S,
+    REPEAT_FRAMES,
+    TURN_TIMEOUT_S,
+    CarFirmware,
+    DriveOutput,
+)
 from radio_bridge.frames import (
     BROADCAST_CAR_ID,
     MAX_RADIO_CAR_ID,
@@ -52,6 +58,8 @@ from radio_bridge.stream import FrameReader
 __all__ = [
     "BROADCAST_CAR_ID",
     "COMMAND_TIMEOUT_S",
+    "REPEAT_FRAMES",
+    "TURN_TIMEOUT_S",
     "FRAME_ERROR_KINDS",
     "MAX_ENCODED_FRAME_BYTES",
     "MAX_RADIO_CAR_ID",

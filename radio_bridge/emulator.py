@@ -108,7 +108,15 @@ class CarEmulator:
                 raise ValueError(f"{name}: expected a number > 0, got {value!r}")
         self.world = world
         self.car_ids = check_radio_car_ids(world.cars.car_ids)
-        self.firmware = [CarFirmware(c) for c in self.car_ids]
+        physics = world.physics
+        self.firmware = [
+            CarFirmware(
+                c,
+                command_timeout_s=physics.cmd_timeout_s,
+                turn_timeout_s=physics.turn_timeout_s,
+            )
+            for c in self.car_ids
+        ]
         self.frame_period_s = 1.0 / frame_rate_hz
         self.status_period_s = 1.0 / status_rate_hz
         self.battery_mv = battery_mv

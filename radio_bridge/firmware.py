@@ -1,10 +1,14 @@
 """`CarFirmware`: what a car's firmware does with the radio, as a pure model (no clock).
 
-The car drives the last command it was sent until the command is ``command_timeout_s`` old
-(500 ms), then stops (the watchdog); the bridge therefore repeats the latest command at the
-frame rate. An e-stop (for this car or broadcast) stops the car and latches: commands are
-ignored until an e-stop release, after which the car waits, stopped, for a new command. Time
-is passed in by the caller, in seconds on any clock that never goes back.
+The car drives the last command it was sent; once the command is ``turn_timeout_s`` old
+(100 ms: three 1/30 s slots without one) it straightens its wheel (turn rate 0) and drives
+straight on at the command's speed, and once it is ``command_timeout_s`` old (500 ms) it stops
+(the watchdog). The bridge therefore repeats the latest command at the frame rate. A turn is
+what takes a car off the tape when the link fails — eq. 2's step turns run at up to 5 rad/s,
+2.5 rad in 500 ms — so it is the first thing dropped; straight on, the car keeps the heading it
+had along the boundary. An e-stop (for this car or broadcast) stops the car and latches:
+commands are ignored until an e-stop release, after which the car waits, stopped, for a new
+command. Time is passed in by the caller, in seconds on any clock that never goes back.
 
 The car emulator runs this model in place of real firmware; the real firmware implements the
 same rules (docs/radio.md).
@@ -36,6 +40,8 @@ from radio_bridge.stream import FrameReader
 
 COMMAND_TIMEOUT_S = 0.5
 """A command older than this stops the car [s]."""
+TURN_TIMEOUT_S = 0.1
+"""A command older than this turns no more: turn rate 0, its speed kept [s]."""
 REPEAT_FRAMES = 2
 """Each SENSOR frame carries the new samples of this many frames before it again [count]: a
 lost frame's samples come with the next (docs/radio.md, "Redundancy")."""
@@ -68,6 +74,7 @@ class CarFirmware:
         car_id: int,
         command_timeout_s: float = COMMAND_TIMEOUT_S,
         repeat_frames: int = REPEAT_FRAMES,
+        turn_timeout_s: float = TURN_TIMEOUT_S,
     ):
         if isinstance(car_id, bool) or not isinstance(car_id, int):
             raise ValueError(f"car_id: expected an integer, got {car_id!r}")
@@ -75,12 +82,14 @@ class CarFirmware:
             raise ValueError(
                 f"car_id: {car_id} is out of range {MIN_RADIO_CAR_ID}..{MAX_RADIO_CAR_ID}"
             )
-        if isinstance(command_timeout_s, bool) or not isinstance(command_timeout_s, int | float):
-            raise ValueError(f"command_timeout_s: expected a number, got {command_timeout_s!r}")
-        if not (math.isfinite(command_timeout_s) and command_timeout_s > 0):
-            raise ValueError(
-                f"command_timeout_s: expected a finite number > 0, got {command_timeout_s!r}"
-            )
+        for name, value in (
+            ("command_timeout_s", command_timeout_s),
+            ("turn_timeout_s", turn_timeout_s),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{name}: expected a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         if isinstance(repeat_frames, bool) or not isinstance(repeat_frames, int):
             raise ValueError(f"repeat_frames: expected an integer, got {repeat_frames!r}")
         if repeat_frames < 0:
@@ -88,6 +97,7 @@ class CarFirmware:
         self.car_id = car_id
         self.repeat_frames = repeat_frames
         self.command_timeout_s = float(command_timeout_s)
+        self.turn_timeout_s = float(turn_timeout_s)
         self.command: CommandFrame | None = None
         self.pose: PoseFrame | None = None
         self.pose_time_s: float | None = None
@@ -98,6 +108,7 @@ class CarFirmware:
         self.reader = FrameReader()
         self.downlink = LinkMonitor(Direction.DOWNLINK)
         self._command_deadline_s = -math.inf
+        self._turn_deadline_s = -math.inf
         self._now_s = -math.inf
         self._uplink_seq = 0
         self._sample_counter = 0
@@ -137,6 +148,7 @@ class CarFirmware:
             else:
                 self.command = frame
                 self.last_command_seq = frame.command_seq
+                self._turn_deadline_s = now_s + self.turn_timeout_s
                 self._command_deadline_s = now_s + self.command_timeout_s
         elif isinstance(frame, PoseFrame):
             self.pose = frame
@@ -161,10 +173,12 @@ class CarFirmware:
         return WatchdogState.RUNNING
 
     def drive(self, now_s: float) -> DriveOutput:
-        """The turn rate and speed to drive at ``now_s`` [s]: the command's, or 0 and 0."""
+        """The turn rate and speed to drive at ``now_s`` [s]: the command's; its speed with turn
+        rate 0 once it is ``turn_timeout_s`` old; 0 and 0 unless running."""
         state = self.state(now_s)
         if state is WatchdogState.RUNNING and self.command is not None:
-            return DriveOutput(self.command.turn_rate_rad_s, self.command.speed_mps, state)
+            turn = self.command.turn_rate_rad_s if now_s < self._turn_deadline_s else 0.0
+            return DriveOutput(turn, self.command.speed_mps, state)
         return DriveOutput(0.0, 0.0, state)
 
     def _next_seq(self) -> int:

@@ -546,6 +546,8 @@ class WorldConstants(NamedTuple):
     max_steer_change_rad: float
     """Servo travel per step [rad]: steer_rate_rad_s·dt_s."""
     cmd_timeout_s: float
+    turn_timeout_s: float
+    """A command older than this turns no more: the wheel straightens, the speed holds [s]."""
     speed_decay: float
     """Ornstein–Uhlenbeck decay of the speed noise per step: exp(−dt/τ)."""
     speed_kick: float
@@ -653,9 +655,10 @@ def step_each(
     one period later into `state_out` and the reading there into z_out, with the draws of world
     step `step` (the one being entered).
 
-    A fresh command replaces the held one; a car whose command is older than cmd_timeout_s
-    stops. Steering slews toward δ(ω, v); v = max(v_cmd·(1 + bias)·(1 + n_v), 0); the pose
-    follows the bicycle's arc; then the speed noise takes its Ornstein–Uhlenbeck step.
+    A fresh command replaces the held one; a car whose command is older than turn_timeout_s
+    drives straight on at its speed, one older than cmd_timeout_s stops. Steering slews toward
+    δ(ω, v); v = max(v_cmd·(1 + bias)·(1 + n_v), 0); the pose follows the bicycle's arc; then
+    the speed noise takes its Ornstein–Uhlenbeck step.
     """
     grid = SegmentGrid(*grid_fields)
     c = WorldConstants(*constants)
@@ -669,8 +672,12 @@ def step_each(
         else:
             turn_cmd, v_cmd, cmd_t_s = state[TURN_CMD, i], state[SPEED_CMD, i], state[CMD_T, i]
         alive = (t_s - cmd_t_s) <= c.cmd_timeout_s
+        turning = (t_s - cmd_t_s) <= c.turn_timeout_s
         speed_target = v_cmd if alive else 0.0
-        steer_target = steer_for_turn_rate(turn_cmd, speed_target, c.wheelbase_m, c.max_steer_rad)
+        turn_target = turn_cmd if turning else 0.0
+        steer_target = steer_for_turn_rate(
+            turn_target, speed_target, c.wheelbase_m, c.max_steer_rad
+        )
         steer = slew(state[STEER, i], steer_target, c.max_steer_change_rad)
         speed_noise = state[SPEED_NOISE_ROW, i]
         # v = max(v_target·(1 + bias)·(1 + n_v), 0)

@@ -24,6 +24,9 @@ class CarPhysics:
     """Correlation time of the speed noise (Ornstein–Uhlenbeck) [s]."""
     cmd_timeout_s: float = 0.5
     """A car whose last command is older than this stops (firmware watchdog) [s]."""
+    turn_timeout_s: float = 0.1
+    """A car whose last command is older than this straightens its wheel (turn rate 0) and
+    keeps its speed until ``cmd_timeout_s`` (firmware) [s]."""
 
 
 def steer_for_turn_rate(turn_rate_rad_s, speed_mps, physics: CarPhysics) -> np.ndarray:

@@ -147,7 +147,8 @@ class World:
         """Apply commands (held until the next fresh one), advance one sensor period, sense.
 
         `fresh` marks the cars whose command arrived this step (default: all); a car whose
-        last command is older than `cmd_timeout_s` stops. The state's arrays are replaced by
+        last command is older than `turn_timeout_s` drives straight on, one older than
+        `cmd_timeout_s` stops. The state's arrays are replaced by
         new ones (arrays handed out earlier keep their values).
         """
         if self.state is None:
@@ -232,6 +233,7 @@ class World:
             max_steer_rad=float(p.max_steer_rad),
             max_steer_change_rad=float(p.steer_rate_rad_s * self.dt_s),
             cmd_timeout_s=float(p.cmd_timeout_s),
+            turn_timeout_s=float(p.turn_timeout_s),
             speed_decay=float(speed_decay),
             speed_kick=float(speed_kick),
             footprint_radius_m=float(radius_m),

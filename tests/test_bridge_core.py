@@ -361,6 +361,22 @@ def test_missed_samples_advance_dead_reckoning_with_the_last_command():
         core.on_missed(0.0, [1, 2])
 
 
+def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
+    from vehicle_agent.dead_reckoning import HEADING, pose_now
+
+    params = build.build_agent(scenario())
+    core = AgentCore(params, 1)
+    for k in range(20):
+        out = core.on_sample(k * PERIOD_S, [100.0])  # black: the arc turns counter-clockwise
+    turn = float(out.turn_rate_cmd[0])
+    assert turn > 0
+    before = pose_now(core._rows[0], int(core.states[0]["k"]))[HEADING]
+    core.on_missed(30 * PERIOD_S, [10], 0.0, [5])  # 5 samples with the turn, 5 straight
+    after = pose_now(core._rows[0], int(core.states[0]["k"]))[HEADING]
+    assert after - before == pytest.approx(5 * turn * PERIOD_S)
+    assert float(core.states[0]["turn_cmd_rad_s"]) == 0.0  # the next command slews from 0
+
+
 # ----------------------------------------------------------------- the closed loop
 
 
@@ -395,6 +411,8 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
     up = Uplink(ids, world.dt_s)
     down = Downlink(ids)
     noise_up, noise_down = Noise(byte_error_rate, 1), Noise(byte_error_rate, 2)
+    coast_samples = round(sc.car.cmd_timeout_s * sc.sensor.rate_hz)
+    turn_samples = round(sc.car.turn_timeout_s * sc.sensor.rate_hz)
     first = emu.reset()
     xy = [np.stack([first.state.x_m, first.state.y_m], -1)]
     n_steps = build.n_steps(sc)
@@ -419,10 +437,14 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
             if batch is None:
                 continue
             n = len(batch.samples_adc)
-            if batch.samples_skipped and coast:
+            if batch.samples_skipped and coast:  # as the agent process does
                 first_t_s = batch.last_sample_t_s - (n - 1) * batch.sample_period_s
+                driven = min(batch.samples_skipped, coast_samples)
                 agents[batch.car_id].on_missed(
-                    first_t_s - batch.sample_period_s, [batch.samples_skipped]
+                    first_t_s - batch.sample_period_s,
+                    [driven],
+                    (batch.samples_skipped - driven) * batch.sample_period_s,
+                    [min(driven, turn_samples)],
                 )
             for j, z in enumerate(batch.samples_adc):
                 t_s = batch.last_sample_t_s - (n - 1 - j) * batch.sample_period_s

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from radio_bridge import (
     BROADCAST_CAR_ID,
     COMMAND_TIMEOUT_S,
+    TURN_TIMEOUT_S,
     CarFirmware,
     CommandFrame,
     DriveOutput,
@@ -33,15 +34,22 @@ def command(seq: int = 0, command_seq: int = 1, turn: float = 0.5, speed: float 
     return CommandFrame(CAR, seq, command_seq, turn, speed)
 
 
-def test_watchdog_stops_the_car_at_500_ms_and_not_before():
-    assert COMMAND_TIMEOUT_S == 0.5
+def test_the_car_straightens_at_100_ms_and_the_watchdog_stops_it_at_500_ms():
+    assert (TURN_TIMEOUT_S, COMMAND_TIMEOUT_S) == (0.1, 0.5)
     car = CarFirmware(CAR)
     assert car.on_frame(command(), now_s=10.0)
+    straight_at = 10.0 + 0.1
+    assert car.drive(math.nextafter(straight_at, 0.0)) == DriveOutput(
+        0.5, 0.3, WatchdogState.RUNNING
+    )
+    assert car.drive(straight_at) == DriveOutput(0.0, 0.3, WatchdogState.RUNNING)
     deadline = 10.0 + 0.5
     just_before = math.nextafter(deadline, 0.0)
-    assert car.drive(just_before) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
+    assert car.drive(just_before) == DriveOutput(0.0, 0.3, WatchdogState.RUNNING)
     assert car.drive(deadline) == DriveOutput(0.0, 0.0, WatchdogState.WATCHDOG)
     assert car.state(20.0) is WatchdogState.WATCHDOG
+    car.on_frame(command(seq=1), 20.0)  # a fresh command turns again
+    assert car.drive(20.05) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
 
 
 @given(
@@ -52,12 +60,14 @@ def test_watchdog_stops_the_car_at_500_ms_and_not_before():
 def test_the_car_drives_exactly_while_the_command_is_younger_than_the_timeout(
     t_s, age_s, timeout_s
 ):
-    car = CarFirmware(CAR, command_timeout_s=timeout_s)
+    car = CarFirmware(CAR, command_timeout_s=timeout_s, turn_timeout_s=timeout_s / 5)
     car.on_frame(command(speed=0.4), t_s)
     now_s = t_s + age_s
     output = car.drive(now_s)
     if now_s < t_s + timeout_s:
         assert (output.speed_mps, output.state) == (0.4, WatchdogState.RUNNING)
+        turning = now_s < t_s + timeout_s / 5
+        assert output.turn_rate_rad_s == (0.5 if turning else 0.0)
     else:
         assert (output.speed_mps, output.turn_rate_rad_s) == (0.0, 0.0)
         assert output.state is WatchdogState.WATCHDOG
@@ -93,7 +103,7 @@ def test_estop_latches_until_released_and_the_car_then_waits_for_a_new_command()
         0.0, 0.0, WatchdogState.IDLE
     )  # not the command from before
     car.on_frame(command(seq=21, command_seq=3), 61.1)
-    assert car.drive(61.2) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
+    assert car.drive(61.15) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
 
 
 def test_a_release_without_an_estop_does_not_stop_a_running_car():
@@ -106,10 +116,10 @@ def test_a_release_without_an_estop_does_not_stop_a_running_car():
 def test_broadcast_estop_applies_and_other_cars_frames_do_not():
     car = CarFirmware(CAR)
     car.on_frame(command(), 0.0)
-    assert not car.on_frame(EStopFrame(CAR + 1, 0, engaged=True), 0.1)
-    assert not car.on_frame(CommandFrame(CAR + 1, 0, 5, 1.0, 1.0), 0.1)
-    assert not car.on_frame(StatusFrame(CAR, 0, 7400, 1, 0, 0, 0), 0.1)  # uplink: not for a car
-    assert car.drive(0.2) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
+    assert not car.on_frame(EStopFrame(CAR + 1, 0, engaged=True), 0.05)
+    assert not car.on_frame(CommandFrame(CAR + 1, 0, 5, 1.0, 1.0), 0.05)
+    assert not car.on_frame(StatusFrame(CAR, 0, 7400, 1, 0, 0, 0), 0.05)  # uplink: not for a car
+    assert car.drive(0.09) == DriveOutput(0.5, 0.3, WatchdogState.RUNNING)
     assert car.frames_received == 1
     assert car.on_frame(EStopFrame(BROADCAST_CAR_ID, 0, engaged=True), 0.3)
     assert car.state(0.3) is WatchdogState.ESTOPPED
@@ -160,6 +170,7 @@ def test_time_that_goes_back_or_is_not_a_number_is_refused():
         (dict(car_id=3, command_timeout_s=0.0), "command_timeout_s: expected a finite number > 0"),
         (dict(car_id=3, command_timeout_s=math.inf), "command_timeout_s: expected a finite"),
         (dict(car_id=3, command_timeout_s=None), "command_timeout_s: expected a number"),
+        (dict(car_id=3, turn_timeout_s=-0.1), "turn_timeout_s: expected a finite number > 0"),
         (dict(car_id=3, repeat_frames=-1), "repeat_frames: expected an integer ≥ 0"),
         (dict(car_id=3, repeat_frames=1.0), "repeat_frames: expected an integer"),
     ],
@@ -251,8 +262,8 @@ def test_bridge_and_car_talk_through_the_wire():
     # The bridge's side encodes, the car's side decodes and answers, the bridge reads it back.
     car, bridge = CarFirmware(CAR), FrameReader()
     car.receive(encode_frame(command(seq=0, command_seq=12, turn=1.25, speed=0.3)), 0.0)
-    uplink = encode_frame(car.sensor_frame([300, 310])) + encode_frame(car.status_frame(0.1, 7400))
+    uplink = encode_frame(car.sensor_frame([300, 310])) + encode_frame(car.status_frame(0.05, 7400))
     sensor, status = bridge.feed(uplink)
     assert sensor.samples_adc == (300, 310)
     assert status.last_command_seq == 12 and status.watchdog_state is WatchdogState.RUNNING
-    assert car.drive(0.1).turn_rate_rad_s == 1.25
+    assert car.drive(0.05).turn_rate_rad_s == 1.25

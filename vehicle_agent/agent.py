@@ -153,14 +153,17 @@ class AgentCore:
             outputs.append(out)
         return outputs
 
-    def on_missed(self, t_s: float, n_driven, stood_s=0.0) -> None:
-        """Samples that never arrived, the last of them due at t_s: each car drove on with its
-        last command for ``n_driven`` sample periods [count ≥ 0] (dead reckoning advances), then
-        stood still for ``stood_s`` [s ≥ 0] (its command had timed out; the lost check's clock
-        pauses meanwhile)."""
+    def on_missed(self, t_s: float, n_driven, stood_s=0.0, n_turned=None) -> None:
+        """Samples that never arrived, the last of them due at t_s: each car drove on for
+        ``n_driven`` sample periods [count ≥ 0] (dead reckoning advances) — the first
+        ``n_turned`` of them (default: all) with its last command, the rest straight on (its
+        firmware straightened the wheel of a stale command) — then stood still for ``stood_s``
+        [s ≥ 0] (its command had timed out; the lost check's clock pauses meanwhile)."""
         n = np.ascontiguousarray(n_driven, dtype=np.int64).reshape(-1)
         if n.size != self.n_cars:
             raise ValueError(f"expected {self.n_cars} counts of missed samples, got {n.size}")
+        turned = n if n_turned is None else np.ascontiguousarray(n_turned, dtype=np.int64)
+        turned = np.broadcast_to(turned.reshape(-1), n.shape)
         stood = np.broadcast_to(np.asarray(stood_s, dtype=np.float64), (self.n_cars,))
         if not np.all(np.isfinite(stood)):
             raise ValueError(f"stood_s must be finite, got {stood_s!r}")
@@ -170,6 +173,7 @@ class AgentCore:
             self._rows,
             float(t_s),
             np.maximum(n, 0),
+            np.ascontiguousarray(np.clip(turned, 0, np.maximum(n, 0))),
             np.ascontiguousarray(np.maximum(stood, 0.0)),
         )
 

@@ -82,7 +82,7 @@ def warm_up(params) -> None:
     core = AgentCore(params, 1)
     core.on_sample(0.0, np.array([500.0]))
     core.on_camera(0.0, [0.0], [0.0], [0.0])
-    core.on_missed(params.sample_period_s, [1])
+    core.on_missed(params.sample_period_s, [2], 0.0, [1])
     core.on_sample(2 * params.sample_period_s, np.array([500.0]))
 
 
@@ -113,6 +113,7 @@ class AgentProcess:
         self.last_acted_t_s = -math.inf
         self.samples_missed = 0
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
+        self.max_turn_samples = round(scenario.car.turn_timeout_s * scenario.sensor.rate_hz)
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         self.telemetry: list[TelemetrySample] = []
         self.last_act = time.monotonic()
@@ -328,7 +329,8 @@ class AgentProcess:
 
     def _coast_over_gap(self, msg: SensorSamples) -> None:
         """Samples missing before ``msg`` (lost on a radio link): the car drove on with its
-        last command meanwhile, for at most the car's command timeout; then it stood still."""
+        last command meanwhile for at most the car's turn timeout, then straight on up to its
+        command timeout; then it stood still (the firmware's rules, docs/radio.md)."""
         if not math.isfinite(self.last_acted_t_s):
             return
         period = msg.sample_period_s
@@ -337,7 +339,9 @@ class AgentProcess:
         if missed > 0:
             self.samples_missed += missed
             driven = min(missed, self.max_coast_samples)
-            self.core.on_missed(first_t_s - period, [driven], (missed - driven) * period)
+            turned = min(driven, self.max_turn_samples)
+            stood_s = (missed - driven) * period
+            self.core.on_missed(first_t_s - period, [driven], stood_s, [turned])
 
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)

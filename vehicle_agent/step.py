@@ -139,6 +139,31 @@ def _on_crossing(p, c, rows, t_s):
 
 
 @njit(cache=True)
+def _base_turn(p, c, rows):
+    """The turn rate eq. 2's step is added to: eq. 1's arc, or the boundary's estimated
+    curvature (trusted less as the next crossing grows overdue) plus a gentle arc toward the
+    edge while the hold lasts [rad/s]."""
+    scale = c.speed_mps / p.speed_mps
+    s_now = dead_reckoning.pose_now(rows, c.k)[3]
+    arc = arc_turn_rate(c.side, p.turn_rate_rad_s * scale)
+    if s_now < c.hold_until_m:
+        overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
+        trust = 1.0 - min(max(overdue, 0.0), 1.0)
+        return trust * (c.speed_mps * c.hold_curvature_1_m) + p.hold_bias_fraction * arc
+    return arc
+
+
+@njit(cache=True)
+def _use_step(c, turn, base, dt):
+    """What is left of eq. 2's step after a sample period at ``turn`` over ``base`` [rad]."""
+    left = c.step_left_rad - (turn - base) * dt
+    # A step is over once it is used up or overshot.
+    if (left > 0.0) != (c.step_left_rad > 0.0) or abs(left) < 1e-6:
+        left = 0.0
+    c.step_left_rad = left
+
+
+@njit(cache=True)
 def _turn_command(p, c, rows, t_s):
     """What to steer, within the car's limits.
 
@@ -152,14 +177,7 @@ def _turn_command(p, c, rows, t_s):
     """
     dt = p.sample_period_s
     scale = c.speed_mps / p.speed_mps
-    s_now = dead_reckoning.pose_now(rows, c.k)[3]
-    arc = arc_turn_rate(c.side, p.turn_rate_rad_s * scale)
-    holding = s_now < c.hold_until_m
-    base = arc
-    if holding:
-        overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
-        trust = 1.0 - min(max(overdue, 0.0), 1.0)
-        base = trust * (c.speed_mps * c.hold_curvature_1_m) + p.hold_bias_fraction * arc
+    base = _base_turn(p, c, rows)
     desired = base
     stepping = c.step_left_rad != 0.0
     if stepping:
@@ -178,30 +196,31 @@ def _turn_command(p, c, rows, t_s):
     slew = p.turn_slew_rad_s2 * scale * dt
     turn = c.turn_cmd_rad_s + min(max(desired - c.turn_cmd_rad_s, -slew), slew)
     if stepping and c.mode == recovery.TRACKING:
-        left = c.step_left_rad - (turn - base) * dt
-        # A step is over once it is used up or overshot.
-        if (left > 0.0) != (c.step_left_rad > 0.0) or abs(left) < 1e-6:
-            left = 0.0
-        c.step_left_rad = left
+        _use_step(c, turn, base, dt)
     return turn
 
 
 @njit(cache=True)
-def agent_coast(p, states, rows, t_s, n_driven, stood_s):
+def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s):
     """Samples that never arrived (lost on a radio link), the last of them due at t_s: car i
-    drove on with its last command for n_driven[i] sample periods, then stood still (its
-    firmware's watchdog) for stood_s[i] seconds. Dead reckoning advances by the driven samples;
-    the times the lost check and a recovery's probation count from move on by the standing
-    time, as a car standing still cannot cross the boundary. Nothing is measured or decided
-    but the slow loop's lost check at t_s."""
+    drove on for n_driven[i] sample periods — the first n_turned[i] of them with its last
+    command, the rest straight on at its speed (the firmware straightens the wheel of a car
+    whose command is stale) — then stood still (its firmware's watchdog) for stood_s[i]
+    seconds. Dead reckoning advances by the driven samples, and eq. 2's step counts what they
+    turned; the times the lost check and a recovery's probation count from move on by the
+    standing time, as a car standing still cannot cross the boundary. Nothing is measured or
+    decided but the slow loop's lost check at t_s."""
     for i in range(states.shape[0]):
         c = states[i]
         if not c.started or (n_driven[i] <= 0 and stood_s[i] <= 0.0):
             continue
-        for _ in range(n_driven[i]):
-            c.k = dead_reckoning.advance(
-                rows[i], c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s
-            )
+        for j in range(n_driven[i]):
+            turn = c.turn_cmd_rad_s if j < n_turned[i] else 0.0
+            if c.step_left_rad != 0.0 and c.mode == recovery.TRACKING:
+                _use_step(c, turn, _base_turn(p, c, rows[i]), p.sample_period_s)
+            c.k = dead_reckoning.advance(rows[i], c.k, turn, c.speed_mps, p.sample_period_s)
+        if n_turned[i] < n_driven[i]:
+            c.turn_cmd_rad_s = 0.0  # the car's wheel is straight: the next command slews from 0
         if stood_s[i] > 0.0:
             c.last_cross_t_s += stood_s[i]
             c.next_control_t_s += stood_s[i]
