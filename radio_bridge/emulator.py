@@ -22,6 +22,13 @@ simulated run (sample 0 of a standing car reads the same whenever it is taken). 
 A world step at time ``t`` (the step's scheduled time, or later when the caller is late)
 applies each firmware's drive output at the moment the step is run, as `sim_world.process`
 does on the realtime clock.
+
+**A late caller.** With ``max_behind_s`` set, an emulator called more than that after its
+next event was due does not catch up: its clock waits (``origin_s`` moves on by the excess,
+counted in ``clock_slips`` and ``clock_slipped_s``). Real cars are never late; an emulator
+that a busy machine did not run for 100 ms would otherwise run five steps at once on the
+command of 100 ms before, as no car does — its own lateness would be mistaken for the link's.
+The bridge, agents and station are not helped: their lateness is the system's.
 """
 
 from __future__ import annotations
@@ -102,6 +109,7 @@ class CarEmulator:
         status_rate_hz: float = STATUS_RATE_HZ,
         battery_mv: int = BATTERY_MV,
         start_timeout_s: float = START_TIMEOUT_S,
+        max_behind_s: float | None = None,
     ) -> None:
         for name, value in (("frame_rate_hz", frame_rate_hz), ("status_rate_hz", status_rate_hz)):
             if not (math.isfinite(value) and value > 0):
@@ -131,6 +139,11 @@ class CarEmulator:
         self._command_time_s: list[float | None] = [None] * n
         self._now_s = -math.inf
         self.start_timeout_s = start_timeout_s
+        if max_behind_s is not None and not (math.isfinite(max_behind_s) and max_behind_s >= 0):
+            raise ValueError(f"max_behind_s: expected a number ≥ 0, got {max_behind_s!r}")
+        self.max_behind_s = max_behind_s
+        self.clock_slips = 0
+        self.clock_slipped_s = 0.0
         self._waiting_since_s: float | None = None
         self._first_frames: list[bytes] = []
         self._next_repeat_s = math.inf
@@ -196,6 +209,12 @@ class CarEmulator:
         steps: list[EmulatedStep] = []
         if self.origin_s is None and not self._at_start_line(out):
             return bytes(out), steps
+        behind_s = self._now_s - self.origin_s - self._next_event_rel_s()
+        if self.max_behind_s is not None and behind_s > self.max_behind_s:
+            slip_s = behind_s - self.max_behind_s  # the clock waited for the caller
+            self.origin_s += slip_s
+            self.clock_slips += 1
+            self.clock_slipped_s += slip_s
         while True:
             event = self._next_due(self._now_s - self.origin_s)
             if event is None:
@@ -292,6 +311,8 @@ class CarEmulator:
         """What the cars counted, for the emulator's report."""
         return {
             "started_by_timeout": self.started_by_timeout,
+            "clock_slips": self.clock_slips,
+            "clock_slipped_s": self.clock_slipped_s,
             "uplink_frames_sent": self.frames_sent,
             "samples_dropped_by_firmware": self.samples_dropped,
             "cars": {

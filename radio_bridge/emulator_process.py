@@ -46,6 +46,9 @@ from tidemark.stop_signals import stop_requested
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05
+MAX_BEHIND_S = 1.0 / 30.0
+"""The emulated cars run at most one radio slot late; beyond that their clock waits for this
+process (a busy machine), rather than run a burst of steps on a stale command [s]."""
 TELEMETRY_GRACE_S = 2.0
 """Longest wait at the end for the agents' last telemetry [s wall]."""
 
@@ -59,7 +62,7 @@ class EmulatorProcess:
         self.link = link
         self.world = build.build_world(scenario)
         warm_up(self.world)
-        self.cars = CarEmulator(self.world)
+        self.cars = CarEmulator(self.world, max_behind_s=MAX_BEHIND_S)
         self.record = RunLog(scenario, self.world)
         self.presence = Presence()
         self.changes: list[dict] = []

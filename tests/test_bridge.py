@@ -12,10 +12,9 @@ jitter, so it is not the same run; it must track as well: no lost events, every 
 at least 95 % of the time, RMS cross-track within 2× the reference's, and at least the
 reference's laps minus one.
 
-These are realtime runs of seven processes on what may be a shared machine. Every check of the
-bridge itself (frames, counters, stops, timings) holds whatever the load; a tracking shortfall
-fails the test unless the run measurably lacked CPU (`starved`), in which case it is skipped
-with the figures in its reason.
+These are realtime runs of seven processes on what may be a shared machine. Every check holds
+whatever the load, tracking too: nothing is skipped. A tracking failure says how late the
+emulator and the agents were (`load`) beside what was wrong.
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pty_relay import PtyRelay
 from zenoh_procs import Processes, endpoint, free_loopback_port, start_process
@@ -37,8 +37,11 @@ DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
 CARS = (1, 2, 3)
 COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
-STARVED_OVERRUNS = 0.02
-STARVED_ROUND_TRIP_MS = 10.0
+TURN_TIMEOUT_S = 0.1
+BACK_WITHIN_S = 2.5
+"""After an outage every car is tracking again this long after its firmware drives again [s]."""
+JUDGED_FOR_S = 2.0
+"""... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -103,37 +106,33 @@ def tracks_like_the_reference(metrics: dict, duration_s: float) -> dict[str, lis
     return problems
 
 
+def crossings(metrics: dict) -> dict[str, dict]:
+    """Per car: crossings detected and true, on-tape share, RMS cross-track [m]."""
+    return {
+        car: {
+            "detected": m["crossings_detected"],
+            "true": m["true_crossings"],
+            "on_tape": round(m["on_tape_fraction"], 3),
+            "rms_m": round(m["rms_cross_track_m"], 4),
+        }
+        for car, m in metrics["cars"].items()
+    }
+
+
 def load(metrics: dict, bridge_report: Path) -> dict:
     """How late the emulator and the agents' answers were: a busy machine shows here."""
     bridge = json.loads(bridge_report.read_text())
     return {
         "world_overruns": metrics["fleet"]["world_overruns"],
         "world_max_late_s": metrics["fleet"]["world_max_late_s"],
+        "emulator_clock_slipped_s": metrics["emulator"]["clock_slipped_s"],
         **{k: v for k, v in bridge.items() if k.startswith("agent_round_trip")},
     }
 
 
-def starved(metrics: dict, bridge_report: Path) -> dict | None:
-    """The load figures if the run lacked CPU for realtime (the emulator late by more than a
-    step on over 2 % of the steps, or the agents' round trip p99 over 10 ms), else None.
-
-    On a machine busy with other work the emulator's steps and the agents' commands come late
-    and a car can lose the tape; that is not the bridge's doing, and the tracking checks then
-    say nothing about it. Every other check holds regardless."""
-    figures = load(metrics, bridge_report)
-    late = figures["world_overruns"] > STARVED_OVERRUNS * metrics["fleet"]["steps"]
-    slow = figures.get("agent_round_trip_p99_ms", 0.0) > STARVED_ROUND_TRIP_MS
-    return figures if late or slow else None
-
-
 def check_tracking(ok: bool, problems: dict, metrics: dict, bridge_report: Path) -> None:
-    """Fail on a tracking shortfall, unless the run was starved of CPU: then skip, saying so."""
-    if ok:
-        return
-    figures = starved(metrics, bridge_report)
-    if figures is not None:
-        pytest.skip(f"the machine was too busy to judge tracking: {figures}; {problems}")
-    pytest.fail(f"tracking: {problems}; load {load(metrics, bridge_report)}")
+    """Fail on a tracking shortfall, with the load figures beside it."""
+    assert ok, f"tracking: {problems}; load {load(metrics, bridge_report)}"
 
 
 class Fleet:
@@ -280,18 +279,49 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     check_tracking(tracking_ok, problems, metrics, run_dir / "parts" / "bridge.json")
 
 
-def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, processes, relay):
-    """SIGKILL the bridge: each car's firmware stops it 500 ms after its last command; a new
-    bridge brings the fleet back. Then the port is unplugged and plugged back: the bridge
-    reopens it and the fleet goes on again.
+def side_flips(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> int:
+    """Detected crossings of a car in [t0_s, t1_s): flips of its agent's declared side."""
+    sides = [r["side"] for r in rows if t0_s <= r["t"] < t1_s and r["side"] in (-1.0, 1.0)]
+    return sum(a != b for a, b in zip(sides, sides[1:], strict=False))
 
-    "Back" is: every car commanded and driving again, its agent acting on its samples again.
-    Not "on the tape": for the 500 ms before the watchdog a car holds its last command, which
-    can take it beyond the tape, and after a gap of seconds its agent declares itself lost and
-    recovers (docs/radio.md)."""
-    fleet = Fleet(processes, relay, tmp_path, duration_s=17.0)
+
+def on_tape(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> float:
+    """Share of a car's steps in [t0_s, t1_s) with its sensor over either strip (the truth)."""
+    from deploy import build
+    from deploy.scenario import load_scenario
+
+    surface = build.build_surface(load_scenario(DEFAULT, []))
+    xy = [(r["x"], r["y"]) for r in rows if t0_s <= r["t"] < t1_s]
+    signed, _ = surface.locate(np.array(xy))
+    return float(np.mean(surface.on_tape(signed)))
+
+
+def back_on_tape_s(rows, from_s: float, rate_hz: float, until_s: float) -> float | None:
+    """How long after ``from_s`` the car first tracks for `JUDGED_FOR_S`: ≥ 90 % of the steps
+    on the tape and side flips at half ``rate_hz`` or more (None: not by ``until_s``)."""
+    t = from_s
+    while t + JUDGED_FOR_S <= until_s:
+        end = t + JUDGED_FOR_S
+        crossing = side_flips(rows, t, end) >= 0.5 * rate_hz * JUDGED_FOR_S
+        if crossing and on_tape(rows, t, end) >= 0.9:
+            return t - from_s
+        t += 0.1
+    return None
+
+
+def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
+    tmp_path, processes, relay
+):
+    """SIGKILL the bridge: each car's firmware straightens its wheel 100 ms after its last
+    command and stops it at 500 ms; a new bridge brings the fleet back. Then the port is
+    unplugged and plugged back: the bridge reopens it and the fleet goes on again.
+
+    "Back" is tracking: within `BACK_WITHIN_S` of its firmware driving again, every car is on
+    the tape ≥ 90 % of `JUDGED_FOR_S` and crosses it at half its rate before the outage or more
+    (its agent drives on from where the car stopped; docs/radio.md)."""
+    fleet = Fleet(processes, relay, tmp_path, duration_s=22.0)
     fleet.wait_until_running()
-    time.sleep(3.0)
+    time.sleep(4.0)
     fleet.bridge.send_signal(signal.SIGKILL)
     killed_unix_s = time.time()
     fleet.bridge.wait(timeout=5)
@@ -299,7 +329,7 @@ def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, 
     restarted_unix_s = time.time()
     fleet.bridge = fleet.start_bridge("bridge-again")
     fleet.bridge.wait_for_line("first samples published", 20)
-    time.sleep(3.0)
+    time.sleep(5.0)
     relay.unplug("bridge")
     unplugged_unix_s = time.time()
     fleet.bridge.wait_for_line("lost", 5)
@@ -308,9 +338,10 @@ def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, 
     fleet.bridge.wait_for_line("open again", 5)
     metrics = fleet.finish(timeout_s=40)
 
-    restarted_s = restarted_unix_s - metrics["emulator"]["wall_start_unix_s"]
+    end_s = metrics["fleet"]["steps"] * STEP_S
     changes = metrics["emulator"]["firmware_changes"]
     rows = trajectory(tmp_path)
+    figures = {}
     for car in CARS:
         mine = [c for c in changes if c["car_id"] == car]
         stops = [c for c in mine if c["after"] == "watchdog"]
@@ -321,20 +352,37 @@ def test_the_cars_stop_when_the_bridge_dies_and_go_on_when_it_is_back(tmp_path, 
             last_command_unix_s = stop["seen_unix_s"] - stop["command_age_s"]
             assert cut_unix_s - 0.25 <= last_command_unix_s <= cut_unix_s + 0.01, (stop, cut_unix_s)
             assert COMMAND_TIMEOUT_S <= stop["command_age_s"] <= COMMAND_TIMEOUT_S + STEP_S + 0.01
+            # 100 ms after its last command the car stopped turning: straight on, then still
+            last_s = stop["t_s"] - stop["command_age_s"]  # on the emulator's clock
+            straight = [
+                r["steer"]
+                for r in rows[car]
+                if last_s + TURN_TIMEOUT_S + 0.1 < r["t"] < stop["t_s"] - STEP_S
+            ]
+            assert straight and max(map(abs, straight)) < 1e-3, (car, straight)
         resumes = [c for c in mine if c["before"] == "watchdog" and c["after"] == "running"]
         assert len(resumes) == 2, mine
-        assert restarted_s < resumes[0]["t_s"] < stops[1]["t_s"] < resumes[1]["t_s"]
+        assert restarted_unix_s < resumes[0]["seen_unix_s"] < unplugged_unix_s
+        assert resumes[0]["t_s"] < stops[1]["t_s"] < resumes[1]["t_s"]
         for stop, resume in zip(stops, resumes, strict=True):
             # the step that changed the state is stamped with its end; CSV times are rounded
             during = stop["t_s"] + STEP_S / 2, resume["t_s"] - STEP_S / 2
             still = [r["speed"] for r in rows[car] if during[0] < r["t"] < during[1]]
             assert still and max(still) == 0.0
-            going = [r for r in rows[car] if resume["t_s"] + 1.0 < r["t"] < resume["t_s"] + 2.5]
-            assert going and min(r["speed"] for r in going) > 0.2  # driving again
-            # ... on its agent's commands: the agent's columns come from its telemetry
-            acted = sum(r["z_filt"] == r["z_filt"] for r in going)  # not NaN
-            assert acted >= 0.9 * len(going)
+        # tracking again: on the tape, crossing it as before the outage
+        kill_s = stops[0]["t_s"] - COMMAND_TIMEOUT_S
+        rate_hz = side_flips(rows[car], 1.0, kill_s) / (kill_s - 1.0)
+        assert rate_hz > 1.0, rate_hz  # tracking before the outage
+        ends = (stops[1]["t_s"] - COMMAND_TIMEOUT_S, end_s)
+        back = [
+            back_on_tape_s(rows[car], resume["t_s"], rate_hz, until_s)
+            for resume, until_s in zip(resumes, ends, strict=True)
+        ]
+        figures[car] = {"crossings_per_s_before": round(rate_hz, 2), "back_after_s": back}
         assert fleet.report(f"agent-{car}")["sample_sender_restarts"] == 1
+    print(f"tracking again after the outages: {figures}")
+    for got in figures.values():
+        assert all(b is not None and b <= BACK_WITHIN_S for b in got["back_after_s"]), figures
 
     again = fleet.report("bridge-again")["bridge"]
     assert again["port"]["losses"] == 1 and again["port"]["opens"] == 2
@@ -368,16 +416,18 @@ def test_line_noise_is_counted_and_tracking_holds(tmp_path, processes, relay):
         firmware = metrics["emulator"]["cars"][car]
         assert firmware["frames_bad"] > 0, firmware
         assert cars[car]["car_status"]["frames_bad"] > 0, cars[car]
-    # the agents drove through the samples lost with their frames
+    # the agents drove through the samples lost with their frames (when the repeats were lost
+    # too), and the repeats filled the gaps of the others
     for car in CARS:
         assert fleet.report(f"agent-{car}")["samples_missed"] == cars[str(car)]["samples_missed"]
-    assert sum(cars[str(c)]["samples_missed"] for c in CARS) > 0
-    # About 2 % of the frames each way are lost: now and then (about one car-run of 20 s in 60,
-    # tests/test_bridge_core.py) a car loses samples or a command at a crossing, overshoots
-    # and must recover. So two of the three cars track as without noise; a fault of the link
-    # would hit them all.
+        assert cars[str(car)]["frames_missed_samples_kept"] > 0
+    # About 2 % of the frames each way are lost, but a lost SENSOR frame's samples come with
+    # the next: almost none are missing. Every car tracks as without noise.
+    samples = sum(cars[str(c)]["samples_received"] for c in CARS)
+    assert sum(cars[str(c)]["samples_missed"] for c in CARS) <= 0.001 * samples
     problems = tracks_like_the_reference(metrics, duration_s)
-    tracking_ok = sum(not p for p in problems.values()) >= 2
+    print(f"under noise: {problems}, crossings {crossings(metrics)}")
+    tracking_ok = not any(problems.values())
     check_tracking(tracking_ok, problems, metrics, tmp_path / "bridge.json")
 
 

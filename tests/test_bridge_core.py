@@ -322,6 +322,23 @@ def test_an_emulated_car_drives_its_command_and_stops_500_ms_after_the_last():
     assert watchdog.command_age_s == pytest.approx(0.5, abs=0.021)
 
 
+def test_a_late_caller_makes_the_clock_wait_instead_of_running_a_burst_of_steps():
+    emu = CarEmulator(build.build_world(scenario(cars=1)), start_timeout_s=0.0, max_behind_s=0.03)
+    emu.reset()
+    t, steps = 0.0, []
+    while t < 0.1:  # called on time: every step due runs, the clock never waits
+        t = emu.next_event_s()
+        steps += emu.advance(t)[1]
+    assert len(steps) == 5 and emu.clock_slips == 0
+    due_s = emu.next_event_s()
+    _, late = emu.advance(due_s + 0.2)  # called 0.2 s late: at most 0.03 s caught up
+    assert len(late) <= 2 and emu.clock_slips == 1
+    assert emu.clock_slipped_s == pytest.approx(0.2 - 0.03)
+    assert emu.next_event_s() > due_s + 0.2 - 0.03
+    with pytest.raises(ValueError, match="max_behind_s"):
+        CarEmulator(build.build_world(scenario(cars=1)), max_behind_s=-1.0)
+
+
 def test_cars_beyond_the_radios_ids_are_refused():
     with pytest.raises(ValueError, match=r"ids \[300\] cannot run over the radio"):
         check_radio_car_ids([1, 300])
