@@ -57,6 +57,25 @@ def test_a_gap_in_the_sample_counter_is_counted_and_kept_in_the_times():
     assert health["frames_missed"] == 1 and health["samples_missed"] == 3
 
 
+def test_repeated_samples_are_published_once_and_fill_the_gap_of_a_lost_frame():
+    up = Uplink([1], PERIOD_S)
+    up.on_frame(SensorFrame(1, 0, 0, (10, 11)), 0.0)
+    again = up.on_frame(SensorFrame(1, 1, 0, (10, 11, 12, 13)), 0.03)
+    assert again.samples_adc == (12, 13) and again.samples_skipped == 0
+    assert again.last_sample_t_s == pytest.approx(3 * PERIOD_S)
+    # frame 2 (sample 14) lost: frame 3 repeats it, nothing is missing
+    after = up.on_frame(SensorFrame(1, 3, 2, (12, 13, 14, 15, 16)), 0.1)
+    assert after.samples_adc == (14, 15, 16) and after.samples_skipped == 0
+    health = up.health(0.1)["cars"]["1"]
+    assert health["frames_missed"] == 1 and health["samples_missed"] == 0
+    assert health["samples_received"] == 7 and health["samples_repeated"] == 4
+    assert health["frames_missed_samples_kept"] == 1
+    # further back than the frame is long: the car restarted, not a repeat
+    restarted = up.on_frame(SensorFrame(1, 0, 0, (20,)), 2.0)
+    assert up.cars[1].clock.restarts == 1 and restarted.samples_adc == (20,)
+    assert restarted.last_sample_t_s > after.last_sample_t_s
+
+
 def test_the_sample_counter_unwraps_past_2_to_the_32():
     up = Uplink([1], PERIOD_S)
     up.on_frame(sensor(1, 0, 2**32 - 2, 2), 0.0)
@@ -219,11 +238,13 @@ def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status
     assert reader.rejected == 0
     for car_id in (1, 2):
         sensors = [f for f in frames if isinstance(f, SensorFrame) and f.car_id == car_id]
-        sizes = [len(f.samples_adc) for f in sensors]
+        ends = [f.sample_counter + len(f.samples_adc) for f in sensors]
+        sizes = np.diff([0, *ends])  # new samples per frame
         assert set(sizes) <= {1, 2} and sum(sizes[3:9]) == 10  # five samples per three slots
-        counters = [f.sample_counter for f in sensors]
-        assert counters == list(np.cumsum([0, *sizes[:-1]]))  # every index, none skipped
-        assert emu.samples_sent[car_id - 1] == sum(sizes)
+        # each frame repeats the new samples of the two before it: none skipped, none lost
+        starts = [f.sample_counter for f in sensors]
+        assert starts == [0, 0, 0, *ends[:-3]]
+        assert emu.samples_sent[car_id - 1] == ends[-1]
         statuses = [f for f in frames if isinstance(f, StatusFrame) and f.car_id == car_id]
         assert len(statuses) == 3 or len(statuses) == 4
         assert all(s.watchdog_state == WatchdogState.IDLE for s in statuses)
@@ -253,8 +274,9 @@ def test_the_cars_wait_at_the_start_line_until_every_one_is_commanded():
     data, steps = emu.advance(12.001 + 0.1)
     assert [s.observation.t_s for s in steps] == pytest.approx([0.02, 0.04, 0.06, 0.08, 0.10])
     assert all(v > 0 for v in steps[0].state.speed_mps)  # step 1 is every car's first drive
-    counters = [f.sample_counter for f in reader.feed(data) if isinstance(f, SensorFrame)]
-    assert min(counters) == 1  # sample 0 went up once, at the start line
+    sensors = [f for f in reader.feed(data) if isinstance(f, SensorFrame)]
+    # sample 0 went up as a new sample once, at the start line; since then only as a repeat
+    assert min(f.sample_counter + len(f.samples_adc) - 1 for f in sensors) >= 1
 
 
 def test_without_commands_the_cars_start_after_the_timeout():
@@ -300,6 +322,23 @@ def test_an_emulated_car_drives_its_command_and_stops_500_ms_after_the_last():
     assert watchdog.command_age_s == pytest.approx(0.5, abs=0.021)
 
 
+def test_a_late_caller_makes_the_clock_wait_instead_of_running_a_burst_of_steps():
+    emu = CarEmulator(build.build_world(scenario(cars=1)), start_timeout_s=0.0, max_behind_s=0.03)
+    emu.reset()
+    t, steps = 0.0, []
+    while t < 0.1:  # called on time: every step due runs, the clock never waits
+        t = emu.next_event_s()
+        steps += emu.advance(t)[1]
+    assert len(steps) == 5 and emu.clock_slips == 0
+    due_s = emu.next_event_s()
+    _, late = emu.advance(due_s + 0.2)  # called 0.2 s late: at most 0.03 s caught up
+    assert len(late) <= 2 and emu.clock_slips == 1
+    assert emu.clock_slipped_s == pytest.approx(0.2 - 0.03)
+    assert emu.next_event_s() > due_s + 0.2 - 0.03
+    with pytest.raises(ValueError, match="max_behind_s"):
+        CarEmulator(build.build_world(scenario(cars=1)), max_behind_s=-1.0)
+
+
 def test_cars_beyond_the_radios_ids_are_refused():
     with pytest.raises(ValueError, match=r"ids \[300\] cannot run over the radio"):
         check_radio_car_ids([1, 300])
@@ -339,6 +378,22 @@ def test_missed_samples_advance_dead_reckoning_with_the_last_command():
         core.on_missed(0.0, [1, 2])
 
 
+def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
+    from vehicle_agent.dead_reckoning import HEADING, pose_now
+
+    params = build.build_agent(scenario())
+    core = AgentCore(params, 1)
+    for k in range(20):
+        out = core.on_sample(k * PERIOD_S, [100.0])  # black: the arc turns counter-clockwise
+    turn = float(out.turn_rate_cmd[0])
+    assert turn > 0
+    before = pose_now(core._rows[0], int(core.states[0]["k"]))[HEADING]
+    core.on_missed(30 * PERIOD_S, [10], 0.0, [5])  # 5 samples with the turn, 5 straight
+    after = pose_now(core._rows[0], int(core.states[0]["k"]))[HEADING]
+    assert after - before == pytest.approx(5 * turn * PERIOD_S)
+    assert float(core.states[0]["turn_cmd_rad_s"]) == 0.0  # the next command slews from 0
+
+
 # ----------------------------------------------------------------- the closed loop
 
 
@@ -373,6 +428,8 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
     up = Uplink(ids, world.dt_s)
     down = Downlink(ids)
     noise_up, noise_down = Noise(byte_error_rate, 1), Noise(byte_error_rate, 2)
+    coast_samples = round(sc.car.cmd_timeout_s * sc.sensor.rate_hz)
+    turn_samples = round(sc.car.turn_timeout_s * sc.sensor.rate_hz)
     first = emu.reset()
     xy = [np.stack([first.state.x_m, first.state.y_m], -1)]
     n_steps = build.n_steps(sc)
@@ -397,10 +454,14 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
             if batch is None:
                 continue
             n = len(batch.samples_adc)
-            if batch.samples_skipped and coast:
+            if batch.samples_skipped and coast:  # as the agent process does
                 first_t_s = batch.last_sample_t_s - (n - 1) * batch.sample_period_s
+                driven = min(batch.samples_skipped, coast_samples)
                 agents[batch.car_id].on_missed(
-                    first_t_s - batch.sample_period_s, [batch.samples_skipped]
+                    first_t_s - batch.sample_period_s,
+                    [driven],
+                    (batch.samples_skipped - driven) * batch.sample_period_s,
+                    [min(driven, turn_samples)],
                 )
             for j, z in enumerate(batch.samples_adc):
                 t_s = batch.last_sample_t_s - (n - 1 - j) * batch.sample_period_s
