@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import re
+import json
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -456,23 +455,21 @@ def test_cli_usage_errors(capsys):
     capsys.readouterr()
 
 
-def test_cli_in_process_prints_summary(write, tmp_path, monkeypatch, capsys):
-    seen = {}
-
-    def fake_run(scenario, out_dir, record=True):
-        seen.update(scenario=scenario, out_dir=out_dir, record=record)
-        return {"cars": {"1": {"laps": 2, "rms_cross_track_m": 0.0123, "lost_events": 0}}}
-
-    fake = types.ModuleType("deploy.inprocess")
-    fake.run_in_process = fake_run  # type: ignore[attr-defined]
-    fake.RunStopped = type("RunStopped", (Exception,), {})  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "deploy.inprocess", fake)
+def test_cli_in_process_prints_summary(write, tmp_path, capsys):
     out = tmp_path / "out"
-    code = main(["run", str(write("")), "--in-process", "--out", str(out), "--seed", "4"])
+    args = ["run", str(write("")), "--in-process", "--out", str(out), "--seed", "4"]
+    code = main([*args, "--duration", "4", "--no-record"])
     assert code == 0
-    assert seen["out_dir"] == out and seen["scenario"].seed == 4 and seen["record"]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["seed"] == 4
+    car = json.loads((out / "metrics.json").read_text())["cars"]["1"]
     text = capsys.readouterr().out
-    assert re.search(r"car 1: laps 2, rms cross-track 0\.0123 m, lost events 0", text)
+    line = (
+        f"car 1: laps {car['laps']:g}, rms cross-track {car['rms_cross_track_m']:.4f} m, "
+        f"lost events {car['lost_events']:g}"
+    )
+    assert line in text
+    assert not (out / "run.rrd").exists()
 
 
 def test_cli_as_a_subprocess(write):
