@@ -51,3 +51,25 @@ def test_a_car_whose_sensor_fails_is_declared_lost():
         assert not out.valid[0]
     assert agent.counters.lost_events[0] == 1
     assert agent.counters.samples_rejected[0] > 0
+
+
+def test_one_sample_is_for_a_core_of_one_car():
+    with pytest.raises(ValueError, match="one car"):
+        AgentCore(AgentParams(), 2).on_one_sample(0.0, 500.0)
+
+
+def test_one_sample_gives_what_on_sample_gives():
+    """The agent process's one-car path returns the same numbers as the array path."""
+    rng = np.random.default_rng(3)
+    arrays, scalars = AgentCore(AgentParams(), 1), AgentCore(AgentParams(), 1)
+    samples = np.clip(rng.normal(600.0, 250.0, 2000).round(), 0, 1023)
+    crossings = 0
+    for k, z in enumerate(samples):
+        t_s = k / 50
+        expected = arrays.on_sample(t_s, np.array([z]))
+        got = scalars.on_one_sample(t_s, int(z))
+        for name in got._fields:
+            assert getattr(got, name) == getattr(expected, name)[0], (k, name)
+        assert type(got.turn_rate_cmd) is float and type(got.side) is int
+        crossings += got.crossed
+    assert crossings > 0  # the samples made the decision flip

@@ -12,6 +12,7 @@ others' reports and sets it; `peer_states()` gives what each car publishes of it
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,6 +44,22 @@ class AgentOutput:
     """Cars whose declared side flipped at this sample (a detected crossing)."""
     valid: np.ndarray
     """Cars whose sample was accepted."""
+
+
+class OneCarOutput(NamedTuple):
+    """`AgentOutput` of a one-car core, as Python numbers (same fields and units)."""
+
+    turn_rate_cmd: float
+    speed_cmd: float
+    z_filt: float
+    upper: float
+    lower: float
+    side: int
+    crossed: bool
+    valid: bool
+
+
+assert OneCarOutput._fields == SAMPLE_OUTPUT.names  # the row's fields, in the row's order
 
 
 class AgentCounters:
@@ -88,6 +105,7 @@ class AgentCore:
         self.states = initial_state(params, n_cars)
         self._rows = dead_reckoning.new_rows(n_cars, HISTORY)
         self._out = np.zeros(n_cars, dtype=SAMPLE_OUTPUT)
+        self._z_one = np.zeros(1)
         self.counters = AgentCounters(self.states)
         self.convoy = convoy
         self.members: list[ConvoyMember] = []
@@ -176,6 +194,15 @@ class AgentCore:
             np.ascontiguousarray(np.clip(turned, 0, np.maximum(n, 0))),
             np.ascontiguousarray(np.maximum(stood, 0.0)),
         )
+
+    def on_one_sample(self, t_s: float, z_raw: float) -> OneCarOutput:
+        """`on_sample` for a core of one car, as Python numbers (the agent process's path:
+        one call instead of eight array copies)."""
+        if self.n_cars != 1:
+            raise ValueError(f"on_one_sample is for one car, this core has {self.n_cars}")
+        self._z_one[0] = z_raw
+        agent_step(self._params, self.states, self._rows, float(t_s), self._z_one, self._out)
+        return OneCarOutput(*self._out[0].item())
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""

@@ -36,8 +36,6 @@ import os
 import sys
 import time
 
-import numpy as np
-
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.scenario import convoy_order
@@ -55,7 +53,7 @@ from tidemark.bus import Arrival, FleetBus
 from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
-from vehicle_agent.agent import AgentCore, AgentOutput
+from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.recovery import RECOVERING
 
@@ -79,10 +77,10 @@ def warm_up(params) -> None:
     code at a function's first call (tens of milliseconds), which must not delay the first
     command of a realtime run."""
     core = AgentCore(params, 1)
-    core.on_sample(0.0, np.array([500.0]))
+    core.on_one_sample(0.0, 500.0)
     core.on_camera(0.0, [0.0], [0.0], [0.0])
     core.on_missed(params.sample_period_s, [2], 0.0, [1])
-    core.on_sample(2 * params.sample_period_s, np.array([500.0]))
+    core.on_one_sample(2 * params.sample_period_s, 500.0)
 
 
 class AgentProcess:
@@ -344,24 +342,24 @@ class AgentProcess:
 
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)
-        out: AgentOutput | None = None
+        out: OneCarOutput | None = None
         self._coast_over_gap(msg)
         self.last_acted_t_s = msg.sim_time_s
         crossings = []
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
-            out = self.core.on_sample(t_s, np.array([float(z)]))
+            out = self.core.on_one_sample(t_s, z)
             self._record(t_s, z, out)
-            if out.crossed[0]:
-                crossings.append((t_s, int(out.side[0])))
+            if out.crossed:
+                crossings.append((t_s, out.side))
         assert out is not None  # a SensorSamples holds at least one sample
         self.cmd_out.put(
             Command(
                 sim_time_s=msg.sim_time_s,
                 seq=self.cmd_out.next_seq(),
                 car_id=self.car_id,
-                turn_rate_rad_s=float(out.turn_rate_cmd[0]),
-                speed_mps=float(out.speed_cmd[0]),
+                turn_rate_rad_s=out.turn_rate_cmd,
+                speed_mps=out.speed_cmd,
                 for_tick=msg.tick,
             )
         )
@@ -376,21 +374,21 @@ class AgentProcess:
         if len(self.telemetry) >= self.telemetry_batch:
             self._flush_telemetry()
 
-    def _record(self, t_s: float, z_raw: int, out: AgentOutput) -> None:
+    def _record(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
         mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
         # The fields of a TelemetrySample, validated once per batch when it goes out.
         self.telemetry.append(
             {
                 "sim_time_s": t_s,
                 "z_raw": z_raw,
-                "z_filt": float(out.z_filt[0]),
-                "u_cusum": float(out.upper[0]),
-                "l_cusum": float(out.lower[0]),
-                "side": int(out.side[0]),
-                "crossed": bool(out.crossed[0]),
+                "z_filt": out.z_filt,
+                "u_cusum": out.upper,
+                "l_cusum": out.lower,
+                "side": out.side,
+                "crossed": out.crossed,
                 "mode": mode,
-                "turn_rate_cmd_rad_s": float(out.turn_rate_cmd[0]),
-                "speed_cmd_mps": float(out.speed_cmd[0]),
+                "turn_rate_cmd_rad_s": out.turn_rate_cmd,
+                "speed_cmd_mps": out.speed_cmd,
             }
         )
 
