@@ -38,6 +38,17 @@ def encode(msg: Message) -> bytes:
     return msgpack.packb({"v": SCHEMA_VERSION, "t": name, "d": msg.model_dump(mode="json")})
 
 
+def encode_fields(message_type: type[Message], fields: dict[str, Any]) -> bytes:
+    """The payload of a `message_type` message with `fields` (every field, by name, as JSON
+    values), without building the model: for a sender's hot path whose values are valid by
+    construction (the world's samples, an agent's commands). It is not validated here; the
+    receiver validates it as every payload. Raises `TypeError` for an unregistered type."""
+    name = message_type.__name__
+    if _MODELS.get(name) is not message_type:
+        raise TypeError(f"not a registered message type: {message_type!r}")
+    return msgpack.packb({"v": SCHEMA_VERSION, "t": name, "d": fields})
+
+
 def decode(
     payload: bytes | bytearray | memoryview,
     expected: type[M] | None = None,

@@ -26,6 +26,7 @@ the argument; `parse_car_key` / `car_id_from_key` raise it naming the key.
 
 from __future__ import annotations
 
+import functools
 import operator
 import re
 from typing import NamedTuple
@@ -217,6 +218,11 @@ def parse_car_key(key: object) -> CarKey:
         raise SchemaError(
             "keys.parse_car_key", "key", f"must be a string, got {type(key).__name__}"
         )
+    return _parse_car_key(key)
+
+
+@functools.lru_cache(maxsize=4096)  # a fleet's keys are few; every message names one
+def _parse_car_key(key: str) -> CarKey:
     chunks = key.split("/")
     if chunks[0] != ROOT:
         raise SchemaError(key, "", f"not a tidemark key: must start with {ROOT + '/'!r}")

@@ -216,24 +216,26 @@ class SimProcess:
         captured = self.camera_schedule.capture_at(t_s) is not None
         due = self.camera_schedule.delivered_through + 1
         frames = due if self.lockstep and self.presence.station else None
+        tick = k if self.lockstep else None
         for i, c in enumerate(self.car_ids):
             sender = self.sensor_out[c]
-            sender.put(
-                SensorSamples(
-                    sim_time_s=t_s,
-                    seq=sender.next_seq(),
-                    car_id=c,
-                    sample_period_s=self.dt_s,
-                    samples=[int(z_raw[i])],
-                    tick=k if self.lockstep else None,
-                    camera_frames=frames,
-                )
+            sender.put_fields(
+                SensorSamples,
+                {
+                    "sim_time_s": float(t_s),
+                    "seq": sender.next_seq(),
+                    "car_id": c,
+                    "sample_period_s": self.dt_s,
+                    "samples": [int(z_raw[i])],
+                    "tick": tick,
+                    "camera_frames": frames,
+                },
             )
         if captured:
             self._publish_truth(t_s)
         if self.lockstep and self.clock_out.matched():
-            tick = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
-            self.clock_out.put(tick)
+            clock = ClockTick(sim_time_s=t_s, seq=self.clock_out.next_seq(), tick=k, dt_s=self.dt_s)
+            self.clock_out.put(clock)
         self.run_log.add_step(t_s, self.world.state, z_raw)
 
     def _publish_truth(self, t_s: float) -> None:
@@ -291,7 +293,7 @@ class SimProcess:
     # ------------------------------------------------------------------ lockstep
 
     def _tick_answered(self) -> bool:
-        return all(c in self.answered for c in self._live_cars())
+        return self.answered.issuperset(self.presence.cars.intersection(self.index_of))
 
     def _next_tick(self) -> None:
         """Close the current tick (answered or timed out) and publish the next one."""

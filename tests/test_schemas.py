@@ -40,6 +40,7 @@ from schemas import (
     keys,
 )
 from schemas.base import MAX_CAR_ID, MAX_COUNT
+from schemas.codec import encode_fields
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -286,6 +287,25 @@ def test_every_message_type_round_trips(model, data):
         assert type(decoded) is model
         assert decoded == msg
     assert encode(decode(encoded)) == encoded
+
+
+@pytest.mark.parametrize("model", list(STRATEGIES), ids=lambda m: m.__name__)
+@given(data=st.data())
+def test_a_message_sent_as_its_fields_is_the_same_message(model, data):
+    """`encode_fields` (a hot path's unvalidated encoding) gives what `encode` of the model
+    gives, field for field, for every valid message."""
+    msg = data.draw(STRATEGIES[model])
+    fields = msg.model_dump(mode="json")
+    assert decode(encode_fields(model, fields), model) == msg
+    assert msgpack.unpackb(encode_fields(model, fields)) == msgpack.unpackb(encode(msg))
+
+
+def test_fields_of_an_unregistered_type_are_refused():
+    class Stranger(Message):
+        pass
+
+    with pytest.raises(TypeError, match="not a registered message type"):
+        encode_fields(Stranger, {"sim_time_s": 0.0, "seq": 0})
 
 
 def test_the_envelope_is_plain_msgpack():

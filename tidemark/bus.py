@@ -113,6 +113,10 @@ class Sender:
     def put(self, msg: Message) -> None:
         self.publisher.put(codec.encode(msg))
 
+    def put_fields(self, message_type: type[Message], fields: dict[str, Any]) -> None:
+        """Send a message given as its fields, unvalidated (`codec.encode_fields`)."""
+        self.publisher.put(codec.encode_fields(message_type, fields))
+
     def matched(self) -> bool:
         """Whether some subscriber matches this key now."""
         return bool(self.publisher.matching_status.matching)

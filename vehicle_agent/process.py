@@ -353,15 +353,16 @@ class AgentProcess:
             if out.crossed:
                 crossings.append((t_s, out.side))
         assert out is not None  # a SensorSamples holds at least one sample
-        self.cmd_out.put(
-            Command(
-                sim_time_s=msg.sim_time_s,
-                seq=self.cmd_out.next_seq(),
-                car_id=self.car_id,
-                turn_rate_rad_s=out.turn_rate_cmd,
-                speed_mps=out.speed_cmd,
-                for_tick=msg.tick,
-            )
+        self.cmd_out.put_fields(
+            Command,
+            {
+                "sim_time_s": msg.sim_time_s,
+                "seq": self.cmd_out.next_seq(),
+                "car_id": self.car_id,
+                "turn_rate_rad_s": out.turn_rate_cmd,
+                "speed_mps": out.speed_cmd,
+                "for_tick": msg.tick,
+            },
         )
         elapsed_ns = time.perf_counter_ns() - arrived_ns
         self.latency.add(elapsed_ns)
