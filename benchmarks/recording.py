@@ -1,4 +1,5 @@
-"""What the Rerun recording costs: in-process speed of the 3-car demo with and without it, and
+"""What the Rerun recording costs: the speed of the 3-car default scenario with and without it,
+in process and as the fleet of separate processes (the default `tidemark run`, lockstep), and
 the size of run.rrd.
 
 Both runs step the default scenario (three cars, 50 Hz) for `DURATION_S` simulated seconds.
@@ -20,11 +21,14 @@ from pathlib import Path
 from typing import NamedTuple
 
 from benchmarks.common import DEFAULT_SCENARIO, Row, table
+from benchmarks.fleet import run_fleet_of
 from deploy.inprocess import RECORDING_NAME, InProcessRun
 from deploy.scenario import Scenario, load_scenario
 
 DURATION_S = 120.0
+FLEET_DURATION_S = 60.0
 FLOOR_COST_PERCENT = 25.0
+NO_RECORD = "--no-record"
 
 
 def demo_scenario(duration_s: float = DURATION_S) -> Scenario:
@@ -99,7 +103,38 @@ def run(repeats: int = 5) -> list[Row]:
     ]
 
 
+def fleet_rows(repeats: int) -> list[Row]:
+    """The default run (`tidemark run`: separate processes, lockstep; the world records from
+    the agents' telemetry) of 3 cars for `FLEET_DURATION_S`, with and without run.rrd,
+    alternating; the world's own speed figure (start-up not included)."""
+    plain, recorded = [], []
+    for _ in range(repeats):
+        for flags, into in (((NO_RECORD,), plain), ((), recorded)):
+            fleet = run_fleet_of(DEFAULT_SCENARIO, *flags, "--duration", str(FLEET_DURATION_S))
+            into.append(fleet["fleet"]["real_time_factor"])
+    without_x, with_x = statistics.median(plain), statistics.median(recorded)
+    return [
+        Row("processes, 3 cars, no recording", without_x, "x real time"),
+        Row("processes, 3 cars, recording run.rrd", with_x, "x real time"),
+        Row(
+            "processes: speed lost to recording",
+            100.0 * (1.0 - with_x / without_x),
+            "%",
+            floor=FLOOR_COST_PERCENT,
+            higher_is_better=False,
+        ),
+    ]
+
+
 def main(repeats: int = 5) -> list[Row]:
     rows = run(repeats)
     print(table("in-process speed with and without the Rerun recording", rows))
-    return rows
+    fleet = fleet_rows(max(1, min(repeats, 3)))  # each repeat is two whole fleet runs
+    print(
+        table(
+            f"the fleet as separate processes (lockstep, {FLEET_DURATION_S:g} s simulated), "
+            "with and without the recording",
+            fleet,
+        )
+    )
+    return rows + fleet
