@@ -112,6 +112,9 @@ class AgentProcess:
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
         self.max_turn_samples = round(scenario.car.turn_timeout_s * scenario.sensor.rate_hz)
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
+        # The first batch is shorter by a share that depends on the car, so the cars' batches
+        # reach the world spread over the ticks instead of all at the same one.
+        self.telemetry_due = 1 + car_id % self.telemetry_batch
         self.telemetry: list[dict] = []  # TelemetrySample fields
         self.last_act = time.monotonic()
         self.frames_done = False  # lockstep: the pending sample's frames are applied
@@ -372,7 +375,7 @@ class AgentProcess:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
         self.last_act = time.monotonic()
-        if len(self.telemetry) >= self.telemetry_batch:
+        if len(self.telemetry) >= self.telemetry_due:
             self._flush_telemetry()
 
     def _record(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
@@ -397,6 +400,7 @@ class AgentProcess:
         state = self.core.states[0]
         health = self.bus.health
         samples, self.telemetry = self.telemetry, []
+        self.telemetry_due = self.telemetry_batch
         self.telemetry_out.put(
             Telemetry(
                 sim_time_s=samples[-1]["sim_time_s"],
