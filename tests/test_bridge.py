@@ -39,7 +39,12 @@ COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
 TURN_TIMEOUT_S = 0.1
 BACK_WITHIN_S = 2.5
-"""After an outage every car is tracking again this long after its firmware drives again [s]."""
+"""After an outage a car counts as back if it tracks again this long after its firmware drives
+again [s]."""
+BACK_SHARE = 0.5
+"""... and at least this share of the car-outages must be back (on the virtual clock, 1.5 s
+outages, 360 car-outages over 120 seeds: 86 % back within 2.5 s, p90 0.6 s; before the agents
+resumed from a fresh side and an approach, 60 %: docs/radio.md, "After an outage")."""
 JUDGED_FOR_S = 2.0
 """... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 
@@ -320,8 +325,9 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
 
     "Back" is: every car commanded and driving again, its agent acting on its samples again.
     How soon each car tracks again — on the tape ≥ 90 % of `JUDGED_FOR_S`, crossing it at half
-    its rate before the outage or more — is measured and printed; that every car does so within
-    `BACK_WITHIN_S` is not yet true (docs/radio.md, "Not done yet")."""
+    its rate before the outage or more — is measured and printed; at least `BACK_SHARE` of the
+    car-outages are back within `BACK_WITHIN_S`. That every car is, is not yet true
+    (docs/radio.md, "Not done yet")."""
     fleet = Fleet(processes, relay, tmp_path, duration_s=22.0)
     fleet.wait_until_running()
     time.sleep(4.0)
@@ -390,11 +396,10 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
         figures[car] = {"crossings_per_s_before": round(rate_hz, 2), "back_after_s": back}
         assert fleet.report(f"agent-{car}")["sample_sender_restarts"] == 1
     print(f"tracking again after the outages: {figures}")
-    # Not asserted yet: every car back on the tape within BACK_WITHIN_S. Straightening the
-    # wheel at 100 ms keeps most cars near the tape, but an agent resuming from where its car
-    # stopped re-acquires the tape only about half the time (docs/radio.md, "Not done yet").
+    # Not every car: about one car-outage in seven is not back (docs/radio.md, "Not done yet").
     back = [b for got in figures.values() for b in got["back_after_s"]]
-    assert any(b is not None and b <= BACK_WITHIN_S for b in back), figures
+    in_time = sum(b is not None and b <= BACK_WITHIN_S for b in back)
+    assert in_time >= BACK_SHARE * len(back), figures
 
     again = fleet.report("bridge-again")["bridge"]
     assert again["port"]["losses"] == 1 and again["port"]["opens"] == 2

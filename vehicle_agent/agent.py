@@ -153,12 +153,14 @@ class AgentCore:
             outputs.append(out)
         return outputs
 
-    def on_missed(self, t_s: float, n_driven, stood_s=0.0, n_turned=None) -> None:
+    def on_missed(self, t_s: float, n_driven, stood_s=0.0, n_turned=None, n_standing=0) -> None:
         """Samples that never arrived, the last of them due at t_s: each car drove on for
         ``n_driven`` sample periods [count ≥ 0] (dead reckoning advances) — the first
         ``n_turned`` of them (default: all) with its last command, the rest straight on (its
         firmware straightened the wheel of a stale command) — then stood still for ``stood_s``
-        [s ≥ 0] (its command had timed out; the lost check's clock pauses meanwhile)."""
+        [s ≥ 0] (its command had timed out; the lost check's clock pauses meanwhile), and
+        stands on for the next ``n_standing`` samples [count ≥ 0]: those that come before its
+        next command can reach it (the rest of its batch)."""
         n = np.ascontiguousarray(n_driven, dtype=np.int64).reshape(-1)
         if n.size != self.n_cars:
             raise ValueError(f"expected {self.n_cars} counts of missed samples, got {n.size}")
@@ -175,6 +177,7 @@ class AgentCore:
             np.maximum(n, 0),
             np.ascontiguousarray(np.clip(turned, 0, np.maximum(n, 0))),
             np.ascontiguousarray(np.maximum(stood, 0.0)),
+            np.ascontiguousarray(np.broadcast_to(np.maximum(n_standing, 0), n.shape)),
         )
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:

@@ -42,6 +42,18 @@ class AgentParams:
     recovery_confirm_s: float = 0.12
     """A crossing ends a recovery once the new side has held this long; a flip back sooner
     is a blip of noise on asphalt, and the search goes on [s]."""
+    resume_approach_black_rad: float = np.deg2rad(30.0)
+    """After a gap in which the car drove blind, a car on the black side heads for its estimate
+    of the edge at this angle to it: shallow enough to turn within the teal strip beyond
+    (vehicle_agent/resume.py)."""
+    resume_approach_teal_rad: float = np.deg2rad(45.0)
+    """... and a car on the teal side at this angle (beyond black is asphalt, which reads
+    black too)."""
+    resume_gain_1_s: float = 6.0
+    """... steering ω = gain × its heading error [1/s]."""
+    resume_margin_m: float = 0.10
+    """... for as far as the edge estimate lies on that heading and this much further; then
+    eq. 1's arc (the estimate was wrong) [m]."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0

@@ -340,7 +340,8 @@ class AgentProcess:
             driven = min(missed, self.max_coast_samples)
             turned = min(driven, self.max_turn_samples)
             stood_s = (missed - driven) * period
-            self.core.on_missed(first_t_s - period, [driven], stood_s, [turned])
+            standing = len(msg.samples) if stood_s > 0 else 0
+            self.core.on_missed(first_t_s - period, [driven], stood_s, [turned], standing)
 
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         n = len(msg.samples)

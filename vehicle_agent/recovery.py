@@ -48,6 +48,8 @@ def start(c):
     c.search_circles = 0.0
     c.step_left_rad = 0.0
     c.hold_until_m = -np.inf
+    c.approach_until_m = np.nan
+    c.black_held = False  # the search ends at any crossing
 
 
 @njit(cache=True)

@@ -56,6 +56,11 @@ CAR_STATE = np.dtype(
         ("pending_fix_t_s", np.float64),
         ("search_turned_rad", np.float64),
         ("search_circles", np.float64),
+        # after a gap in which the car drove blind (vehicle_agent/resume.py)
+        ("resync", np.bool_),  # the next sample decides the side afresh
+        ("standing_samples", np.int64),  # samples still to come that the car stood for
+        ("approach_until_m", np.float64),  # heading for the edge until a crossing or here
+        ("black_held", np.bool_),  # no black reading counts before a teal one
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
@@ -110,6 +115,10 @@ PARAMS = np.dtype(
         ("hold_bias_fraction", np.float64),
         ("recovery_confirm_s", np.float64),
         ("camera_max_age_s", np.float64),
+        ("resume_approach_black_rad", np.float64),
+        ("resume_approach_teal_rad", np.float64),
+        ("resume_gain_1_s", np.float64),
+        ("resume_margin_m", np.float64),
     ]
 )
 
@@ -154,6 +163,7 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "boundary_y_m",
         "probation_until_s",
         "pending_fix_t_s",
+        "approach_until_m",
     )
     for name in nan_fields:
         st[name] = np.nan

@@ -9,8 +9,10 @@ state only, so a batch of any size gives every car what it would get alone.
 import numpy as np
 from numba import njit
 
-from vehicle_agent import dead_reckoning, recovery, tangent
+from vehicle_agent import dead_reckoning, recovery, resume, tangent
 from vehicle_agent.cusum import (
+    BLACK,
+    TEAL,
     UNKNOWN,
     cusum_lower_step,
     cusum_upper_step,
@@ -54,16 +56,31 @@ def _sample(p, c, rows, t_s, z, o):
         c.last_cross_t_s = t_s
         c.next_control_t_s = t_s
         c.z_hat = z
+    elif c.resync:
+        c.resync = False
+        resume.after_gap(p, c, rows, t_s, z)
     elif p.prefilter:
         c.z_hat = prefilter_step(c.z_hat, z, p.gain)
     z_filt = c.z_hat if p.prefilter else z
 
+    if np.isfinite(c.approach_until_m):
+        resume.approaching(c, dead_reckoning.pose_now(rows, c.k)[3])
+    waiting = c.black_held
     side_before = c.side
     if p.decision == THRESHOLD:
         c.side = threshold_side(z_filt, p.threshold_b)
+        if waiting and c.side == BLACK:
+            c.side = TEAL
+        elif waiting:
+            c.black_held = False
     else:
         upper = cusum_upper_step(c.upper, z_filt, p.threshold_b, p.drift_up)
         lower = cusum_lower_step(c.lower, z_filt, p.threshold_b, p.drift_low)
+        if waiting:
+            lower = 0.0  # no black before teal: this may be the asphalt inside the teal strip
+            if upper > p.flip_threshold:
+                c.black_held = False
+                upper = 0.0
         c.side = decide_side(side_before, upper, lower, p.flip_threshold)
         if c.side != side_before:
             upper = 0.0
@@ -77,7 +94,13 @@ def _sample(p, c, rows, t_s, z, o):
         recovery.confirm(c)
 
     _slow_loop(p, c, t_s)
-    if c.speed_mps > 0.0:
+    if c.standing_samples > 0:
+        # Taken while its firmware held it after a gap: it starts straight on this batch's
+        # command (vehicle_agent/resume.py).
+        c.standing_samples -= 1
+        c.turn_cmd_rad_s = 0.0
+        c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
+    elif c.speed_mps > 0.0:
         c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
         c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
     else:
@@ -114,6 +137,7 @@ def _on_crossing(p, c, rows, t_s):
         recovery.reject(c)
         return
     c.crossings += 1
+    c.approach_until_m = np.nan
     if c.mode == recovery.RECOVERING:
         recovery.on_probation(c, t_s + p.recovery_confirm_s, crossing_t_s)
         tangent.forget(c)
@@ -189,6 +213,8 @@ def _turn_command(p, c, rows, t_s):
         same_way = (rate_now > 0.0) == (c.step_left_rad > 0.0)
         if not (same_way and abs(c.step_left_rad) <= braking):
             desired = base + extra
+    if np.isfinite(c.approach_until_m):
+        desired = resume.approach_turn_rate(p, c, rows)
     if c.mode == recovery.RECOVERING:
         desired = recovery.turn_rate(p, c, t_s)
     limit = p.max_turn_rate_rad_s * scale
@@ -201,15 +227,17 @@ def _turn_command(p, c, rows, t_s):
 
 
 @njit(cache=True)
-def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s):
+def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
     """Samples that never arrived (lost on a radio link), the last of them due at t_s: car i
     drove on for n_driven[i] sample periods — the first n_turned[i] of them with its last
     command, the rest straight on at its speed (the firmware straightens the wheel of a car
     whose command is stale) — then stood still (its firmware's watchdog) for stood_s[i]
-    seconds. Dead reckoning advances by the driven samples, and eq. 2's step counts what they
-    turned; the times the lost check and a recovery's probation count from move on by the
-    standing time, as a car standing still cannot cross the boundary. Nothing is measured or
-    decided but the slow loop's lost check at t_s."""
+    seconds, and stands on for the next n_standing[i] samples (received before its next
+    command reached it). Dead reckoning advances by the driven samples, and eq. 2's step counts
+    what they turned; the times the lost check and a recovery's probation count from move on by
+    the standing time, as a car standing still cannot cross the boundary. Nothing is measured or
+    decided but the slow loop's lost check at t_s; a tracking car that drove straight on blind
+    decides its side afresh at the next sample (`resume.after_gap`)."""
     for i in range(states.shape[0]):
         c = states[i]
         if not c.started or (n_driven[i] <= 0 and stood_s[i] <= 0.0):
@@ -221,6 +249,9 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s):
             c.k = dead_reckoning.advance(rows[i], c.k, turn, c.speed_mps, p.sample_period_s)
         if n_turned[i] < n_driven[i]:
             c.turn_cmd_rad_s = 0.0  # the car's wheel is straight: the next command slews from 0
+            # It drove blind: its side may have changed unseen (vehicle_agent/resume.py).
+            c.resync = c.mode == recovery.TRACKING
+        c.standing_samples = n_standing[i]
         if stood_s[i] > 0.0:
             c.last_cross_t_s += stood_s[i]
             c.next_control_t_s += stood_s[i]
