@@ -38,7 +38,8 @@ from deploy.run_log import Presence, RunLog
 from deploy.zenoh_config import config_from_args
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
-from schemas import CarTruth, Telemetry, TruthPoses, keys
+from schemas import Telemetry, keys
+from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -161,22 +162,7 @@ class EmulatorProcess:
     def _record(self, step: EmulatedStep) -> None:
         s, t_s = step.state, step.observation.t_s
         self.record.add_step(t_s, s, step.observation.z_raw)
-        self.truth_out.put(
-            TruthPoses(
-                sim_time_s=t_s,
-                seq=self.truth_out.next_seq(),
-                cars=[
-                    CarTruth(
-                        car_id=c,
-                        x_m=float(s.x_m[i]),
-                        y_m=float(s.y_m[i]),
-                        heading_rad=float(s.heading_rad[i]),
-                        speed_mps=float(s.speed_mps[i]),
-                    )
-                    for i, c in enumerate(self.cars.car_ids)
-                ],
-            )
-        )
+        self.truth_out.put(truth_poses(t_s, self.truth_out.next_seq(), self.cars.car_ids, s))
 
     def _log_changes(self) -> None:
         for change in self.cars.take_changes():

@@ -39,16 +39,15 @@ from deploy.scenario import Scenario, convoy_order
 from deploy.zenoh_config import config_from_args
 from schemas import (
     CameraFrame,
-    CarTruth,
     ClockTick,
     Command,
     EStop,
     SensorSamples,
     Telemetry,
-    TruthPoses,
     keys,
 )
 from sim_world.fleet_recording import FleetRecording
+from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -240,22 +239,7 @@ class SimProcess:
 
     def _publish_truth(self, t_s: float) -> None:
         s = self.world.state
-        self.truth_out.put(
-            TruthPoses(
-                sim_time_s=t_s,
-                seq=self.truth_out.next_seq(),
-                cars=[
-                    CarTruth(
-                        car_id=c,
-                        x_m=float(s.x_m[i]),
-                        y_m=float(s.y_m[i]),
-                        heading_rad=float(s.heading_rad[i]),
-                        speed_mps=float(s.speed_mps[i]),
-                    )
-                    for i, c in enumerate(self.car_ids)
-                ],
-            )
-        )
+        self.truth_out.put(truth_poses(t_s, self.truth_out.next_seq(), self.car_ids, s))
 
     def advance(self) -> np.ndarray:
         """Step the world with the commands held; returns the next samples."""

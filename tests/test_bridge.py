@@ -22,7 +22,6 @@ from __future__ import annotations
 import csv
 import json
 import signal
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -30,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pty_relay import PtyRelay
+from radio_cars import emulate_cars, tidemark
 from zenoh_procs import Processes, endpoint, free_loopback_port, start_process
 
 REPO = Path(__file__).resolve().parents[1]
@@ -49,10 +49,6 @@ JUDGED_FOR_S = 2.0
 """... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 
 pytestmark = pytest.mark.timeout(120)
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 @pytest.fixture
@@ -238,20 +234,7 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
         )
     )
     emulator = processes.add(
-        start_process(
-            tidemark(
-                "emulate-cars",
-                *common,
-                "--clock",
-                "realtime",
-                "--port",
-                relay.path("cars"),
-                "--connect",
-                endpoint(zenoh_port),
-                "--out",
-                str(emulator_dir),
-            )
-        )
+        start_process(emulate_cars(common, relay.path("cars"), zenoh_port, emulator_dir))
     )
     assert emulator.wait(timeout=duration_s + 60) == 0, emulator.output
     assert launcher.wait(timeout=30) == 0, launcher.output

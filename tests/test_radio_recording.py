@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pty_relay import PtyRelay
+from radio_cars import emulate_cars, tidemark
 from rrd_reading import load, points, scalars, static_paths, temporal, ticks
-from zenoh_procs import endpoint, free_loopback_port, start_process
+from zenoh_procs import free_loopback_port, start_process
 
 from sim_world.rrd_files import verify_recording
 
@@ -43,10 +43,6 @@ PER_CAR = (
 )
 
 pytestmark = pytest.mark.timeout(150)
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 @pytest.fixture
@@ -97,20 +93,7 @@ def test_a_radio_run_is_recorded_from_the_fleets_messages(tmp_path, processes, r
         )
     )
     emulator = processes.add(
-        start_process(
-            tidemark(
-                "emulate-cars",
-                *common,
-                "--clock",
-                "realtime",
-                "--port",
-                relay.path("cars"),
-                "--connect",
-                endpoint(zenoh_port),
-                "--out",
-                str(emulator_dir),
-            )
-        )
+        start_process(emulate_cars(common, relay.path("cars"), zenoh_port, emulator_dir))
     )
     assert emulator.wait(timeout=DURATION_S + 90) == 0, emulator.output
     assert launcher.wait(timeout=45) == 0, launcher.output
