@@ -96,7 +96,10 @@ class Fleet:
                 stdin=subprocess.DEVNULL,
                 stdout=log_file,
                 stderr=subprocess.STDOUT,
-                start_new_session=True,  # its own process group, out of reach of the tty's ^C
+                # Its own process group, out of reach of the tty's ^C, but in the launcher's
+                # session: a session of its own would also be a scheduling group of its own
+                # (Linux autogroups), and the fleet's wake-up chain ran 10-20 % slower so.
+                process_group=0,
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
             )
         child = Child(name, role, command, proc, car_id)

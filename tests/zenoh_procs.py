@@ -67,7 +67,10 @@ class OutputProcess(subprocess.Popen):
             stderr=subprocess.STDOUT,
             text=True,
             bufsize=1,
-            start_new_session=True,  # its own process group: pgid == pid
+            # Its own process group (pgid == pid) in the test's session: a session of its own
+            # would be a scheduling group of its own too (Linux autogroups), slowing the
+            # fleet's wake-up chain (deploy/launcher.py).
+            process_group=0,
             cwd=kwargs.pop("cwd", REPO_ROOT),
             env=env,
             **kwargs,
@@ -154,7 +157,7 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> int | None:
         proc.send_signal(signal.SIGCONT)
         with suppress(subprocess.TimeoutExpired):
             proc.wait(timeout=grace_s)
-    # The group is named by the leader's PID (start_new_session); this also ends anything it
+    # The group is named by the leader's PID (process_group=0); this also ends anything it
     # started. ProcessLookupError: the group is already empty.
     with suppress(ProcessLookupError, PermissionError):
         os.killpg(proc.pid, signal.SIGKILL)
