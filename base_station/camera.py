@@ -93,15 +93,15 @@ class Camera:
         u = self._noise.uniforms(j)
         seen = u[6] >= p.dropout_prob
         nan = np.where(seen, 0.0, np.nan)
+        # One draw for the three: x from streams (0, 1), y from (2, 3), heading from (4, 5).
+        n_x, n_y, n_heading = normals_from(u[0:6:2], u[1:6:2])
         frame = CameraFrame(
             frame_index=j,
             capture_t_s=float(t_s),
             car_ids=self.car_ids.copy(),
-            x_m=np.asarray(x_m) + p.noise_std_m * normals_from(u[0], u[1]) + nan,
-            y_m=np.asarray(y_m) + p.noise_std_m * normals_from(u[2], u[3]) + nan,
-            heading_rad=np.asarray(heading_rad)
-            + p.heading_noise_std_rad * normals_from(u[4], u[5])
-            + nan,
+            x_m=np.asarray(x_m) + p.noise_std_m * n_x + nan,
+            y_m=np.asarray(y_m) + p.noise_std_m * n_y + nan,
+            heading_rad=np.asarray(heading_rad) + p.heading_noise_std_rad * n_heading + nan,
             seen=seen,
         )
         self._pending.append(frame)

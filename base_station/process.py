@@ -28,7 +28,7 @@ from base_station.camera import CameraFrame as CameraModelFrame
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
-from schemas import CameraFrame, CarPose, TruthPoses, keys
+from schemas import CameraFrame, TruthPoses, keys
 from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -73,24 +73,23 @@ class StationProcess:
             self._publish(frame, self.camera.delivery_time(frame))
 
     def _publish(self, frame: CameraModelFrame, sim_time_s: float) -> None:
+        """Out as fields (`Sender.put_fields`): the agents validate every frame they get."""
+        x_m, y_m = frame.x_m.tolist(), frame.y_m.tolist()
+        heading_rad, seen = frame.heading_rad.tolist(), frame.seen.tolist()
         poses = [
-            CarPose(
-                car_id=int(c),
-                x_m=float(frame.x_m[i]),
-                y_m=float(frame.y_m[i]),
-                heading_rad=float(frame.heading_rad[i]),
-            )
-            for i, c in enumerate(frame.car_ids)
-            if frame.seen[i] and math.isfinite(frame.x_m[i])
+            {"car_id": int(c), "x_m": x_m[i], "y_m": y_m[i], "heading_rad": heading_rad[i]}
+            for i, c in enumerate(frame.car_ids.tolist())
+            if seen[i] and math.isfinite(x_m[i])
         ]
-        self.frame_out.put(
-            CameraFrame(
-                sim_time_s=sim_time_s,
-                seq=self.frame_out.next_seq(),
-                frame_index=frame.frame_index,
-                capture_time_s=frame.capture_t_s,
-                poses=poses,
-            )
+        self.frame_out.put_fields(
+            CameraFrame,
+            {
+                "sim_time_s": float(sim_time_s),
+                "seq": self.frame_out.next_seq(),
+                "frame_index": int(frame.frame_index),
+                "capture_time_s": float(frame.capture_t_s),
+                "poses": poses,
+            },
         )
         self.frames_published = frame.frame_index + 1
 

@@ -38,7 +38,7 @@ from deploy.run_log import Presence, RunLog
 from deploy.zenoh_config import config_from_args
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
-from schemas import Telemetry, keys
+from schemas import Telemetry, TruthPoses, keys
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
@@ -162,7 +162,9 @@ class EmulatorProcess:
     def _record(self, step: EmulatedStep) -> None:
         s, t_s = step.state, step.observation.t_s
         self.record.add_step(t_s, s, step.observation.z_raw)
-        self.truth_out.put(truth_poses(t_s, self.truth_out.next_seq(), self.cars.car_ids, s))
+        self.truth_out.put_fields(
+            TruthPoses, truth_poses(t_s, self.truth_out.next_seq(), self.cars.car_ids, s)
+        )
 
     def _log_changes(self) -> None:
         for change in self.cars.take_changes():

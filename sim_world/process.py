@@ -44,6 +44,7 @@ from schemas import (
     EStop,
     SensorSamples,
     Telemetry,
+    TruthPoses,
     keys,
 )
 from sim_world.fleet_recording import FleetRecording
@@ -239,7 +240,9 @@ class SimProcess:
 
     def _publish_truth(self, t_s: float) -> None:
         s = self.world.state
-        self.truth_out.put(truth_poses(t_s, self.truth_out.next_seq(), self.car_ids, s))
+        self.truth_out.put_fields(
+            TruthPoses, truth_poses(t_s, self.truth_out.next_seq(), self.car_ids, s)
+        )
 
     def advance(self) -> np.ndarray:
         """Step the world with the commands held; returns the next samples."""

@@ -4,23 +4,25 @@ station's camera (and the recorder). The simulated world and the car emulator bo
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
-from schemas import CarTruth, TruthPoses
 
-
-def truth_poses(t_s: float, seq: int, car_ids: Sequence[int], state) -> TruthPoses:
-    """The true poses in `state` (a `CarState`: arrays in the order of `car_ids`) at `t_s` [s]."""
-    return TruthPoses(
-        sim_time_s=t_s,
-        seq=seq,
-        cars=[
-            CarTruth(
-                car_id=int(c),
-                x_m=float(state.x_m[i]),
-                y_m=float(state.y_m[i]),
-                heading_rad=float(state.heading_rad[i]),
-                speed_mps=float(state.speed_mps[i]),
-            )
+def truth_poses(t_s: float, seq: int, car_ids: Sequence[int], state) -> dict[str, Any]:
+    """The fields of the `TruthPoses` of `state` (a `CarState`: arrays in the order of
+    `car_ids`) at `t_s` [s], for `Sender.put_fields` (the receivers validate them)."""
+    x_m, y_m = state.x_m.tolist(), state.y_m.tolist()
+    heading_rad, speed_mps = state.heading_rad.tolist(), state.speed_mps.tolist()
+    return {
+        "sim_time_s": float(t_s),
+        "seq": seq,
+        "cars": [
+            {
+                "car_id": int(c),
+                "x_m": x_m[i],
+                "y_m": y_m[i],
+                "heading_rad": heading_rad[i],
+                "speed_mps": speed_mps[i],
+            }
             for i, c in enumerate(car_ids)
         ],
-    )
+    }
