@@ -13,10 +13,11 @@ and uses the session the same way (DESIGN §4):
   payload is dropped, counted, and logged once per kind of problem — DESIGN principle 6);
 - the main thread only keeps time: timeouts, the wall clock, stop requests (`lock` guards what
   it reads);
-- publishers number their messages (`Sender.seq`) and are not express: `put` hands the message
-  to Zenoh's transmit thread, which writes it at once when the link is idle (batching only under
-  back-pressure); an express put writes the socket itself, in the caller's thread, and cost a
-  lockstep tick of 3 cars about a fifth of its speed (docs/benchmarks.md).
+- publishers number their messages (`Sender.seq`) and are not express: on the batching
+  transport `put` hands the message to Zenoh's transmit thread (an express put wrote the
+  socket itself and cost a lockstep tick of 3 cars about a fifth of its speed); on the
+  low-latency transport of tidemark's configs every put writes the socket in the caller's
+  thread, express or not (docs/processes.md, "Cost").
 """
 
 from __future__ import annotations
