@@ -117,6 +117,21 @@ def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes,
     assert_all_ended(read(out / "manifest.json"))
 
 
+def child_pids(parent_pid: int) -> list[int]:
+    """The PIDs whose parent is `parent_pid`, from /proc."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue  # gone meanwhile
+        if int(stat[stat.rindex(")") + 2 :].split()[1]) == parent_pid:
+            found.append(int(entry.name))
+    return found
+
+
 def test_cars_override_and_sigint_stop_the_whole_fleet(processes, tmp_path):
     out = tmp_path / "stopped"
     proc = processes.add(
@@ -141,6 +156,13 @@ def test_cars_override_and_sigint_stop_the_whole_fleet(processes, tmp_path):
         90.0,
         message="the world ticking",
     )
+    parts = child_pids(proc.pid)
+    assert len(parts) == 5, parts  # router, station, two agents, world
+    for pid in parts:
+        # A process group of its own (the terminal's ^C reaches the launcher only), in the
+        # launcher's session (one scheduling group for the fleet: docs/processes.md).
+        assert os.getpgid(pid) == pid
+        assert os.getsid(pid) == os.getsid(proc.pid)
     proc.send_signal(signal.SIGINT)
     code = proc.wait(timeout=30)
     proc.close_output()
