@@ -47,6 +47,32 @@ def machine_text() -> str:
     return "machine\n" + "\n".join(f"  {key:<{width}}  {value}" for key, value in info.items())
 
 
+def cpu_jiffies() -> tuple[int, int] | None:
+    """(stolen, total) CPU time of the whole machine so far, from /proc/stat [clock ticks];
+    None where there is no /proc/stat. Stolen time is what a virtual machine's host gave to
+    others while this machine wanted to run."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = [int(v) for v in stat.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    # user nice system idle iowait irq softirq steal [guest guest_nice: already in user, nice]
+    return (fields[7], sum(fields[:8])) if len(fields) >= 8 else None
+
+
+class StealMeter:
+    """The share of the machine's CPU time its host stole between `__init__` and `percent`."""
+
+    def __init__(self) -> None:
+        self.start = cpu_jiffies()
+
+    def percent(self) -> float:
+        end = cpu_jiffies()
+        if self.start is None or end is None or end[1] <= self.start[1]:
+            return float("nan")
+        return 100.0 * (end[0] - self.start[0]) / (end[1] - self.start[1])
+
+
 def median_of(measure: Callable[[], float], repeats: int) -> float:
     """Median of `repeats` calls of `measure` (each timing fresh objects itself)."""
     return statistics.median(measure() for _ in range(repeats))

@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.common import DEFAULT_SCENARIO, Row, table
+from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
 
 LOCKSTEP_S = 30.0
 REALTIME_S = 20.0
@@ -44,11 +44,13 @@ def run_fleet_of(scenario: Path, *args: str) -> dict:
 
 
 def lockstep_speed(n_cars: int, repeats: int) -> float:
-    runs = [
-        run_fleet("--cars", str(n_cars), "--duration", str(LOCKSTEP_S))["fleet"]
+    speeds = [
+        run_fleet("--cars", str(n_cars), "--duration", str(LOCKSTEP_S))["fleet"]["real_time_factor"]
         for _ in range(repeats)
     ]
-    return statistics.median(r["real_time_factor"] for r in runs)
+    runs = ", ".join(f"{s:.1f}" for s in speeds)
+    print(f"  lockstep, {n_cars} cars: {runs} x real time", flush=True)
+    return statistics.median(speeds)
 
 
 def realtime_latency(repeats: int) -> tuple[float, float, float]:
@@ -77,6 +79,7 @@ def realtime_capacity() -> int:
 
 def main(repeats: int) -> list[Row]:
     repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet run
+    steal = StealMeter()
     rows = [
         Row("lockstep, 3 cars", lockstep_speed(3, repeats), "x real time", floor=20.0),
         Row("lockstep, 10 cars", lockstep_speed(10, repeats), "x real time", floor=5.0),
@@ -101,6 +104,8 @@ def main(repeats: int) -> list[Row]:
             digits=2,
         ),
         Row("realtime capacity (< 1 % misses)", realtime_capacity(), "cars", floor=20.0, digits=0),
+        # A VM's speed drifts with its host's load: the figures above are worth what this is.
+        Row("host's steal of this machine's CPU", steal.percent(), "%", digits=1),
     ]
     print(table(f"fleet as separate processes (median of {repeats})", rows))
     return rows
