@@ -77,7 +77,7 @@ class StationProcess:
         x_m, y_m = frame.x_m.tolist(), frame.y_m.tolist()
         heading_rad, seen = frame.heading_rad.tolist(), frame.seen.tolist()
         poses = [
-            {"car_id": int(c), "x_m": x_m[i], "y_m": y_m[i], "heading_rad": heading_rad[i]}
+            {"car_id": c, "x_m": x_m[i], "y_m": y_m[i], "heading_rad": heading_rad[i]}
             for i, c in enumerate(frame.car_ids.tolist())
             if seen[i] and math.isfinite(x_m[i])
         ]
