@@ -201,7 +201,11 @@ def test_a_lost_clients_liveliness_token_disappears(processes: Processes, how: s
         car = processes.python(TOKEN_SCRIPT, endpoint(port), TOKEN_KEY)
         car.wait_for_line("token declared", 10.0)
         wait_until(lambda: events.items(zenoh.SampleKind.PUT), 5.0, message="the token")
-        assert alive_tokens(session) == [TOKEN_KEY]
+        # The subscriber's PUT can come before the router answers liveliness queries with the
+        # token (seen once on a loaded 2-core machine), so the query is asked again until it does.
+        wait_until(
+            lambda: alive_tokens(session) == [TOKEN_KEY], 5.0, message="the token in a query"
+        )
 
         if how == "killed":  # the TCP link closes at once
             os.kill(car.pid, signal.SIGKILL)
@@ -216,7 +220,7 @@ def test_a_lost_clients_liveliness_token_disappears(processes: Processes, how: s
         print(f"{how} car's token gone after {gone_at - lost_at:.3f} s")
         assert key == TOKEN_KEY
         assert gone_at - lost_at < limit_s
-        assert alive_tokens(session) == []
+        wait_until(lambda: alive_tokens(session) == [], 5.0, message="no token in a query")
         watcher.undeclare()
 
     if how == "killed":
