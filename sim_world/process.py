@@ -58,6 +58,7 @@ log = logging.getLogger(__name__)
 TELEMETRY_GRACE_S = 2.0
 """How long the last telemetry may trail the last tick [s wall]."""
 POLL_S = 0.1
+ANSWER_POLL_S = 0.0005  # realtime: how often a late world looks for the commands it waits for
 
 
 class SimProcess:
@@ -90,6 +91,7 @@ class SimProcess:
         self.estop = False
         self.ticking = False
         self.tick_started = 0.0
+        self.samples_sent_at = 0.0
         self.finished = threading.Event()
         self.misses_by_car = np.zeros(n, dtype=int)
         self.ticks_by_car = np.zeros(n, dtype=int)
@@ -231,6 +233,7 @@ class SimProcess:
                     "camera_frames": frames,
                 },
             )
+        self.samples_sent_at = time.monotonic()
         if captured:
             self._publish_truth(t_s)
         if self.lockstep and self.clock_out.matched():
@@ -331,6 +334,7 @@ class SimProcess:
                 if stop_requested():
                     return False
                 time.sleep(min(left, POLL_S))
+            self._wait_for_answers(obs.t_s)
             with self.bus.lock:
                 if time.monotonic() - due > self.dt_s:
                     self.overruns += 1
@@ -345,6 +349,16 @@ class SimProcess:
                 self.publish_step(k, obs.t_s, obs.z_raw)
                 self._record_ready()
         return True
+
+    def _wait_for_answers(self, t_s: float) -> None:
+        """A late world (its step published late, or catching up) gives each car its whole
+        sample period after the sample went out before it counts the car's command missing."""
+        answer_by = self.samples_sent_at + self.dt_s
+        while time.monotonic() < answer_by:
+            with self.bus.lock:
+                if all(self.cmd_t_s[self.index_of[c]] >= t_s for c in self._live_cars()):
+                    return
+            time.sleep(ANSWER_POLL_S)
 
     def _miss(self, car_id: int) -> None:
         self.misses_by_car[self.index_of[car_id]] += 1

@@ -117,6 +117,44 @@ def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes,
     assert_all_ended(read(out / "manifest.json"))
 
 
+def pid_in_log(path: Path) -> int:
+    found = wait_until(
+        lambda: path.exists() and re.search(r"\(pid (\d+)\)", path.read_text()),
+        90.0,
+        message=f"a pid in {path}",
+    )
+    return int(found.group(1))
+
+
+def hold_up(pid: int, for_s: float) -> None:
+    """Stop a process for `for_s` wall seconds, as a busy machine would, then let it go on."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(for_s)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def test_realtime_counts_a_held_up_agent_as_missing_but_not_a_held_up_world(processes, tmp_path):
+    out = tmp_path / "held"
+    args = ["run", str(DEFAULT), "--clock", "realtime", "--duration", "8", "--no-record"]
+    proc = processes.add(start_process(tidemark(*args, "--out", str(out))))
+    world = pid_in_log(out / "logs" / "world.log")  # printed as its first step goes out
+    agent_2 = pid_in_log(out / "logs" / "agent-2.log")
+    time.sleep(1.0)
+    hold_up(world, 0.3)  # 15 steps late: it catches up, every car still answering each step
+    time.sleep(1.0)
+    hold_up(agent_2, 0.3)  # 15 samples unanswered
+    assert proc.wait(timeout=RUN_TIMEOUT_S) == 0, proc.output
+    proc.close_output()
+    metrics = read(out / "metrics.json")
+    assert metrics["fleet"]["world_overruns"] >= 1, metrics["fleet"]
+    misses = {car_id: car["deadline_misses"] for car_id, car in metrics["cars"].items()}
+    print("deadline misses by car:", misses)
+    assert 10 <= misses["2"] <= 20, misses
+    assert misses["1"] <= 2 and misses["3"] <= 2, misses
+
+
 def child_pids(parent_pid: int) -> list[int]:
     """The PIDs whose parent is `parent_pid`, from /proc."""
     found = []
