@@ -4,8 +4,9 @@
   figure, `real_time_factor` in metrics.json; start-up not included) for 3 and 10 cars.
 - Realtime latency: sample arrival to command sent, measured inside each agent, for 3 cars over
   20 s (p50 the median over agents, p99 the worst agent's).
-- Realtime capacity: the most car processes that run 10 s of realtime with under 1 % deadline
-  misses (a car's command for a sample missing when the world takes its next step).
+- Realtime capacity: the most car processes that run 10 s in real time (the world keeps the
+  wall clock) with under 1 % deadline misses (a car's command for a sample missing one sample
+  period after the sample went out).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ LOCKSTEP_S = 30.0
 REALTIME_S = 20.0
 CAPACITY_S = 10.0
 CAPACITY_STEPS = (5, 10, 15, 20, 25, 30, 40)
+KEPT_PACE = 0.99  # real time: the world fell no more than 1 % behind the wall clock
 RUN_TIMEOUT_S = 600.0
 
 
@@ -65,13 +67,19 @@ def realtime_latency(repeats: int) -> tuple[float, float, float]:
 
 
 def realtime_capacity() -> int:
-    """The largest car count of `CAPACITY_STEPS` with < 1 % deadline misses (0 if none)."""
+    """The largest car count of `CAPACITY_STEPS` run in real time (the world kept the wall
+    clock: at least `KEPT_PACE` of it) with < 1 % deadline misses (0 if none)."""
     best = 0
     for n in CAPACITY_STEPS:
         fleet = run_fleet("--cars", str(n), "--clock", "realtime", "--duration", str(CAPACITY_S))
         rate = fleet["fleet"]["deadline_miss_rate"]
-        print(f"  realtime, {n} cars: deadline-miss rate {100 * rate:.2f} %", flush=True)
-        if rate >= 0.01:
+        pace = fleet["fleet"]["real_time_factor"]
+        print(
+            f"  realtime, {n} cars: deadline-miss rate {100 * rate:.2f} %, "
+            f"{pace:.3f}x real time, {fleet['fleet']['world_overruns']} world overruns",
+            flush=True,
+        )
+        if rate >= 0.01 or pace < KEPT_PACE:
             break
         best = n
     return best
