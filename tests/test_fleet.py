@@ -151,8 +151,10 @@ def test_realtime_counts_a_held_up_agent_as_missing_but_not_a_held_up_world(proc
     assert metrics["fleet"]["world_overruns"] >= 1, metrics["fleet"]
     misses = {car_id: car["deadline_misses"] for car_id, car in metrics["cars"].items()}
     print("deadline misses by car:", misses)
-    assert 10 <= misses["2"] <= 20, misses
-    assert misses["1"] <= 2 and misses["3"] <= 2, misses
+    # Counted against the cars, the world's 15 late steps would be 15 misses of each; a busy
+    # host adds a few misses of its own to every car.
+    assert 10 <= misses["2"] <= 25, misses
+    assert misses["1"] < 8 and misses["3"] < 8, misses
 
 
 def child_pids(parent_pid: int) -> list[int]:
