@@ -59,6 +59,7 @@ TELEMETRY_GRACE_S = 2.0
 """How long the last telemetry may trail the last tick [s wall]."""
 POLL_S = 0.1
 ANSWER_POLL_S = 0.0005  # realtime: how often a late world looks for the commands it waits for
+SILENT_STEPS = 2  # realtime: a car that missed this many deadlines in a row is not waited for
 
 
 class SimProcess:
@@ -94,6 +95,7 @@ class SimProcess:
         self.samples_sent_at = 0.0
         self.finished = threading.Event()
         self.misses_by_car = np.zeros(n, dtype=int)
+        self.silent_steps = np.zeros(n, dtype=int)  # realtime: deadlines missed in a row
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
         self.recording: FleetRecording | None = None
@@ -334,7 +336,7 @@ class SimProcess:
                 if stop_requested():
                     return False
                 time.sleep(min(left, POLL_S))
-            self._wait_for_answers(obs.t_s)
+            self.wait_for_answers(obs.t_s)
             with self.bus.lock:
                 if time.monotonic() - due > self.dt_s:
                     self.overruns += 1
@@ -342,7 +344,10 @@ class SimProcess:
                     i = self.index_of[c]
                     self.ticks_by_car[i] += 1
                     if self.cmd_t_s[i] < obs.t_s:
+                        self.silent_steps[i] += 1
                         self._miss(c)
+                    else:
+                        self.silent_steps[i] = 0
                 if k == self.n_steps:
                     break
                 obs = self.advance()
@@ -350,13 +355,17 @@ class SimProcess:
                 self._record_ready()
         return True
 
-    def _wait_for_answers(self, t_s: float) -> None:
+    def wait_for_answers(self, t_s: float) -> None:
         """A late world (its step published late, or catching up) gives each car its whole
-        sample period after the sample went out before it counts the car's command missing."""
+        sample period after the sample went out before it counts the car's command missing.
+        A car silent for `SILENT_STEPS` deadlines in a row is not waited for: one that has
+        stopped answering must not hold the world back a little more at every step."""
         answer_by = self.samples_sent_at + self.dt_s
         while time.monotonic() < answer_by:
             with self.bus.lock:
-                if all(self.cmd_t_s[self.index_of[c]] >= t_s for c in self._live_cars()):
+                live = [self.index_of[c] for c in self._live_cars()]
+                silent = self.silent_steps >= SILENT_STEPS
+                if all(self.cmd_t_s[i] >= t_s or silent[i] for i in live):
                     return
             time.sleep(ANSWER_POLL_S)
 
