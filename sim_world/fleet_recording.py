@@ -4,8 +4,10 @@ The world knows its own steps at once; the agents' signals reach it in telemetry
 fraction of a second later, and the camera's frames from the base station. So the rows go to
 the `Recorder` `LAG_STEPS` behind the world (by then a step's telemetry has come; a row that
 never comes is recorded as NaN), in blocks, each time the world process looks (at least every
-0.1 s of wall time: the recorder flushes every 0.8 s). Events come from the telemetry: a
-crossing from each sample's ``crossed``, lost and recovered from the counters.
+0.1 s of wall time: the recorder flushes every 0.8 s). The `Recorder` works on a thread of
+its own (`sim_world.recorder_thread`), so a flush never holds up the world's tick. Events come
+from the telemetry: a crossing from each sample's ``crossed``, lost and recovered from the
+counters.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from deploy.trajectory import TrajectoryLog
 from schemas import CameraFrame, Telemetry
 from sim_world.drawing import tape_drawing
 from sim_world.recorder import Recorder
+from sim_world.recorder_thread import RecorderThread
 from sim_world.surface import TapeSurface
 
 LAG_STEPS = 100
@@ -25,7 +28,9 @@ LAG_STEPS = 100
 _SIDE_NAMES = {1: "teal", -1: "black"}
 
 
-def record_log_rows(rec: Recorder, log: TrajectoryLog, lo: int, hi: int, tick0: int = 0) -> None:
+def record_log_rows(
+    rec: Recorder | RecorderThread, log: TrajectoryLog, lo: int, hi: int, tick0: int = 0
+) -> None:
     """Rows lo..hi−1 of a trajectory log (true poses and the agents' signals) to `rec`, row k
     on tick ``tick0 + k``."""
     ticks = np.arange(lo, hi) + tick0
@@ -64,7 +69,7 @@ class TelemetryEvents:
         self._counts: dict[int, tuple[int, int]] = {}
         """Per car, the lost and recovery counts already recorded."""
 
-    def record(self, rec: Recorder, tm: Telemetry) -> None:
+    def record(self, rec: Recorder | RecorderThread, tm: Telemetry) -> None:
         for sample in tm.samples:
             if sample.crossed:
                 side = _SIDE_NAMES.get(sample.side, "unknown")
@@ -102,14 +107,16 @@ class FleetRecording:
         self.dt_s = dt_s
         self.car_ids = [int(c) for c in log.car_ids]
         self._index = {c: i for i, c in enumerate(self.car_ids)}
-        self.recorder = Recorder(
-            path,
-            self.car_ids,
-            tape_drawing(surface),
-            recording_id=recording_id,
-            convoy_order=convoy_order,
-            name=name,
-            viewer_port=viewer_port,
+        self.recorder = RecorderThread(
+            Recorder(
+                path,
+                self.car_ids,
+                tape_drawing(surface),
+                recording_id=recording_id,
+                convoy_order=convoy_order,
+                name=name,
+                viewer_port=viewer_port,
+            )
         )
         self._recorded = 0
         self._frames: list[tuple[int, float, np.ndarray]] = []

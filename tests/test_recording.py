@@ -28,6 +28,7 @@ from deploy.scenario import convoy_order, load_scenario
 from sim_world.boundary import ellipse
 from sim_world.drawing import tape_drawing
 from sim_world.recorder import Recorder
+from sim_world.recorder_thread import RecorderThread
 from sim_world.rrd_files import (
     RecordingError,
     merge_recordings,
@@ -347,6 +348,59 @@ def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
         np.testing.assert_array_equal(ticks(a[path]), ticks(b[path]))
         assert a[path].column("LineStrips2D:strips").equals(b[path].column("LineStrips2D:strips"))
         np.testing.assert_array_equal(ticks(a[path])[:3], [0, 13, 25])  # every 0.25 s
+
+
+def test_a_recorder_on_its_own_thread_writes_what_the_caller_handed_over(tmp_path):
+    n = 300
+    t = np.arange(n) * 0.02
+    x = np.column_stack([np.cos(t), 0.5 * np.cos(t)])
+    y = np.column_stack([np.sin(t), 0.5 * np.sin(t)])
+    h, v = np.zeros((n, 2)), np.full((n, 2), 0.3)
+    signals = {
+        name: np.full((n, 2), value)
+        for name, value in (("z_raw", 500.0), ("z_filt", 510.0), ("upper", 3.0), ("lower", 0.0))
+    }
+    direct, threaded = tmp_path / "direct.rrd", tmp_path / "thread.rrd"
+    with Recorder(direct, [1, 2], small_drawing(), recording_id="a") as rec:
+        for lo in range(0, n, 50):
+            rows = slice(lo, lo + 50)
+            rec.add_world_steps(np.arange(n)[rows], t[rows], x[rows], y[rows], h[rows], v[rows])
+        rec.add_event(10, t[10], 2, "crossing", "now on the teal side")
+    worker = RecorderThread(Recorder(threaded, [1, 2], small_drawing(), recording_id="b"))
+    for lo in range(0, n, 50):
+        rows = slice(lo, lo + 50)
+        block = (x[rows], y[rows], h[rows], v[rows])
+        worker.add_world_steps(np.arange(n)[rows], t[rows], *block)
+        for a in block:
+            a[:] = np.nan  # the caller's arrays change after the hand-over: copies were taken
+    worker.add_event(10, t[10], 2, "crossing", "now on the teal side")
+    worker.add_agent_steps(
+        np.arange(3),
+        t[:3],
+        side=np.ones((3, 2)),
+        steer_rad_s=np.zeros((3, 2)),
+        **{k: a[:3] for k, a in signals.items()},
+    )
+    worker.close()
+    worker.close()  # closing twice is harmless
+    a, b = temporal(load(direct)), temporal(load(threaded))
+    for car in (1, 2):
+        path = f"/world/cars/{car}"
+        np.testing.assert_array_equal(ticks(a[path]), ticks(b[path]))
+        np.testing.assert_array_equal(points(a[path]), points(b[path]))
+    assert len(b["/events/2"]) == 1
+    np.testing.assert_array_equal(scalars(b["/cars/1/sensor/raw"]), [500.0] * 3)
+    with pytest.raises(RuntimeError, match="closed"):
+        worker.add_event(11, t[11], 1, "crossing")
+
+
+def test_a_recorder_thread_raises_on_close_what_failed_on_the_thread(tmp_path):
+    worker = RecorderThread(Recorder(tmp_path / "f.rrd", [1, 2], small_drawing(), recording_id="f"))
+    worker.add_event(0, 0.0, 9, "crossing")  # car 9 is not recorded
+    worker.add_event(1, 0.02, 1, "crossing")  # later calls are still written
+    with pytest.raises(ValueError, match="car 9 is not recorded"):
+        worker.close()
+    assert len(temporal(load(tmp_path / "f.rrd"))["/events/1"]) == 1
 
 
 def test_rows_reach_the_file_within_the_flush_period(tmp_path):
