@@ -88,8 +88,11 @@ def test_the_convoy_as_processes_matches_the_in_process_run(processes, tmp_path)
     assert speeds.max() > 0.33  # the law sped a car up (nominal 0.30, bias ±10 %)
 
 
-def judged_run(run_once: Callable[[Path], dict], out: Path, stayed: tuple[int, ...]) -> Path:
-    """The output directory of a drop-out run in which the cars that stayed kept the tape.
+def judged_run(
+    run_once: Callable[[Path], dict], out: Path, stayed: tuple[int, ...]
+) -> tuple[Path, dict]:
+    """The output directory and metrics of a drop-out run in which the cars that stayed kept
+    the tape.
 
     The boundary follower loses the tape now and then on its own (single cars at 0.34-0.36 m/s:
     a loss in 2 of 32 five-minute runs; docs/convoy.md §9), which says nothing about a drop-out,
@@ -100,20 +103,21 @@ def judged_run(run_once: Callable[[Path], dict], out: Path, stayed: tuple[int, .
         metrics = run_once(run_dir)
         lost = {c: metrics["cars"][str(c)]["lost_events"] for c in stayed}
         if not any(lost.values()):
-            return run_dir
+            return run_dir, metrics
         print(f"run {attempt}: lost events of the cars that stayed {lost}")
     pytest.fail(f"cars {stayed} lost the tape in each of {TRIES} runs")
 
 
-def run_with_car_2_dropping_out(processes, out: Path) -> dict:
-    """convoy3 in lockstep: car 2's agent killed at about 20 s, started again at about 80 s."""
+def kill_an_agent_at_20_s(processes, out: Path, duration_s: int, car: int):
+    """convoy3 in lockstep for `duration_s`, car `car`'s agent killed at about 20 s simulated;
+    the launcher and the router's endpoint."""
     launcher = processes.add(
         start_process(
             tidemark(
                 "run",
                 str(CONVOY3),
                 "--duration",
-                "150",
+                str(duration_s),
                 "--tick-timeout",
                 "0.5",
                 "--no-record",
@@ -122,11 +126,23 @@ def run_with_car_2_dropping_out(processes, out: Path) -> dict:
             )
         )
     )
-    pid_2 = int(wait_for(out / "logs" / "agent-2.log", r"\(pid (\d+)\)").group(1))
+    pid = int(wait_for(out / "logs" / f"agent-{car}.log", r"\(pid (\d+)\)").group(1))
     wait_for(out / "logs" / "world.log", r"tidemark sim:")
     endpoint = wait_for(out / "logs" / "router.log", r"listening on (\S+)").group(1)
     wait_until(lambda: world_time_s(endpoint) > 20.0, START_S, message="20 s of the run")
-    os.kill(pid_2, signal.SIGKILL)
+    os.kill(pid, signal.SIGKILL)
+    return launcher, endpoint
+
+
+def metrics_at_the_end(launcher, out: Path) -> dict:
+    assert launcher.wait(timeout=240) == 0, launcher.output
+    launcher.close_output()
+    return json.loads((out / "metrics.json").read_text())
+
+
+def run_with_car_2_dropping_out(processes, out: Path) -> dict:
+    """convoy3 in lockstep: car 2's agent killed at about 20 s, started again at about 80 s."""
+    launcher, endpoint = kill_an_agent_at_20_s(processes, out, 150, car=2)
     wait_until(lambda: world_time_s(endpoint) > 80.0, START_S, message="80 s of the run")
     again = processes.add(
         start_process(
@@ -145,18 +161,17 @@ def run_with_car_2_dropping_out(processes, out: Path) -> dict:
         )
     )
     again.wait_for_line("joined fleet", START_S)
-    assert launcher.wait(timeout=240) == 0, launcher.output
-    launcher.close_output()
+    metrics = metrics_at_the_end(launcher, out)
     again.terminate()  # started by hand, it outlives the fleet it joined
     again.wait(timeout=10)
     again.close_output()
-    return json.loads((out / "metrics.json").read_text())
+    return metrics
 
 
 @pytest.mark.timeout(600)
 def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins(processes, tmp_path):
-    out = judged_run(partial(run_with_car_2_dropping_out, processes), tmp_path, stayed=(1, 3))
-    metrics = json.loads((out / "metrics.json").read_text())
+    run = partial(run_with_car_2_dropping_out, processes)
+    out, metrics = judged_run(run, tmp_path, stayed=(1, 3))
     events = [(e["part"], e["event"]) for e in metrics["fleet"]["presence_events"]]
     assert events == [("car/2", "left"), ("car/2", "joined")], events
     left_s, joined_s = (e["sim_time_s"] for e in metrics["fleet"]["presence_events"])
@@ -182,35 +197,14 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins(processes, tmp_pa
 
 def run_with_the_lead_dropping_out(processes, out: Path) -> dict:
     """convoy3 in lockstep: the lead's (car 3's) agent killed at about 20 s, for good."""
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                "run",
-                str(CONVOY3),
-                "--duration",
-                "90",
-                "--tick-timeout",
-                "0.5",
-                "--no-record",
-                "--out",
-                str(out),
-            )
-        )
-    )
-    pid_3 = int(wait_for(out / "logs" / "agent-3.log", r"\(pid (\d+)\)").group(1))
-    wait_for(out / "logs" / "world.log", r"tidemark sim:")
-    endpoint = wait_for(out / "logs" / "router.log", r"listening on (\S+)").group(1)
-    wait_until(lambda: world_time_s(endpoint) > 20.0, START_S, message="20 s of the run")
-    os.kill(pid_3, signal.SIGKILL)
-    assert launcher.wait(timeout=240) == 0, launcher.output
-    launcher.close_output()
-    return json.loads((out / "metrics.json").read_text())
+    launcher, _ = kill_an_agent_at_20_s(processes, out, 90, car=3)
+    return metrics_at_the_end(launcher, out)
 
 
 @pytest.mark.timeout(600)
 def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(processes, tmp_path):
-    out = judged_run(partial(run_with_the_lead_dropping_out, processes), tmp_path, stayed=(1, 2))
-    metrics = json.loads((out / "metrics.json").read_text())
+    run = partial(run_with_the_lead_dropping_out, processes)
+    out, metrics = judged_run(run, tmp_path, stayed=(1, 2))
     [left] = metrics["fleet"]["presence_events"]
     assert (left["part"], left["event"]) == ("car/3", "left")
     columns = read_columns(out / "trajectory.csv")

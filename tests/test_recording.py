@@ -328,12 +328,18 @@ def test_writers_of_one_recording_merge_into_one(tmp_path):
     np.testing.assert_array_equal(scalars(tables["/cars/2/sensor/raw"]), [0, 1, 2])
 
 
-def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
-    n = 400
+def two_cars_on_circles(n: int):
+    """n world steps of two cars on circles of 1 and 0.5 m: t [s], x, y [m], heading [rad],
+    speed [m/s], each (n, 2) but t."""
     t = np.arange(n) * 0.02
     x = np.column_stack([np.cos(t), 0.5 * np.cos(t)])
     y = np.column_stack([np.sin(t), 0.5 * np.sin(t)])
-    h, v = np.zeros((n, 2)), np.full((n, 2), 0.3)
+    return t, x, y, np.zeros((n, 2)), np.full((n, 2), 0.3)
+
+
+def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
+    n = 400
+    t, x, y, h, v = two_cars_on_circles(n)
     one, many = tmp_path / "block.rrd", tmp_path / "steps.rrd"
     with Recorder(one, [1, 2], small_drawing(), recording_id="a") as rec:
         rec.add_world_steps(np.arange(n), t, x, y, h, v)
@@ -352,10 +358,7 @@ def test_trails_do_not_depend_on_how_steps_arrive(tmp_path):
 
 def test_a_recorder_on_its_own_thread_writes_what_the_caller_handed_over(tmp_path):
     n = 300
-    t = np.arange(n) * 0.02
-    x = np.column_stack([np.cos(t), 0.5 * np.cos(t)])
-    y = np.column_stack([np.sin(t), 0.5 * np.sin(t)])
-    h, v = np.zeros((n, 2)), np.full((n, 2), 0.3)
+    t, x, y, h, v = two_cars_on_circles(n)
     signals = {
         name: np.full((n, 2), value)
         for name, value in (("z_raw", 500.0), ("z_filt", 510.0), ("upper", 3.0), ("lower", 0.0))
