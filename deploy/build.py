@@ -3,6 +3,7 @@
 import numpy as np
 
 from base_station.camera import Camera, CameraParams
+from deploy.curve import build_curve
 from deploy.scenario import Scenario, convoy_order
 from sim_world import boundary as shapes
 from sim_world.kinematics import CarPhysics
@@ -11,23 +12,6 @@ from sim_world.surface import TapeSurface
 from sim_world.world import CarSetup, SensorParams, World
 from vehicle_agent.convoy import ConvoyParams, gap_band_m
 from vehicle_agent.params import AgentParams
-
-
-def build_curve(scenario: Scenario) -> shapes.ClosedCurve:
-    b = scenario.world.boundary
-    placement = {"center_m": tuple(b.center_m), "rotation_rad": float(np.deg2rad(b.rotation_deg))}
-    if b.kind == "ellipse":
-        return shapes.ellipse(b.a_m, b.b_m, **placement)
-    if b.kind == "stadium":
-        return shapes.stadium(b.straight_m, b.radius_m, **placement)
-    if b.kind == "polygon":
-        return shapes.rounded_polygon(b.vertices_m, b.corner_radius_m, **placement)
-    if b.kind == "polyline":
-        return shapes.polyline_file(b.path, **placement)
-    if b.kind == "straight":
-        # A straight edge as the long side of a stadium whose ends lie far beyond the run.
-        return shapes.stadium(b.length_m, 1.0, spacing_m=0.01, **placement)
-    raise ValueError(f"unknown boundary kind {b.kind!r}")
 
 
 def build_surface(scenario: Scenario) -> TapeSurface:

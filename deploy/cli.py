@@ -83,6 +83,11 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+    if args.world == "sim":
+        from deploy.turn_check import turn_warnings  # lazy: the boundary's geometry
+
+        for warning in turn_warnings(scenario):
+            _fail(f"warning: {warning}")
     if args.world == "radio":
         problem = None
         if args.in_process:
