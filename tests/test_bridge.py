@@ -19,7 +19,6 @@ emulator and the agents were (`load`) beside what was wrong.
 
 from __future__ import annotations
 
-import csv
 import json
 import signal
 import time
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pty_relay import PtyRelay
-from radio_cars import emulate_cars, tidemark
+from radio_cars import emulate_cars, radio_run, started_relay, tidemark, trajectory_rows
 from zenoh_procs import Processes, endpoint, free_loopback_port, start_process
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,25 +51,9 @@ pytestmark = pytest.mark.timeout(120)
 
 
 @pytest.fixture
-def processes() -> Iterator[Processes]:
-    started = Processes()
-    try:
-        yield started
-    finally:
-        started.stop_all()
-    alive = started.still_alive()
-    assert not alive, f"processes still alive after the test: {alive}"
-
-
-@pytest.fixture
 def relay(tmp_path) -> Iterator[PtyRelay]:
-    folder = tmp_path / "ports"
-    folder.mkdir()
-    cable = PtyRelay(folder, seed=11).start()
-    try:
+    with started_relay(tmp_path, seed=11) as cable:
         yield cable
-    finally:
-        cable.close()
 
 
 _REFERENCES: dict[float, dict] = {}
@@ -201,11 +184,7 @@ class Fleet:
 
 def trajectory(folder: Path) -> dict[int, list[dict[str, float]]]:
     """Per car, every step of the emulator's trajectory.csv."""
-    out: dict[int, list[dict[str, float]]] = {car: [] for car in CARS}
-    with open(folder / "emulator" / "trajectory.csv") as table:
-        for row in csv.DictReader(table):
-            out[int(row["car"])].append({k: float(v) for k, v in row.items()})
-    return out
+    return trajectory_rows(folder / "emulator" / "trajectory.csv", CARS)
 
 
 # ------------------------------------------------------------------------------ the tests
@@ -218,20 +197,7 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     run_dir, emulator_dir = tmp_path / "run", tmp_path / "emulator"
     common = [str(DEFAULT), "--duration", str(duration_s), "--fleet", "radio-run"]
     launcher = processes.add(
-        start_process(
-            tidemark(
-                "run",
-                *common,
-                "--world",
-                "radio",
-                "--port",
-                relay.path("bridge"),
-                "--out",
-                str(run_dir),
-                "--zenoh-port",
-                str(zenoh_port),
-            )
-        )
+        start_process(radio_run(common, relay.path("bridge"), zenoh_port, run_dir))
     )
     emulator = processes.add(
         start_process(emulate_cars(common, relay.path("cars"), zenoh_port, emulator_dir))

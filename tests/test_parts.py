@@ -50,6 +50,19 @@ def part(name: str, port: int, *args: str) -> list[str]:
     return tidemark(name, *args, "--fleet", FLEET, "--connect", endpoint(port))
 
 
+def alone_with_a_router(processes, tmp_path: Path, name: str, ready: str, *args: str):
+    """Part `name` started with `args` on the realtime clock, with a router of its own and a
+    `--report` file, once it has printed `ready`: (its process, its report's path, the port)."""
+    port = free_loopback_port()
+    processes.router(port)
+    report = tmp_path / f"{name}.json"
+    proc = processes.add(
+        start_process(part(name, port, *args, "--clock", "realtime", "--report", str(report)))
+    )
+    proc.wait_for_line(ready, START_S)
+    return proc, report, port
+
+
 class Inbox:
     def __init__(self) -> None:
         self.items: list[tuple[str, bytes]] = []
@@ -161,25 +174,9 @@ def test_an_agent_started_first_joins_a_running_fleet_and_leaves_status_when_kil
 
 
 def test_an_agent_rejects_bad_payloads_on_every_key_and_still_steers(processes, tmp_path):
-    port = free_loopback_port()
-    processes.router(port)
-    report = tmp_path / "agent.json"
-    agent = processes.add(
-        start_process(
-            part(
-                "agent",
-                port,
-                "--car",
-                "1",
-                str(DEFAULT),
-                "--clock",
-                "realtime",
-                "--report",
-                str(report),
-            )
-        )
+    agent, report, port = alone_with_a_router(
+        processes, tmp_path, "agent", "joined fleet", "--car", "1", str(DEFAULT)
     )
-    agent.wait_for_line("joined fleet", START_S)
     sample = SensorSamples(sim_time_s=0.5, seq=100, car_id=1, sample_period_s=0.02, samples=[600])
     frame = CameraFrame(
         sim_time_s=0.4,
@@ -212,15 +209,9 @@ def test_an_agent_rejects_bad_payloads_on_every_key_and_still_steers(processes, 
 
 
 def test_the_station_rejects_bad_truth_and_still_sees_the_cars(processes, tmp_path):
-    port = free_loopback_port()
-    processes.router(port)
-    report = tmp_path / "station.json"
-    station = processes.add(
-        start_process(
-            part("station", port, str(DEFAULT), "--clock", "realtime", "--report", str(report))
-        )
+    station, report, port = alone_with_a_router(
+        processes, tmp_path, "station", "publishing camera frames", str(DEFAULT)
     )
-    station.wait_for_line("publishing camera frames", START_S)
     frames = Inbox()
 
     def truth(t_s: float, seq: int) -> TruthPoses:
@@ -249,29 +240,19 @@ def test_the_station_rejects_bad_truth_and_still_sees_the_cars(processes, tmp_pa
 
 
 def test_the_world_rejects_bad_commands_telemetry_and_estops_and_still_drives(processes, tmp_path):
-    port = free_loopback_port()
-    processes.router(port)
-    report = tmp_path / "world.json"
-    world = processes.add(
-        start_process(
-            part(
-                "sim",
-                port,
-                str(DEFAULT),
-                "--clock",
-                "realtime",
-                "--duration",
-                "4",
-                "--startup-timeout",
-                "0.5",
-                "--out",
-                str(tmp_path),
-                "--report",
-                str(report),
-            )
-        )
+    world, report, port = alone_with_a_router(
+        processes,
+        tmp_path,
+        "sim",
+        "tidemark sim:",
+        str(DEFAULT),
+        "--duration",
+        "4",
+        "--startup-timeout",
+        "0.5",
+        "--out",
+        str(tmp_path),
     )
-    world.wait_for_line("tidemark sim:", START_S)
     command = Command(sim_time_s=0.1, seq=0, car_id=2, turn_rate_rad_s=0.0, speed_mps=0.3)
     row = TelemetrySample(
         sim_time_s=0.1,
@@ -329,26 +310,10 @@ def test_the_world_rejects_bad_commands_telemetry_and_estops_and_still_drives(pr
 
 
 def test_a_convoy_agent_rejects_bad_peer_states_and_keeps_its_speed(processes, tmp_path):
-    port = free_loopback_port()
-    processes.router(port)
-    report = tmp_path / "agent.json"
     convoy3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
-    agent = processes.add(
-        start_process(
-            part(
-                "agent",
-                port,
-                "--car",
-                "1",
-                str(convoy3),
-                "--clock",
-                "realtime",
-                "--report",
-                str(report),
-            )
-        )
+    agent, report, port = alone_with_a_router(
+        processes, tmp_path, "agent", "joined fleet", "--car", "1", str(convoy3)
     )
-    agent.wait_for_line("joined fleet", START_S)
     peer = PeerState(
         sim_time_s=0.4,
         seq=0,

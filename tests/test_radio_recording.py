@@ -11,7 +11,6 @@ PID, every wait is bounded.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pty_relay import PtyRelay
-from radio_cars import emulate_cars, tidemark
+from radio_cars import emulate_cars, radio_run, started_relay, trajectory_rows
 from rrd_reading import load, points, scalars, static_paths, temporal, ticks
 from zenoh_procs import free_loopback_port, start_process
 
@@ -47,13 +46,8 @@ pytestmark = pytest.mark.timeout(150)
 
 @pytest.fixture
 def relay(tmp_path) -> Iterator[PtyRelay]:
-    folder = tmp_path / "ports"
-    folder.mkdir()
-    cable = PtyRelay(folder, seed=5).start()
-    try:
+    with started_relay(tmp_path, seed=5) as cable:
         yield cable
-    finally:
-        cable.close()
 
 
 @pytest.fixture(autouse=True)
@@ -63,10 +57,7 @@ def rerun_config(tmp_path, monkeypatch):
 
 def emulator_rows(folder: Path) -> dict[int, dict[str, np.ndarray]]:
     """Per car, the columns of the emulator's trajectory.csv (one row per step)."""
-    rows: dict[int, list[dict[str, float]]] = {car: [] for car in CARS}
-    with open(folder / "trajectory.csv") as table:
-        for row in csv.DictReader(table):
-            rows[int(row["car"])].append({k: float(v) for k, v in row.items()})
+    rows = trajectory_rows(folder / "trajectory.csv", CARS)
     return {car: {k: np.array([r[k] for r in rs]) for k in rs[0]} for car, rs in rows.items()}
 
 
@@ -76,19 +67,8 @@ def test_a_radio_run_is_recorded_from_the_fleets_messages(tmp_path, processes, r
     common = [str(DEFAULT), "--duration", str(DURATION_S), "--fleet", "radio-rec"]
     launcher = processes.add(
         start_process(
-            tidemark(
-                "run",
-                *common,
-                "--world",
-                "radio",
-                "--port",
-                relay.path("bridge"),
-                "--out",
-                str(run_dir),
-                "--zenoh-port",
-                str(zenoh_port),
-                "--viewer-port",
-                str(viewer_port),
+            radio_run(
+                common, relay.path("bridge"), zenoh_port, run_dir, "--viewer-port", str(viewer_port)
             )
         )
     )
