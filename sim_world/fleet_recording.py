@@ -49,6 +49,29 @@ def record_log_rows(
     )
 
 
+def tape_recorder(
+    path: Path,
+    car_ids: list[int],
+    surface: TapeSurface,
+    *,
+    recording_id: str,
+    convoy_order: list[int],
+    name: str,
+    viewer_port: int | None,
+) -> Recorder:
+    """A `Recorder` of the cars `car_ids` over the tape of `surface` (the fleet's recordings,
+    from the world process or from the fleet's messages)."""
+    return Recorder(
+        path,
+        car_ids,
+        tape_drawing(surface),
+        recording_id=recording_id,
+        convoy_order=convoy_order,
+        name=name,
+        viewer_port=viewer_port,
+    )
+
+
 def frame_poses(frame: CameraFrame, index: dict[int, int]) -> np.ndarray:
     """A camera frame's poses as (3, cars) x [m], y [m], heading [rad] in the order of `index`
     (car id → column); NaN for a car the frame did not see."""
@@ -108,10 +131,10 @@ class FleetRecording:
         self.car_ids = [int(c) for c in log.car_ids]
         self._index = {c: i for i, c in enumerate(self.car_ids)}
         self.recorder = RecorderThread(
-            Recorder(
+            tape_recorder(
                 path,
                 self.car_ids,
-                tape_drawing(surface),
+                surface,
                 recording_id=recording_id,
                 convoy_order=convoy_order,
                 name=name,

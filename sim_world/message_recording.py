@@ -26,9 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from schemas import CameraFrame, Telemetry, TruthPoses
-from sim_world.drawing import tape_drawing
-from sim_world.fleet_recording import TelemetryEvents, frame_poses
-from sim_world.recorder import Recorder
+from sim_world.fleet_recording import TelemetryEvents, frame_poses, tape_recorder
 from sim_world.surface import TapeSurface
 
 
@@ -50,10 +48,10 @@ class MessageRecording:
         self.car_ids = [int(c) for c in car_ids]
         self.dt_s = dt_s
         self._index = {c: i for i, c in enumerate(self.car_ids)}
-        self.recorder = Recorder(
+        self.recorder = tape_recorder(
             path,
             self.car_ids,
-            tape_drawing(surface),
+            surface,
             recording_id=recording_id,
             convoy_order=convoy_order,
             name=name,
