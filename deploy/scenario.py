@@ -575,8 +575,20 @@ def load_scenario(
     except ValidationError as exc:
         errors = [_describe(error, origins) for error in exc.errors(include_url=False)]
         raise ScenarioError(file, *errors[0], errors=errors) from None
+    _check_boundary_builds(file, scenario)
     scenario._source = file
     return scenario
+
+
+def _check_boundary_builds(file: str, scenario: Scenario) -> None:
+    """A boundary valid key by key can still be no closed curve (corners that do not fit on
+    their edges, a polyline file that crosses itself): say so as a scenario error."""
+    from deploy.curve import build_curve  # lazy: deploy.curve imports this module
+
+    try:
+        build_curve(scenario)
+    except ValueError as exc:
+        raise ScenarioError(file, "world.boundary", str(exc)) from None
 
 
 def resolved_dict(scenario: Scenario) -> dict[str, Any]:

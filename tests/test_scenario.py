@@ -209,6 +209,17 @@ BAD_FILES = [
         "number",
     ),
     ("[world]\nboundary = { kind = 'polyline', path = 'nope.csv' }", "world.boundary.path", "file"),
+    (  # valid key by key, but the corners do not fit on the edges
+        "[world]\nboundary = { kind = 'polygon', vertices_m = [[0, 0], [0.2, 0], [0.2, 0.2], "
+        "[0, 0.2]], corner_radius_m = 0.5 }",
+        "world.boundary",
+        "corner_radius_m=0.5 does not fit",
+    ),
+    (  # a polygon whose edges cross
+        "[world]\nboundary = { kind = 'polygon', vertices_m = [[0, 0], [2, 0], [2, 1], [1, -1]] }",
+        "world.boundary",
+        "cross",
+    ),
     ("[world]\nboundary = { center_m = [0, 0, 0] }", "world.boundary.center_m", ""),
     ("[world.tape]\nteal_width_m = 0", "world.tape.teal_width_m", "> 0"),
     ("[convoy]\nspeed_low = 0.5", "convoy.speed_high", "speed_high > speed_low"),
