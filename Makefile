@@ -1,25 +1,42 @@
+# Every install goes through uv.lock (docs/dependencies.md). The uv that reads it is bootstrapped
+# with pip from deploy/uv-requirements.txt (pinned, hashed) into .uv/.
+PYTHON ?= python3
 VENV ?= .venv
+UV_HOME := .uv
+UV := $(UV_HOME)/bin/uv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+export UV_PROJECT_ENVIRONMENT := $(VENV)
+export UV_PYTHON_DOWNLOADS := never
 
-$(STAMP): pyproject.toml
-	python3 -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+.PHONY: demo test lint bench upgrade clean
+
+$(UV): deploy/uv-requirements.txt
+	$(PYTHON) -m venv $(UV_HOME)
+	$(UV_HOME)/bin/python -m pip install --quiet --no-deps --require-hashes \
+		-r deploy/uv-requirements.txt
+	touch $(UV)
+
+$(STAMP): pyproject.toml uv.lock $(UV)
+	$(UV) sync --locked --extra test --python $(PYTHON) --quiet
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/tidemark run deploy/scenarios/convoy3.toml --out runs/demo
 
-test: $(STAMP)
+lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+
+test: lint
 	$(PY) -m pytest
 
 bench: $(STAMP)
 	$(PY) -m benchmarks
 
+upgrade: $(UV)
+	UV=$(UV) PYTHON=$(PYTHON) bash deploy/upgrade.sh
+
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) $(UV_HOME) runs

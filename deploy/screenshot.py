@@ -22,11 +22,13 @@ from sim_world.rrd_files import rerun_cli
 
 SETTLE_S = 0.7
 """Time between two screenshots that must match."""
+TIMELINE = "sim_time"
+"""The timeline the picture is taken on, at its end."""
 
 
 def screenshot(rrd: Path, png: Path, *, size: str = "1600x900", timeout_s: float = 60.0) -> Path:
     """Write `png`, the viewer showing `rrd` at `size` (logical points, WIDTHxHEIGHT)."""
-    from rerun.experimental import ViewerClient  # lazy: the viewer client is only needed here
+    from rerun import Viewer  # lazy: the viewer client is only needed here
 
     deadline = time.monotonic() + timeout_s
     port = _free_loopback_port()
@@ -39,11 +41,12 @@ def screenshot(rrd: Path, png: Path, *, size: str = "1600x900", timeout_s: float
         start_new_session=True,
     )
     try:
-        client = _connect(ViewerClient, f"rerun+http://127.0.0.1:{port}/proxy", deadline)
+        client = _connect(Viewer, f"rerun+http://127.0.0.1:{port}/proxy", deadline)
         client.open(str(Path(rrd).resolve()))
         while client.get_state().loading:
             _check(deadline, "the recording to load")
             time.sleep(0.1)
+        client.set_time(TIMELINE, play_state="following")  # show the end of the run
         previous = b""
         while True:
             shot = client.take_screenshot()

@@ -2,8 +2,10 @@
 
 Left: the top view of `world/**` on grey asphalt (y up, as the world frame), the convoy gaps and
 the event log. Right: one row per quantity (IR sensor raw and filtered, CUSUM U and L, speed),
-one column per car (tabs, one per car, past `GRID_MAX_CARS`). The time panel follows the newest
-data, so a finished recording opens at its end.
+one column per car (tabs, one per car, past `GRID_MAX_CARS`). The time panel shows the
+`sim_time` timeline. A live viewer follows the newest data by itself; since Rerun 0.46 a
+blueprint holds no play state, so a viewer that opens a finished file is moved to its end by
+whoever drives it (`deploy.screenshot` asks for "following").
 """
 
 from collections.abc import Sequence
@@ -61,7 +63,7 @@ def recording_blueprint(
         rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), right, column_shares=[5.0, 6.0]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="sim_time", play_state="following", state="collapsed"),
+        rrb.TimePanel(timeline="sim_time", state="collapsed"),
     )
 
 
