@@ -53,8 +53,8 @@ def viewer_port(args: argparse.Namespace) -> int:
 
 
 def viewer_url(port: int) -> str:
-    """The URL of the live recording served at `port` (the form Rerun's gRPC server names)."""
-    return f"rerun+http://{HOST}:{port}/proxy"
+    """The URL of the live recording served at `port` (the form Rerun's relay server names)."""
+    return f"rerun+http://{HOST}:{port}/relay"
 
 
 def viewer_command(url: str) -> str:

@@ -41,7 +41,7 @@ def screenshot(rrd: Path, png: Path, *, size: str = "1600x900", timeout_s: float
         start_new_session=True,
     )
     try:
-        client = _connect(Viewer, f"rerun+http://127.0.0.1:{port}/proxy", deadline)
+        client = _connect(Viewer, f"rerun+http://127.0.0.1:{port}/relay", deadline)
         client.open(str(Path(rrd).resolve()))
         while client.get_state().loading:
             _check(deadline, "the recording to load")

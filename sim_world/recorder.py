@@ -133,7 +133,7 @@ class Recorder:
             self._rec.save(path)
         else:
             _check_port_free(viewer_port)
-            server = rr.GrpcServerSink(
+            server = rr.RelayServerSink(
                 VIEWER_HOST, int(viewer_port), server_memory_limit=VIEWER_MEMORY_LIMIT
             )
             self._rec.set_sinks(rr.FileSink(path), server)

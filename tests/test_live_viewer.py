@@ -25,8 +25,8 @@ from sim_world.rrd_files import rerun_cli, verify_recording
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
-LIVE = re.compile(r"watch it with: (?P<command>\S+ --connect (?P<url>rerun\+http://\S+/proxy))")
-URL = re.compile(r"^rerun\+http://127\.0\.0\.1:(?P<port>\d+)/proxy$")
+LIVE = re.compile(r"watch it with: (?P<command>\S+ --connect (?P<url>rerun\+http://\S+/relay))")
+URL = re.compile(r"^rerun\+http://127\.0\.0\.1:(?P<port>\d+)/relay$")
 CARS = 2
 
 pytestmark = pytest.mark.timeout(180)

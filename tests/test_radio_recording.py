@@ -41,7 +41,7 @@ PER_CAR = (
     "cars/{car}/speed",
 )
 
-pytestmark = pytest.mark.timeout(150)
+pytestmark = [pytest.mark.timeout(150), pytest.mark.realtime]
 
 
 @pytest.fixture
@@ -77,7 +77,7 @@ def test_a_radio_run_is_recorded_from_the_fleets_messages(tmp_path, processes, r
     )
     assert emulator.wait(timeout=DURATION_S + 90) == 0, emulator.output
     assert launcher.wait(timeout=45) == 0, launcher.output
-    assert f"--connect rerun+http://127.0.0.1:{viewer_port}/proxy" in launcher.output
+    assert f"--connect rerun+http://127.0.0.1:{viewer_port}/relay" in launcher.output
 
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["recording"] == "complete"

@@ -1,9 +1,10 @@
 """Every Rerun API tidemark uses, opened once: a Rerun that moved fails here, by name.
 
 Rerun renames and removes things between minor versions (0.46 took `play_state` out of
-`TimePanel`). The lock pins one version (docs/dependencies.md); this file is the one place that
-says which calls the project makes, so an upgrade that breaks one fails a single test naming the
-call and the installed version, not every recording test with a traceback each.
+`TimePanel`, 0.47 renamed `GrpcServerSink` to `RelayServerSink`). The lock pins one version
+(docs/dependencies.md); this file is the one place that says which calls the project makes, so
+an upgrade that breaks one fails a single test naming the call and the installed version, not
+every recording test with a traceback each.
 """
 
 import inspect
@@ -20,12 +21,16 @@ from rerun.chunk import RrdReader
 from sim_world.recording_blueprint import recording_blueprint
 
 RERUN = f"rerun-sdk {metadata.version('rerun-sdk')}"
+
+# A deprecated name works today and is gone in a later minor: the upgrade that deprecates it
+# fails here, while the old spelling still runs.
+pytestmark = pytest.mark.filterwarnings("error::DeprecationWarning")
 PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
 
 # (the call, as written in tidemark; the keyword arguments tidemark passes to it)
 CALLS = [
     ("rr.RecordingStream", ["application_id", "recording_id"]),
-    ("rr.GrpcServerSink", ["server_memory_limit"]),
+    ("rr.RelayServerSink", ["bind_ip", "port", "server_memory_limit"]),
     ("rr.FileSink", ["path"]),
     ("rr.RecordingStream.set_sinks", []),
     ("rr.RecordingStream.save", ["path"]),
