@@ -19,11 +19,12 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from deploy import live_viewer, part_cli
+from deploy.cli_numbers import seconds, tcp_port
+from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
 from deploy.scenario import ScenarioError
 
 EXIT_OK = 0
-EXIT_USAGE = 2
 
 
 class Subcommand(NamedTuple):
@@ -49,7 +50,7 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
     add_fleet_argument(parser)
     parser.add_argument(
         "--tick-timeout",
-        type=float,
+        type=seconds,
         metavar="S",
         help="lockstep: longest wait for a tick's answers before it proceeds [s wall] (default 1)",
     )
@@ -64,7 +65,7 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
     part_cli.add_port_arguments(parser, required=False)
     parser.add_argument(
         "--zenoh-port",
-        type=int,
+        type=tcp_port,
         metavar="PORT",
         help="loopback port of the fleet's router (default: a free one)",
     )
@@ -300,7 +301,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="tidemark",
         description="Cooperative environmental boundary tracking: run a fleet or its parts.",
     )

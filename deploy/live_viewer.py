@@ -14,6 +14,8 @@ import socket
 import sys
 from pathlib import Path
 
+from deploy.cli_numbers import tcp_port
+
 HOST = "127.0.0.1"
 
 
@@ -26,7 +28,7 @@ def add_viewer_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--viewer-port",
-        type=int,
+        type=tcp_port,
         metavar="PORT",
         help="loopback port of the live recording (implies --viewer; default: a free one)",
     )

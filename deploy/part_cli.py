@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 
+from deploy.cli_numbers import baud_rate, car_id, seconds, seconds_or_none, tcp_port
 from deploy.part_args import add_fleet_argument, add_scenario_arguments
 from deploy.zenoh_config import add_zenoh_arguments
 
@@ -38,14 +39,14 @@ def configure_sim(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
     parser.add_argument(
         "--tick-timeout",
-        type=float,
+        type=seconds,
         default=TICK_TIMEOUT_S,
         metavar="S",
         help=f"lockstep: longest wait for a tick's answers [s wall] (default {TICK_TIMEOUT_S:g})",
     )
     parser.add_argument(
         "--startup-timeout",
-        type=float,
+        type=seconds,
         default=STARTUP_TIMEOUT_S,
         metavar="S",
         help="longest wait for the scenario's agents and the station before the first tick "
@@ -62,7 +63,7 @@ def configure_sim(parser: argparse.ArgumentParser) -> None:
 def add_viewer_port_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--viewer-port",
-        type=int,
+        type=tcp_port,
         metavar="PORT",
         help="also serve the recording live on 127.0.0.1:PORT for a Rerun viewer",
     )
@@ -88,7 +89,7 @@ def configure_station(parser: argparse.ArgumentParser) -> None:
 
 
 def configure_agent(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--car", type=int, required=True, metavar="ID", help="the car's id")
+    parser.add_argument("--car", type=car_id, required=True, metavar="ID", help="the car's id")
     configure_station(parser)
 
 
@@ -96,11 +97,12 @@ def configure_status(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fleet", required=True, metavar="NAME", help="the fleet to look at")
     parser.add_argument(
         "--listen",
-        type=float,
+        type=seconds_or_none,
         default=1.0,
         dest="listen_s",
         metavar="S",
-        help="how long to count messages for the rates [s wall] (default 1)",
+        help="how long to count messages for the rates [s wall] (default 1; 0: list the live "
+        "parts only)",
     )
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     add_zenoh_arguments(parser)
@@ -115,7 +117,7 @@ def add_port_arguments(parser: argparse.ArgumentParser, required: bool = True) -
     )
     parser.add_argument(
         "--baud",
-        type=int,
+        type=baud_rate,
         default=BAUD,
         metavar="N",
         help=f"baud rate of the serial port (default {BAUD})",
@@ -135,14 +137,14 @@ def configure_bridge(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--silent-after",
-        type=float,
+        type=seconds,
         default=SILENT_AFTER_S,
         metavar="S",
         help=f"report a car lost after this long without a frame [s] (default {SILENT_AFTER_S:g})",
     )
     parser.add_argument(
         "--agent-timeout",
-        type=float,
+        type=seconds,
         default=AGENT_TIMEOUT_S,
         metavar="S",
         help="send stops instead of an agent's command once it is this old [s] "
@@ -150,7 +152,7 @@ def configure_bridge(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--end-after",
-        type=float,
+        type=seconds,
         metavar="S",
         help="end S seconds after the first samples published (default: run until stopped)",
     )
@@ -165,7 +167,7 @@ def configure_emulator(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
     parser.add_argument(
         "--startup-timeout",
-        type=float,
+        type=seconds,
         default=STARTUP_TIMEOUT_S,
         metavar="S",
         help="longest wait for the bridge, the station, the agents and the port before the "

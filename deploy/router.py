@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import zenoh
 
+from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.zenoh_config import (
     ZenohConfigError,
     add_zenoh_arguments,
@@ -26,7 +27,6 @@ from deploy.zenoh_config import (
 
 EXIT_OK = 0
 EXIT_FAILED = 1
-EXIT_USAGE = 2
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 log = logging.getLogger(__name__)
@@ -81,7 +81,7 @@ def _fail(message: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``tidemark router [--zenoh-config FILE] [--listen ENDPOINT]`` as a standalone program."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="tidemark router", description="Run the fleet's Zenoh router (loopback by default)."
     )
     configure(parser)

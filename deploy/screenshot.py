@@ -9,7 +9,6 @@ them), saves the last one and stops the viewer by its process id. Everything is 
 
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import socket
@@ -18,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from deploy.cli_numbers import seconds
+from deploy.cli_parser import OneLineErrorParser
 from sim_world.rrd_files import rerun_cli
 
 SETTLE_S = 0.7
@@ -101,11 +102,11 @@ def _free_loopback_port() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m deploy.screenshot", description=__doc__)
+    parser = OneLineErrorParser(prog="python -m deploy.screenshot", description=__doc__)
     parser.add_argument("rrd", type=Path, help="recording to show")
     parser.add_argument("png", type=Path, help="picture to write")
     parser.add_argument("--size", default="1600x900", help="window size, WIDTHxHEIGHT points")
-    parser.add_argument("--timeout", type=float, default=60.0, help="give up after S seconds")
+    parser.add_argument("--timeout", type=seconds, default=60.0, help="give up after S seconds")
     args = parser.parse_args(argv)
     try:
         print(screenshot(args.rrd, args.png, size=args.size, timeout_s=args.timeout))

@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         with zenoh.open(config) as session:
-            parts = fleet_status(session, args.fleet, max(0.0, args.listen_s))
+            parts = fleet_status(session, args.fleet, args.listen_s)
     except zenoh.ZError as exc:
         print(f"tidemark: cannot reach the fleet's router: {exc}", file=sys.stderr)
         return 1

@@ -192,7 +192,7 @@ def test_the_results_document_compares_every_case_and_links_every_figure(made):
 def test_a_bad_duration_scale_is_refused(tmp_path, capsys, scale):
     code = main(["figures", "--out", str(tmp_path / "out"), f"--duration-scale={scale}"])
     assert code == 2
-    assert "--duration-scale: expected a number > 0" in capsys.readouterr().err
+    assert "--duration-scale: expected a finite factor > 0" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

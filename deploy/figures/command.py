@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from deploy.cli_numbers import scale
+
 SHORT_DURATION_SCALE = 0.05
 """`--short`: every run this share of its scenario's duration (6 s of 120 s)."""
 DEFAULT_RESULTS = Path("docs") / "results.md"
@@ -18,7 +20,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     length = parser.add_mutually_exclusive_group()
     length.add_argument(
         "--duration-scale",
-        type=float,
+        type=scale,
         default=1.0,
         metavar="F",
         help="run each scenario for F times its duration_s (default 1)",
