@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from deploy import live_viewer, part_cli
+from deploy import live_viewer, part_cli, stop_request
 from deploy.cli_numbers import seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
@@ -319,6 +319,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tidemark`` console script; returns the exit code."""
+    try:
+        with stop_request.raising():
+            return _main(argv)
+    except stop_request.Stopped as stopped:
+        _fail(f"{stopped}: stopped")
+        return stopped.exit_code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

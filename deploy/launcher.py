@@ -33,7 +33,7 @@ from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 
-from deploy import live_viewer
+from deploy import live_viewer, stop_request
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.scenario import Scenario
@@ -145,23 +145,6 @@ class Fleet:
         ]
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM to the launcher: stop the fleet (a second signal is ignored)."""
-
-    def __init__(self) -> None:
-        self.signal: int | None = None
-        self._previous = {}
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._on_signal)
-
-    def _on_signal(self, signum, _frame) -> None:
-        self.signal = signum
-
-    def restore(self) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-
-
 def warm_compiled_code(scenario: Scenario) -> None:
     """Compile (or load from numba's cache) the world and agent kernels once, here, so the
     children do not all compile them at the same time on a fresh checkout."""
@@ -170,18 +153,42 @@ def warm_compiled_code(scenario: Scenario) -> None:
     InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
 
 
+class _StartUpStopped(Exception):
+    """A stop signal was noted while the fleet was starting."""
+
+
 def run_fleet(
     scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
 ) -> int:
-    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success). With
-    `viewer_port` the process that records serves the recording live on 127.0.0.1 there, and
-    the command that opens a viewer on it is printed once it is up."""
+    """Run `scenario` as separate processes into `out_dir`; the exit code (0 success, 1 failed,
+    128 + N stopped by signal N). With `viewer_port` the process that records serves the
+    recording live on 127.0.0.1 there, and the command that opens a viewer on it is printed
+    once it is up. A stop signal before the first child starts raises `stop_request.Stopped`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     radio = getattr(args, "world", "sim") == "radio"
     if radio:
         scenario = scenario.model_copy(update={"clock": "realtime"})
+    log.info("warming the compiled kernels")
     warm_compiled_code(scenario)
+    with stop_request.noting() as stop:
+        outcome = _run_children(scenario, args, out_dir, viewer_port, started, radio, stop)
+        log.info("the fleet has stopped: %s", outcome)
+    if outcome == "stopped":
+        return stop_request.exit_code(stop.signal)
+    return 0 if outcome == "finished" and (out_dir / "metrics.json").exists() else 1
+
+
+def _run_children(
+    scenario: Scenario,
+    args: argparse.Namespace,
+    out_dir: Path,
+    viewer_port: int | None,
+    started: float,
+    radio: bool,
+    stop: stop_request.StopRequest,
+) -> str:
+    """Start the fleet, supervise it, stop every child, write the outputs; the outcome."""
     fleet_id = fleet_name(args, scenario)
     port = getattr(args, "zenoh_port", None) or free_loopback_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -189,13 +196,14 @@ def run_fleet(
     if radio:
         part_args += ["--clock", "realtime"]
     fleet = Fleet(out_dir)
-    stop = _StopRequest()
     outcome = "failed"
     try:
         router = fleet.start("router", "router", ["router", "--listen", endpoint])
         deadline = time.monotonic() + ROUTER_START_S
         while not _accepts(port):
-            if router.proc.poll() is not None or time.monotonic() > deadline or stop.signal:
+            if stop.signal is not None:
+                raise _StartUpStopped
+            if router.proc.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"the router did not start on {endpoint}; see logs/router.log")
             time.sleep(POLL_S)
         fleet.start("station", "station", ["station", *part_args])
@@ -226,14 +234,19 @@ def run_fleet(
             if viewer_port is not None:
                 sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
+        log.info("the fleet is running")
         outcome = _supervise(fleet, world, router, stop, viewer_port)
+    except _StartUpStopped:
+        outcome = "stopped"
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
     finally:
+        if outcome == "stopped":
+            name = signal.Signals(stop.signal).name
+            print(f"tidemark: {name}: stopping the fleet", file=sys.stderr, flush=True)
         # The recorder last but the router: it still takes what the others send as they stop.
         for roles in (("station", "agent", "bridge", "world"), ("recorder",), ("router",)):
             fleet.stop([c for c in fleet.children if c.role in roles])
-        stop.restore()
 
     recording = out_dir / "run.rrd"
     extra_recording = finish_recording(recording) if recording.exists() else {}
@@ -258,11 +271,15 @@ def run_fleet(
     if viewer_port is not None:
         extra["viewer_url"] = live_viewer.viewer_url(viewer_port)
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
-    return 0 if outcome == "finished" and metrics_path.exists() else 1
+    return outcome
 
 
 def _start_recorder(
-    fleet: Fleet, part_args: list[str], out_dir: Path, viewer_port: int | None, stop: _StopRequest
+    fleet: Fleet,
+    part_args: list[str],
+    out_dir: Path,
+    viewer_port: int | None,
+    stop: stop_request.StopRequest,
 ) -> Child:
     """``tidemark record`` (a radio run's recording), waited for until it has subscribed and
     opened ``run.rrd``, so that it misses nothing the cars' side publishes."""
@@ -273,7 +290,9 @@ def _start_recorder(
     recorder = fleet.start("recorder", "recorder", args)
     deadline = time.monotonic() + RECORDER_START_S
     while not (out_dir / "run.rrd").exists():
-        if recorder.proc.poll() is not None or time.monotonic() > deadline or stop.signal:
+        if stop.signal is not None:
+            raise _StartUpStopped
+        if recorder.proc.poll() is not None or time.monotonic() > deadline:
             raise RuntimeError("the recorder did not open run.rrd; see logs/recorder.log")
         time.sleep(POLL_S)
     return recorder
@@ -329,7 +348,11 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
 
 
 def _supervise(
-    fleet: Fleet, world: Child, router: Child, stop: _StopRequest, viewer_port: int | None = None
+    fleet: Fleet,
+    world: Child,
+    router: Child,
+    stop: stop_request.StopRequest,
+    viewer_port: int | None = None,
 ) -> str:
     """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'. Once the
     live recording's port (if any) accepts connections, say how to watch it."""
@@ -340,9 +363,6 @@ def _supervise(
             viewer_pending = False
             live_viewer.announce(live_viewer.viewer_url(viewer_port))
         if stop.signal is not None:
-            print(
-                f"tidemark: {signal.Signals(stop.signal).name}: stopping the fleet", file=sys.stderr
-            )
             return "stopped"
         code = world.proc.poll()
         if code is not None:

@@ -230,7 +230,7 @@ def test_cars_override_and_sigint_stop_the_whole_fleet(processes, tmp_path):
     proc.send_signal(signal.SIGINT)
     code = proc.wait(timeout=30)
     proc.close_output()
-    assert code == 1, proc.output  # stopped before the end of the scenario
+    assert code == 128 + signal.SIGINT, proc.output  # stopped before the end of the scenario
     manifest = read(out / "manifest.json")
     assert manifest["outcome"] == "stopped"
     children = children_of(manifest)

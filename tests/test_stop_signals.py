@@ -1,0 +1,100 @@
+"""Ctrl-C and SIGTERM to `tidemark run`, in each phase of a run (docs/processes.md).
+
+Every phase ends the same way: exit 128 + N, no traceback, every child the launcher started
+ended by PID, and what exists written. Each test waits for the launcher's own log line of the
+phase, freezes the launcher (SIGSTOP) so that the signal is pending before it takes another
+step, sends the signal and lets it go on: the signal lands in that phase, not near it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+
+import pytest
+from zenoh_procs import REPO_ROOT, OutputProcess, Processes, is_alive, start_process
+
+DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
+PHASE_TIMEOUT_S = 120.0
+END_TIMEOUT_S = 60.0
+
+
+def _launch(processes: Processes, out) -> OutputProcess:
+    command = [sys.executable, "-m", "deploy.cli", "--log-level", "info", "run", str(DEFAULT)]
+    command += ["--cars", "1", "--duration", "600", "--out", str(out)]
+    return processes.add(start_process(command))
+
+
+def _signal_in_phase(proc: OutputProcess, line: str, signum: int) -> None:
+    proc.wait_for_line(line, PHASE_TIMEOUT_S)
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        os.kill(proc.pid, signum)
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+
+
+def _ended(proc: OutputProcess) -> int:
+    code = proc.wait(timeout=END_TIMEOUT_S)
+    proc.close_output()
+    assert "Traceback" not in proc.output, proc.output
+    return code
+
+
+def _manifest(out) -> dict:
+    return json.loads((out / "manifest.json").read_text())
+
+
+def _assert_children_ended(manifest: dict) -> list[str]:
+    children = manifest["processes"]
+    alive = [(p["name"], p["pid"]) for p in children if is_alive(p["pid"])]
+    assert not alive, alive
+    assert all(p["exit_code"] is not None for p in children), children
+    return sorted(p["role"] for p in children)
+
+
+def test_ctrl_c_while_the_kernels_warm_up_starts_nothing(processes, tmp_path):
+    out = tmp_path / "warm"
+    proc = _launch(processes, out)
+    _signal_in_phase(proc, "warming the compiled kernels", signal.SIGINT)
+    assert _ended(proc) == 128 + signal.SIGINT, proc.output
+    assert "tidemark: SIGINT: stopped" in proc.output
+    assert "started router" not in proc.output
+    assert not (out / "manifest.json").exists()
+
+
+def test_ctrl_c_while_the_router_starts_stops_the_router(processes, tmp_path):
+    out = tmp_path / "router"
+    proc = _launch(processes, out)
+    _signal_in_phase(proc, "started router", signal.SIGINT)
+    assert _ended(proc) == 128 + signal.SIGINT, proc.output
+    assert "SIGINT: stopping the fleet" in proc.output
+    assert "did not start" not in proc.output  # the old report: a failure, not a stop
+    manifest = _manifest(out)
+    assert manifest["outcome"] == "stopped"
+    assert _assert_children_ended(manifest) == ["router"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_the_fleet_runs_stops_every_part(processes, tmp_path, signum):
+    out = tmp_path / "running"
+    proc = _launch(processes, out)
+    _signal_in_phase(proc, "the fleet is running", signum)
+    assert _ended(proc) == 128 + signum, proc.output
+    manifest = _manifest(out)
+    assert manifest["outcome"] == "stopped"
+    assert _assert_children_ended(manifest) == ["agent", "router", "station", "world"]
+
+
+def test_a_second_signal_during_teardown_changes_nothing(processes, tmp_path):
+    out = tmp_path / "teardown"
+    proc = _launch(processes, out)
+    _signal_in_phase(proc, "the fleet is running", signal.SIGTERM)
+    _signal_in_phase(proc, "SIGTERM: stopping the fleet", signal.SIGINT)
+    assert _ended(proc) == 128 + signal.SIGTERM, proc.output
+    manifest = _manifest(out)
+    assert manifest["outcome"] == "stopped"
+    assert not any(p["killed_after_grace"] for p in manifest["processes"])
+    _assert_children_ended(manifest)
