@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 export UV_PROJECT_ENVIRONMENT := $(VENV)
 export UV_PYTHON_DOWNLOADS := never
 
-.PHONY: demo test lint bench upgrade clean
+.PHONY: demo test test-fast lint bench upgrade clean
 
 $(UV): deploy/uv-requirements.txt
 	$(PYTHON) -m venv $(UV_HOME)
@@ -31,6 +31,10 @@ lint: $(STAMP)
 
 test: lint
 	$(PY) -m pytest
+
+# The in-process tier for the edit-test loop; `make test` (what CI runs) runs every tier.
+test-fast: lint
+	$(PY) -m pytest -m "not process and not realtime and not slow"
 
 bench: $(STAMP)
 	$(PY) -m benchmarks

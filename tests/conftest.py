@@ -119,6 +119,13 @@ def run_seeds(empty_scenario) -> Iterator[SeedRuns]:
         pool.shutdown(wait=True, cancel_futures=True)  # runs no test is waiting for: dropped
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A test that takes the `processes` fixture starts processes: it is marked `process`."""
+    for item in items:
+        if "processes" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.process)
+
+
 @pytest.fixture
 def processes() -> Iterator[Processes]:
     """Every process a test starts (tests/zenoh_procs.py), ended by PID afterwards; the test

@@ -44,6 +44,7 @@ BAD_SCENARIOS = [
     BAD_SCENARIOS,
     ids=["unknown-key", "wrong-type", "negative-rate", "empty-polygon", "set-rate", "set-type"],
 )
+@pytest.mark.process
 def test_bad_scenario_stops_the_process(tmp_path, text, extra, key):
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")

@@ -47,7 +47,7 @@ resumed from a fresh side and an approach, 60 %: docs/radio.md, "After an outage
 JUDGED_FOR_S = 2.0
 """... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.timeout(120), pytest.mark.realtime]
 
 
 @pytest.fixture

@@ -13,6 +13,8 @@ import pytest
 
 from deploy.scenario import load_scenario
 
+pytestmark = pytest.mark.process
+
 REPO = Path(__file__).resolve().parents[1]
 HEADER = "t,car,x,y,heading,speed,z_raw,z_filt,u_cusum,l_cusum,side,steer"
 CAR_METRICS = {

@@ -470,6 +470,7 @@ def test_without_the_law_the_gaps_drift_apart():
     assert any(g["min_m"] < 0.5 * d_critical or g["max_m"] > 2 * d_critical for g in gaps.values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", [[3, 2, 1], [1, 2, 3]], ids=["fast-lead", "slow-lead"])
 def test_with_the_law_every_gap_stays_in_the_band_for_ten_minutes(order):
     run, metrics = _run([f"convoy.order={order}"])

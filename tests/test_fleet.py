@@ -105,6 +105,7 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
         assert f"/events/{car}" in tables
 
 
+@pytest.mark.realtime
 def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes, tmp_path):
     for attempt in range(1, REALTIME_TRIES + 1):
         out = tmp_path / f"rt-{attempt}"
@@ -159,6 +160,7 @@ def hold_up(pid: int, for_s: float) -> None:
         os.kill(pid, signal.SIGCONT)
 
 
+@pytest.mark.realtime
 def test_realtime_counts_a_held_up_agent_as_missing_but_not_a_held_up_world(processes, tmp_path):
     out = tmp_path / "held"
     args = ["run", str(DEFAULT), "--clock", "realtime", "--duration", "8", "--no-record"]
@@ -196,6 +198,7 @@ def child_pids(parent_pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.realtime
 def test_cars_override_and_sigint_stop_the_whole_fleet(processes, tmp_path):
     out = tmp_path / "stopped"
     proc = processes.add(

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import msgpack
+import pytest
 import zenoh
 from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port, start_process, wait_until
 
@@ -36,6 +37,8 @@ from schemas import (
     encode,
     keys,
 )
+
+pytestmark = pytest.mark.realtime
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 FLEET = "parts"

@@ -20,7 +20,7 @@ from deploy.zenoh_config import client_config
 from sim_world.process import SILENT_STEPS, SimProcess
 from tidemark.bus import FleetBus
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = [pytest.mark.timeout(60), pytest.mark.realtime]
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 T_S = 1.0  # the sample the cars answer

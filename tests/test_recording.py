@@ -514,6 +514,7 @@ class Flushes:
             time.sleep(0.02)
 
 
+@pytest.mark.process
 def test_sigterm_closes_the_recording_with_its_footer(tmp_path):
     out = tmp_path / "term"
     proc = start_run(out)
@@ -539,6 +540,7 @@ def test_sigterm_closes_the_recording_with_its_footer(tmp_path):
     assert 0 < steps < float(LONG_RUN_S) * 50
 
 
+@pytest.mark.process
 def test_after_sigkill_the_repaired_file_holds_every_flushed_row(tmp_path):
     out = tmp_path / "kill"
     proc = start_run(out)

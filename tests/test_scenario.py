@@ -483,6 +483,7 @@ def test_cli_in_process_prints_summary(write, tmp_path, capsys):
     assert not (out / "run.rrd").exists()
 
 
+@pytest.mark.process
 def test_cli_as_a_subprocess(write):
     path = write("[sensor]\nrate_hz = -5\n")
     done = subprocess.run(

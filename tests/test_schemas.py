@@ -923,6 +923,7 @@ def test_exported_schema_describes_the_payload(tmp_path, model):
         assert all("[" in p["description"] for p in definition["properties"].values())
 
 
+@pytest.mark.process
 def test_schema_subcommand_writes_the_files(tmp_path):
     out = tmp_path / "schemas-out"
     done = subprocess.run(
@@ -937,6 +938,7 @@ def test_schema_subcommand_writes_the_files(tmp_path):
     _check_export(out, printed)
 
 
+@pytest.mark.process
 def test_schema_subcommand_needs_a_writable_out(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("", "utf-8")

@@ -13,6 +13,8 @@ import pytest
 from deploy.build import build_surface
 from deploy.scenario import load_scenario
 
+pytestmark = pytest.mark.slow  # twenty-seed sweeps in a pool: about 40 s on 2 cores
+
 SEEDS = (1, 2, 3)
 """The seeds every comparison is made over."""
 BANG_BANG = "agent.controller=bang-bang"

@@ -60,6 +60,7 @@ def test_a_tight_ellipse_end_draws_the_warning(tmp_path):
     assert "0.100 m" in warning
 
 
+@pytest.mark.process
 def test_tidemark_run_prints_the_warning_and_still_runs(tmp_path):
     path = _scenario(tmp_path, f'{{ kind = "polygon", vertices_m = {SQUARE} }}')
     tidemark = Path(sys.executable).parent / "tidemark"
