@@ -13,6 +13,7 @@ import json
 import struct
 from pathlib import Path
 
+import filter_reference
 import numpy as np
 import pytest
 
@@ -159,6 +160,13 @@ def test_the_replayed_signals_are_the_cores(made):
     np.testing.assert_allclose(upper, raw["u_cusum"], atol=6e-4)
     np.testing.assert_allclose(lower, raw["l_cusum"], atol=6e-4)
     np.testing.assert_array_equal(side, raw["side"])
+    # …and so does the paper's CUSUM written out once more, independently of both.
+    u_ref, l_ref, side_ref = filter_reference.cusum(
+        raw["z_raw"], p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold
+    )
+    np.testing.assert_allclose(u_ref, raw["u_cusum"], atol=6e-4)
+    np.testing.assert_allclose(l_ref, raw["l_cusum"], atol=6e-4)
+    np.testing.assert_array_equal(side_ref, raw["side"])
     # Figs. 4-5 plot the sums before a flip's reset: the one that declared a crossing is past h,
     # and between crossings they are the state itself.
     u_eq3, l_eq4 = sums_before_reset(
@@ -172,6 +180,9 @@ def test_the_replayed_signals_are_the_cores(made):
     gain = load_scenario(FIG7.scenario_path).agent.gain
     np.testing.assert_allclose(prefilter_series(filtered["z_raw"], gain), filtered["z_filt"],
                                atol=6e-4)  # fmt: skip
+    np.testing.assert_allclose(
+        filter_reference.prefilter(filtered["z_raw"], gain), filtered["z_filt"], atol=6e-4
+    )
 
 
 def test_the_results_document_compares_every_case_and_links_every_figure(made):

@@ -26,8 +26,23 @@ from benchmarks.common import StealMeter
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 RUN_TIMEOUT_S = 180.0
 REALTIME_TRIES = 2
-"""A realtime run whose misses reach 1 % is run once more: a stall of the virtual machine's host
-makes every car miss at once, for as long as it lasts, and says nothing of tidemark."""
+"""A realtime run whose misses reach 1 % is run once more only when a host stall explains them
+(`host_stall`): a stall of the virtual machine's host makes every car miss at once, for as long
+as it lasts, and says nothing of tidemark. Misses of one car alone fail at once."""
+STALL_STEAL_PERCENT = 5.0
+"""Steal above this share of the run's CPU time is a host stall [%]."""
+ALIKE_SHARE = 0.5
+"""Misses are the host's when every car missed at least this share of the worst car's."""
+
+
+def host_stall(steal_percent: float, misses_by_car: dict[str, int]) -> str | None:
+    """Why a realtime run's misses are the host's and not tidemark's, or None if they are not."""
+    if steal_percent > STALL_STEAL_PERCENT:
+        return f"the host stole {steal_percent:.1f} % of the CPU time"
+    counts = list(misses_by_car.values())
+    if len(counts) > 1 and min(counts) >= ALIKE_SHARE * max(counts) > 0:
+        return f"every car missed alike {misses_by_car}: the whole machine stalled"
+    return None
 
 
 def tidemark(*args: str) -> list[str]:
@@ -124,13 +139,17 @@ def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes,
         metrics = read(out / "metrics.json")
         fleet = metrics["fleet"]
         assert fleet["steps"] == 1000
-        misses = {c: car.get("deadline_misses") for c, car in metrics["cars"].items()}
+        misses = {c: car.get("deadline_misses") or 0 for c, car in metrics["cars"].items()}
+        stolen = steal.percent()
         print(
             f"realtime run {attempt}: miss rate {fleet['deadline_miss_rate']:.4f}, per car "
-            f"{misses}, the host's steal {steal.percent():.1f} %"
+            f"{misses}, the host's steal {stolen:.1f} %"
         )
         if fleet["deadline_miss_rate"] < 0.01:
             break
+        stall = host_stall(stolen, misses)
+        assert stall is not None, f"1 % or more deadline misses, not a host stall: {misses}"
+        print(f"realtime run {attempt} is run once more: {stall}")
     else:
         pytest.fail(f"1 % or more deadline misses in each of {REALTIME_TRIES} realtime runs")
     for car_id, car in metrics["cars"].items():
@@ -140,6 +159,13 @@ def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes,
         part = metrics["processes"][name]
         assert part["latency_samples"] >= 900, part  # the agent answered nearly every sample
     assert_all_ended(read(out / "manifest.json"))
+
+
+def test_only_a_host_stall_earns_a_second_realtime_run():
+    assert host_stall(12.0, {"1": 0, "2": 40, "3": 0}) is not None
+    assert host_stall(0.5, {"1": 30, "2": 22, "3": 41}) is not None
+    assert host_stall(0.5, {"1": 0, "2": 40, "3": 1}) is None  # one car's own defect
+    assert host_stall(float("nan"), {"1": 0, "2": 0, "3": 0}) is None
 
 
 def pid_in_log(path: Path) -> int:

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import filter_reference
 import numpy as np
 import pytest
 import rerun as rr
@@ -36,8 +37,6 @@ from sim_world.rrd_files import (
     verify_recording,
 )
 from sim_world.surface import TapeSurface
-from vehicle_agent.cusum import Cusum
-from vehicle_agent.prefilter import PreFilter
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
@@ -141,19 +140,17 @@ def test_the_recording_is_the_runs_own_data(recorded):
 
 
 def test_u_and_l_follow_from_the_recorded_raw_samples(recorded):
-    """The pre-filter (eqs. 5–6) and the CUSUM pair (eqs. 3–4) of vehicle_agent, fed the
-    recorded raw samples, give the recorded filtered samples, U and L."""
+    """The pre-filter (eqs. 5–6) and the CUSUM pair (eqs. 3–4), written out once more in the
+    test (tests/filter_reference.py) and fed the recorded raw samples, give the recorded
+    filtered samples, U, L and side."""
     run, _, _, tables = recorded
     p = run.agent_params
     for car in CARS:
         raw = scalars(tables[f"/cars/{car}/sensor/raw"])
-        prefilter = PreFilter(p.gain)
-        cusum = Cusum(p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold)
-        filtered, upper, lower, side = (np.empty(len(raw)) for _ in range(4))
-        for k, z in enumerate(raw):
-            filtered[k] = prefilter.step([z])[0]
-            cusum.step([filtered[k]])
-            upper[k], lower[k], side[k] = cusum.upper[0], cusum.lower[0], cusum.side[0]
+        filtered = filter_reference.prefilter(raw, p.gain)
+        upper, lower, side = filter_reference.cusum(
+            filtered, p.threshold_b, p.drift_up, p.drift_low, p.flip_threshold
+        )
         assert np.ptp(raw) > 300 and np.count_nonzero(np.diff(side)) >= 4  # real crossings
         np.testing.assert_allclose(scalars(tables[f"/cars/{car}/sensor/filtered"]), filtered)
         np.testing.assert_allclose(scalars(tables[f"/cars/{car}/cusum/u"]), upper, atol=1e-9)
