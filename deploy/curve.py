@@ -8,6 +8,7 @@ import numpy as np
 
 from deploy.scenario import Scenario
 from sim_world import boundary as shapes
+from sim_world import boundary_families
 
 
 def build_curve(scenario: Scenario) -> shapes.ClosedCurve:
@@ -24,4 +25,6 @@ def build_curve(scenario: Scenario) -> shapes.ClosedCurve:
     if b.kind == "straight":
         # A straight edge as the long side of a stadium whose ends lie far beyond the run.
         return shapes.stadium(b.length_m, 1.0, spacing_m=0.01, **placement)
+    if b.kind == "generated":
+        return boundary_families.generate(b.family, b.shape_seed, b.parameter, **placement)
     raise ValueError(f"unknown boundary kind {b.kind!r}")

@@ -50,6 +50,7 @@ __all__ = [
     "CarSpec",
     "ConvoyConfig",
     "EllipseBoundary",
+    "GeneratedBoundary",
     "PolygonBoundary",
     "PolylineBoundary",
     "Scenario",
@@ -177,12 +178,58 @@ class StraightBoundary(_BoundaryPlacement):
     length_m: float = Field(20.0, gt=0, description="Length of the straight edge [m].")
 
 
+GENERATED_FAMILY_KEYS: dict[str, str] = {
+    "smooth": "radius_m",
+    "polygon": "radius_m",
+    "polygon-concave": "radius_m",
+    "stadium": "radius_m",
+    "ellipse": "eccentricity",
+    "straight": "length_m",
+}
+"""The key of each family of `sim_world.boundary_families` that carries its parameter."""
+
+
+class GeneratedBoundary(_BoundaryPlacement):
+    """A boundary of a family of `sim_world.boundary_families`, drawn from its own seed; the
+    family's parameter under its own key, the family's default when left out."""
+
+    kind: Literal["generated"] = "generated"
+    family: Literal["smooth", "polygon", "polygon-concave", "stadium", "ellipse", "straight"] = (
+        Field("smooth", description="The family of shapes.")
+    )
+    shape_seed: int = Field(0, ge=0, description="Seed of the shape (not of the noise).")
+    radius_m: float | None = Field(
+        None,
+        gt=0,
+        description="smooth: tightest radius of curvature; polygon, polygon-concave: corner "
+        "radius; stadium: half circles' radius [m].",
+    )
+    eccentricity: float | None = Field(None, ge=0, le=0.95, description="ellipse [ratio].")
+    length_m: float | None = Field(None, gt=0, description="straight: its length [m].")
+
+    @model_validator(mode="after")
+    def _keys_of_the_family(self) -> GeneratedBoundary:
+        own = GENERATED_FAMILY_KEYS[self.family]
+        for key in sorted(set(GENERATED_FAMILY_KEYS.values()) - {own}):
+            if getattr(self, key) is not None:
+                raise _KeyedValueError(
+                    (key,), f"expected no {key} for family {self.family!r} (its key is {own})"
+                )
+        return self
+
+    @property
+    def parameter(self) -> float | None:
+        """The family's parameter (None: the family's default)."""
+        return getattr(self, GENERATED_FAMILY_KEYS[self.family])
+
+
 _BOUNDARY_KINDS: dict[str, type[_BoundaryPlacement]] = {
     "ellipse": EllipseBoundary,
     "stadium": StadiumBoundary,
     "polygon": PolygonBoundary,
     "polyline": PolylineBoundary,
     "straight": StraightBoundary,
+    "generated": GeneratedBoundary,
 }
 
 
@@ -198,7 +245,8 @@ Boundary = Annotated[
     | Annotated[StadiumBoundary, Tag("stadium")]
     | Annotated[PolygonBoundary, Tag("polygon")]
     | Annotated[PolylineBoundary, Tag("polyline")]
-    | Annotated[StraightBoundary, Tag("straight")],
+    | Annotated[StraightBoundary, Tag("straight")]
+    | Annotated[GeneratedBoundary, Tag("generated")],
     Discriminator(_boundary_kind),
 ]
 

@@ -11,6 +11,7 @@ import pytest
 
 from deploy.cli import main
 from deploy.scenario import (
+    GENERATED_FAMILY_KEYS,
     EllipseBoundary,
     PolygonBoundary,
     PolylineBoundary,
@@ -150,6 +151,35 @@ def test_polygon_and_polyline_boundaries(write, tmp_path):
     boundary = load_scenario(path).world.boundary
     assert isinstance(boundary, PolylineBoundary)
     assert boundary.path == str((tmp_path / "shapes" / "edge.csv").resolve())
+
+
+def test_generated_boundaries_build_the_familys_curve(write):
+    from deploy.curve import build_curve
+    from sim_world import boundary_families
+
+    text = '[world]\nboundary = { kind = "generated", family = "polygon", shape_seed = 4 }\n'
+    boundary = load_scenario(write(text)).world.boundary
+    assert (boundary.family, boundary.shape_seed, boundary.parameter) == ("polygon", 4, None)
+    scenario = load_scenario(write(text), ["world.boundary.radius_m=0.35"])
+    expected = boundary_families.generate("polygon", 4, 0.35)
+    assert build_curve(scenario).points_m.tolist() == expected.points_m.tolist()
+    assert set(GENERATED_FAMILY_KEYS) == set(boundary_families.FAMILIES)
+
+
+@pytest.mark.parametrize(
+    ("boundary", "key", "fragment"),
+    [
+        ('family = "ellipse", radius_m = 0.3', "radius_m", "its key is eccentricity"),
+        ('family = "ellipse", eccentricity = 0.99', "eccentricity", "expected <= 0.95"),
+        ('family = "blob"', "family", "expected 'smooth'"),
+        ('family = "smooth", radius_m = 0.7', "", "no smooth curve with concave parts"),
+    ],
+)
+def test_bad_generated_boundaries_name_their_key(write, boundary, key, fragment):
+    path = write(f'[world]\nboundary = {{ kind = "generated", {boundary} }}\n')
+    error = error_of(path)
+    assert_names(error, path, "world.boundary" + (f".{key}" if key else ""))
+    assert fragment in str(error)
 
 
 # -------------------------------------------------------------------------------- errors
