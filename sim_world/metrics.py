@@ -1,10 +1,13 @@
 """Per-car tracking metrics computed from the true trajectory (DESIGN.md §5).
 
-Definitions (docs/algorithm.md repeats them):
+Definitions (docs/metrics.md repeats them):
 - cross-track error: the signed distance of the sensor from the black/teal edge;
 - on_tape_fraction: share of samples with the sensor over either strip;
-- progress_efficiency: arc length advanced along the boundary ÷ distance driven;
-- laps: whole turns of arc length advanced;
+- progress: arc length advanced along the boundary, counted over the steps that begin and end
+  within `PROGRESS_BAND_M` of the edge (farther out the nearest point of the edge jumps
+  across the shape, and would count laps the car never drove);
+- progress_efficiency: that progress ÷ the whole distance driven;
+- laps: whole turns of that progress;
 - false_crossings: detected crossings that no true crossing explains (see `match_crossings`);
 - convoy gaps: arc length along the edge between consecutive cars of the convoy order
   (`convoy_gaps`), and the smallest straight-line distance between any two cars.
@@ -16,6 +19,8 @@ from sim_world.sensor import AdcLevels, footprint_level
 from sim_world.surface import TapeSurface
 
 MATCH_WINDOW_S = 0.3
+PROGRESS_BAND_M = 0.10
+"""Progress along the boundary counts only while the car is this close to the edge [m]."""
 
 
 def true_side(level, threshold_b) -> np.ndarray:
@@ -64,7 +69,8 @@ def car_metrics(
     driven = float(np.sum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))))
     length = surface.curve.length_m
     d_arc = (np.diff(arc) + 0.5 * length) % length - 0.5 * length
-    progress = float(np.sum(d_arc))
+    near = np.abs(signed) <= PROGRESS_BAND_M
+    progress = float(np.sum(d_arc[near[1:] & near[:-1]]))
     level = footprint_level(
         signed, footprint_radius_m, surface.black_width_m, surface.teal_width_m, levels
     )

@@ -1,0 +1,61 @@
+"""Metrics from a true trajectory: progress counts only near the edge (sim_world/metrics.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_world import boundary as shapes
+from sim_world.metrics import PROGRESS_BAND_M, car_metrics
+from sim_world.sensor import AdcLevels
+from sim_world.surface import TapeSurface
+
+DT_S = 0.02
+SPEED_MPS = 0.3
+
+
+@pytest.fixture(scope="module")
+def surface() -> TapeSurface:
+    return TapeSurface(shapes.ellipse(0.8, 0.55))
+
+
+def _metrics(surface: TapeSurface, x_m: np.ndarray, y_m: np.ndarray) -> dict:
+    n = len(x_m)
+    return car_metrics(
+        x_m, y_m, np.ones(n), np.zeros(n, bool), surface, AdcLevels(), 0.0025, 525.0, DT_S
+    )
+
+
+def test_a_car_crossing_the_middle_of_an_ellipse_makes_no_progress(surface):
+    # straight along the major axis and back, 0.2 m short of the edge, then along the minor
+    # axis: the nearest edge point jumps from one side of the shape to the other at the centre
+    there_and_back = np.sin(2 * np.pi * np.arange(0.0, 30.0, DT_S) / 10.0)
+    x = np.concatenate([0.6 * there_and_back, np.zeros(len(there_and_back))])
+    y = np.concatenate([np.zeros(len(there_and_back)), 0.35 * there_and_back])
+    m = _metrics(surface, x, y)
+    assert m["distance_driven_m"] > 10.0
+    assert m["progress_m"] == 0.0
+    assert (m["laps"], m["progress_efficiency"]) == (0, 0.0)
+
+
+def test_a_car_on_the_edge_progresses_as_far_as_it_drives(surface):
+    curve = surface.curve
+    arc = SPEED_MPS * np.arange(0.0, 40.0, DT_S)
+    xy, heading = curve.point_at(arc)
+    inward = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    wobble = 0.02 * np.sin(arc / 0.05)[:, None]  # 2 cm either side of the edge
+    m = _metrics(surface, *(xy + wobble * inward).T)
+    assert m["progress_m"] == pytest.approx(arc[-1], rel=0.01)
+    assert m["laps"] == int(arc[-1] // curve.length_m)
+    assert 0.85 < m["progress_efficiency"] <= 1.0
+
+
+def test_only_the_time_near_the_edge_counts(surface):
+    # half a lap on the edge, then the same half lap 0.2 m inside it
+    curve = surface.curve
+    arc = np.linspace(0.0, 0.5 * curve.length_m, 1000)
+    xy, heading = curve.point_at(arc)
+    inward = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    inside = xy[::-1] + 2 * PROGRESS_BAND_M * inward[::-1]
+    m = _metrics(surface, *np.concatenate([xy, inside]).T)
+    assert m["progress_m"] == pytest.approx(arc[-1], rel=0.01)
