@@ -1,4 +1,7 @@
-"""`python -m benchmarks [NAME ...] [--repeats N] [--strict]`: run benchmarks, print tables."""
+"""`python -m benchmarks [NAME ...] [--repeats N] [--strict]`: run benchmarks, print tables.
+
+`python -m benchmarks tracking [OPTIONS]` runs the boundary suite instead (benchmarks/tracking.py,
+its own options; not among the benchmarks run by default: it takes minutes)."""
 
 from __future__ import annotations
 
@@ -9,8 +12,14 @@ import sys
 from benchmarks import BENCHMARKS
 from benchmarks.common import machine_text
 
+SUITES = {"tracking": "benchmarks.tracking"}
+"""Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
+
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in SUITES:
+        return importlib.import_module(SUITES[argv[0]]).main(argv[1:])
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks", description="Benchmarks of tidemark's core."
     )
@@ -18,7 +27,8 @@ def main(argv: list[str] | None = None) -> int:
         "names",
         nargs="*",
         metavar="NAME",
-        help=f"benchmarks to run (default: all): {', '.join(BENCHMARKS)}",
+        help=f"benchmarks to run (default: all): {', '.join(BENCHMARKS)}; or alone, with its "
+        f"own options: {', '.join(SUITES)}",
     )
     parser.add_argument("--repeats", type=int, default=5, help="repeats per figure (default 5)")
     parser.add_argument(

@@ -238,6 +238,21 @@ def _figures(args: argparse.Namespace) -> int:
     return run(args)
 
 
+# ------------------------------------------------------------------------------------ suite
+
+
+def _configure_suite(parser: argparse.ArgumentParser) -> None:
+    from deploy.suite_command import configure
+
+    configure(parser)
+
+
+def _suite(args: argparse.Namespace) -> int:
+    from deploy.suite_command import run
+
+    return run(args)
+
+
 # ------------------------------------------------------------------------------------ parts
 
 
@@ -261,6 +276,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         "run the seeded scenarios and write the paper's Figs. 3-11 and a table of metrics",
         _configure_figures,
         _figures,
+    ),
+    "suite": Subcommand(
+        "run the boundary suite (families x seeds x speeds x pre-filter x starts) and write "
+        "its tables and plot",
+        _configure_suite,
+        _suite,
     ),
     "router": Subcommand(
         "run the fleet's Zenoh router (loopback by default)", _configure_router, _router

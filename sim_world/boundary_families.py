@@ -22,6 +22,7 @@ whose curve has no concave part at that λ is drawn again.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -183,12 +184,20 @@ def generate(
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     f = FAMILIES[family]
-    curve = f.make(f.default if parameter is None else float(parameter), int(seed))
+    curve = _centred(family, int(seed), f.default if parameter is None else float(parameter))
     if rotation_rad == 0.0 and tuple(center_m) == (0.0, 0.0):
         return curve
     c, s = math.cos(rotation_rad), math.sin(rotation_rad)
     rot = np.array([[c, -s], [s, c]])
     return ClosedCurve(curve.points_m @ rot.T + np.asarray(center_m, dtype=np.float64))
+
+
+@functools.lru_cache(maxsize=32)
+def _centred(family: str, seed: int, parameter: float) -> ClosedCurve:
+    """The family's curve, centred and unrotated; kept, since a scenario's curve is built more
+    than once (its check, then its world) and a suite runs each shape several times (the
+    curve's arrays are read-only)."""
+    return FAMILIES[family].make(parameter, seed)
 
 
 def signed_curvature_per_m(curve: ClosedCurve) -> np.ndarray:

@@ -1,0 +1,224 @@
+"""`tidemark suite` (and `python -m benchmarks tracking`): the boundary suite.
+
+Families × seeds × speeds × pre-filter on/off × starts (on the edge, off the tape with and
+without the camera), in process, over `--jobs` processes; prints the tables and writes
+table.md, results.json and lost_rate.png into `--out` (docs/boundary-suite.md). Every option's
+value is checked here, so that a bad one is one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from pathlib import Path
+
+from deploy.suite_figures import HOLD_S
+from deploy.suite_plan import (
+    DEFAULT_DURATION_S,
+    DEFAULT_OFF_TAPE_DURATION_S,
+    DEFAULT_SEEDS,
+    DEFAULT_SPEEDS_M_S,
+    MAX_SEEDS,
+    SPLIT_BASES,
+    parse_families,
+    plan,
+)
+from sim_world.boundary_families import FAMILIES
+
+EXIT_OK, EXIT_USAGE = 0, 2
+BASE_SCENARIO = """\
+# The scenario every run of the boundary suite starts from (all defaults, one car); each run
+# sets its boundary, speed, pre-filter, seed, duration and, off the tape, its start and camera.
+name = "suite"
+"""
+
+
+RUN_KEYS = ("seed", "duration_s", "cars", "world.boundary", "agent.speed", "agent.prefilter")
+"""Keys every run sets itself (`deploy.suite_runs.scenario_of`); --set may not."""
+
+
+class UsageError(ValueError):
+    """A bad option value: one line for stderr."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--split",
+        default="report",
+        metavar="|".join(SPLIT_BASES),
+        help="seeds to run: tune (shape and noise seeds 0..), report (1000..; the default) or "
+        "all (both)",
+    )
+    parser.add_argument(
+        "--families",
+        default=",".join(FAMILIES),
+        metavar="LIST",
+        help="comma-separated families, each optionally family:parameter "
+        f"(default: all, {', '.join(f'{n}:{p:g}' for n, p in parse_families(','.join(FAMILIES)))})",
+    )
+    parser.add_argument(
+        "--speeds",
+        default=",".join(f"{v:.2f}" for v in DEFAULT_SPEEDS_M_S),
+        metavar="LIST",
+        help="comma-separated speeds [m/s] (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seeds",
+        default=str(DEFAULT_SEEDS),
+        metavar="N",
+        help=f"runs per row from each split's seeds, 1..{MAX_SEEDS} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--duration",
+        default=f"{DEFAULT_DURATION_S:g}",
+        metavar="S",
+        help="simulated length of a run set down on the edge [s] (default %(default)s)",
+    )
+    parser.add_argument(
+        "--off-tape-duration",
+        default=f"{DEFAULT_OFF_TAPE_DURATION_S:g}",
+        metavar="S",
+        help=f"length of a run set down off the tape [s], more than {HOLD_S:g}; 0: no off-tape "
+        "rows (default %(default)s)",
+    )
+    parser.add_argument(
+        "--jobs",
+        default=str(os.cpu_count() or 1),
+        metavar="N",
+        help="processes running the runs (default: the cores, %(default)s)",
+    )
+    parser.add_argument("--out", metavar="DIR", help="output folder (default: runs/suite-<split>)")
+    parser.add_argument(
+        "--scenario",
+        metavar="PATH",
+        help="scenario every run starts from (default: all defaults, one car)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key in every run (repeatable), e.g. agent.gain=0.6",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _positive(name: str, text: str, *, integer: bool = False, zero: bool = False) -> float:
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        kind = "an integer" if integer else "a number"
+        raise UsageError(f"{name}: expected {kind}, got {text!r}") from None
+    if not (value > 0 or (zero and value == 0)) or value != value or value == float("inf"):
+        raise UsageError(f"{name}: expected a value {'>= 0' if zero else '> 0'}, got {text!r}")
+    return value
+
+
+def options(args: argparse.Namespace) -> dict:
+    """The checked option values; UsageError naming the first bad one."""
+    if args.split not in SPLIT_BASES:
+        raise UsageError(f"--split: expected one of {', '.join(SPLIT_BASES)}, got {args.split!r}")
+    try:
+        families = parse_families(args.families)
+    except ValueError as exc:
+        raise UsageError(f"--families: {exc}") from None
+    speeds = [_positive("--speeds", item.strip()) for item in args.speeds.split(",")]
+    seeds = int(_positive("--seeds", args.seeds, integer=True))
+    if seeds > MAX_SEEDS:
+        raise UsageError(f"--seeds: expected at most {MAX_SEEDS}, got {seeds}")
+    duration = _positive("--duration", args.duration)
+    off_tape = _positive("--off-tape-duration", args.off_tape_duration, zero=True)
+    if 0 < off_tape <= HOLD_S:
+        raise UsageError(
+            f"--off-tape-duration: expected 0 or more than {HOLD_S:g} s (a car takes the edge "
+            f"by holding it {HOLD_S:g} s), got {args.off_tape_duration!r}"
+        )
+    jobs = int(_positive("--jobs", args.jobs, integer=True))
+    for text in args.set:
+        key = text.split("=", 1)[0].strip()
+        if any(key == k or key.startswith((f"{k}.", f"{k}[")) for k in RUN_KEYS):
+            raise UsageError(
+                f"--set {text}: {key} is set by the suite in every run "
+                "(--families, --speeds, --seeds, --duration choose it)"
+            )
+    for family, parameter in families:
+        try:
+            FAMILIES[family].make(parameter, 0)
+        except ValueError as exc:
+            raise UsageError(f"--families: {family}:{parameter:g}: {exc}") from None
+    return {
+        "families": families,
+        "speeds": speeds,
+        "seeds": seeds,
+        "duration": duration,
+        "off_tape": off_tape or None,
+        "jobs": jobs,
+    }
+
+
+def _command_line(prog: str) -> str:
+    """The command as typed: `prog` and the words after its last one in sys.argv."""
+    last = prog.split()[-1]
+    words = sys.argv[1:]
+    tail = words[words.index(last) + 1 :] if last in words else words
+    return " ".join([prog, shlex.join(tail)]).strip()
+
+
+def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
+    """Run the suite; 0 when it ran, 2 on a bad option or scenario."""
+
+    def fail(message: str) -> int:
+        print(f"{prog}: {' '.join(message.split())}", file=sys.stderr)
+        return EXIT_USAGE
+
+    try:
+        o = options(args)
+    except UsageError as exc:
+        return fail(str(exc))
+    # lazy: the whole simulator and matplotlib, once the options are known to be good
+    from deploy.scenario import ScenarioError
+    from deploy.suite_report import edge_table, machine, off_tape_table, rows_of, write_outputs
+    from deploy.suite_runs import run_all, scenario_of
+
+    out_dir = Path(args.out) if args.out else Path("runs") / f"suite-{args.split}"
+    specs = plan(o["families"], o["speeds"], args.split, o["seeds"], o["duration"], o["off_tape"])
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if args.scenario:
+            base = Path(args.scenario)
+        else:
+            base = out_dir / "base.toml"
+            base.write_text(BASE_SCENARIO, encoding="utf-8")
+    except OSError as exc:
+        return fail(f"{exc.filename or out_dir}: cannot write the outputs: {exc.strerror or exc}")
+    try:
+        scenario_of(specs[-1], base, args.set)  # a bad base or --set: before any run
+    except ScenarioError as exc:
+        return fail(str(exc))
+    records, wall_s = run_all(specs, base, args.set, o["jobs"], progress=not args.no_progress)
+    header = {
+        "command": _command_line(prog),
+        "split": args.split,
+        "seeds_per_row": o["seeds"],
+        "runs": len(records),
+        "jobs": o["jobs"],
+        "wall_time_s": wall_s,
+        "machine": machine(),
+        "scenario": str(base),
+        "overrides": list(args.set),
+    }
+    try:
+        paths = write_outputs(out_dir, records, header)
+    except OSError as exc:
+        return fail(f"{exc.filename or out_dir}: cannot write the outputs: {exc.strerror or exc}")
+    rows = rows_of(records)
+    print(edge_table(rows))
+    if o["off_tape"]:
+        print()
+        print(off_tape_table(rows))
+    print(f"\n{len(records)} runs in {wall_s:.0f} s on {o['jobs']} processes")
+    for path in paths:
+        print(path)
+    return EXIT_OK

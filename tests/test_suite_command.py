@@ -1,0 +1,185 @@
+"""`tidemark suite`: a tiny suite through the real command, its outputs read back; bad option
+values; the tune/report split; the time to take the edge."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deploy.cli import main
+from deploy.suite_figures import HIST_BIN_M, HOLD_S, OFF_EDGE_M, time_to_take_s
+from deploy.suite_plan import MAX_SEEDS, Case, RunSpec, parse_families, plan, seeds_of
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = [
+    "--families",
+    "ellipse,polygon:0.35",
+    "--speeds",
+    "0.3",
+    "--seeds",
+    "1",
+    "--duration",
+    "12",
+    "--off-tape-duration",
+    "8",
+    "--jobs",
+    "2",
+    "--no-progress",
+]
+
+
+@pytest.fixture(scope="module")
+def tiny_suite(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("suite")
+    done = subprocess.run(
+        [sys.executable, "-m", "deploy.cli", "suite", *TINY, "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    (out / "stdout.txt").write_text(done.stdout)
+    return out
+
+
+def test_tiny_suite_writes_every_runs_figures(tiny_suite):
+    results = json.loads((tiny_suite / "results.json").read_text())
+    assert (tiny_suite / "lost_rate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    records = results["records"]
+    # 2 families x 1 speed x (pre-filter: edge, off-tape, off-tape blind; raw: edge) x 1 seed
+    assert len(records) == 2 * 4
+    assert {r["shape_seed"] for r in records} == {r["noise_seed"] for r in records} == {1000}
+    off_tape = [r for r in records if r["start"] is not None]
+    assert len(off_tape) == 4
+    assert all(0.0 < r["start"]["distance_m"] <= 1.0 for r in off_tape)  # run 0 starts inside
+    assert {r["duration_s"] for r in off_tape} == {8.0}
+
+
+def test_a_row_is_its_runs_figures(tiny_suite):
+    results = json.loads((tiny_suite / "results.json").read_text())
+    key = Case("polygon", 0.35, 0.3, True, "edge").key
+    runs = [r for r in results["records"] if r["row"] == key]
+    row = next(r for r in results["rows"] if r["row"] == key)
+    hours = sum(r["steps"] * r["dt_s"] for r in runs) / 3600.0
+    assert row["car_hours"] == pytest.approx(hours) == pytest.approx(12.0 / 3600.0, rel=0.01)
+    assert row["lost_per_car_hour"] == pytest.approx(sum(r["lost_events"] for r in runs) / hours)
+    assert row["off_s_per_car_hour"] == pytest.approx(sum(r["time_off_s"] for r in runs) / hours)
+    assert row["max_m"] == max(r["max_m"] for r in runs)
+    pooled = np.zeros(max(len(r["histogram"]) for r in runs))
+    for r in runs:
+        pooled[: len(r["histogram"])] += r["histogram"]
+    p99_bin = int(np.argmax(np.cumsum(pooled) >= 0.99 * pooled.sum()))
+    assert row["p99_m"] == pytest.approx((p99_bin + 1) * HIST_BIN_M)
+    rms = math.sqrt(
+        sum(r["mean_square_m2"] * r["steps"] for r in runs) / sum(r["steps"] for r in runs)
+    )
+    assert row["rms_m"] == pytest.approx(rms)
+    efficiency = sum(r["progress_m"] for r in runs) / sum(r["distance_driven_m"] for r in runs)
+    assert row["progress_efficiency"] == pytest.approx(efficiency)
+    # The same figures, as printed in the table.
+    line = next(
+        line
+        for line in (tiny_suite / "table.md").read_text().splitlines()
+        if line.startswith("| polygon 0.35 | 0.30 | pre-filter |")
+    )
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[9:13] == [
+        f"{100 * row['p99_m']:.1f}",
+        f"{100 * rms:.1f}",
+        f"{100 * row['max_m']:.1f}",
+        f"{efficiency:.3f}",
+    ]
+    assert line in (tiny_suite / "stdout.txt").read_text()
+
+
+def test_the_records_are_what_the_run_gives(tiny_suite):
+    """Run one of the suite's runs again here: its metrics are the ones results.json holds."""
+    from deploy.inprocess import InProcessRun
+    from deploy.suite_runs import scenario_of
+
+    results = json.loads((tiny_suite / "results.json").read_text())
+    record = next(
+        r for r in results["records"] if r["row"] == Case("ellipse", 0.8, 0.3, False, "edge").key
+    )
+    spec = RunSpec(Case("ellipse", 0.8, 0.3, False, "edge"), 0, 1000, 1000, 12.0)
+    run = InProcessRun(scenario_of(spec, tiny_suite / "base.toml")[0])
+    run.run()
+    car = run.metrics()["cars"]["1"]
+    assert record["rms_m"] == pytest.approx(car["rms_cross_track_m"], rel=1e-9)
+    assert record["max_m"] == pytest.approx(car["max_cross_track_m"], rel=1e-9)
+    assert record["lost_events"] == car["lost_events"]
+    assert record["progress_efficiency"] == car["progress_efficiency"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["--split", "both"], "--split: expected one of tune, report, all"),
+        (["--families", "ellipse,blob"], "--families: unknown family 'blob'"),
+        (["--families", "smooth:0.7"], "--families: smooth:0.7: no smooth curve"),
+        (["--speeds", "0.3,fast"], "--speeds: expected a number, got 'fast'"),
+        (["--speeds", "-0.3"], "--speeds: expected a value > 0"),
+        (["--jobs", "0"], "--jobs: expected a value > 0"),
+        (["--seeds", "1001"], f"--seeds: expected at most {MAX_SEEDS}"),
+        (["--duration", "nan"], "--duration: expected a value > 0"),
+        (["--off-tape-duration", "4"], "--off-tape-duration: expected 0 or more than 5 s"),
+        (["--set", "agent.speed=0.4"], "agent.speed is set by the suite"),
+    ],
+)
+def test_bad_option_values_are_one_line_and_exit_2(argv, fragment, capsys, tmp_path):
+    assert main(["suite", *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("tidemark suite: ")
+    assert fragment in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_scenario_key_is_one_line_and_exit_2(capsys, tmp_path):
+    assert main(["suite", "--set", "agent.gain=7", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "agent.gain: expected <= 1" in err
+
+
+def test_the_benchmark_runs_the_same_command():
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "tracking", "--jobs", "two"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr == "python -m benchmarks tracking: --jobs: expected an integer, got 'two'\n"
+
+
+def test_tune_and_report_share_no_seed():
+    tune, report = set(seeds_of("tune", MAX_SEEDS)), set(seeds_of("report", MAX_SEEDS))
+    assert tune and report and not tune & report
+    assert set(seeds_of("all", MAX_SEEDS)) == tune | report
+    families = parse_families("smooth,straight")
+    runs = {
+        split: {(s.shape_seed, s.noise_seed) for s in plan(families, [0.3], split, 20, 9, 9)}
+        for split in ("tune", "report")
+    }
+    assert len(runs["tune"]) == len(runs["report"]) == 20
+    assert not runs["tune"] & runs["report"]
+    assert not {a for a, _ in runs["tune"]} & {a for a, _ in runs["report"]}
+
+
+def test_time_to_take_the_edge_is_the_first_hold_of_five_seconds():
+    dt_s = 0.02
+    on, off = 0.5 * OFF_EDGE_M, 2.0 * OFF_EDGE_M
+    hold = round(HOLD_S / dt_s)
+    series = np.concatenate(
+        [np.full(150, off), np.full(hold - 10, on), [off], np.full(hold + 1, on), [off]]
+    )
+    assert time_to_take_s(series, dt_s) == pytest.approx((150 + hold - 10 + 1) * dt_s)
+    assert time_to_take_s(series[:-2], dt_s) is None  # the last hold is one step short
+    assert time_to_take_s(np.full(hold + 1, on), dt_s) == 0.0
