@@ -6,8 +6,9 @@ Definitions (docs/boundary-suite.md repeats them):
   (docs/metrics.md); "off the edge" is |cross-track| > `OFF_EDGE_M`;
 - time off: the steps off the edge × the step;
 - p99: the 99th percentile of |cross-track|, from a histogram of `HIST_BIN_M` bins (the upper
-  edge of the bin where the count reaches 99 %, so at most one bin above the exact value); a
-  row's p99 is that of its runs' histograms summed (every sample of the row);
+  edge of the bin where the count reaches 99 %, so at most one bin above the exact value; inf
+  when it lies beyond `HIST_TOP_M`); a row's p99 is that of its runs' histograms summed (every
+  sample of the row);
 - rms: over the run's steps; a row's over all its steps;
 - time to take the edge (off-tape starts): the first time t from which the car stays within
   `OFF_EDGE_M` of the edge for `HOLD_S` (every step of [t, t + HOLD_S]); None (never) when the run
@@ -53,10 +54,11 @@ def histogram(abs_cross_track_m: np.ndarray) -> list[int]:
 
 
 def quantile_of_histogram_m(counts: list[int], q: float) -> float:
-    """The upper edge of the bin where the cumulative count reaches share q [m]."""
+    """The upper edge of the bin where the cumulative count reaches share q [m]; inf in the
+    last bin (beyond `HIST_TOP_M`)."""
     cum = np.cumsum(counts)
     k = int(np.searchsorted(cum, q * cum[-1]))
-    return (k + 1) * HIST_BIN_M
+    return math.inf if k >= _N_BINS - 1 else (k + 1) * HIST_BIN_M
 
 
 def run_figures(cross_track_m: np.ndarray, dt_s: float, car: dict) -> dict:
@@ -87,8 +89,7 @@ def nearest_rank(values: list[float], q: float) -> float:
 
 
 def row_figures(runs: list[dict]) -> dict:
-    """A row's figures from its runs' figures (each run's `run_figures` plus its
-    `duration_s`)."""
+    """A row's figures from its runs' figures (`run_figures`)."""
     car_hours = sum(r["steps"] * r["dt_s"] for r in runs) / SECONDS_PER_HOUR
     steps = sum(r["steps"] for r in runs)
     width = max(len(r["histogram"]) for r in runs)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.suite_figures import row_figures
+from deploy.suite_figures import HIST_TOP_M, row_figures
 from deploy.suite_plan import EDGE, OFF_TAPE_BLIND
 
 FEASIBLE_RATIO = 2.0
@@ -47,7 +47,7 @@ def rows_of(records: list[dict]) -> list[dict]:
 
 
 def _cm(value_m: float) -> str:
-    return f"{100.0 * value_m:.1f}"
+    return f"> {100.0 * HIST_TOP_M:.0f}" if math.isinf(value_m) else f"{100.0 * value_m:.1f}"
 
 
 def _s(value_s: float) -> str:
@@ -245,10 +245,12 @@ def plot_lost_rate(rows: list[dict], path: Path) -> None:
                 color=f"C{n}",
                 markerfacecolor=f"C{n}" if prefilter else "none",
                 markersize=8,
+                clip_on=False,
                 label=f"{family}, {'pre-filter' if prefilter else 'raw'}",
             )
     ax.axvline(FEASIBLE_RATIO, color="0.5", linestyle="--", linewidth=1)
     ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(bottom=0.0)
     ax.set_xlabel("tightest bend radius / (v/ω)")
     ax.set_ylabel("lost events per car-hour")
     ax.set_title("Boundary suite: lost rate against the bend's feasibility (dashed: 2 v/ω)")

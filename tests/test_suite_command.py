@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from deploy.cli import main
-from deploy.suite_figures import HIST_BIN_M, HOLD_S, OFF_EDGE_M, time_to_take_s
+from deploy.suite_figures import HIST_BIN_M, HIST_TOP_M, HOLD_S, OFF_EDGE_M, time_to_take_s
 from deploy.suite_plan import MAX_SEEDS, Case, RunSpec, parse_families, plan, seeds_of
 
 REPO = Path(__file__).resolve().parents[1]
@@ -76,7 +76,8 @@ def test_a_row_is_its_runs_figures(tiny_suite):
     for r in runs:
         pooled[: len(r["histogram"])] += r["histogram"]
     p99_bin = int(np.argmax(np.cumsum(pooled) >= 0.99 * pooled.sum()))
-    assert row["p99_m"] == pytest.approx((p99_bin + 1) * HIST_BIN_M)
+    beyond = p99_bin == round(HIST_TOP_M / HIST_BIN_M)  # the last bin: beyond the histogram
+    assert row["p99_m"] == (None if beyond else pytest.approx((p99_bin + 1) * HIST_BIN_M))
     rms = math.sqrt(
         sum(r["mean_square_m2"] * r["steps"] for r in runs) / sum(r["steps"] for r in runs)
     )
@@ -91,7 +92,7 @@ def test_a_row_is_its_runs_figures(tiny_suite):
     )
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[9:13] == [
-        f"{100 * row['p99_m']:.1f}",
+        f"> {100 * HIST_TOP_M:.0f}" if beyond else f"{100 * row['p99_m']:.1f}",
         f"{100 * rms:.1f}",
         f"{100 * row['max_m']:.1f}",
         f"{efficiency:.3f}",
