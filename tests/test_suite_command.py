@@ -16,6 +16,8 @@ from deploy.cli import main
 from deploy.suite_figures import HIST_BIN_M, HIST_TOP_M, HOLD_S, OFF_EDGE_M, time_to_take_s
 from deploy.suite_plan import MAX_SEEDS, Case, RunSpec, parse_families, plan, seeds_of
 
+pytestmark = pytest.mark.process  # the suite runs as the command line, in a subprocess
+
 REPO = Path(__file__).resolve().parents[1]
 TINY = [
     "--families",
