@@ -24,6 +24,7 @@ from zenoh_procs import REPO_ROOT, Processes, is_alive, start_process, wait_unti
 from benchmarks.common import StealMeter
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
+CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
 RUN_TIMEOUT_S = 180.0
 REALTIME_TRIES = 2
 """A realtime run whose misses reach 1 % is run once more only when a host stall explains them
@@ -118,6 +119,22 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
             np.testing.assert_allclose(recorded, rows[column], atol=1e-3, err_msg=path)
         assert len(tables[f"/world/camera/{car}"]) > 300  # 30 Hz for 12 s, a few tags missed
         assert f"/events/{car}" in tables
+
+
+@pytest.mark.slow
+def test_six_lockstep_cars_as_processes_write_the_in_process_trajectory_bit_for_bit(
+    processes, tmp_path
+):
+    """Identity beyond the three cars of default.toml: six agent processes (convoy3 grown to
+    six, so the convoy law couples every agent to its neighbours' peer states)."""
+    common = [str(CONVOY3), "--cars", "6", "--duration", "4", "--seed", "5", "--no-record"]
+    run_to_end(processes, "run", *common, "--out", str(tmp_path / "procs"))
+    run_to_end(processes, "run", *common, "--in-process", "--out", str(tmp_path / "inproc"))
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    assert separate.count(b"\n") == 1 + 6 * 200  # header + 6 cars × 200 steps
+    assert separate == (tmp_path / "inproc" / "trajectory.csv").read_bytes()
+    roles = sorted(p["role"] for p in children_of(read(tmp_path / "procs" / "manifest.json")))
+    assert roles.count("agent") == 6
 
 
 @pytest.mark.realtime

@@ -101,6 +101,29 @@ def test_every_entity_path_for_every_car(recorded):
         assert f"/convoy/gap/{a}_{b}" in tables
 
 
+def test_a_ten_car_recording_holds_every_car_and_every_step(tmp_path):
+    """Ten cars (a convoy of ten gaps' worth of rows) recorded and read back whole."""
+    scenario = load_scenario(DEFAULT, duration_s=2.0, cars=10)
+    path = tmp_path / RECORDING_NAME
+    run = InProcessRun(scenario)
+    run.record_to(path)
+    run.run()
+    run.close_recording()
+    tables = temporal(load(path))
+    cars = [int(c) for c in run.cars.car_ids]
+    assert len(cars) == 10
+    for i, car in enumerate(cars):
+        np.testing.assert_array_equal(ticks(tables[f"/world/cars/{car}"]), np.arange(run.n_steps))
+        xy = points(tables[f"/world/cars/{car}"])
+        expected = np.column_stack([run.log.column("x")[:, i], run.log.column("y")[:, i]])
+        np.testing.assert_array_equal(xy, expected.astype(np.float32))
+        for name in PER_STEP:
+            assert len(tables[f"/cars/{car}/{name}"]) == run.n_steps, (car, name)
+    order = convoy_order(run.scenario)
+    pairs = zip(order[:-1], order[1:], strict=True)
+    assert sum(f"/convoy/gap/{a}_{b}" in tables for a, b in pairs) == 9
+
+
 def test_one_row_per_world_step_on_both_timelines(recorded):
     run, _, _, tables = recorded
     steps = run.n_steps
