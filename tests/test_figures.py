@@ -219,3 +219,27 @@ def test_a_run_too_short_for_fig3_says_so(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "Figs. 3-5" in err and "two are needed" in err
+
+
+FULL_SCALE_VERDICTS = {
+    "3": "agrees",
+    "4": "agrees",
+    "5": "agrees",
+    "6": "partly agrees",
+    "7": "agrees",
+    "8": "partly agrees",
+    "9": "partly agrees",
+    "10–11": "agrees",
+}
+"""Each figure's verdict at full scale (the runs are deterministic): a change of any of them is
+a change of the project's agreement with the paper and has to be made here, on purpose, with
+docs/results.md. Figs. 6, 8 and 9 do not yet follow as the paper says (docs/results.md)."""
+
+
+@pytest.mark.slow
+def test_every_figure_keeps_its_verdict_at_full_scale(tmp_path):
+    from deploy.figures.pipeline import make_figures
+
+    out = make_figures(tmp_path / "out", 1.0, tmp_path / "results.md", progress=False)
+    verdicts = {str(c.figure): c.verdict for c in out.comparisons}
+    assert verdicts == FULL_SCALE_VERDICTS
