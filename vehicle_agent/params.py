@@ -54,6 +54,32 @@ class AgentParams:
     resume_margin_m: float = 0.10
     """... for as far as the edge estimate lies on that heading and this much further; then
     eq. 1's arc (the estimate was wrong) [m]."""
+    acquire_radius_m: float = 1.05
+    """A car set down off the tape searches straight on this far, then round its start point
+    at this radius (vehicle_agent/acquisition.py): a boundary within it is met in one turn [m]."""
+    acquire_pitch_m: float = 0.4
+    """... the search radius grows this much each turn [m]."""
+    acquire_gain_1_s: float = 4.0
+    """... steering ω = gain × its heading error, on the search and turning back [1/s]."""
+    acquire_min_teal_samples: int = 2
+    """... a first teal that flips back sooner is a blip of noise on the asphalt."""
+    acquire_back_m: float = 0.4
+    """... a car turned round on the inner asphalt that meets no teal within this much path
+    (it turned on a blip) searches on [m]."""
+    level_black: float = 250.0
+    """The black strip's reading, for the asphalt test (vehicle_agent/asphalt_level.py) [counts]."""
+    level_grey: float = 400.0
+    """... and the grey asphalt's [counts]."""
+    level_teal: float = 800.0
+    """... and the teal strip's: a first teal must read above halfway between grey and teal
+    [counts]."""
+    level_clip: float = 300.0
+    """... the most one sample's distance from halfway between them weighs [counts]."""
+    level_h: float = 450.0
+    """... the test decides once its sum passes ± this [counts]."""
+    level_max_samples: int = 20
+    """... and beyond the first teal a car takes no decision within this many samples for
+    the black strip."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0

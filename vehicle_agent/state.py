@@ -61,6 +61,15 @@ CAR_STATE = np.dtype(
         ("standing_samples", np.int64),  # samples still to come that the car stood for
         ("approach_until_m", np.float64),  # heading for the edge until a crossing or here
         ("black_held", np.bool_),  # no black reading counts before a teal one
+        # taking the edge from a start off the tape (vehicle_agent/acquisition.py)
+        ("acq_phase", np.int64),
+        ("acq_x_m", np.float64),  # the search's centre (path frame)
+        ("acq_y_m", np.float64),
+        ("acq_from_m", np.float64),  # path distance where the search began
+        ("acq_heading_rad", np.float64),  # heading to turn round to (path frame)
+        ("acq_back_m", np.float64),  # path distance where it turned round
+        ("level_walk", np.float64),  # the asphalt test's sum [counts]
+        ("level_samples", np.int64),
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
@@ -119,6 +128,17 @@ PARAMS = np.dtype(
         ("resume_approach_teal_rad", np.float64),
         ("resume_gain_1_s", np.float64),
         ("resume_margin_m", np.float64),
+        ("acquire_radius_m", np.float64),
+        ("acquire_pitch_m", np.float64),
+        ("acquire_gain_1_s", np.float64),
+        ("acquire_min_teal_samples", np.int64),
+        ("acquire_back_m", np.float64),
+        ("level_black", np.float64),
+        ("level_grey", np.float64),
+        ("level_teal", np.float64),
+        ("level_clip", np.float64),
+        ("level_h", np.float64),
+        ("level_max_samples", np.int64),
     ]
 )
 

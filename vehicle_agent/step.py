@@ -9,7 +9,7 @@ state only, so a batch of any size gives every car what it would get alone.
 import numpy as np
 from numba import njit
 
-from vehicle_agent import dead_reckoning, recovery, resume, tangent
+from vehicle_agent import acquisition, dead_reckoning, recovery, resume, tangent
 from vehicle_agent.cusum import (
     BLACK,
     TEAL,
@@ -89,9 +89,11 @@ def _sample(p, c, rows, t_s, z, o):
         c.lower = lower
     if c.side != side_before and side_before != UNKNOWN:
         o.crossed = True
-        _on_crossing(p, c, rows, t_s)
+        if acquisition.counts_crossing(p, c):
+            _on_crossing(p, c, rows, t_s)
     elif np.isfinite(c.probation_until_s) and t_s > c.probation_until_s:
         recovery.confirm(c)
+    acquisition.update(p, c, rows, z, z_filt)
 
     _slow_loop(p, c, t_s)
     if c.standing_samples > 0:
@@ -120,8 +122,11 @@ def _slow_loop(p, c, t_s):
     if t_s >= c.next_control_t_s:
         c.next_control_t_s += p.control_period_s
         driving_t_s = t_s - c.still_s
-        if c.mode == recovery.TRACKING and recovery.is_lost(
-            driving_t_s, c.last_cross_t_s, p.lost_after_s
+        searching = acquisition.holds_lost_check(c)
+        if (
+            c.mode == recovery.TRACKING
+            and not searching
+            and recovery.is_lost(driving_t_s, c.last_cross_t_s, p.lost_after_s)
         ):
             recovery.start(c)
 
@@ -215,6 +220,8 @@ def _turn_command(p, c, rows, t_s):
             desired = base + extra
     if np.isfinite(c.approach_until_m):
         desired = resume.approach_turn_rate(p, c, rows)
+    if acquisition.steers(c):
+        desired = acquisition.turn_rate(p, c, rows)
     if c.mode == recovery.RECOVERING:
         desired = recovery.turn_rate(p, c, t_s)
     limit = p.max_turn_rate_rad_s * scale
