@@ -31,7 +31,16 @@ from numba import njit
 
 from vehicle_agent import asphalt_level, dead_reckoning, recovery, tangent
 from vehicle_agent.cusum import BLACK, TEAL
-from vehicle_agent.steering import wrap_angle
+from vehicle_agent.steering import crossing_turn, wrap_angle
+
+RING = 32
+"""Raw samples each car keeps (`z_ring`)."""
+BEFORE_SAMPLES = 8
+"""Samples before the first teal that say what the car came from: the black strip lasts
+about 8 at 0.3 m/s crossed head on."""
+
+IDLE_SAMPLES = 15
+"""Samples with no teal among them before a car takes itself for set down on the asphalt."""
 
 IDLE = 0
 """Not started: no crossing yet, the asphalt test running while the car reads black."""
@@ -43,13 +52,13 @@ TEST = 3
 TURN_BACK = 4
 """Overran the teal strip onto the inner asphalt: turning round to cross it again."""
 OVER = 5
-"""Tracking (or recovering): acquisition never comes back for this start."""
+"""Tracking (or recovering)."""
 
 
 @njit(cache=True)
 def steers(c):
     """Whether acquisition sets the turn command now."""
-    return c.acq_phase == SEARCH or c.acq_phase == TURN_BACK
+    return c.acq_phase == SEARCH or c.acq_phase == CROSS_TEAL or c.acq_phase == TURN_BACK
 
 
 @njit(cache=True)
@@ -59,14 +68,38 @@ def holds_lost_check(c):
 
 
 @njit(cache=True)
-def _start_test(c):
-    c.acq_phase = TEST
-    c.level_walk = 0.0
-    c.level_samples = 0
+def overdue(p, c, t_s):
+    """No crossing for `turn_back_after_s`: longer than a car on the black side takes to come
+    back over a straight edge, even on eq. 1's arc from the steepest exit eq. 2 takes back
+    (2·α_max/ω). Time stood still (the convoy's stop) does not count, as for the lost check."""
+    return c.speed_mps > 0.0 and (t_s - c.still_s - c.last_cross_t_s) > p.turn_back_after_s
 
 
 @njit(cache=True)
-def counts_crossing(p, c):
+def _start_test(c, phase):
+    c.acq_phase = phase
+    c.level_walk = 0.0
+    c.level_samples = 0
+    c.acq_heading_rad = np.nan  # the heading at the flip, taken at the next sample
+
+
+@njit(cache=True)
+def _mean_before(p, c, n):
+    """Mean distance from halfway between black and grey of the `n` raw samples before the
+    teal ones that end the ring, each clipped as in the asphalt test [counts]."""
+    j = 0
+    while j < RING - n - 1 and c.z_ring[(c.k - j) % RING] >= _teal_confirm(p):
+        j += 1
+    total = 0.0
+    for i in range(n):
+        total = asphalt_level.walk_step(
+            total, c.z_ring[(c.k - j - i) % RING], p.level_black, p.level_grey, p.level_clip
+        )
+    return total / n
+
+
+@njit(cache=True)
+def counts_crossing(p, c, rows):
     """At a change of the declared side (`c.side` is the new one): whether it is a crossing of
     the edge (eq. 2 acts on it) rather than the inner strip's border."""
     phase = c.acq_phase
@@ -74,26 +107,39 @@ def counts_crossing(p, c):
         if c.side == TEAL:
             c.acq_phase = CROSS_TEAL
             c.level_samples = 0
+            c.acq_teal_samples = 0
+            # What the car drove over just before teal.
+            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)
         return False
     if phase == CROSS_TEAL:
         if c.side == BLACK and c.level_samples < p.acquire_min_teal_samples:
             c.acq_phase = SEARCH  # a blip of noise on the asphalt: search on
             return False
         if c.side == BLACK:
-            _start_test(c)
+            _start_test(c, TEST)
             return True
         return False
     if phase == TEST:
         c.acq_phase = OVER  # back on teal before a decision: the car is at the edge
+    c.acq_turned = False
     return True
 
 
 @njit(cache=True)
-def update(p, c, rows, z, z_filt):
+def update(p, c, rows, t_s, z, z_filt):
     """After the sample ``z`` (raw) has been decided: run the asphalt test where it is due and
     move between the phases (module docstring)."""
+    c.z_ring[c.k % RING] = z
     phase = c.acq_phase
     if phase == OVER:
+        tracking = c.side == BLACK and c.mode == recovery.TRACKING
+        if tracking and overdue(p, c, t_s) and not c.acq_turned:
+            # No crossing for longer than the geometry allows on the black side: most likely
+            # the inner asphalt. Turn back as from an overrun.
+            now = dead_reckoning.pose_now(rows, c.k)
+            c.acq_heading_rad = now[2]
+            c.acq_turned = True  # once: if it finds no teal, the lost check decides
+            _take_back(p, c, now)
         return
     if c.mode != recovery.TRACKING:
         c.acq_phase = OVER
@@ -102,22 +148,25 @@ def update(p, c, rows, z, z_filt):
         if c.side == TEAL or c.crossings > 0:
             c.acq_phase = OVER
         elif c.side == BLACK:
-            if z_filt >= p.threshold_b:
-                c.level_walk = 0.0  # teal nearby: the car stands at the edge
+            # A sample that reads teal says the car stands at the edge: it weighs against the
+            # asphalt as much as any sample can.
+            z_level = z if z < _teal_confirm(p) else -np.inf
             c.level_walk = asphalt_level.walk_step(
-                c.level_walk, z, p.level_black, p.level_grey, p.level_clip
+                c.level_walk, z_level, p.level_black, p.level_grey, p.level_clip
             )
+            c.level_samples += 1
             level = asphalt_level.decide(c.level_walk, p.level_h)
-            if level == asphalt_level.GREY:
+            if level == asphalt_level.GREY and c.level_samples >= IDLE_SAMPLES:
                 now = dead_reckoning.pose_now(rows, c.k)
                 c.acq_phase = SEARCH
                 c.acq_x_m = now[0]
                 c.acq_y_m = now[1]
                 c.acq_from_m = now[3]
             elif level == asphalt_level.STRIP:
-                c.acq_phase = OVER
+                c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
     elif phase == CROSS_TEAL:
         c.level_samples += z_filt >= _teal_confirm(p)
+        c.acq_teal_samples += 1
     elif phase == TURN_BACK:
         # Side teal, no black counting until teal has held for a few samples (a blip on the
         # asphalt would turn the car round again).
@@ -126,20 +175,53 @@ def update(p, c, rows, z, z_filt):
         if not c.black_held:
             c.lower = 0.0
             c.acq_phase = CROSS_TEAL
+            c.acq_teal_samples = c.level_samples
         elif dead_reckoning.pose_now(rows, c.k)[3] > c.acq_back_m + p.acquire_back_m:
-            c.black_held = False  # no teal where it should be: search on
+            c.black_held = False  # no teal where it should be: on the black side after all
             c.side = BLACK
-            c.acq_phase = SEARCH
+            c.acq_phase = SEARCH if np.isfinite(c.acq_x_m) else OVER
     elif phase == TEST:
+        now = dead_reckoning.pose_now(rows, c.k)
+        if c.level_samples == 0:
+            c.acq_heading_rad = now[2]
+            _turn_out(p, c, now[3])
+        if z >= _teal_confirm(p):
+            return  # still teal under the sensor
         c.level_walk = asphalt_level.walk_step(
             c.level_walk, z, p.level_black, p.level_grey, p.level_clip
         )
         c.level_samples += 1
-        level = asphalt_level.decide(c.level_walk, p.level_h)
-        if level == asphalt_level.GREY:
-            _take_back(c, dead_reckoning.pose_now(rows, c.k))
-        elif level == asphalt_level.STRIP or c.level_samples >= p.level_max_samples:
-            c.acq_phase = OVER
+        # What lies beyond teal is what the car meets for about as long as the strip took.
+        window = min(max(c.acq_teal_samples, BEFORE_SAMPLES), p.level_max_samples)
+        if c.level_samples >= window:
+            # Grey beyond and black strip before (from outside), or the other way round.
+            if c.level_walk / c.level_samples > c.acq_before - p.level_margin:
+                _take_back(p, c, now)
+            else:
+                c.acq_phase = OVER
+
+
+@njit(cache=True)
+def strip_angle_rad(p, samples):
+    """The angle at which a car that drove straight over the teal strip in `samples` sample
+    periods crossed it: sin β = w / (n·v·T), at most a right angle [rad]."""
+    path_m = max(samples, 1) * p.speed_mps * p.sample_period_s
+    return math.asin(min(p.tape_width_m / path_m, 1.0))
+
+
+@njit(cache=True)
+def _turn_out(p, c, s_now_m):
+    """Eq. 2's turn at the first crossing, out of teal onto black, with the entry angle read
+    from the time the car took over the teal strip (there is no chord yet), and the approach
+    angle of a car resuming from black (`resume_approach_black_rad`: a steep exit leaves it
+    deeper than θ_ref would bring back soon) for θ_ref: −side·(β + θ_a), not capped (a car
+    that meets the tape head on needs more than the usual cap); then the hold, straight on (no
+    curvature known) with its gentle arc toward the edge."""
+    beta = strip_angle_rad(p, c.acq_teal_samples)
+    c.step_left_rad = crossing_turn(BLACK, beta, p.acquire_out_rad)
+    c.hold_curvature_1_m = 0.0
+    c.hold_from_m = s_now_m
+    c.hold_until_m = s_now_m + p.acquire_hold_m
 
 
 @njit(cache=True)
@@ -150,16 +232,21 @@ def _teal_confirm(p):
 
 
 @njit(cache=True)
-def _take_back(c, now):
-    """The flip to black was the inner asphalt: teal again, and turn round."""
+def _take_back(p, c, now):
+    """The flip to black was the inner asphalt: teal again, and turn round - toward the edge
+    estimate at `resume_approach_teal_rad` when the car has one, else back the way it came."""
     c.side = TEAL
     c.upper = 0.0
     c.lower = 0.0
     c.black_held = True
     c.step_left_rad = 0.0
     c.hold_until_m = -np.inf
+    edge = tangent.predicted_direction(c, now[0], now[1])
+    if np.isfinite(edge):
+        c.acq_heading_rad = now[2] + wrap_angle(edge - p.resume_approach_teal_rad - now[2])
+    else:
+        c.acq_heading_rad = c.acq_heading_rad - math.pi  # clockwise, teal's sense
     tangent.forget(c)
-    c.acq_heading_rad = now[2] - math.pi  # clockwise, teal's sense
     c.acq_back_m = now[3]
     c.acq_phase = TURN_BACK
     c.level_samples = 0
@@ -196,4 +283,6 @@ def turn_rate(p, c, rows):
     now = dead_reckoning.pose_now(rows, c.k)
     if c.acq_phase == TURN_BACK:
         return p.acquire_gain_1_s * (c.acq_heading_rad - now[2])
+    if c.acq_phase == CROSS_TEAL:
+        return 0.0  # straight over the strip: the time it takes tells the angle
     return search_turn_rate(p, c, now[0], now[1], now[2], now[3] - c.acq_from_m)

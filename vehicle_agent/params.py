@@ -66,6 +66,13 @@ class AgentParams:
     acquire_back_m: float = 0.4
     """... a car turned round on the inner asphalt that meets no teal within this much path
     (it turned on a blip) searches on [m]."""
+    tape_width_m: float = 0.05
+    """... the teal strip's width: the time a car took over it tells the angle it crossed at
+    [m]."""
+    acquire_hold_m: float = 0.3
+    """... after the turn at that first crossing the car holds straight on this far [m]."""
+    acquire_out_rad: float = np.deg2rad(30.0)
+    """... and the turn there leaves it heading back at this angle to the edge [rad]."""
     level_black: float = 250.0
     """The black strip's reading, for the asphalt test (vehicle_agent/asphalt_level.py) [counts]."""
     level_grey: float = 400.0
@@ -78,8 +85,15 @@ class AgentParams:
     level_h: float = 450.0
     """... the test decides once its sum passes ± this [counts]."""
     level_max_samples: int = 20
-    """... and beyond the first teal a car takes no decision within this many samples for
-    the black strip."""
+    """... and it looks at most this many samples beyond the first teal."""
+    level_margin: float = 40.0
+    """... beyond the first teal the car takes the surface for grey unless it reads this much
+    darker than what it came from (a car taken back needlessly costs a turn; one left on the
+    inner asphalt is lost) [counts]."""
+    turn_back_after_s: float = 1.4
+    """No crossing for this long on the black side while tracking: longer than the geometry
+    allows, so the car is on the inner asphalt; it turns back as from an overrun, once per
+    crossing (vehicle_agent/acquisition.py); inf turns the rule off [s]."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0

@@ -68,8 +68,12 @@ CAR_STATE = np.dtype(
         ("acq_from_m", np.float64),  # path distance where the search began
         ("acq_heading_rad", np.float64),  # heading to turn round to (path frame)
         ("acq_back_m", np.float64),  # path distance where it turned round
+        ("acq_teal_samples", np.int64),  # samples on the first teal
         ("level_walk", np.float64),  # the asphalt test's sum [counts]
         ("level_samples", np.int64),
+        ("acq_before", np.float64),  # mean before the first teal, as the asphalt test reads it
+        ("z_ring", np.float64, (32,)),  # the last raw samples
+        ("acq_turned", np.bool_),  # turned back for want of a crossing since the last one
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
@@ -133,12 +137,17 @@ PARAMS = np.dtype(
         ("acquire_gain_1_s", np.float64),
         ("acquire_min_teal_samples", np.int64),
         ("acquire_back_m", np.float64),
+        ("tape_width_m", np.float64),
+        ("acquire_hold_m", np.float64),
+        ("acquire_out_rad", np.float64),
         ("level_black", np.float64),
         ("level_grey", np.float64),
         ("level_teal", np.float64),
         ("level_clip", np.float64),
         ("level_h", np.float64),
         ("level_max_samples", np.int64),
+        ("level_margin", np.float64),
+        ("turn_back_after_s", np.float64),
     ]
 )
 
@@ -184,6 +193,7 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "probation_until_s",
         "pending_fix_t_s",
         "approach_until_m",
+        "acq_x_m",
     )
     for name in nan_fields:
         st[name] = np.nan

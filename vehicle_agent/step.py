@@ -89,11 +89,11 @@ def _sample(p, c, rows, t_s, z, o):
         c.lower = lower
     if c.side != side_before and side_before != UNKNOWN:
         o.crossed = True
-        if acquisition.counts_crossing(p, c):
+        if acquisition.counts_crossing(p, c, rows):
             _on_crossing(p, c, rows, t_s)
     elif np.isfinite(c.probation_until_s) and t_s > c.probation_until_s:
         recovery.confirm(c)
-    acquisition.update(p, c, rows, z, z_filt)
+    acquisition.update(p, c, rows, t_s, z, z_filt)
 
     _slow_loop(p, c, t_s)
     if c.standing_samples > 0:
