@@ -4,15 +4,16 @@ Cars are set down on the asphalt 0.5–1 m from the edge (inside or outside, any
 from a seeded generator) on several boundaries, with and without the overhead camera, and run
 in process (all starts of one boundary and seed in one run: the cars do not interact with the
 convoy law off). A car **holds the edge** from the first time after which its sensor stays
-within `BAND_M` of the black/teal edge for `HOLD_S`; its time to the edge is that time. The
-table gives the median, p90 and max over the starts and the shares within 15 s and 30 s (the
-floors of issue 14: 90 % within 15 s, all within 30 s). Starts, seeds and shapes are split into
-a tuning set and a report set (`TUNE`, `REPORT`); the benchmark prints the report set.
+within `BAND_M` (10 cm) of the black/teal edge for `HOLD_S` (5 s) without a break; its time to
+the edge is that time (measured from the true trajectory). The table gives the median, p90 and
+max over the starts (inf: not by `SEARCH_S`) and the shares within 15 s and 30 s (the floors
+of issue 14: 90 % within 15 s, all within 30 s), for all starts and by camera, side and shape.
+Starts, seeds and shapes are split into a tuning set and a report set (`TUNE`, `REPORT`); the
+benchmark prints the report set.
 """
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -114,8 +115,9 @@ def case_overrides(case: Case, poses) -> list[str]:
     return overrides + ([] if case.camera else [NO_CAMERA])
 
 
-def run_case(case: Case, extra: tuple[str, ...] = ()) -> list[float]:
-    """Time to the edge of each start of `case` [s] (inf: not by `SEARCH_S`)."""
+def run_case(case: Case, extra: tuple[str, ...] = ()) -> list[tuple[float, bool]]:
+    """Time to the edge of each start of `case` [s] (inf: not by `SEARCH_S`), and whether it
+    was set down inside the edge."""
     from deploy import build
     from deploy.inprocess import InProcessRun
     from deploy.scenario import load_scenario
@@ -137,7 +139,7 @@ def run_case(case: Case, extra: tuple[str, ...] = ()) -> list[float]:
     times = []
     for i in range(len(poses)):
         signed = surface.signed_distance_m(np.stack([x[:, i], y[:, i]], axis=-1))
-        times.append(time_to_edge_s(t, signed))
+        times.append((time_to_edge_s(t, signed), bool(signed[0] > 0.0)))
     return times
 
 
@@ -170,11 +172,20 @@ def summary_text(label: str, s: dict[str, float]) -> str:
 
 def main(repeats: int) -> list[Row]:
     del repeats  # deterministic: one run per case
-    results = run_cases(REPORT, workers=min(2, os.cpu_count() or 1))
-    flat = [t for times in results for t in times]
-    camera = [t for c, times in zip(REPORT, results, strict=True) if c.camera for t in times]
-    blind = [t for c, times in zip(REPORT, results, strict=True) if not c.camera for t in times]
-    for label, times in (("all", flat), ("camera", camera), ("no camera", blind)):
+    results = run_cases(REPORT, workers=1)
+    starts = [(c, t, inside) for c, run in zip(REPORT, results, strict=True) for t, inside in run]
+    flat = [t for _, t, _ in starts]
+    groups = {
+        "camera": lambda c, inside: c.camera,
+        "no camera": lambda c, inside: not c.camera,
+        "inside": lambda c, inside: inside,
+        "outside": lambda c, inside: not inside,
+    }
+    for b in dict.fromkeys(c.boundary for c in REPORT):
+        groups[b] = lambda c, inside, b=b: c.boundary == b
+    print(summary_text("all", summary(flat)))
+    for label, chosen in groups.items():
+        times = [t for c, t, inside in starts if chosen(c, inside)]
         print(summary_text(label, summary(times)))
     s = summary(flat)
     rows = [

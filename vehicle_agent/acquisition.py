@@ -68,6 +68,17 @@ def holds_lost_check(c):
 
 
 @njit(cache=True)
+def _start_search(c, centre):
+    """Search round the pose `centre` (x, y, heading, distance): out along its heading, then
+    round it."""
+    c.acq_phase = SEARCH
+    c.acq_x_m = centre[0]
+    c.acq_y_m = centre[1]
+    c.acq_leg_rad = centre[2]
+    c.acq_from_m = centre[3]
+
+
+@njit(cache=True)
 def overdue(p, c, t_s):
     """No crossing for `turn_back_after_s`: longer than a car on the black side takes to come
     back over a straight edge, even on eq. 1's arc from the steepest exit eq. 2 takes back
@@ -86,8 +97,9 @@ def _start_test(c, phase):
 @njit(cache=True)
 def _mean_before(p, c, n):
     """Mean distance from halfway between black and grey of the `n` raw samples before the
-    teal ones that end the ring, each clipped as in the asphalt test [counts]."""
-    j = 0
+    teal ones that end the ring (this sample is not in it yet), each clipped as in the
+    asphalt test [counts]."""
+    j = 1
     while j < RING - n - 1 and c.z_ring[(c.k - j) % RING] >= _teal_confirm(p):
         j += 1
     total = 0.0
@@ -132,7 +144,8 @@ def update(p, c, rows, t_s, z, z_filt):
     c.z_ring[c.k % RING] = z
     phase = c.acq_phase
     if phase == OVER:
-        tracking = c.side == BLACK and c.mode == recovery.TRACKING
+        # Only once the car has an edge estimate: before it, eq. 1's arc brings it back.
+        tracking = c.side == BLACK and c.mode == recovery.TRACKING and np.isfinite(c.chord_rad)
         if tracking and overdue(p, c, t_s) and not c.acq_turned:
             # No crossing for longer than the geometry allows on the black side: most likely
             # the inner asphalt. Turn back as from an overrun.
@@ -157,17 +170,18 @@ def update(p, c, rows, t_s, z, z_filt):
             c.level_samples += 1
             level = asphalt_level.decide(c.level_walk, p.level_h)
             if level == asphalt_level.GREY and c.level_samples >= IDLE_SAMPLES:
-                now = dead_reckoning.pose_now(rows, c.k)
-                c.acq_phase = SEARCH
-                c.acq_x_m = now[0]
-                c.acq_y_m = now[1]
-                c.acq_from_m = now[3]
+                # Round where it was set down (its path frame's origin), out along the heading
+                # it was set down with.
+                now = dead_reckoning.pose_now(rows, c.k).copy()
+                now[0] = now[1] = now[2] = 0.0
+                _start_search(c, now)
             elif level == asphalt_level.STRIP:
                 c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
     elif phase == CROSS_TEAL:
         c.level_samples += z_filt >= _teal_confirm(p)
         c.acq_teal_samples += 1
     elif phase == TURN_BACK:
+        now = dead_reckoning.pose_now(rows, c.k)
         # Side teal, no black counting until teal has held for a few samples (a blip on the
         # asphalt would turn the car round again).
         c.level_samples = c.level_samples + 1 if z_filt >= _teal_confirm(p) else 0
@@ -176,10 +190,15 @@ def update(p, c, rows, t_s, z, z_filt):
             c.lower = 0.0
             c.acq_phase = CROSS_TEAL
             c.acq_teal_samples = c.level_samples
-        elif dead_reckoning.pose_now(rows, c.k)[3] > c.acq_back_m + p.acquire_back_m:
+            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)  # the inner asphalt, it says
+        elif now[3] > c.acq_back_m + p.acquire_back_m:
             c.black_held = False  # no teal where it should be: on the black side after all
             c.side = BLACK
-            c.acq_phase = SEARCH if np.isfinite(c.acq_x_m) else OVER
+            if np.isfinite(c.acq_x_m):
+                # The tape is near: search round here, not round where the car was set down.
+                _start_search(c, now)
+            else:
+                c.acq_phase = OVER
     elif phase == TEST:
         now = dead_reckoning.pose_now(rows, c.k)
         if c.level_samples == 0:
@@ -263,14 +282,15 @@ def search_radius_m(p, driven_m):
 
 @njit(cache=True)
 def search_turn_rate(p, c, x_m, y_m, heading_rad, driven_m):
-    """Straight on for the search radius, then counter-clockwise round the start point: the
-    circle's own rate v/R plus `acquire_gain_1_s` times the heading error to the circle's
-    tangent, bent toward the circle by up to 60° for a radial error of 15 cm [rad/s]."""
+    """Out from the search's centre along its heading to the search radius, then
+    counter-clockwise round the centre: the circle's own rate v/R plus `acquire_gain_1_s` times
+    the heading error to the circle's tangent, bent toward the circle by up to 60° for a radial
+    error of 15 cm [rad/s]."""
     radius = search_radius_m(p, driven_m)
-    if driven_m < p.acquire_radius_m:
-        return 0.0
     dx = x_m - c.acq_x_m
     dy = y_m - c.acq_y_m
+    if driven_m < p.acquire_radius_m and math.hypot(dx, dy) < radius:
+        return p.acquire_gain_1_s * wrap_angle(c.acq_leg_rad - heading_rad)
     bearing = math.atan2(dy, dx)
     off = min(max((math.hypot(dx, dy) - radius) / 0.15, -1.0), 1.0)
     wanted = bearing + 0.5 * math.pi + off * (math.pi / 3.0)

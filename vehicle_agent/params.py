@@ -54,10 +54,10 @@ class AgentParams:
     resume_margin_m: float = 0.10
     """... for as far as the edge estimate lies on that heading and this much further; then
     eq. 1's arc (the estimate was wrong) [m]."""
-    acquire_radius_m: float = 1.05
+    acquire_radius_m: float = 0.5
     """A car set down off the tape searches straight on this far, then round its start point
     at this radius (vehicle_agent/acquisition.py): a boundary within it is met in one turn [m]."""
-    acquire_pitch_m: float = 0.4
+    acquire_pitch_m: float = 0.55
     """... the search radius grows this much each turn [m]."""
     acquire_gain_1_s: float = 4.0
     """... steering ω = gain × its heading error, on the search and turning back [1/s]."""

@@ -66,6 +66,7 @@ CAR_STATE = np.dtype(
         ("acq_x_m", np.float64),  # the search's centre (path frame)
         ("acq_y_m", np.float64),
         ("acq_from_m", np.float64),  # path distance where the search began
+        ("acq_leg_rad", np.float64),  # the search's first leg's heading (path frame)
         ("acq_heading_rad", np.float64),  # heading to turn round to (path frame)
         ("acq_back_m", np.float64),  # path distance where it turned round
         ("acq_teal_samples", np.int64),  # samples on the first teal

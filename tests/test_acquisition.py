@@ -1,0 +1,108 @@
+"""Taking the edge from a start off the tape (vehicle_agent/acquisition.py), in process, and the
+rule that turns a car back when no crossing comes for longer than the geometry allows."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.acquisition import NO_CAMERA, time_to_edge_s
+from deploy import build
+from deploy.inprocess import InProcessRun
+from deploy.scenario import load_scenario
+from vehicle_agent import acquisition
+
+DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
+ROUND = "world.boundary={a_m = 0.9, b_m = 0.8}"
+"""A boundary with room for a car 0.7 m inside its edge."""
+INSIDE = (0.0, 0.1)
+"""0.7 m inside ROUND's edge (its nearest point is (0, 0.8))."""
+OUTSIDE = (1.6, 0.0)
+"""0.7 m outside it (nearest point (0.9, 0))."""
+HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
+
+
+def _run(xy, camera: bool, duration_s: float):
+    """One car per heading of HEADINGS_DEG set down at xy; the run and each car's signed
+    distance from the edge [m] per step."""
+    cars = ", ".join(
+        f"{{id = {i + 1}, start = {{x_m = {xy[0]}, y_m = {xy[1]}, heading_deg = {h}}}}}"
+        for i, h in enumerate(HEADINGS_DEG)
+    )
+    overrides = [ROUND, "convoy.enabled=false", f"cars=[{cars}]"]
+    scenario = load_scenario(
+        DEFAULT, overrides + ([] if camera else [NO_CAMERA]), seed=14, duration_s=duration_s
+    )
+    run = InProcessRun(scenario)
+    run.run()
+    n = run.log.n_steps
+    x, y = run.log.column("x")[:n], run.log.column("y")[:n]
+    signed = [
+        run.surface.signed_distance_m(np.stack([x[:, i], y[:, i]], axis=-1))
+        for i in range(len(HEADINGS_DEG))
+    ]
+    return run.log.t[:n], signed
+
+
+@pytest.mark.parametrize("camera", [True, False], ids=["camera", "no camera"])
+def test_set_down_0p7_m_inside_holds_the_edge_within_15_s(camera):
+    t, signed = _run(INSIDE, camera, duration_s=20.0)
+    assert abs(signed[0][0] - 0.7) < 0.01
+    times = [time_to_edge_s(t, s) for s in signed]
+    assert all(time <= 15.0 for time in times), f"times to the edge: {times}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14's floor is not reached from outside: the search takes most of the 15 s "
+    "and the first crossings overrun (docs/acquisition.md)",
+)
+@pytest.mark.parametrize("camera", [True, False], ids=["camera", "no camera"])
+def test_set_down_0p7_m_outside_holds_the_edge_within_15_s(camera):
+    t, signed = _run(OUTSIDE, camera, duration_s=20.0)
+    assert abs(signed[0][0] + 0.7) < 0.01
+    times = [time_to_edge_s(t, s) for s in signed]
+    assert all(time <= 15.0 for time in times), f"times to the edge: {times}"
+
+
+def _steep_start(monkeypatch, seed: int, turn_back_after_s: float):
+    """A car on the default ellipse's edge at (0.8, 0) heading 45° into it (135°): it runs over
+    the teal strip onto the inner asphalt. Returns (time of the first lost event or None, time
+    it first turned back while tracking or None)."""
+    plain = build.build_agent
+    monkeypatch.setattr(
+        build,
+        "build_agent",
+        lambda s: dataclasses.replace(plain(s), turn_back_after_s=turn_back_after_s),
+    )
+    cars = "cars=[{id = 1, start = {x_m = 0.8, y_m = 0.0, heading_deg = 135.0}}]"
+    run = InProcessRun(
+        load_scenario(DEFAULT, ["convoy.enabled=false", cars], seed=seed, duration_s=20)
+    )
+    lost_t = turned_t = None
+    phase = acquisition.IDLE
+    while not run.done:
+        run.step()
+        state = run.agent.states[0]
+        t = float(run.log.t[run.log.n_steps - 1])
+        if lost_t is None and state["lost_events"] > 0:
+            lost_t = t
+        if (
+            turned_t is None
+            and phase == acquisition.OVER
+            and state["acq_phase"] == acquisition.TURN_BACK
+        ):
+            turned_t = t
+        phase = state["acq_phase"]
+    return lost_t, turned_t
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_no_crossing_rule_turns_back_before_the_car_would_be_lost(monkeypatch, seed):
+    lost_without_s, turned_without_s = _steep_start(monkeypatch, seed, float("inf"))
+    assert lost_without_s is not None, "the case is not lost without the rule"
+    assert turned_without_s is None
+    lost_with_s, turned_with_s = _steep_start(monkeypatch, seed, 1.4)
+    assert turned_with_s is not None and turned_with_s < lost_without_s
+    assert lost_with_s is None, f"lost at {lost_with_s} s with the rule"
