@@ -66,11 +66,12 @@ def _phases(z: np.ndarray) -> np.ndarray:
     return np.array(phases)
 
 
-def test_grey_asphalt_starts_the_search_within_a_second():
+def test_grey_asphalt_starts_the_search_within_1p5_s():
     rng = np.random.default_rng(3)
-    phases = _phases(_readings(AgentParams().level_grey, 50, rng))
-    assert acquisition.SEARCH in phases, "a car set down on grey asphalt never searched"
-    assert np.argmax(phases == acquisition.SEARCH) < 50
+    phases = _phases(_readings(AgentParams().level_grey, 75, rng))
+    assert acquisition.SEARCH in phases, "a car set down on grey asphalt never searched in 1.5 s"
+    # Not before the car has read black for a second without a crossing.
+    assert np.argmax(phases == acquisition.SEARCH) >= acquisition.IDLE_SAMPLES - 1
 
 
 @pytest.mark.parametrize("surface", ["teal", "white", "black strip"])

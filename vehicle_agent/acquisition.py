@@ -39,8 +39,10 @@ BEFORE_SAMPLES = 8
 """Samples before the first teal that say what the car came from: the black strip lasts
 about 8 at 0.3 m/s crossed head on."""
 
-IDLE_SAMPLES = 15
-"""Samples with no teal among them before a car takes itself for set down on the asphalt."""
+IDLE_SAMPLES = 50
+"""Samples (1 s) read black without a crossing before a car takes itself for set down on the
+asphalt: a car set down at the edge crosses it sooner, and readings right at the edge (half
+teal, half black) would pass for grey."""
 
 IDLE = 0
 """Not started: no crossing yet, the asphalt test running while the car reads black."""
@@ -72,6 +74,7 @@ def _start_search(c, centre):
     """Search round the pose `centre` (x, y, heading, distance): out along its heading, then
     round it."""
     c.acq_phase = SEARCH
+    tangent.forget(c)  # crossings before it were blips of noise
     c.acq_x_m = centre[0]
     c.acq_y_m = centre[1]
     c.acq_leg_rad = centre[2]
@@ -158,9 +161,13 @@ def update(p, c, rows, t_s, z, z_filt):
         c.acq_phase = OVER
         return
     if phase == IDLE:
-        if c.side == TEAL or c.crossings > 0:
-            c.acq_phase = OVER
+        if c.side == TEAL:
+            # Teal that holds: the car stands at the edge (a blip on the asphalt does not).
+            c.acq_teal_samples = c.acq_teal_samples + 1 if z_filt >= _teal_confirm(p) else 0
+            if c.acq_teal_samples >= p.acquire_min_teal_samples:
+                c.acq_phase = OVER
         elif c.side == BLACK:
+            c.acq_teal_samples = 0
             # A sample that reads teal says the car stands at the edge: it weighs against the
             # asphalt as much as any sample can.
             z_level = z if z < _teal_confirm(p) else -np.inf
