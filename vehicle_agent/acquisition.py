@@ -1,27 +1,35 @@
-"""Taking the edge from a start off the tape: search for it, and tell the strips apart.
+"""Taking the edge from a start off the tape, and two rules that keep a tracking car from
+being lost on the inner asphalt (docs/acquisition.md).
 
 A car set down on the asphalt reads grey, on the black side of B: the CUSUM pair (eqs. 3–4)
 declares black, and eq. 1's arc would circle it on the spot until the lost check sends it on
-the recovery spiral. Instead, once the asphalt test (`asphalt_level`) says grey before any
-crossing, the car **searches**: straight on for `acquire_radius_m`, then round the point it
-started from, counter-clockwise at that radius, the radius growing by `acquire_pitch_m` a
-turn. A boundary whose nearest point lies within the radius, and that reaches beyond it, is
-met within one turn, from inside or outside: the straight leg leaves any shape smaller than
-the circle, and the circle crosses any that reaches beyond it. All of it is steered by dead
-reckoning (`dead_reckoning`) in the car's path frame; the lost check waits meanwhile.
+the recovery spiral. Instead, once it has read black for a second with no teal that holds and
+the asphalt test (`asphalt_level`) says grey, the car **searches**: out from where it was set
+down, along the heading it was set down with, for `acquire_radius_m`, then counter-clockwise
+round that point, the radius growing by `acquire_pitch_m` a turn, steered by dead reckoning in
+its path frame; the lost check waits meanwhile.
 
 Teal is the first thing the car can be sure of, but not which side it met it from: from
 outside (black strip, then teal) that was the edge; from inside (teal, then black strip) the
-edge is the far side of the teal strip. So the first teal is no crossing; the car goes on as
-on teal, and the next flip to black is taken for the edge (eq. 2's first crossing) while the
-asphalt test, started afresh there, decides what lies beyond teal:
+edge is the far side of the teal strip. So the first teal is no crossing: the car drives
+straight over it (the samples it takes give the crossing angle, sin β = w/(n·v·T)), and the
+next flip to black is taken for the edge (eq. 2's first crossing, its turn from β, then a
+straight hold). Which it was is decided there, by comparing what the car read before the
+teal with what it reads beyond it, over as many samples as the strip took (`TEST`):
 
-- **black strip** (or no decision within `level_max_samples`): it was the edge; tracking
-  goes on from that crossing;
-- **grey**: the car crossed teal from outside onto the inner asphalt, which reads black. It
-  takes the flip back (its side is teal again, the crossing point forgotten), turns round by
-  half a circle at the car's tightest turn and drives straight back, no black reading counting
-  before a teal one, and the flip to black beyond the teal strip is tested again.
+- **darker beyond** (black strip after grey): it was the edge; tracking goes on;
+- **not darker beyond** (grey after the black strip): the car crossed teal from outside onto
+  the inner asphalt, which reads black. It takes the flip back (side teal, the crossing point
+  forgotten), turns round clockwise (half a circle, or toward its edge estimate at
+  `resume_approach_teal_rad`), no black counting before teal has held (`TURN_BACK`), and the
+  flip to black beyond the strip is tested again. A car that finds no teal within
+  `acquire_back_m` was wrong, and searches round where it is.
+
+While tracking, a car on the black side with no crossing for `turn_back_after_s` (longer than
+the geometry allows) is taken for one on the inner asphalt and turned back in the same way,
+once per crossing; if it finds no teal, the lost check decides as before. Eqs. 1–6 are
+untouched: this module only chooses, off the edge, which side the car is on and where it
+steers.
 """
 
 import math

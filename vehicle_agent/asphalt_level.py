@@ -10,10 +10,12 @@ samples' distances from the level halfway between black and grey,
 
 (each term clipped so that a spike, or a sample of teal or white, weighs no more than a sample
 well inside either level), and decides grey once W ≥ h, black once W ≤ −h. With Gaussian
-noise of σ counts and a level difference Δ, W/σ² · Δ is the log-likelihood ratio of grey over
-black, so h = 450 counts (σ = 150, Δ = 150) takes the wrong one about once in twenty
-decisions and decides in about h/(Δ/2) = 6 samples. The test is started afresh by its user
-(`vehicle_agent/acquisition.py`) where the surface under the car may have changed.
+noise of σ counts and a level difference Δ, W·Δ/σ² is the log-likelihood ratio of grey over
+black; with h = 450 counts (σ = 150, Δ = 150, 3 % spikes of ±300) the test decides rightly
+within 20 samples in about 94 % of tries and wrongly in about 3 % (tests/test_acquisition_level.py
+holds it to 90 % and 5 %); 8 samples, the black strip crossed head on at 0.3 m/s, leave it
+wrong or undecided one time in three. It is "a few samples" only at a slant. Its user
+(`vehicle_agent/acquisition.py`) starts it afresh where the surface may have changed.
 """
 
 from numba import njit

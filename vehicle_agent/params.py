@@ -55,17 +55,18 @@ class AgentParams:
     """... for as far as the edge estimate lies on that heading and this much further; then
     eq. 1's arc (the estimate was wrong) [m]."""
     acquire_radius_m: float = 0.5
-    """A car set down off the tape searches straight on this far, then round its start point
-    at this radius (vehicle_agent/acquisition.py): a boundary within it is met in one turn [m]."""
+    """A car set down off the tape searches out along its heading this far, then round the
+    point it was set down at, at this radius (vehicle_agent/acquisition.py) [m]."""
     acquire_pitch_m: float = 0.55
-    """... the search radius grows this much each turn [m]."""
+    """... the search radius grows this much each turn: a boundary within 1.05 m is met in
+    the first turn [m]."""
     acquire_gain_1_s: float = 4.0
     """... steering ω = gain × its heading error, on the search and turning back [1/s]."""
     acquire_min_teal_samples: int = 2
     """... a first teal that flips back sooner is a blip of noise on the asphalt."""
     acquire_back_m: float = 0.4
     """... a car turned round on the inner asphalt that meets no teal within this much path
-    (it turned on a blip) searches on [m]."""
+    was wrong, and searches round where it is [m]."""
     tape_width_m: float = 0.05
     """... the teal strip's width: the time a car took over it tells the angle it crossed at
     [m]."""
@@ -83,9 +84,9 @@ class AgentParams:
     level_clip: float = 300.0
     """... the most one sample's distance from halfway between them weighs [counts]."""
     level_h: float = 450.0
-    """... the test decides once its sum passes ± this [counts]."""
+    """... before the first crossing it decides grey once its sum passes this [counts]."""
     level_max_samples: int = 20
-    """... and it looks at most this many samples beyond the first teal."""
+    """... beyond the first teal it reads as many samples as the strip took, 8 to this many."""
     level_margin: float = 40.0
     """... beyond the first teal the car takes the surface for grey unless it reads this much
     darker than what it came from (a car taken back needlessly costs a turn; one left on the
