@@ -37,6 +37,10 @@ class AgentParams:
     recovery_radius_growth: float = 1.3
     """Each unsuccessful search circle is this much wider than the last."""
     recovery_arrive_m: float = 0.03
+    recovery_lead_m: float = 0.15
+    """Homing after a lost event steers for the seen boundary point nearest the car, aimed
+    this far ahead of the car's foot on the boundary's line there, so that it meets the
+    edge along it (vehicle_agent/seen_boundary.py) [m]."""
     camera_max_age_s: float = 0.5
     """Homing trusts the camera's pose of the car only this long after its capture [s]."""
     recovery_confirm_s: float = 0.12

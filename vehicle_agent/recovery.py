@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from vehicle_agent import seen_boundary
 from vehicle_agent.steering import wrap_angle
 
 TRACKING = 0
@@ -44,6 +45,12 @@ def start(c):
     c.mode = RECOVERING
     c.lost_events += 1
     c.homing = np.isfinite(c.boundary_x_m)
+    c.home_direction_rad = np.nan
+    age = seen_boundary.nearest(c, c.camera_x_m, c.camera_y_m)
+    if c.homing and age >= 0:
+        # The nearest point of the boundary seen, and the boundary's direction there.
+        c.boundary_x_m, c.boundary_y_m = seen_boundary.point(c, age)
+        c.home_direction_rad = seen_boundary.direction_rad(c, age)
     c.search_turned_rad = 0.0
     c.search_circles = 0.0
     c.step_left_rad = 0.0
@@ -89,15 +96,24 @@ def turn_rate(p, c, t_s):
     if c.homing and (t_s - c.camera_t_s) <= p.camera_max_age_s:
         dx = c.boundary_x_m - c.camera_x_m
         dy = c.boundary_y_m - c.camera_y_m
-        if math.hypot(dx, dy) < p.recovery_arrive_m:
+        target_x, target_y = c.boundary_x_m, c.boundary_y_m
+        off_m = math.hypot(dx, dy)
+        if np.isfinite(c.home_direction_rad):
+            # Along the boundary's line there: aim ahead of the car's foot on it.
+            ux, uy = math.cos(c.home_direction_rad), math.sin(c.home_direction_rad)
+            along_m = -(dx * ux + dy * uy)
+            off_m = abs(dx * uy - dy * ux)
+            target_x = c.boundary_x_m + (along_m + p.recovery_lead_m) * ux
+            target_y = c.boundary_y_m + (along_m + p.recovery_lead_m) * uy
+        if off_m < p.recovery_arrive_m:
             c.homing = False
         else:
             return homing_turn_rate(
                 c.camera_x_m,
                 c.camera_y_m,
                 c.camera_heading_rad,
-                c.boundary_x_m,
-                c.boundary_y_m,
+                target_x,
+                target_y,
                 2.0 * p.turn_rate_rad_s,
                 3.0,
             )

@@ -75,6 +75,11 @@ CAR_STATE = np.dtype(
         ("acq_before", np.float64),  # mean before the first teal, as the asphalt test reads it
         ("z_ring", np.float64, (32,)),  # the last raw samples
         ("acq_turned", np.bool_),  # turned back for want of a crossing since the last one
+        # the boundary seen by the camera at the last crossings (vehicle_agent/seen_boundary.py)
+        ("seen_x_m", np.float64, (16,)),
+        ("seen_y_m", np.float64, (16,)),
+        ("seen_n", np.int64),
+        ("home_direction_rad", np.float64),  # the boundary's direction at the point homed to
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
@@ -149,6 +154,7 @@ PARAMS = np.dtype(
         ("level_max_samples", np.int64),
         ("level_margin", np.float64),
         ("turn_back_after_s", np.float64),
+        ("recovery_lead_m", np.float64),
     ]
 )
 
@@ -195,6 +201,7 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "pending_fix_t_s",
         "approach_until_m",
         "acq_x_m",
+        "home_direction_rad",
     )
     for name in nan_fields:
         st[name] = np.nan

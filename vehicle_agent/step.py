@@ -9,7 +9,7 @@ state only, so a batch of any size gives every car what it would get alone.
 import numpy as np
 from numba import njit
 
-from vehicle_agent import acquisition, dead_reckoning, recovery, resume, tangent
+from vehicle_agent import acquisition, dead_reckoning, recovery, resume, seen_boundary, tangent
 from vehicle_agent.cusum import (
     BLACK,
     TEAL,
@@ -281,3 +281,4 @@ def camera_update(states, capture_t_s, x_m, y_m, heading_rad):
             c.boundary_x_m = x_m[i]
             c.boundary_y_m = y_m[i]
             c.fix_t_s = np.nan
+            seen_boundary.remember(c, x_m[i], y_m[i])
