@@ -170,6 +170,30 @@ def summary_text(label: str, s: dict[str, float]) -> str:
     )
 
 
+ON_EDGE_SEEDS = tuple(range(1, 11))
+
+
+def on_edge_text() -> str:
+    """The default scenario's cars, started on the edge, over `ON_EDGE_SEEDS` (180 s): what
+    acquisition must leave as it was."""
+    from deploy.inprocess import InProcessRun
+    from deploy.scenario import load_scenario
+
+    cars = []
+    for seed in ON_EDGE_SEEDS:
+        run = InProcessRun(load_scenario(DEFAULT_SCENARIO, seed=seed, duration_s=180.0))
+        run.run()
+        cars += list(run.metrics()["cars"].values())
+    rms = [m["rms_cross_track_m"] for m in cars]
+    return (
+        f"on the edge (default scenario, seeds {ON_EDGE_SEEDS[0]}-{ON_EDGE_SEEDS[-1]}, 180 s, "
+        f"{len(cars)} car-runs): rms {100 * np.mean(rms):.2f} cm (worst {100 * max(rms):.2f}), "
+        f"max {100 * max(m['max_cross_track_m'] for m in cars):.1f} cm, efficiency "
+        f"{np.mean([m['progress_efficiency'] for m in cars]):.3f}, lost events "
+        f"{sum(m['lost_events'] for m in cars)}"
+    )
+
+
 def main(repeats: int) -> list[Row]:
     del repeats  # deterministic: one run per case
     results = run_cases(REPORT, workers=1)
@@ -195,4 +219,5 @@ def main(repeats: int) -> list[Row]:
         Row("starts within 30 s", 100 * s["within_30s"], "%", floor=100.0),
     ]
     print(table("time to the edge from 0.5-1 m off the tape (report starts)", rows))
+    print(on_edge_text())
     return rows
