@@ -37,6 +37,10 @@ class AgentParams:
     recovery_radius_growth: float = 1.3
     """Each unsuccessful search circle is this much wider than the last."""
     recovery_arrive_m: float = 0.03
+    recovery_lead_m: float = 0.15
+    """Homing after a lost event steers for the seen boundary point nearest the car, aimed
+    this far ahead of the car's foot on the boundary's line there, so that it meets the
+    edge along it (vehicle_agent/seen_boundary.py) [m]."""
     camera_max_age_s: float = 0.5
     """Homing trusts the camera's pose of the car only this long after its capture [s]."""
     recovery_confirm_s: float = 0.12
@@ -54,6 +58,47 @@ class AgentParams:
     resume_margin_m: float = 0.10
     """... for as far as the edge estimate lies on that heading and this much further; then
     eq. 1's arc (the estimate was wrong) [m]."""
+    acquire_radius_m: float = 0.5
+    """A car set down off the tape searches out along its heading this far, then round the
+    point it was set down at, at this radius (vehicle_agent/acquisition.py) [m]."""
+    acquire_pitch_m: float = 0.55
+    """... the search radius grows this much each turn: a boundary within 1.05 m is met in
+    the first turn [m]."""
+    acquire_gain_1_s: float = 4.0
+    """... steering ω = gain × its heading error, on the search and turning back [1/s]."""
+    acquire_min_teal_samples: int = 2
+    """... a first teal that flips back sooner is a blip of noise on the asphalt."""
+    acquire_back_m: float = 0.4
+    """... a car turned round on the inner asphalt that meets no teal within this much path
+    was wrong, and searches round where it is [m]."""
+    tape_width_m: float = 0.05
+    """... the teal strip's width: the time a car took over it tells the angle it crossed at
+    [m]."""
+    acquire_hold_m: float = 0.3
+    """... after the turn at that first crossing the car holds straight on this far [m]."""
+    acquire_out_rad: float = np.deg2rad(30.0)
+    """... and the turn there leaves it heading back at this angle to the edge [rad]."""
+    level_black: float = 250.0
+    """The black strip's reading, for the asphalt test (vehicle_agent/asphalt_level.py) [counts]."""
+    level_grey: float = 400.0
+    """... and the grey asphalt's [counts]."""
+    level_teal: float = 800.0
+    """... and the teal strip's: a first teal must read above halfway between grey and teal
+    [counts]."""
+    level_clip: float = 300.0
+    """... the most one sample's distance from halfway between them weighs [counts]."""
+    level_h: float = 450.0
+    """... before the first crossing it decides grey once its sum passes this [counts]."""
+    level_max_samples: int = 20
+    """... beyond the first teal it reads as many samples as the strip took, 8 to this many."""
+    level_margin: float = 40.0
+    """... beyond the first teal the car takes the surface for grey unless it reads this much
+    darker than what it came from (a car taken back needlessly costs a turn; one left on the
+    inner asphalt is lost) [counts]."""
+    turn_back_after_s: float = 1.4
+    """No crossing for this long on the black side while tracking: longer than the geometry
+    allows, so the car is on the inner asphalt; it turns back as from an overrun, once per
+    crossing (vehicle_agent/acquisition.py); inf turns the rule off [s]."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0

@@ -61,6 +61,25 @@ CAR_STATE = np.dtype(
         ("standing_samples", np.int64),  # samples still to come that the car stood for
         ("approach_until_m", np.float64),  # heading for the edge until a crossing or here
         ("black_held", np.bool_),  # no black reading counts before a teal one
+        # taking the edge from a start off the tape (vehicle_agent/acquisition.py)
+        ("acq_phase", np.int64),
+        ("acq_x_m", np.float64),  # the search's centre (path frame)
+        ("acq_y_m", np.float64),
+        ("acq_from_m", np.float64),  # path distance where the search began
+        ("acq_leg_rad", np.float64),  # the search's first leg's heading (path frame)
+        ("acq_heading_rad", np.float64),  # heading to turn round to (path frame)
+        ("acq_back_m", np.float64),  # path distance where it turned round
+        ("acq_teal_samples", np.int64),  # samples on the first teal
+        ("level_walk", np.float64),  # the asphalt test's sum [counts]
+        ("level_samples", np.int64),
+        ("acq_before", np.float64),  # mean before the first teal, as the asphalt test reads it
+        ("z_ring", np.float64, (32,)),  # the last raw samples
+        ("acq_turned", np.bool_),  # turned back for want of a crossing since the last one
+        # the boundary seen by the camera at the last crossings (vehicle_agent/seen_boundary.py)
+        ("seen_x_m", np.float64, (16,)),
+        ("seen_y_m", np.float64, (16,)),
+        ("seen_n", np.int64),
+        ("home_direction_rad", np.float64),  # the boundary's direction at the point homed to
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
@@ -119,6 +138,23 @@ PARAMS = np.dtype(
         ("resume_approach_teal_rad", np.float64),
         ("resume_gain_1_s", np.float64),
         ("resume_margin_m", np.float64),
+        ("acquire_radius_m", np.float64),
+        ("acquire_pitch_m", np.float64),
+        ("acquire_gain_1_s", np.float64),
+        ("acquire_min_teal_samples", np.int64),
+        ("acquire_back_m", np.float64),
+        ("tape_width_m", np.float64),
+        ("acquire_hold_m", np.float64),
+        ("acquire_out_rad", np.float64),
+        ("level_black", np.float64),
+        ("level_grey", np.float64),
+        ("level_teal", np.float64),
+        ("level_clip", np.float64),
+        ("level_h", np.float64),
+        ("level_max_samples", np.int64),
+        ("level_margin", np.float64),
+        ("turn_back_after_s", np.float64),
+        ("recovery_lead_m", np.float64),
     ]
 )
 
@@ -164,6 +200,8 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "probation_until_s",
         "pending_fix_t_s",
         "approach_until_m",
+        "acq_x_m",
+        "home_direction_rad",
     )
     for name in nan_fields:
         st[name] = np.nan

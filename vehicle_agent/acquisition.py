@@ -1,0 +1,323 @@
+"""Taking the edge from a start off the tape, and two rules that keep a tracking car from
+being lost on the inner asphalt (docs/acquisition.md).
+
+A car set down on the asphalt reads grey, on the black side of B: the CUSUM pair (eqs. 3–4)
+declares black, and eq. 1's arc would circle it on the spot until the lost check sends it on
+the recovery spiral. Instead, once it has read black for a second with no teal that holds and
+the asphalt test (`asphalt_level`) says grey, the car **searches**: out from where it was set
+down, along the heading it was set down with, for `acquire_radius_m`, then counter-clockwise
+round that point, the radius growing by `acquire_pitch_m` a turn, steered by dead reckoning in
+its path frame; the lost check waits meanwhile.
+
+Teal is the first thing the car can be sure of, but not which side it met it from: from
+outside (black strip, then teal) that was the edge; from inside (teal, then black strip) the
+edge is the far side of the teal strip. So the first teal is no crossing: the car drives
+straight over it (the samples it takes give the crossing angle, sin β = w/(n·v·T)), and the
+next flip to black is taken for the edge (eq. 2's first crossing, its turn from β, then a
+straight hold). Which it was is decided there, by comparing what the car read before the
+teal with what it reads beyond it, over as many samples as the strip took (`TEST`):
+
+- **darker beyond** (black strip after grey): it was the edge; tracking goes on;
+- **not darker beyond** (grey after the black strip): the car crossed teal from outside onto
+  the inner asphalt, which reads black. It takes the flip back (side teal, the crossing point
+  forgotten), turns round clockwise (half a circle, or toward its edge estimate at
+  `resume_approach_teal_rad`), no black counting before teal has held (`TURN_BACK`), and the
+  flip to black beyond the strip is tested again. A car that finds no teal within
+  `acquire_back_m` was wrong, and searches round where it is.
+
+While tracking, a car on the black side with no crossing for `turn_back_after_s` (longer than
+the geometry allows) is taken for one on the inner asphalt and turned back in the same way,
+once per crossing; if it finds no teal, the lost check decides as before. Eqs. 1–6 are
+untouched: this module only chooses, off the edge, which side the car is on and where it
+steers.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from vehicle_agent import asphalt_level, dead_reckoning, recovery, tangent
+from vehicle_agent.cusum import BLACK, TEAL
+from vehicle_agent.steering import crossing_turn, wrap_angle
+
+RING = 32
+"""Raw samples each car keeps (`z_ring`)."""
+BEFORE_SAMPLES = 8
+"""Samples before the first teal that say what the car came from: the black strip lasts
+about 8 at 0.3 m/s crossed head on."""
+
+IDLE_SAMPLES = 50
+"""Samples (1 s) read black without a crossing before a car takes itself for set down on the
+asphalt: a car set down at the edge crosses it sooner, and readings right at the edge (half
+teal, half black) would pass for grey."""
+
+IDLE = 0
+"""Not started: no crossing yet, the asphalt test running while the car reads black."""
+SEARCH = 1
+CROSS_TEAL = 2
+"""On the first teal: the next flip to black is the edge, or the inner asphalt."""
+TEST = 3
+"""Just flipped to black after the first teal: black strip or grey asphalt beyond?"""
+TURN_BACK = 4
+"""Overran the teal strip onto the inner asphalt: turning round to cross it again."""
+OVER = 5
+"""Tracking (or recovering)."""
+
+
+@njit(cache=True)
+def steers(c):
+    """Whether acquisition sets the turn command now."""
+    return c.acq_phase == SEARCH or c.acq_phase == CROSS_TEAL or c.acq_phase == TURN_BACK
+
+
+@njit(cache=True)
+def holds_lost_check(c):
+    """Whether the lost check waits: searching, or on the way from the first teal."""
+    return c.acq_phase == SEARCH or c.acq_phase == CROSS_TEAL or c.acq_phase == TURN_BACK
+
+
+@njit(cache=True)
+def _start_search(c, centre):
+    """Search round the pose `centre` (x, y, heading, distance): out along its heading, then
+    round it."""
+    c.acq_phase = SEARCH
+    tangent.forget(c)  # crossings before it were blips of noise
+    c.acq_x_m = centre[0]
+    c.acq_y_m = centre[1]
+    c.acq_leg_rad = centre[2]
+    c.acq_from_m = centre[3]
+
+
+@njit(cache=True)
+def overdue(p, c, t_s):
+    """No crossing for `turn_back_after_s`: longer than a car on the black side takes to come
+    back over a straight edge, even on eq. 1's arc from the steepest exit eq. 2 takes back
+    (2·α_max/ω). Time stood still (the convoy's stop) does not count, as for the lost check."""
+    return c.speed_mps > 0.0 and (t_s - c.still_s - c.last_cross_t_s) > p.turn_back_after_s
+
+
+@njit(cache=True)
+def _start_test(c, phase):
+    c.acq_phase = phase
+    c.level_walk = 0.0
+    c.level_samples = 0
+    c.acq_heading_rad = np.nan  # the heading at the flip, taken at the next sample
+
+
+@njit(cache=True)
+def _mean_before(p, c, n):
+    """Mean distance from halfway between black and grey of the `n` raw samples before the
+    teal ones that end the ring (this sample is not in it yet), each clipped as in the
+    asphalt test [counts]."""
+    j = 1
+    while j < RING - n - 1 and c.z_ring[(c.k - j) % RING] >= _teal_confirm(p):
+        j += 1
+    total = 0.0
+    for i in range(n):
+        total = asphalt_level.walk_step(
+            total, c.z_ring[(c.k - j - i) % RING], p.level_black, p.level_grey, p.level_clip
+        )
+    return total / n
+
+
+@njit(cache=True)
+def counts_crossing(p, c, rows):
+    """At a change of the declared side (`c.side` is the new one): whether it is a crossing of
+    the edge (eq. 2 acts on it) rather than the inner strip's border."""
+    phase = c.acq_phase
+    if phase == SEARCH or phase == TURN_BACK:
+        if c.side == TEAL:
+            c.acq_phase = CROSS_TEAL
+            c.level_samples = 0
+            c.acq_teal_samples = 0
+            # What the car drove over just before teal.
+            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)
+        return False
+    if phase == CROSS_TEAL:
+        if c.side == BLACK and c.level_samples < p.acquire_min_teal_samples:
+            c.acq_phase = SEARCH  # a blip of noise on the asphalt: search on
+            return False
+        if c.side == BLACK:
+            _start_test(c, TEST)
+            return True
+        return False
+    if phase == TEST:
+        c.acq_phase = OVER  # back on teal before a decision: the car is at the edge
+    c.acq_turned = False
+    return True
+
+
+@njit(cache=True)
+def update(p, c, rows, t_s, z, z_filt):
+    """After the sample ``z`` (raw) has been decided: run the asphalt test where it is due and
+    move between the phases (module docstring)."""
+    c.z_ring[c.k % RING] = z
+    phase = c.acq_phase
+    if phase == OVER:
+        # Only once the car has an edge estimate: before it, eq. 1's arc brings it back.
+        tracking = c.side == BLACK and c.mode == recovery.TRACKING and np.isfinite(c.chord_rad)
+        if tracking and overdue(p, c, t_s) and not c.acq_turned:
+            # No crossing for longer than the geometry allows on the black side: most likely
+            # the inner asphalt. Turn back as from an overrun.
+            now = dead_reckoning.pose_now(rows, c.k)
+            c.acq_heading_rad = now[2]
+            c.acq_turned = True  # once: if it finds no teal, the lost check decides
+            _take_back(p, c, now)
+        return
+    if c.mode != recovery.TRACKING:
+        c.acq_phase = OVER
+        return
+    if phase == IDLE:
+        if c.side == TEAL:
+            # Teal that holds: the car stands at the edge (a blip on the asphalt does not).
+            c.acq_teal_samples = c.acq_teal_samples + 1 if z_filt >= _teal_confirm(p) else 0
+            if c.acq_teal_samples >= p.acquire_min_teal_samples:
+                c.acq_phase = OVER
+        elif c.side == BLACK:
+            c.acq_teal_samples = 0
+            # A sample that reads teal says the car stands at the edge: it weighs against the
+            # asphalt as much as any sample can.
+            z_level = z if z < _teal_confirm(p) else -np.inf
+            c.level_walk = asphalt_level.walk_step(
+                c.level_walk, z_level, p.level_black, p.level_grey, p.level_clip
+            )
+            c.level_samples += 1
+            level = asphalt_level.decide(c.level_walk, p.level_h)
+            if level == asphalt_level.GREY and c.level_samples >= IDLE_SAMPLES:
+                # Round where it was set down (its path frame's origin), out along the heading
+                # it was set down with.
+                now = dead_reckoning.pose_now(rows, c.k).copy()
+                now[0] = now[1] = now[2] = 0.0
+                _start_search(c, now)
+            elif level == asphalt_level.STRIP:
+                c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
+    elif phase == CROSS_TEAL:
+        c.level_samples += z_filt >= _teal_confirm(p)
+        c.acq_teal_samples += 1
+    elif phase == TURN_BACK:
+        now = dead_reckoning.pose_now(rows, c.k)
+        # Side teal, no black counting until teal has held for a few samples (a blip on the
+        # asphalt would turn the car round again).
+        c.level_samples = c.level_samples + 1 if z_filt >= _teal_confirm(p) else 0
+        c.black_held = c.level_samples < p.acquire_min_teal_samples
+        if not c.black_held:
+            c.lower = 0.0
+            c.acq_phase = CROSS_TEAL
+            c.acq_teal_samples = c.level_samples
+            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)  # the inner asphalt, it says
+        elif now[3] > c.acq_back_m + p.acquire_back_m:
+            c.black_held = False  # no teal where it should be: on the black side after all
+            c.side = BLACK
+            if np.isfinite(c.acq_x_m):
+                # The tape is near: search round here, not round where the car was set down.
+                _start_search(c, now)
+            else:
+                c.acq_phase = OVER
+    elif phase == TEST:
+        now = dead_reckoning.pose_now(rows, c.k)
+        if c.level_samples == 0:
+            c.acq_heading_rad = now[2]
+            _turn_out(p, c, now[3])
+        if z >= _teal_confirm(p):
+            return  # still teal under the sensor
+        c.level_walk = asphalt_level.walk_step(
+            c.level_walk, z, p.level_black, p.level_grey, p.level_clip
+        )
+        c.level_samples += 1
+        # What lies beyond teal is what the car meets for about as long as the strip took.
+        window = min(max(c.acq_teal_samples, BEFORE_SAMPLES), p.level_max_samples)
+        if c.level_samples >= window:
+            # Grey beyond and black strip before (from outside), or the other way round.
+            if c.level_walk / c.level_samples > c.acq_before - p.level_margin:
+                _take_back(p, c, now)
+            else:
+                c.acq_phase = OVER
+
+
+@njit(cache=True)
+def strip_angle_rad(p, samples):
+    """The angle at which a car that drove straight over the teal strip in `samples` sample
+    periods crossed it: sin β = w / (n·v·T), at most a right angle [rad]."""
+    path_m = max(samples, 1) * p.speed_mps * p.sample_period_s
+    return math.asin(min(p.tape_width_m / path_m, 1.0))
+
+
+@njit(cache=True)
+def _turn_out(p, c, s_now_m):
+    """Eq. 2's turn at the first crossing, out of teal onto black, with the entry angle read
+    from the time the car took over the teal strip (there is no chord yet), and the approach
+    angle of a car resuming from black (`resume_approach_black_rad`: a steep exit leaves it
+    deeper than θ_ref would bring back soon) for θ_ref: −side·(β + θ_a), not capped (a car
+    that meets the tape head on needs more than the usual cap); then the hold, straight on (no
+    curvature known) with its gentle arc toward the edge."""
+    beta = strip_angle_rad(p, c.acq_teal_samples)
+    c.step_left_rad = crossing_turn(BLACK, beta, p.acquire_out_rad)
+    c.hold_curvature_1_m = 0.0
+    c.hold_from_m = s_now_m
+    c.hold_until_m = s_now_m + p.acquire_hold_m
+
+
+@njit(cache=True)
+def _teal_confirm(p):
+    """A filtered sample this high is teal, not a blip of noise on the asphalt: halfway
+    between grey and teal [counts]."""
+    return 0.5 * (p.level_grey + p.level_teal)
+
+
+@njit(cache=True)
+def _take_back(p, c, now):
+    """The flip to black was the inner asphalt: teal again, and turn round - toward the edge
+    estimate at `resume_approach_teal_rad` when the car has one, else back the way it came."""
+    c.side = TEAL
+    c.upper = 0.0
+    c.lower = 0.0
+    c.black_held = True
+    c.step_left_rad = 0.0
+    c.hold_until_m = -np.inf
+    edge = tangent.predicted_direction(c, now[0], now[1])
+    if np.isfinite(edge):
+        c.acq_heading_rad = now[2] + wrap_angle(edge - p.resume_approach_teal_rad - now[2])
+    else:
+        c.acq_heading_rad = c.acq_heading_rad - math.pi  # clockwise, teal's sense
+    tangent.forget(c)
+    c.acq_back_m = now[3]
+    c.acq_phase = TURN_BACK
+    c.level_samples = 0
+
+
+@njit(cache=True)
+def search_radius_m(p, driven_m):
+    """The search circle's radius after `driven_m` of search path: `acquire_radius_m`, growing
+    by `acquire_pitch_m` a turn once the straight leg is done [m]."""
+    radius = p.acquire_radius_m
+    around_m = max(driven_m - radius, 0.0)
+    return radius + p.acquire_pitch_m * around_m / (2.0 * math.pi * radius)
+
+
+@njit(cache=True)
+def search_turn_rate(p, c, x_m, y_m, heading_rad, driven_m):
+    """Out from the search's centre along its heading to the search radius, then
+    counter-clockwise round the centre: the circle's own rate v/R plus `acquire_gain_1_s` times
+    the heading error to the circle's tangent, bent toward the circle by up to 60° for a radial
+    error of 15 cm [rad/s]."""
+    radius = search_radius_m(p, driven_m)
+    dx = x_m - c.acq_x_m
+    dy = y_m - c.acq_y_m
+    if driven_m < p.acquire_radius_m and math.hypot(dx, dy) < radius:
+        return p.acquire_gain_1_s * wrap_angle(c.acq_leg_rad - heading_rad)
+    bearing = math.atan2(dy, dx)
+    off = min(max((math.hypot(dx, dy) - radius) / 0.15, -1.0), 1.0)
+    wanted = bearing + 0.5 * math.pi + off * (math.pi / 3.0)
+    return c.speed_mps / radius + p.acquire_gain_1_s * wrap_angle(wanted - heading_rad)
+
+
+@njit(cache=True)
+def turn_rate(p, c, rows):
+    """The turn command while acquisition steers (before the car's limits) [rad/s]."""
+    now = dead_reckoning.pose_now(rows, c.k)
+    if c.acq_phase == TURN_BACK:
+        return p.acquire_gain_1_s * (c.acq_heading_rad - now[2])
+    if c.acq_phase == CROSS_TEAL:
+        return 0.0  # straight over the strip: the time it takes tells the angle
+    return search_turn_rate(p, c, now[0], now[1], now[2], now[3] - c.acq_from_m)
