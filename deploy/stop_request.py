@@ -14,6 +14,7 @@ Exit code rule (docs/processes.md): a command stopped by signal N exits 128 + N 
 
 from __future__ import annotations
 
+import os
 import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -50,7 +51,16 @@ class StopRequest:
             self.signal = int(signum)
 
 
+_raising_in_pid: list[int] = []
+
+
 def _raise(signum: int, _frame: object) -> None:
+    if os.getpid() not in _raising_in_pid:
+        # A forked child (a worker pool of the command) inherited the handler: it is stopped
+        # the default way, as if the command had never installed one.
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
     raise Stopped(signum)
 
 
@@ -67,8 +77,12 @@ def _handled_by(handler) -> Iterator[None]:
 @contextmanager
 def raising() -> Iterator[None]:
     """While inside, stop signals raise `Stopped` in the main thread; `main`'s first line."""
-    with _handled_by(_raise):
-        yield
+    _raising_in_pid.append(os.getpid())
+    try:
+        with _handled_by(_raise):
+            yield
+    finally:
+        _raising_in_pid.pop()
 
 
 @contextmanager

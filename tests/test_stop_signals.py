@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import sys
 
 import pytest
@@ -98,3 +99,34 @@ def test_a_second_signal_during_teardown_changes_nothing(processes, tmp_path):
     assert manifest["outcome"] == "stopped"
     assert not any(p["killed_after_grace"] for p in manifest["processes"])
     _assert_children_ended(manifest)
+
+
+def test_a_forked_worker_of_a_command_dies_of_sigterm_without_a_traceback(tmp_path):
+    """The suite's worker pool is forked from the command: its workers inherit the handler,
+    and a pool's SIGTERM must end them the default way, not raise `Stopped` in them."""
+    script = (
+        "import multiprocessing, os, signal, sys, time\n"
+        "from deploy import stop_request\n"
+        "def work(ready):\n"
+        "    ready.set()\n"
+        "    time.sleep(30)\n"
+        "with stop_request.raising():\n"
+        "    fork = multiprocessing.get_context('fork')\n"
+        "    ready = fork.Event()\n"
+        "    child = fork.Process(target=work, args=(ready,))\n"
+        "    child.start()\n"
+        "    ready.wait(10)\n"  # a signal before the child runs Python is cleared by the fork
+        "    os.kill(child.pid, signal.SIGTERM)\n"
+        "    child.join(10)\n"
+        "    print('child exit', child.exitcode)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    assert f"child exit {-signal.SIGTERM}" in done.stdout
+    assert "Traceback" not in done.stderr and "Stopped" not in done.stderr
