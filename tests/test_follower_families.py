@@ -1,0 +1,83 @@
+"""The on-edge follower holds one fixed shape of each boundary family for two laps at 0.30 m/s
+with the pre-filter (docs/algorithm.md §8, "The boundary families"): no lost event, and the
+sensor never more than 10 cm from the edge.
+
+Each run is in process (the world, the camera and the agent stepped in lockstep), with a fixed
+shape seed and noise seed; the parameters are the families' feasible ones at 0.30 m/s (a bend
+radius of at least 2·v/ω = 0.30 m, docs/algorithm.md §3).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from deploy.inprocess import InProcessRun
+from deploy.scenario import load_scenario
+
+pytestmark = pytest.mark.timeout(60)
+
+SCENARIO = "deploy/scenarios/fig7_improved_prefilter_030.toml"
+SHAPE_SEED = 0
+NOISE_SEED = 0
+LAPS = 2
+EFFICIENCY_FLOOR = 0.85
+"""Progress per distance driven below which two laps would not fit in the run's time."""
+STRAIGHT_DRIVE_M = 6.0
+"""The straight has no lap: the car drives this far along it (two laps of the ellipse's length)."""
+MAX_CROSS_TRACK_M = 0.10
+
+FAMILIES = {
+    "smooth": "radius_m = 0.36",
+    "polygon": "radius_m = 0.30",
+    "polygon-concave": "radius_m = 0.30",
+    "stadium": "radius_m = 0.30",
+    "ellipse": "eccentricity = 0.75",
+    "straight": "length_m = 20.0",
+}
+
+
+def _scenario(family: str, duration_s: float):
+    boundary = (
+        f'{{ kind = "generated", family = "{family}", shape_seed = {SHAPE_SEED},'
+        f" {FAMILIES[family]} }}"
+    )
+    return load_scenario(
+        SCENARIO, [f"world.boundary={boundary}"], seed=NOISE_SEED, duration_s=duration_s
+    )
+
+
+def _two_laps_s(family: str) -> float:
+    """Time for two laps (or the straight's drive) at the nominal speed and the floor's
+    efficiency."""
+    scenario = _scenario(family, 1.0)
+    if family == "straight":
+        length_m = STRAIGHT_DRIVE_M
+    else:
+        length_m = InProcessRun(scenario).surface.curve.length_m
+    return LAPS * length_m / (scenario.agent.speed * EFFICIENCY_FLOOR)
+
+
+KNOWN_LOSSES = {
+    "polygon-concave": "loses the tape at a reflex corner (docs/algorithm.md §8, open weakness)",
+}
+
+
+@pytest.mark.parametrize(
+    "family",
+    [
+        pytest.param(f, marks=pytest.mark.xfail(strict=True, reason=KNOWN_LOSSES[f]))
+        if f in KNOWN_LOSSES
+        else f
+        for f in FAMILIES
+    ],
+)
+def test_the_follower_holds_the_edge_for_two_laps(family):
+    run = InProcessRun(_scenario(family, _two_laps_s(family)))
+    run.run()
+    car = run.metrics()["cars"]["1"]
+    assert car["lost_events"] == 0, car
+    assert car["max_cross_track_m"] < MAX_CROSS_TRACK_M, car
+    if family == "straight":
+        assert car["progress_m"] >= STRAIGHT_DRIVE_M, car
+    else:
+        assert car["laps"] >= LAPS, car
