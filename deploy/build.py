@@ -76,6 +76,7 @@ def build_agent(scenario: Scenario) -> AgentParams:
         detection_delay_samples=a.detection_delay_samples,
         lost_after_s=a.lost_after_s,
         recovery_radius_growth=a.recovery_radius_growth,
+        hold=a.hold,
         **_turn_limits(scenario),
     )
 

@@ -372,6 +372,9 @@ class AgentConfig(BaseModel):
     recovery_radius_growth: float = Field(
         1.3, gt=1, description="Recovery spiral's radius growth per turn [factor]."
     )
+    hold: Literal["curvature", "edge-model"] = Field(
+        "curvature", description="What eq. 2's law steers by between crossings."
+    )
 
 
 # --------------------------------------------------------------------------------- [convoy]

@@ -81,3 +81,20 @@ def test_the_follower_holds_the_edge_for_two_laps(family):
         assert car["progress_m"] >= STRAIGHT_DRIVE_M, car
     else:
         assert car["laps"] >= LAPS, car
+
+
+def test_the_edge_model_hold_tracks_the_default_ellipse_tighter():
+    """`agent.hold = "edge-model"` (docs/algorithm.md §3): on the default ellipse, two laps
+    without a lost event and a smaller rms cross-track than the curvature hold's, same seed."""
+    rms_m = {}
+    for hold in ("curvature", "edge-model"):
+        scenario = load_scenario(
+            SCENARIO, [f"agent.hold={hold}"], seed=NOISE_SEED, duration_s=2 * 4.28 / 0.3 / 0.9
+        )
+        run = InProcessRun(scenario)
+        run.run()
+        car = run.metrics()["cars"]["1"]
+        assert car["lost_events"] == 0, (hold, car)
+        assert car["laps"] >= LAPS, (hold, car)
+        rms_m[hold] = car["rms_cross_track_m"]
+    assert rms_m["edge-model"] < rms_m["curvature"], rms_m

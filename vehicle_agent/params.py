@@ -76,12 +76,21 @@ class AgentParams:
     """How fast the car's turn rate can change: v·δ̇_max/L (the steering servo's rate)."""
     contrast: float = 275.0
     """Expected distance of either tape's reading from B [ADC counts], for the delay estimate."""
+    # What the car steers by between crossings (docs/algorithm.md §3, "The hold").
+    hold: str = "curvature"
+    """"curvature": the estimated curvature, trusted less as the next crossing grows overdue,
+    then eq. 1's arc; "edge-model": the circle through the last crossing point, bent while no
+    crossing says otherwise (vehicle_agent/edge_model.py)."""
+    heading_gain_1_s: float = 10.0
+    """With the edge-model hold: turn rate per radian of heading error [1/s]."""
 
     def __post_init__(self):
         if self.controller not in ("improved", "bang-bang"):
             raise ValueError(
                 f"controller: expected 'improved' or 'bang-bang', got {self.controller!r}"
             )
+        if self.hold not in ("curvature", "edge-model"):
+            raise ValueError(f"hold: expected 'curvature' or 'edge-model', got {self.hold!r}")
         if self.decision not in ("cusum", "threshold"):
             raise ValueError(f"decision: expected 'cusum' or 'threshold', got {self.decision!r}")
         for name in (
@@ -95,6 +104,7 @@ class AgentParams:
             "sample_period_s",
             "max_turn_rate_rad_s",
             "turn_slew_rad_s2",
+            "heading_gain_1_s",
         ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):

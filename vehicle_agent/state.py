@@ -13,6 +13,9 @@ BANG_BANG = 1
 CUSUM = 0
 THRESHOLD = 1
 
+HOLD_CURVATURE = 0
+HOLD_EDGE_MODEL = 1
+
 HISTORY = 32
 """Samples of dead-reckoned path kept to look back a detection delay."""
 
@@ -56,6 +59,11 @@ CAR_STATE = np.dtype(
         ("pending_fix_t_s", np.float64),
         ("search_turned_rad", np.float64),
         ("search_circles", np.float64),
+        # the edge model of the edge-model hold (vehicle_agent/edge_model.py; path frame)
+        ("edge_x_m", np.float64),  # the last crossing point
+        ("edge_y_m", np.float64),
+        ("edge_dir_rad", np.float64),  # the edge's direction there
+        ("edge_curvature_1_m", np.float64),
         # after a gap in which the car drove blind (vehicle_agent/resume.py)
         ("resync", np.bool_),  # the next sample decides the side afresh
         ("standing_samples", np.int64),  # samples still to come that the car stood for
@@ -119,6 +127,9 @@ PARAMS = np.dtype(
         ("resume_approach_teal_rad", np.float64),
         ("resume_gain_1_s", np.float64),
         ("resume_margin_m", np.float64),
+        # what the car steers by between crossings
+        ("hold", np.int64),
+        ("heading_gain_1_s", np.float64),
     ]
 )
 
@@ -137,6 +148,7 @@ def params_record(p: AgentParams) -> np.ndarray:
         "delay_samples": p.delay_samples,
         "lost_after_s": p.lost_after,
         "control_period_s": 1.0 / p.control_hz,
+        "hold": HOLD_EDGE_MODEL if p.hold == "edge-model" else HOLD_CURVATURE,
     }
     for name in PARAMS.names:
         rec[name] = values[name] if name in values else getattr(p, name)

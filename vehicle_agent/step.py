@@ -9,7 +9,7 @@ state only, so a batch of any size gives every car what it would get alone.
 import numpy as np
 from numba import njit
 
-from vehicle_agent import dead_reckoning, recovery, resume, tangent
+from vehicle_agent import dead_reckoning, edge_model, recovery, resume, tangent
 from vehicle_agent.cusum import (
     BLACK,
     TEAL,
@@ -20,7 +20,7 @@ from vehicle_agent.cusum import (
     threshold_side,
 )
 from vehicle_agent.prefilter import prefilter_step
-from vehicle_agent.state import BANG_BANG, THRESHOLD
+from vehicle_agent.state import BANG_BANG, HOLD_EDGE_MODEL, THRESHOLD
 from vehicle_agent.steering import arc_turn_rate, crossing_turn, wrap_angle
 
 ADC_MAX = 1023.0
@@ -153,6 +153,10 @@ def _on_crossing(p, c, rows, t_s):
             chord = c.last_chord_m if np.isfinite(c.last_chord_m) else 0.0
             c.hold_from_m = now[3]
             c.hold_until_m = now[3] + p.hold_chords * chord + p.hold_margin_m
+            if p.hold == HOLD_EDGE_MODEL:
+                # held until the next crossing, or until the model gives up
+                edge_model.start(c, back[0], back[1], edge, c.curvature_1_m)
+                c.hold_until_m = np.inf
         else:
             c.step_left_rad = 0.0
             c.hold_until_m = -np.inf
@@ -170,6 +174,10 @@ def _base_turn(p, c, rows):
     scale = c.speed_mps / p.speed_mps
     s_now = dead_reckoning.pose_now(rows, c.k)[3]
     arc = arc_turn_rate(c.side, p.turn_rate_rad_s * scale)
+    if s_now < c.hold_until_m and p.hold == HOLD_EDGE_MODEL:
+        if c.step_left_rad != 0.0:
+            return c.speed_mps * c.edge_curvature_1_m
+        return edge_model.hold_turn(p, c, rows, c.speed_mps)
     if s_now < c.hold_until_m:
         overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
         trust = 1.0 - min(max(overdue, 0.0), 1.0)
