@@ -95,10 +95,11 @@ class AgentParams:
     """... beyond the first teal the car takes the surface for grey unless it reads this much
     darker than what it came from (a car taken back needlessly costs a turn; one left on the
     inner asphalt is lost) [counts]."""
-    turn_back_after_s: float = 1.4
-    """No crossing for this long on the black side while tracking: longer than the geometry
-    allows, so the car is on the inner asphalt; it turns back as from an overrun, once per
-    crossing (vehicle_agent/acquisition.py); inf turns the rule off [s]."""
+    turn_back_after_s: float = np.inf
+    """No crossing for this long on the black side while tracking: taken for the inner asphalt,
+    the car turns back as from an overrun, once per crossing (vehicle_agent/acquisition.py);
+    inf (the default) turns the rule off: eq. 2's hold outlasts any fixed bound at low speed
+    and at bends (docs/acquisition.md). 1.4 s is the bound for eq. 1's arc [s]."""
     max_entry_rad: float = np.deg2rad(75.0)
     """Largest entry angle the crossing turn will take back."""
     max_curvature_1_m: float = 4.0
