@@ -47,7 +47,7 @@ class StationProcess:
         self.frames_published = 0
         self.last_truth_seq = -1
         self.last_truth_t_s = -math.inf
-        bus.subscribe(keys.truth_poses(fleet), "truth")
+        bus.subscribe(keys.truth_poses(fleet), "truth", TruthPoses, essential=True)
         bus.declare_alive(keys.alive(fleet, "station"))
 
     def on_truth(self, truth: TruthPoses) -> None:
@@ -94,7 +94,7 @@ class StationProcess:
         self.frames_published = frame.frame_index + 1
 
     def handle(self, arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         truth = self.bus.decode(arrival, TruthPoses)
         if truth is not None:
             self.on_truth(truth)

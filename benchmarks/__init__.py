@@ -13,4 +13,5 @@ BENCHMARKS = (
     "fleet",
     "convoy_fleet",
     "bridge",
+    "bus_flood",
 )

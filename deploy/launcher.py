@@ -380,4 +380,5 @@ def add_part_health(metrics: dict, reports: dict[str, dict]) -> None:
     health = [r.get("health", {}) for r in reports.values()]
     fleet["messages_invalid"] = sum(h.get("messages_invalid", 0) for h in health)
     fleet["messages_dropped"] = sum(h.get("messages_dropped", 0) for h in health)
+    fleet["messages_shed"] = sum(h.get("messages_shed", 0) for h in health)
     fleet["messages_received"] = sum(h.get("messages_received", 0) for h in health)

@@ -72,14 +72,14 @@ class EmulatorProcess:
         self.wall_start_unix_s: float | None = None
         self.started_unix_s = 0.0  # the wall clock when the loop's clock was 0
         self.truth_out = bus.sender(keys.truth_poses(fleet))
-        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
+        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry", Telemetry)
         bus.watch_alive(keys.all_alive(fleet), "alive")
         # Behind the radio the emulator is the (emulated) world.
         bus.declare_alive(keys.alive(fleet, "world"))
         bus.dispatch_to(self.handle)
 
     def handle(self, arrival: Arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         if arrival.kind == "alive":
             self.presence.update(arrival, self.fleet)
         elif arrival.kind == "telemetry":

@@ -25,8 +25,8 @@ With ``--end-after S`` the bridge ends S seconds after the first sample it publi
 run --world radio`` passes the scenario's duration); without it, when stopped.
 
 The main thread waits on the port and a wake-up pipe, reads, publishes and writes the repeats;
-a Zenoh callback hands a command, e-stop or pose to the `Downlink` and writes what is due at
-once, from its own thread (a hand-over to the main thread costs a wake-up, and more on a busy
+the bus's worker thread hands a command, e-stop or pose to the `Downlink` and writes what is due
+at once, from its own thread (a hand-over to the main thread costs a wake-up, and more on a busy
 machine), then wakes the main loop to reschedule. The port and the `Downlink` are used under
 the bus lock only.
 """
@@ -98,20 +98,20 @@ class BridgeProcess:
         os.set_blocking(self._wake_w, False)
 
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
-        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
-        bus.subscribe(keys.estop(fleet), "estop")
+        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd", Command, essential=True)
+        bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
         if poses:
-            bus.subscribe(keys.camera_frame(fleet), "camera")
+            bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame)
         bus.declare_alive(keys.alive(fleet, "bridge"))
 
     def now_s(self) -> float:
         """Seconds since the bridge started [s wall, monotonic]."""
         return time.monotonic() - self._started
 
-    # ------------------------------------------------------------- Zenoh callbacks
+    # --------------------------------------------------------------------- arrivals
 
     def handle(self, arrival: Arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         now_s = self.now_s()
         if arrival.kind == "cmd":
             cmd = self.bus.decode(arrival, Command)
@@ -196,7 +196,7 @@ class BridgeProcess:
             os.close(self._wake_w)
 
     def _wait(self, now_s: float) -> None:
-        """Until bytes arrive, a callback wakes the loop, or a frame (or a reopen) falls due."""
+        """Until bytes arrive, the worker wakes the loop, or a frame (or a reopen) falls due."""
         with self.bus.lock:
             due_s = self.downlink.next_due_s()
             port = self.link.fileno()
@@ -208,7 +208,7 @@ class BridgeProcess:
             fds.append(port)
         try:
             ready, _, _ = select.select(fds, [], [], wait_s)
-        except (OSError, ValueError):  # a callback's failed write closed the port meanwhile
+        except (OSError, ValueError):  # the worker's failed write closed the port meanwhile
             return
         if self._wake_r in ready:
             try:
@@ -250,7 +250,7 @@ class BridgeProcess:
             print("tidemark bridge: first samples published", flush=True)
 
     def _send_due(self, now_s: float) -> None:
-        """Write every frame due (main thread or a callback: the port is used under the lock)."""
+        """Write every frame due (main thread or the worker: the port is used under the lock)."""
         with self.bus.lock:
             frames = self.downlink.due(now_s)
             if not frames:

@@ -104,9 +104,9 @@ class SimProcess:
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
         self.truth_out = bus.sender(keys.truth_poses(fleet))
         self.clock_out = bus.sender(keys.clock(fleet))
-        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd")
-        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
-        bus.subscribe(keys.estop(fleet), "estop")
+        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd", Command, essential=True)
+        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry", Telemetry)
+        bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))
         bus.dispatch_to(self.handle)
@@ -114,7 +114,7 @@ class SimProcess:
     # ------------------------------------------------------------------- messages
 
     def handle(self, arrival: Arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         self._handle(arrival)
         if self.lockstep and self.ticking and self._tick_answered():
             self._next_tick()
@@ -201,7 +201,9 @@ class SimProcess:
             name=self.scenario.name,
             viewer_port=viewer_port,
         )
-        self.bus.subscribe(keys.camera_frame(self.fleet), "camera")  # for the recording only
+        self.bus.subscribe(
+            keys.camera_frame(self.fleet), "camera", CameraFrame
+        )  # for the recording only
         url = self.recording.recorder.viewer_url
         if url is not None:
             print(f"tidemark sim: the recording is live at {url}", flush=True)
@@ -300,7 +302,7 @@ class SimProcess:
         self.tick_started = time.monotonic()
 
     def run_lockstep(self) -> bool:
-        """Ticks advance in the callbacks as answers complete them; this thread ends a tick
+        """Ticks advance in the bus's worker as answers complete them; this thread ends a tick
         whose answers are late (deadline misses) and watches for a stop request."""
         with self.bus.lock:
             obs = self.world.reset()
@@ -352,6 +354,7 @@ class SimProcess:
                     break
                 obs = self.advance()
                 self.publish_step(k, obs.t_s, obs.z_raw)
+            with self.bus.lock:  # the samples went out on leaving the lock, before this
                 self._record_ready()
         return True
 

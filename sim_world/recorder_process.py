@@ -47,7 +47,7 @@ class RecorderProcess:
         recorded as events from then on."""
 
     def handle(self, arrival: Arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         rec = self.recording
         if arrival.kind == "alive":
             part = self.presence.update(arrival, self.fleet)
@@ -92,9 +92,9 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     fleet = fleet_name(args, scenario)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    bus.subscribe(keys.truth_poses(fleet), "poses")
-    bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry")
-    bus.subscribe(keys.camera_frame(fleet), "camera")
+    bus.subscribe(keys.truth_poses(fleet), "poses", TruthPoses)
+    bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry", Telemetry)
+    bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame)
     bus.watch_alive(keys.all_alive(fleet), "alive")
     car_ids = [c.id for c in scenario.cars]
     recording = MessageRecording(

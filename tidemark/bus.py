@@ -1,23 +1,29 @@
-"""A fleet process's Zenoh session: publishers, subscribers feeding one inbox, presence, health.
+"""A fleet process's Zenoh session: publishers, bounded inboxes, one worker, presence, health.
 
 Every part of the fleet (world, base station, agents, status) is a Zenoh client of the router
-and uses the session the same way (DESIGN §4):
+and uses the session the same way (DESIGN §4; the threading model in docs/processes.md,
+"Threads and queues"):
 
-- every subscriber's callback hands its sample, as an `Arrival`, to the one handler the process
-  registers with `dispatch_to`, under the bus's lock: the process's state changes in one thread
-  at a time, and a message is handled in the thread it arrived on, with no hand-over to the main
-  thread (each hand-over costs a wake-up; a lockstep tick is a chain of them). Arrivals before
-  `dispatch_to` wait and are handled first. A handler that raises is logged and counted; the
-  session goes on;
-- the handler decodes with `FleetBus.decode`, which counts the valid and the invalid (a bad
-  payload is dropped, counted, and logged once per kind of problem — DESIGN principle 6);
-- the main thread only keeps time: timeouts, the wall clock, stop requests (`lock` guards what
-  it reads);
-- publishers number their messages (`Sender.seq`) and are not express: on the batching
-  transport `put` hands the message to Zenoh's transmit thread (an express put wrote the
-  socket itself and cost a lockstep tick of 3 cars about a fifth of its speed); on the
-  low-latency transport of tidemark's configs every put writes the socket in the caller's
-  thread, express or not (docs/processes.md, "Cost").
+- a subscriber's callback (Zenoh runs it on a Python thread of its own, one per subscriber)
+  never waits for the process: it decodes and validates its sample (an invalid one is counted
+  and logged once per kind of problem, and goes no further — DESIGN principle 6), appends it,
+  as an `Arrival`, to the bounded queue of its key and returns. It takes no lock the process
+  holds and never publishes, so nothing the process does can stop Zenoh from reading the
+  socket. A full queue sheds its oldest arrival, counted in `Health.shed`;
+- the queues of what a step needs (samples, commands, camera frames, e-stops, presence) are
+  `essential`: emptied before the others, and bounded far beyond what a tick needs (a flood of
+  valid messages on one such key sheds that key's oldest only);
+- one worker thread hands the queued arrivals, essential first and otherwise in order of
+  arrival, to the handler the process registers with `dispatch_to`, one at a time under the
+  state lock (`lock`). Arrivals before `dispatch_to` wait in their queues. A handler that raises
+  is logged and counted; the session goes on;
+- the main thread keeps time (timeouts, the wall clock, stop requests) under the same lock;
+- nobody publishes while holding `lock`: `Sender.put` from a thread that holds it adds the
+  message to the outbox, which goes out, in order, when the thread leaves the lock; a put that
+  blocks on a congested link holds up that thread alone, never a callback or the lock;
+- publishers and subscribers are `Locality.REMOTE`: a process does not hear its own messages;
+- publishers number their messages (`Sender.seq`) and are not express (docs/processes.md,
+  "Cost").
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import logging
 import sys
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, TypeVar
@@ -41,11 +47,24 @@ SWITCH_INTERVAL_S = 0.0005
 """The GIL hand-over interval of fleet processes: Zenoh's callback threads get the interpreter
 within half a millisecond of a message instead of the default 5 ms."""
 
+QUEUE_BOUND = 64
+"""Most arrivals waiting on one key of a non-essential kind (telemetry, peer states); beyond,
+the oldest is shed. A car's telemetry batches of 32 s, its peer states of 2 s."""
+ESSENTIAL_QUEUE_BOUND = 256
+"""Most arrivals waiting on one key of an essential kind: a tick needs one sample (or command)
+per car key and the camera frames of a step; 256 is 5 s of a car's samples at 50 Hz, a backlog
+no stall of a live fleet reaches."""
+KEYS_PER_KIND = 128
+"""Distinct keys of one kind (a wildcard subscription) that get a queue each; arrivals on
+further keys (no scenario has that many cars) share one more queue."""
+WORKER_JOIN_S = 2.0
+"""How long `close` waits for the worker to finish the arrival in hand [s wall]."""
+
 log = logging.getLogger(__name__)
 
 
 class Arrival(NamedTuple):
-    """One sample from a subscriber, as the main loop receives it."""
+    """One sample from a subscriber, as the handler receives it."""
 
     kind: str
     """What the subscriber was declared for (the shell's own label, e.g. ``"sensor"``)."""
@@ -55,39 +74,72 @@ class Arrival(NamedTuple):
     """`time.perf_counter_ns()` when the callback ran."""
     deleted: bool = False
     """A liveliness token went away (liveliness subscribers only)."""
+    message: Message | None = None
+    """The payload decoded and validated in the callback (subscribers given a message type)."""
 
 
 @dataclass
 class Health:
-    """Message counts of one process (reported in telemetry and in its part report)."""
+    """Message counts of one process (reported in telemetry and in its part report).
 
+    Every sample a subscriber's callback gets is counted once in `arrived` and ends as exactly
+    one of `received` (handed to the handler), `invalid`, `shed` or `unhandled` (still queued
+    when the session closed); `dropped` and `clamped` count what the handler then did with
+    received ones.
+    """
+
+    arrived: int = 0
+    """Samples the subscribers' callbacks got."""
     received: int = 0
-    """Messages decoded and accepted."""
+    """Messages valid and handed to the handler."""
     invalid: int = 0
     """Messages dropped because they failed to decode or validate."""
+    shed: int = 0
+    """Valid messages dropped unhandled because their key's queue was full (oldest first)."""
+    unhandled: int = 0
+    """Valid messages still queued when the session closed."""
     dropped: int = 0
-    """Valid messages dropped: stale, out of order, not for this process."""
+    """Valid messages dropped: stale, out of order, from the future, not for this process."""
+    clamped: int = 0
+    """Valid messages taken with a value clamped into its limits (e.g. a command's speed)."""
     deadline_misses: int = 0
     """Steps whose answer (or input) did not come in time."""
     handler_errors: int = 0
     """Messages whose handling raised (a bug; logged)."""
+    arrived_by_kind: Counter = field(default_factory=Counter)
     invalid_by_kind: Counter = field(default_factory=Counter)
+    shed_by_kind: Counter = field(default_factory=Counter)
     dropped_by_reason: Counter = field(default_factory=Counter)
+    clamped_by_reason: Counter = field(default_factory=Counter)
+    lock: Any = field(default_factory=threading.Lock, repr=False, compare=False)
+    """Guards the counts the callbacks keep (arrived, invalid, shed) against `as_dict`."""
 
     def drop(self, reason: str) -> None:
         self.dropped += 1
         self.dropped_by_reason[reason] += 1
 
+    def clamp(self, reason: str) -> None:
+        self.clamped += 1
+        self.clamped_by_reason[reason] += 1
+
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "messages_received": self.received,
-            "messages_invalid": self.invalid,
-            "messages_dropped": self.dropped,
-            "deadline_misses": self.deadline_misses,
-            "handler_errors": self.handler_errors,
-            "invalid_by_kind": dict(self.invalid_by_kind),
-            "dropped_by_reason": dict(self.dropped_by_reason),
-        }
+        with self.lock:
+            return {
+                "messages_arrived": self.arrived,
+                "messages_received": self.received,
+                "messages_invalid": self.invalid,
+                "messages_shed": self.shed,
+                "messages_unhandled": self.unhandled,
+                "messages_dropped": self.dropped,
+                "messages_clamped": self.clamped,
+                "deadline_misses": self.deadline_misses,
+                "handler_errors": self.handler_errors,
+                "arrived_by_kind": dict(self.arrived_by_kind),
+                "invalid_by_kind": dict(self.invalid_by_kind),
+                "shed_by_kind": dict(self.shed_by_kind),
+                "dropped_by_reason": dict(self.dropped_by_reason),
+                "clamped_by_reason": dict(self.clamped_by_reason),
+            }
 
 
 def key_names_car(arrival: Arrival, car_id: int) -> bool:
@@ -99,9 +151,11 @@ def key_names_car(arrival: Arrival, car_id: int) -> bool:
 
 
 class Sender:
-    """A publisher on one key that numbers its messages."""
+    """A publisher on one key that numbers its messages; its puts go out through the bus's
+    outbox, in order, never under the state lock."""
 
-    def __init__(self, publisher: zenoh.Publisher, key: str):
+    def __init__(self, bus: FleetBus, publisher: zenoh.Publisher, key: str):
+        self.bus = bus
         self.publisher = publisher
         self.key = key
         self.seq = 0
@@ -112,15 +166,57 @@ class Sender:
         return seq
 
     def put(self, msg: Message) -> None:
-        self.publisher.put(codec.encode(msg))
+        self.bus.send(self.publisher, codec.encode(msg))
 
     def put_fields(self, message_type: type[Message], fields: dict[str, Any]) -> None:
         """Send a message given as its fields, unvalidated (`codec.encode_fields`)."""
-        self.publisher.put(codec.encode_fields(message_type, fields))
+        self.bus.send(self.publisher, codec.encode_fields(message_type, fields))
 
     def matched(self) -> bool:
         """Whether some subscriber matches this key now."""
         return bool(self.publisher.matching_status.matching)
+
+
+class StateLock:
+    """The lock of a process's state (re-entrant). Leaving it for the last time sends what the
+    holder published meanwhile (`on_release`), with no lock held."""
+
+    def __init__(self, on_release: Callable[[], None]):
+        self._lock = threading.RLock()
+        self._on_release = on_release
+        self._owner: int | None = None
+        self._depth = 0
+
+    def __enter__(self) -> StateLock:
+        self._lock.acquire()
+        self._depth += 1
+        self._owner = threading.get_ident()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self._depth -= 1
+        outermost = self._depth == 0
+        if outermost:
+            self._owner = None
+        self._lock.release()
+        if outermost:
+            self._on_release()
+
+    def held_here(self) -> bool:
+        """Whether the calling thread holds the lock."""
+        return self._owner == threading.get_ident()
+
+
+class _KeyQueue:
+    """The arrivals waiting on one key (or a kind's overflow)."""
+
+    __slots__ = ("kind", "essential", "bound", "items")
+
+    def __init__(self, kind: str, essential: bool):
+        self.kind = kind
+        self.essential = essential
+        self.bound = ESSENTIAL_QUEUE_BOUND if essential else QUEUE_BOUND
+        self.items: deque[Arrival] = deque()
 
 
 class FleetBus:
@@ -129,9 +225,20 @@ class FleetBus:
     def __init__(self, session: zenoh.Session):
         self.session = session
         self.health = Health()
-        self.lock = threading.RLock()
+        self.lock = StateLock(self._send_outbox)
+        # Guards the queues, the outbox, the worker's flags and the callbacks' counters.
+        self._cond = threading.Condition(self.health.lock)
+        self._essential: dict[str, bool] = {}
+        self._queues: dict[tuple[str, str], _KeyQueue] = {}
+        self._keys_of: Counter = Counter()
+        # One entry per arrival waiting: the queue to take the oldest of (essential, others).
+        self._ready: tuple[deque[_KeyQueue], deque[_KeyQueue]] = (deque(), deque())
+        self._outbox: deque[tuple[zenoh.Publisher, bytes]] = deque()
+        self._sending = False
+        self._closing = False
+        self._worker_idle = False
         self._handler: Callable[[Arrival], None] | None = None
-        self._early: list[Arrival] = []
+        self._worker: threading.Thread | None = None
         self._keep: list[Any] = []  # declared entities live as long as the bus
         self._logged: set[tuple[str, str]] = set()
 
@@ -143,30 +250,66 @@ class FleetBus:
         return cls(zenoh.open(config))
 
     def close(self) -> None:
+        with self._cond:
+            self._closing = True
+            self._cond.notify_all()
+        if self._worker is not None and self._worker is not threading.current_thread():
+            self._worker.join(WORKER_JOIN_S)
+        self._send_outbox()
         self._keep.clear()
         self.session.close()
+        with self._cond:
+            left = sum(len(ready) for ready in self._ready)
+            self.health.unhandled += left
+            for ready in self._ready:
+                ready.clear()
 
     # ------------------------------------------------------------------ declarations
 
     def sender(self, key: str) -> Sender:
         publisher = self.session.declare_publisher(
-            key, express=False, congestion_control=zenoh.CongestionControl.BLOCK
+            key,
+            express=False,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            allowed_destination=zenoh.Locality.REMOTE,
         )
         self._keep.append(publisher)
-        return Sender(publisher, key)
+        return Sender(self, publisher, key)
 
-    def subscribe(self, key: str, kind: str) -> None:
-        """Messages on `key` (wildcards allowed) reach the handler labelled `kind`."""
+    def subscribe(
+        self,
+        key: str,
+        kind: str,
+        message_type: type[Message] | None = None,
+        *,
+        essential: bool = False,
+    ) -> None:
+        """Messages on `key` (wildcards allowed) reach the handler labelled `kind`, decoded and
+        validated as `message_type` in the callback if one is given (`decode` then hands the
+        message over). `essential`: what a step needs (module docstring)."""
+        self._declare_kind(kind, essential)
 
         def on_sample(sample: zenoh.Sample) -> None:
+            arrived_ns = time.perf_counter_ns()
             payload = sample.payload.to_bytes()
-            self._arrive(Arrival(kind, str(sample.key_expr), payload, time.perf_counter_ns()))
+            key_expr = str(sample.key_expr)
+            message = None
+            if message_type is not None:
+                try:
+                    message = codec.decode(payload, message_type, context=key_expr)
+                except SchemaError as exc:
+                    self._invalid_arrival(kind, str(exc))
+                    return
+            self._arrive(Arrival(kind, key_expr, payload, arrived_ns, message=message))
 
-        self._keep.append(self.session.declare_subscriber(key, on_sample))
+        self._keep.append(
+            self.session.declare_subscriber(key, on_sample, allowed_origin=zenoh.Locality.REMOTE)
+        )
 
     def watch_alive(self, key: str, kind: str) -> None:
         """Liveliness tokens under `key`, those alive now included, reach the handler labelled
-        `kind`; `Arrival.deleted` tells a token that went away."""
+        `kind`; `Arrival.deleted` tells a token that went away. Presence is essential."""
+        self._declare_kind(kind, essential=True)
 
         def on_token(sample: zenoh.Sample) -> None:
             deleted = sample.kind == zenoh.SampleKind.DELETE
@@ -175,28 +318,19 @@ class FleetBus:
         liveliness = self.session.liveliness()
         self._keep.append(liveliness.declare_subscriber(key, on_token, history=True))
 
+    def _declare_kind(self, kind: str, essential: bool) -> None:
+        with self._cond:
+            self._essential[kind] = self._essential.get(kind, False) or essential
+
     def dispatch_to(self, handler: Callable[[Arrival], None]) -> None:
-        """From now on every arrival goes to `handler` (under `lock`), the early ones first."""
-        with self.lock:
+        """From now on every arrival goes to `handler` (in the worker, under `lock`), those
+        queued before first."""
+        with self._cond:
             self._handler = handler
-            early, self._early = self._early, []
-            for arrival in early:
-                self._call(arrival)
-
-    def _arrive(self, arrival: Arrival) -> None:
-        with self.lock:
-            if self._handler is None:
-                self._early.append(arrival)
-            else:
-                self._call(arrival)
-
-    def _call(self, arrival: Arrival) -> None:
-        try:
-            self._handler(arrival)  # type: ignore[misc]
-        except Exception:  # a bug in one message's handling must not end the session
-            self.health.handler_errors += 1
-            if self.health.handler_errors <= 3:
-                log.exception("handling a %s message on %s failed", arrival.kind, arrival.key)
+            if self._worker is None:
+                self._worker = threading.Thread(target=self._work, name="bus-worker", daemon=True)
+                self._worker.start()
+            self._cond.notify_all()
 
     def declare_alive(self, key: str) -> None:
         """This process's liveliness token (it goes away when the process does)."""
@@ -210,24 +344,133 @@ class FleetBus:
                 found.append(str(reply.ok.key_expr))
         return sorted(found)
 
+    def queued(self) -> int:
+        """Arrivals waiting for the worker now."""
+        with self._cond:
+            return sum(len(ready) for ready in self._ready)
+
+    # ------------------------------------------------- callbacks, the worker, the outbox
+
+    def _invalid_arrival(self, kind: str, problem: str) -> None:
+        with self._cond:
+            h = self.health
+            h.arrived += 1
+            h.arrived_by_kind[kind] += 1
+            h.invalid += 1
+            h.invalid_by_kind[kind] += 1
+            first = self._first_of(kind, problem)
+        if first:
+            log.warning(
+                "dropped an invalid %s message (further ones are counted): %s", kind, problem
+            )
+
+    def _queue_of(self, kind: str, key: str) -> _KeyQueue:
+        """The queue of `key` (under `_cond`); created at its first arrival."""
+        queue = self._queues.get((kind, key))
+        if queue is None:
+            if self._keys_of[kind] >= KEYS_PER_KIND:
+                key = ""  # the kind's overflow queue
+                queue = self._queues.get((kind, key))
+            if queue is None:
+                queue = _KeyQueue(kind, self._essential[kind])
+                self._queues[(kind, key)] = queue
+                self._keys_of[kind] += 1
+        return queue
+
+    def _arrive(self, arrival: Arrival) -> None:
+        kind = arrival.kind
+        with self._cond:
+            h = self.health
+            h.arrived += 1
+            h.arrived_by_kind[kind] += 1
+            queue = self._queue_of(kind, arrival.key)
+            if len(queue.items) >= queue.bound:
+                # The oldest goes; its entry in the ready order now stands for the next one.
+                queue.items.popleft()
+                h.shed += 1
+                h.shed_by_kind[kind] += 1
+            else:
+                self._ready[0 if queue.essential else 1].append(queue)
+            queue.items.append(arrival)
+            if self._worker_idle:
+                self._cond.notify()
+
+    def _work(self) -> None:
+        """The worker: every queued arrival to the handler, one at a time, under `lock`."""
+        essential, others = self._ready
+        while True:
+            with self._cond:
+                while not self._closing and (self._handler is None or not (essential or others)):
+                    self._worker_idle = True
+                    self._cond.wait()
+                self._worker_idle = False
+                if self._closing:
+                    return
+                arrival = (essential or others).popleft().items.popleft()
+                self.health.received += 1
+            with self.lock:
+                self._call(arrival)
+
+    def send(self, publisher: zenoh.Publisher, payload: bytes) -> None:
+        """Publish `payload` once no lock is held: now, unless this thread holds the state lock
+        (then when it leaves it) or another thread is sending (then by that one, in order)."""
+        with self._cond:
+            self._outbox.append((publisher, payload))
+        if not self.lock.held_here():
+            self._send_outbox()
+
+    def _send_outbox(self) -> None:
+        with self._cond:
+            if self._sending or not self._outbox:
+                return
+            self._sending = True
+        while True:
+            with self._cond:
+                if not self._outbox:
+                    self._sending = False
+                    return
+                publisher, payload = self._outbox.popleft()
+            try:
+                publisher.put(payload)
+            except zenoh.ZError as exc:  # a closed session at teardown: nothing to send to
+                log.warning("a put failed: %s", exc)
+
+    def _call(self, arrival: Arrival) -> None:
+        try:
+            self._handler(arrival)  # type: ignore[misc]
+        except Exception:  # a bug in one message's handling must not end the session
+            self.health.handler_errors += 1
+            if self.health.handler_errors <= 3:
+                log.exception("handling a %s message on %s failed", arrival.kind, arrival.key)
+
     # -------------------------------------------------------------------- handling
 
     def decode(self, arrival: Arrival, expected: type[M]) -> M | None:
         """The arrival's message, or None (counted as invalid, logged once per problem)."""
+        if isinstance(arrival.message, expected):
+            return arrival.message
         try:
             msg = codec.decode(arrival.payload, expected, context=arrival.key)
         except SchemaError as exc:
-            self.health.invalid += 1
-            self.health.invalid_by_kind[arrival.kind] += 1
-            self._log_once(arrival.kind, str(exc))
+            with self._cond:
+                self.health.received -= 1  # counted when handed over; it ends as invalid
+                self.health.invalid += 1
+                self.health.invalid_by_kind[arrival.kind] += 1
+                first = self._first_of(arrival.kind, str(exc))
+            if first:
+                log.warning(
+                    "dropped an invalid %s message (further ones are counted): %s",
+                    arrival.kind,
+                    exc,
+                )
             return None
-        self.health.received += 1
         return msg
 
-    def _log_once(self, kind: str, problem: str) -> None:
-        # One line per kind of message and field: a flood of bad payloads logs a few lines.
+    def _first_of(self, kind: str, problem: str) -> bool:
+        """Whether this kind of message and field is a first (one log line each: a flood of bad
+        payloads logs a few lines)."""
         field_name = problem.split(":", 2)[1].strip() if problem.count(":") >= 2 else problem
         if (kind, field_name) in self._logged:
-            return
+            return False
         self._logged.add((kind, field_name))
-        log.warning("dropped an invalid %s message (further ones are counted): %s", kind, problem)
+        return True

@@ -127,18 +127,18 @@ class AgentProcess:
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
         self.exchange_t_s: float | None = None
         self.exchange_since = 0.0
-        bus.subscribe(keys.car_sensor(fleet, car_id), "sensor")
-        bus.subscribe(keys.camera_frame(fleet), "camera")
+        bus.subscribe(keys.car_sensor(fleet, car_id), "sensor", SensorSamples, essential=True)
+        bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame, essential=True)
         if self.convoy is not None:
             self.peer_out = bus.sender(keys.car_peer(fleet, car_id))
-            bus.subscribe(keys.all_cars(fleet, keys.PEER), "peer")
+            bus.subscribe(keys.all_cars(fleet, keys.PEER), "peer", PeerState)
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
     # ------------------------------------------------------------------- messages
 
     def handle(self, arrival: Arrival) -> None:
-        """One arrival (a Zenoh callback thread, under the bus lock)."""
+        """One arrival (the bus's worker thread, under the bus lock)."""
         if arrival.kind == "sensor":
             msg = self.bus.decode(arrival, SensorSamples)
             if msg is not None:

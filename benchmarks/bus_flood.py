@@ -1,0 +1,209 @@
+"""The fleet under a flood of invalid payloads: how fast each part rejects and sheds them.
+
+`flood_run` starts a convoy run (`tidemark run convoy3.toml`, separate processes, the convoy
+on), waits until the world's clock reaches `flood_at_s`, publishes `per_key` invalid payloads
+(`tidemark.flood.junk_payloads`) on each of car 1's subscribed keys — ``sensor`` (its agent),
+``cmd`` and ``telemetry`` (the world), ``peer`` (every agent) — and waits for the run to end.
+The test (tests/test_flood.py) checks the outcome; this benchmark reports, per part, the rate
+at which it counted the payloads of the flood (invalid + shed, messages per second of the
+flood's wall duration). The flooder publishes with congestion control BLOCK, so a put waits
+when a receiver falls behind and the flood lasts as long as the slowest receiver needs: every
+part's rate is then at least the rate the fleet absorbed. Median of several runs.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks.common import Row, StealMeter, table
+from deploy.launcher import free_loopback_port
+from deploy.zenoh_config import client_config
+from schemas import Command, PeerState, SensorSamples, Telemetry, TelemetrySample, keys
+from tidemark.flood import Flooder, junk_payloads
+
+CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
+FLEET = "flood"
+FLOODED_CAR = 1
+PER_KEY = 10_000
+RUN_TIMEOUT_S = 120.0
+
+READERS = {
+    keys.SENSOR: {"agent-1": "sensor"},
+    keys.CMD: {"world": "cmd"},
+    keys.TELEMETRY: {"world": "telemetry"},
+    keys.PEER: {"agent-1": "peer", "agent-2": "peer", "agent-3": "peer"},
+}
+"""Per flooded topic of car 1: which part reads it, under which kind of its bus."""
+KEY_OF = {
+    keys.SENSOR: keys.car_sensor,
+    keys.CMD: keys.car_cmd,
+    keys.TELEMETRY: keys.car_telemetry,
+    keys.PEER: keys.car_peer,
+}
+
+
+def _examples(car_id: int) -> dict[str, object]:
+    """A valid message of each flooded topic (the junk is made from these)."""
+    row = TelemetrySample(
+        sim_time_s=0.1,
+        z_raw=500,
+        z_filt=500.0,
+        u_cusum=0.0,
+        l_cusum=0.0,
+        side=1,
+        crossed=False,
+        mode="tracking",
+        turn_rate_cmd_rad_s=0.0,
+        speed_cmd_mps=0.3,
+    )
+    return {
+        keys.SENSOR: SensorSamples(
+            sim_time_s=1.0, seq=0, car_id=car_id, sample_period_s=0.02, samples=[500]
+        ),
+        keys.CMD: Command(
+            sim_time_s=1.0, seq=0, car_id=car_id, turn_rate_rad_s=0.0, speed_mps=0.3, for_tick=1
+        ),
+        keys.TELEMETRY: Telemetry(
+            sim_time_s=0.1,
+            seq=0,
+            car_id=car_id,
+            samples=[row],
+            messages_received=0,
+            messages_invalid=0,
+            messages_dropped=0,
+            deadline_misses=0,
+            samples_rejected=0,
+            crossings_detected=0,
+            lost_events=0,
+            recoveries=0,
+        ),
+        keys.PEER: PeerState(
+            sim_time_s=1.0,
+            seq=0,
+            car_id=car_id,
+            measured_at_s=0.9,
+            x_m=0.5,
+            y_m=0.1,
+            heading_rad=1.0,
+            speed_mps=0.3,
+            progress_m=0.2,
+            role="follower",
+            mode="tracking",
+        ),
+    }
+
+
+def flood_run(
+    out_dir: Path,
+    *,
+    per_key: int = PER_KEY,
+    flood_at_s: float = 8.0,
+    duration_s: float = 24.0,
+    seed: int = 3,
+    clock: str = "lockstep",
+    extra_args: tuple[str, ...] = (),
+) -> dict:
+    """One convoy run with a flood (module docstring). Returns the run's exit code and output,
+    metrics.json, manifest.json, the payloads sent per flooded key, the world's sim time when
+    the flood started and ended, and its wall duration."""
+    port = free_loopback_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log_path = out_dir / "run.log"
+    command = [
+        *(sys.executable, "-m", "deploy.cli", "run", str(CONVOY3)),
+        *("--duration", str(duration_s), "--seed", str(seed), "--clock", clock),
+        *("--zenoh-port", str(port), "--fleet", FLEET, "--out", str(out_dir), "--no-record"),
+        *extra_args,
+    ]
+    examples = _examples(FLOODED_CAR)
+    payloads = {
+        KEY_OF[topic](FLEET, FLOODED_CAR): junk_payloads(examples[topic], per_key, seed + i)
+        for i, topic in enumerate(READERS)
+    }
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+        flooder = None
+        try:
+            flooder = Flooder(client_config(connect=endpoint), FLEET)
+            if not flooder.wait_for_sim_time(flood_at_s, RUN_TIMEOUT_S):
+                raise TimeoutError(f"the run did not reach {flood_at_s} s")
+            started_s = flooder.now_s()
+            took_s = flooder.flood(payloads)
+            ended_s = flooder.now_s()
+            code = proc.wait(timeout=RUN_TIMEOUT_S)
+        finally:
+            if flooder is not None:
+                flooder.close()
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return {
+        "exit_code": code,
+        "output": log_path.read_text(),
+        "metrics": json.loads((out_dir / "metrics.json").read_text()),
+        "manifest": json.loads((out_dir / "manifest.json").read_text()),
+        "sent": {key: len(items) for key, items in payloads.items()},
+        "flood_started_s": started_s,
+        "flood_ended_s": ended_s,
+        "flood_wall_s": took_s,
+    }
+
+
+def counted(run: dict) -> dict[str, int]:
+    """Per reading part, the flood's payloads it counted (invalid + shed, over the kinds it
+    reads car 1's flooded keys under)."""
+    out: dict[str, int] = {}
+    for readers in READERS.values():
+        for part, kind in readers.items():
+            health = run["metrics"]["processes"][part]
+            got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
+            out[part] = out.get(part, 0) + got
+    return out
+
+
+def main(repeats: int) -> list[Row]:
+    repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet of processes
+    rates: dict[str, list[float]] = {}
+    absorbed, steal = [], []
+    for r in range(repeats):
+        meter = StealMeter()
+        with tempfile.TemporaryDirectory() as folder:
+            run = flood_run(Path(folder), seed=3 + r)
+        steal.append(meter.percent())
+        if run["exit_code"] != 0:
+            raise RuntimeError(f"the flooded run failed:\n{run['output'][-2000:]}")
+        wall_s = run["flood_wall_s"]
+        absorbed.append(sum(run["sent"].values()) / wall_s)
+        for part, n in counted(run).items():
+            rates.setdefault(part, []).append(n / wall_s)
+        print(
+            f"  run {r + 1}: {sum(run['sent'].values())} payloads in {wall_s:.2f} s, "
+            f"counted {counted(run)}, host steal {steal[-1]:.1f} %",
+            flush=True,
+        )
+    rows = [Row("fleet: payloads absorbed", statistics.median(absorbed), "msg/s", digits=0)]
+    rows += [
+        Row(f"{part}: rejected or shed", statistics.median(v), "msg/s", digits=0)
+        for part, v in sorted(rates.items())
+    ]
+    print(
+        table(
+            f"flood of {PER_KEY} invalid payloads per key on car 1's keys, convoy3 lockstep "
+            f"(median of {repeats})",
+            rows,
+        )
+    )
+    return rows
+
+
+if __name__ == "__main__":
+    start = time.perf_counter()
+    main(1)
+    print(f"{time.perf_counter() - start:.1f} s")

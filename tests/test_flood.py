@@ -1,0 +1,64 @@
+"""A flood of invalid payloads on a convoy run's keys (issue 15): real processes, a real router.
+
+10,000 invalid payloads (`tidemark.flood.junk_payloads`) on each of car 1's subscribed keys —
+its samples, its commands, its telemetry and its peer states, which every agent reads — in
+about a second of a lockstep convoy3 run. Afterwards every part has lived to the end and left
+on its own (no SIGKILL), every payload is counted by every part that reads its key, and the
+cars are on the tape and driving along it from 2 s after the flood's end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.bus_flood import CONVOY3, READERS, flood_run
+from deploy import build
+from deploy.scenario import load_scenario
+
+PER_KEY = 10_000
+FLOOD_AT_S = 6.0
+DURATION_S = 16.0
+SETTLE_S = 2.0
+
+
+def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_path):
+    run = flood_run(tmp_path, per_key=PER_KEY, flood_at_s=FLOOD_AT_S, duration_s=DURATION_S)
+    assert run["exit_code"] == 0, run["output"][-3000:]
+
+    manifest = run["manifest"]
+    assert manifest["outcome"] == "finished"
+    for child in manifest["processes"]:
+        assert child["exit_code"] == 0 and not child["killed_after_grace"], child
+
+    parts = run["metrics"]["processes"]
+    assert set(run["sent"].values()) == {PER_KEY}
+    for topic, readers in READERS.items():
+        for part, kind in readers.items():
+            health = parts[part]
+            got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
+            assert got == PER_KEY, (topic, part, health)
+    for name, health in parts.items():
+        ends = (
+            health["messages_received"]
+            + health["messages_invalid"]
+            + health["messages_shed"]
+            + health["messages_unhandled"]
+        )
+        assert health["messages_arrived"] == ends, (name, health)
+        assert health["handler_errors"] == 0, (name, health)
+
+    # From SETTLE_S after the flood's end every car is on the tape and moving along it.
+    scenario = load_scenario(CONVOY3, seed=3, duration_s=DURATION_S)
+    surface = build.build_surface(scenario)
+    table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
+    after = table["t"] >= run["flood_ended_s"] + SETTLE_S
+    assert np.count_nonzero(after) > 0
+    for car in (1, 2, 3):
+        rows = table[after & (table["car"] == car)]
+        signed, arc = surface.locate(np.stack([rows["x"], rows["y"]], axis=-1))
+        assert surface.on_tape(signed).all(), car
+        length = surface.curve.length_m
+        moved_m = np.sum((np.diff(arc) + 0.5 * length) % length - 0.5 * length)
+        window_s = rows["t"][-1] - rows["t"][0]
+        assert moved_m > 0.5 * scenario.convoy.speed_low * window_s, (car, moved_m)
+    assert all(c["lost_events"] == 0 for c in run["metrics"]["cars"].values())

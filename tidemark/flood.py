@@ -1,0 +1,111 @@
+"""A hostile neighbour on the bus: floods of invalid payloads on a fleet's keys.
+
+Used by the flood test (tests/test_flood.py) and benchmark (benchmarks/bus_flood.py) to show
+that a fleet process keeps reading, counts every payload it rejects, and keeps tracking.
+
+Every payload `junk_payloads` makes fails `schemas.codec.decode` for the key's message type:
+random bytes of random length, or the envelope of a valid message with one thing wrong (the
+schema version, a field missing, a field of the wrong type, a NaN, another message type).
+The flooder publishes with congestion control BLOCK, as the fleet's parts do: nothing is lost
+on the way, so each subscriber of a key sees every payload sent on it.
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from collections.abc import Sequence
+
+import msgpack
+import zenoh
+
+from schemas import ClockTick, Message, encode, keys
+
+
+def junk_payloads(valid: Message, n: int, seed: int) -> list[bytes]:
+    """`n` payloads that a receiver of `valid`'s type must reject (module docstring)."""
+    rng = random.Random(seed)
+    envelope = msgpack.unpackb(encode(valid))
+    body = envelope["d"]
+    other = encode(ClockTick(sim_time_s=1.0, seq=0, tick=1, dt_s=0.02))
+    out = []
+    for i in range(n):
+        variant = i % 6
+        if variant == 0:
+            out.append(msgpack.packb({**envelope, "v": rng.randrange(2, 1000)}))
+        elif variant == 1:
+            gone = rng.choice(("seq", "sim_time_s"))  # every message needs both
+            out.append(
+                msgpack.packb({**envelope, "d": {k: v for k, v in body.items() if k != gone}})
+            )
+        elif variant == 2:
+            out.append(msgpack.packb({**envelope, "d": {**body, "seq": "seven"}}))
+        elif variant == 3:
+            out.append(msgpack.packb({**envelope, "d": {**body, "sim_time_s": float("nan")}}))
+        elif variant == 4:
+            out.append(other)
+        else:
+            out.append(rng.randbytes(rng.randrange(0, 200)))
+    return out
+
+
+class Flooder:
+    """A client session of its own that floods keys and follows the world's clock."""
+
+    def __init__(self, config: zenoh.Config, fleet: str):
+        self.session = zenoh.open(config)
+        self.fleet = fleet
+        self._lock = threading.Lock()
+        self.sim_time_s = -1.0
+        self._clock = self.session.declare_subscriber(keys.clock(fleet), self._on_clock)
+
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        try:
+            tick = ClockTick.model_validate(msgpack.unpackb(sample.payload.to_bytes())["d"])
+        except Exception:  # not a clock tick: nothing to follow
+            return
+        with self._lock:
+            self.sim_time_s = max(self.sim_time_s, tick.sim_time_s)
+
+    def now_s(self) -> float:
+        """The latest sim time the world announced (−1 before its first tick)."""
+        with self._lock:
+            return self.sim_time_s
+
+    def wait_for_sim_time(self, t_s: float, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while self.now_s() < t_s:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def flood(self, payloads: dict[str, Sequence[bytes]], wait_s: float = 20.0) -> float:
+        """Every key's payloads, interleaved key by key, as fast as the bus takes them, once
+        each key has a subscriber (up to `wait_s`); the wall seconds the puts took."""
+        publishers = {
+            key: self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            for key in payloads
+        }
+        deadline = time.monotonic() + wait_s
+        while not all(p.matching_status.matching for p in publishers.values()):
+            if time.monotonic() > deadline:
+                raise TimeoutError("no subscriber for some flooded key")
+            time.sleep(0.02)
+        n = max(len(p) for p in payloads.values())
+        start = time.perf_counter()
+        for i in range(n):
+            for key, items in payloads.items():
+                if i < len(items):
+                    publishers[key].put(items[i])
+        took_s = time.perf_counter() - start
+        for publisher in publishers.values():
+            publisher.undeclare()
+        return took_s
+
+    def close(self) -> None:
+        self._clock.undeclare()
+        self.session.close()
