@@ -241,6 +241,15 @@ def _figures(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------ parts
 
 
+def _configure(module: str) -> Callable[[argparse.ArgumentParser], None]:
+    """The arguments of a command whose module configures its own parser (``configure``)."""
+
+    def configure(parser: argparse.ArgumentParser) -> None:
+        importlib.import_module(module).configure(parser)
+
+    return configure
+
+
 def _part(module: str) -> Callable[[argparse.Namespace], int]:
     """The handler of a fleet part: its module's ``run(args)``, imported only when used."""
 
@@ -295,6 +304,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     ),
     "status": Subcommand(
         "list the live parts of a fleet", part_cli.configure_status, _part("deploy.status")
+    ),
+    "estop": Subcommand(
+        "engage or release a fleet's emergency stop",
+        _configure("deploy.estop"),
+        _part("deploy.estop"),
     ),
 }
 

@@ -8,7 +8,9 @@ of ``tidemark sim``: the agents and the station cannot tell which one runs.
   camera frame count), timed by the car's sample counter × the scenario's sample period;
   STATUS frames are kept for the health report.
 - **Down.** The agents' ``car/<id>/cmd`` go down as COMMAND frames, at once and then repeated
-  at 30 Hz while fresh; a car whose agent has been quiet for 0.5 s gets stops, then nothing.
+  at 30 Hz while fresh (one stamped well after the car's last samples is refused, values beyond the
+  scenario's limits are clamped: `tidemark.trust`); a car whose agent has been quiet for
+  0.5 s gets stops, then nothing.
   ``estop`` goes down as ESTOP frames to every car, ``camera/frame`` poses as POSE frames
   (``--no-poses`` turns them off).
 - **Lost cars.** A car silent for ``--silent-after`` seconds is logged and counted as lost; its
@@ -51,9 +53,11 @@ from radio_bridge.stream import FrameReader
 from radio_bridge.uplink import SensorBatch, Uplink
 from schemas import CameraFrame, Command, EStop, SensorSamples, keys
 from tidemark.bus import Arrival, FleetBus, key_names_car
+from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.trust import command_ahead, command_limits
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +91,9 @@ class BridgeProcess:
         self.latency = LatencyLog()
         self.round_trip = LatencyLog()
         self._published_ns: dict[int, tuple[float, int]] = {}  # car → (sample time, put time)
+        self._sent_t_s: dict[int, float] = {}  # car → time of the last samples sent
+        self.limits = command_limits(scenario)
+        self.estop_latch = EStopLatch()
         self.samples_published = 0
         self.batches_published = 0
         self.frames_not_sent = 0  # downlink frames due while the port was closed
@@ -120,8 +127,13 @@ class BridgeProcess:
             if not key_names_car(arrival, cmd.car_id):
                 self.bus.health.drop("car id differs from the key's")
                 return
+            if command_ahead(cmd.sim_time_s, self._sent_t_s.get(cmd.car_id)):
+                self.bus.health.drop("command ahead of the samples sent")
+                return
+            turn, speed, clamped = self.limits.clamp(cmd.turn_rate_rad_s, cmd.speed_mps)
+            self.bus.health.clamp(clamped)
             refused = self.downlink.on_command(
-                cmd.car_id, cmd.seq, cmd.turn_rate_rad_s, cmd.speed_mps, cmd.sim_time_s, now_s
+                cmd.car_id, cmd.seq, turn, speed, cmd.sim_time_s, now_s
             )
             if refused:
                 self.bus.health.drop(f"command {refused}")
@@ -132,7 +144,11 @@ class BridgeProcess:
             stop = self.bus.decode(arrival, EStop)
             if stop is None:
                 return
-            self.downlink.on_estop(stop.engaged, now_s)
+            refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
+            if refused is not None:
+                self.bus.health.drop(refused)
+                return
+            self.downlink.on_estop(self.estop_latch.engaged, now_s)
             log.warning(
                 "e-stop %s by %s: %s",
                 "engaged" if stop.engaged else "released",
@@ -232,6 +248,8 @@ class BridgeProcess:
 
     def _publish(self, batch: SensorBatch) -> None:
         sender = self.sensor_out[batch.car_id]
+        with self.bus.lock:  # before the put: the command answering it may come at once
+            self._sent_t_s[batch.car_id] = batch.last_sample_t_s
         sender.put(
             SensorSamples(
                 sim_time_s=batch.last_sample_t_s,

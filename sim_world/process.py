@@ -14,6 +14,9 @@ Under the **realtime** clock the world steps on the wall clock, with whatever co
 arrived; a car whose command for the previous sample has not come by the next step is a deadline
 miss.
 
+A command stamped well after the last samples the world sent is refused (it cannot answer
+them), and one above the car's limits is clamped to them and counted (`tidemark.trust`).
+
 Agents' telemetry fills the agent columns of ``trajectory.csv``; the process records the run in
 ``run.rrd`` as it goes (`sim_world.fleet_recording`, unless ``--no-record``) and at the end
 writes ``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
@@ -50,8 +53,10 @@ from schemas import (
 from sim_world.fleet_recording import FleetRecording
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
+from tidemark.estop_latch import EStopLatch
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.trust import command_ahead, command_limits
 
 log = logging.getLogger(__name__)
 
@@ -87,9 +92,12 @@ class SimProcess:
         self.fresh = np.zeros(n, bool)
         self.answered: set[int] = set()  # lockstep: cars that answered the current tick
         self.tick = -1
+        self.sent_t_s: float | None = None  # the time of the last samples sent
+        self.limits = command_limits(scenario)
         camera = build.build_camera(scenario)
         self.camera_schedule = CameraSchedule(camera.rate_hz, camera.latency_s)
         self.estop = False
+        self.estop_latch = EStopLatch()
         self.ticking = False
         self.tick_started = 0.0
         self.samples_sent_at = 0.0
@@ -134,14 +142,20 @@ class SimProcess:
                 self.recording.on_frame(frame)
         elif arrival.kind == "estop":
             stop = self.bus.decode(arrival, EStop)
-            if stop is not None:
-                self.estop = stop.engaged
-                log.warning(
-                    "e-stop %s by %s: %s",
-                    "engaged" if stop.engaged else "released",
-                    stop.source,
-                    stop.reason,
-                )
+            if stop is None:
+                return
+            refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
+            if refused is not None:
+                self.bus.health.drop(refused)
+                return
+            self.estop = self.estop_latch.engaged
+            log.warning(
+                "e-stop %s by %s: %s (the fleet is %s)",
+                "engaged" if stop.engaged else "released",
+                stop.source,
+                stop.reason,
+                "stopped" if self.estop else "released",
+            )
 
     def _presence_event(self, part: str, event: str) -> None:
         """A part joined or left mid-run: kept for metrics.json, and in the recording."""
@@ -164,6 +178,9 @@ class SimProcess:
         i = self._car_index(arrival, cmd.car_id)
         if i is None:
             return
+        if command_ahead(cmd.sim_time_s, self.sent_t_s):
+            self.bus.health.drop("command ahead of the world's clock")
+            return
         if self.lockstep:
             if cmd.for_tick != self.tick:
                 self.bus.health.drop("late or early for its tick")
@@ -172,8 +189,10 @@ class SimProcess:
         elif cmd.sim_time_s < self.cmd_t_s[i]:
             self.bus.health.drop("older than the last command")
             return
-        self.turn_cmd[i] = cmd.turn_rate_rad_s
-        self.speed_cmd[i] = cmd.speed_mps
+        turn, speed, clamped = self.limits.clamp(cmd.turn_rate_rad_s, cmd.speed_mps)
+        self.bus.health.clamp(clamped)
+        self.turn_cmd[i] = turn
+        self.speed_cmd[i] = speed
         self.cmd_t_s[i] = cmd.sim_time_s
         self.fresh[i] = True
 
@@ -217,6 +236,7 @@ class SimProcess:
     def publish_step(self, k: int, t_s: float, z_raw: np.ndarray) -> None:
         """Step k's samples, then (off the agents' critical path) the truth and the clock."""
         self.tick = k
+        self.sent_t_s = float(t_s)
         self.answered.clear()
         self.camera_schedule.deliver_until(t_s)
         captured = self.camera_schedule.capture_at(t_s) is not None

@@ -106,6 +106,9 @@ class Health:
     """Steps whose answer (or input) did not come in time."""
     handler_errors: int = 0
     """Messages whose handling raised (a bug; logged)."""
+    first_rejected_unix_s: float | None = None
+    last_rejected_unix_s: float | None = None
+    """When the callbacks counted the first and the last invalid or shed message [s, Unix]."""
     arrived_by_kind: Counter = field(default_factory=Counter)
     invalid_by_kind: Counter = field(default_factory=Counter)
     shed_by_kind: Counter = field(default_factory=Counter)
@@ -114,13 +117,22 @@ class Health:
     lock: Any = field(default_factory=threading.Lock, repr=False, compare=False)
     """Guards the counts the callbacks keep (arrived, invalid, shed) against `as_dict`."""
 
+    def rejected_now(self) -> None:
+        """A callback counted an invalid or shed message (under `lock`)."""
+        now = time.time()
+        if self.first_rejected_unix_s is None:
+            self.first_rejected_unix_s = now
+        self.last_rejected_unix_s = now
+
     def drop(self, reason: str) -> None:
         self.dropped += 1
         self.dropped_by_reason[reason] += 1
 
-    def clamp(self, reason: str) -> None:
-        self.clamped += 1
-        self.clamped_by_reason[reason] += 1
+    def clamp(self, reasons: list[str]) -> None:
+        """One message taken with the values `reasons` name clamped (none: nothing counted)."""
+        if reasons:
+            self.clamped += 1
+            self.clamped_by_reason.update(reasons)
 
     def as_dict(self) -> dict[str, Any]:
         with self.lock:
@@ -134,6 +146,8 @@ class Health:
                 "messages_clamped": self.clamped,
                 "deadline_misses": self.deadline_misses,
                 "handler_errors": self.handler_errors,
+                "first_rejected_unix_s": self.first_rejected_unix_s,
+                "last_rejected_unix_s": self.last_rejected_unix_s,
                 "arrived_by_kind": dict(self.arrived_by_kind),
                 "invalid_by_kind": dict(self.invalid_by_kind),
                 "shed_by_kind": dict(self.shed_by_kind),
@@ -358,6 +372,7 @@ class FleetBus:
             h.arrived_by_kind[kind] += 1
             h.invalid += 1
             h.invalid_by_kind[kind] += 1
+            h.rejected_now()
             first = self._first_of(kind, problem)
         if first:
             log.warning(
@@ -389,6 +404,7 @@ class FleetBus:
                 queue.items.popleft()
                 h.shed += 1
                 h.shed_by_kind[kind] += 1
+                h.rejected_now()
             else:
                 self._ready[0 if queue.essential else 1].append(queue)
             queue.items.append(arrival)

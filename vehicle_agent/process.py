@@ -7,6 +7,10 @@ command (``car/<id>/cmd``) and, when the declared side flips, a crossing event
 (``car/<id>/crossing``); its telemetry (``car/<id>/telemetry``) goes out every few samples as
 one batch, and whenever it has been idle for a moment.
 
+It obeys the fleet's e-stop (``estop``, held per source: `tidemark.estop_latch`): while engaged
+it answers every sample with a stop and does not run its core, whose state holds as the car
+stands; released, it goes on from where it stood, the lost check's clock paused for the time.
+
 With the convoy law on (eq. 7, vehicle_agent/convoy.py) it also publishes its PeerState
 (``car/<id>/peer``) whenever it has applied camera frames, and hears the other cars' and their
 liveliness tokens.
@@ -20,7 +24,9 @@ arrives, after applying the frames whose delivery time (their ``sim_time_s``) ha
 
 Samples are taken in order of their ``seq``; one numbered at or below the last is dropped as
 stale unless it is also later in time: then its sender started numbering again (a radio bridge
-restarted) and it is taken. Samples that never came (a gap in the times: frames lost on the
+restarted) and it is taken. One stamped beyond the agent's estimate of its sender's clock, or
+numbered further ahead than its time allows, is dropped and never becomes the latest
+(`tidemark.trust.SampleClock`). Samples that never came (a gap in the times: frames lost on the
 radio) are driven through on dead reckoning with the last command, for at most the car's
 command timeout (``car.cmd_timeout_s``); after that the car stood still, and the lost check's
 clock pauses for that time (a bridge restarted after seconds finds its cars where they stopped,
@@ -44,15 +50,18 @@ from schemas import (
     CameraFrame,
     Command,
     CrossingEvent,
+    EStop,
     PeerState,
     SensorSamples,
     Telemetry,
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
+from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.trust import SampleClock
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.recovery import RECOVERING
@@ -107,6 +116,7 @@ class AgentProcess:
         self.last_sample_seq = -1
         self.last_sample_t_s = -math.inf
         self.sender_restarts = 0
+        self.sample_clock = SampleClock(wall_paced=not self.lockstep)
         self.last_acted_t_s = -math.inf
         self.samples_missed = 0
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
@@ -127,7 +137,11 @@ class AgentProcess:
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
         self.exchange_t_s: float | None = None
         self.exchange_since = 0.0
+        self.estop_latch = EStopLatch()
+        self.held_through_t_s: float | None = None  # e-stop: the last sample held
+        self.last_out: OneCarOutput | None = None
         bus.subscribe(keys.car_sensor(fleet, car_id), "sensor", SensorSamples, essential=True)
+        bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
         bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame, essential=True)
         if self.convoy is not None:
             self.peer_out = bus.sender(keys.car_peer(fleet, car_id))
@@ -151,6 +165,10 @@ class AgentProcess:
             peer = self.bus.decode(arrival, PeerState)
             if peer is not None:
                 self._on_peer(arrival.key, peer)
+        elif arrival.kind == "estop":
+            stop = self.bus.decode(arrival, EStop)
+            if stop is not None:
+                self._on_estop(stop)
         elif arrival.kind == "alive":
             tail = arrival.key.rsplit("/", 1)[-1]
             if tail.isdigit():
@@ -162,6 +180,12 @@ class AgentProcess:
         if msg.car_id != self.car_id:
             self.bus.health.drop("samples of another car")
             return
+        refused = self.sample_clock.refusal(
+            msg.sim_time_s, msg.seq, msg.sample_period_s, arrived_ns * 1e-9
+        )
+        if refused is not None:
+            self.bus.health.drop(refused)
+            return
         if msg.seq <= self.last_sample_seq:
             if msg.sim_time_s <= self.last_sample_t_s:
                 self.bus.health.drop("samples older than the last")
@@ -171,6 +195,7 @@ class AgentProcess:
             log.warning("car %d: the sensor samples' sender restarted", self.car_id)
         self.last_sample_seq = msg.seq
         self.last_sample_t_s = msg.sim_time_s
+        self.sample_clock.accept(msg.sim_time_s, msg.seq, arrived_ns * 1e-9)
         if not self.lockstep or msg.tick is None:
             if self._apply_frames_due(msg.sim_time_s) and self.convoy is not None:
                 self._publish_peer_state(msg.sim_time_s)
@@ -184,6 +209,19 @@ class AgentProcess:
         self.pending = (msg, arrived_ns)
         self.waiting_since = None
         self.frames_done = self.applied_now = False
+
+    def _on_estop(self, stop: EStop) -> None:
+        refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
+        if refused is not None:
+            self.bus.health.drop(refused)
+            return
+        log.warning(
+            "car %d: e-stop %s by %s (%s)",
+            self.car_id,
+            "engaged" if stop.engaged else "released",
+            stop.source,
+            "holding" if self.estop_latch.engaged else "going on",
+        )
 
     def _on_frame(self, frame: CameraFrame) -> None:
         if frame.frame_index < self.frames_applied:
@@ -344,7 +382,49 @@ class AgentProcess:
             standing = len(msg.samples) if stood_s > 0 else 0
             self.core.on_missed(first_t_s - period, [driven], stood_s, [turned], standing)
 
+    def _hold(self, msg: SensorSamples, arrived_ns: int) -> None:
+        """E-stop: the core is not run (its state holds, as the car stands); the answer is a
+        stop, the telemetry repeats the held state."""
+        self.held_through_t_s = msg.sim_time_s
+        self._command(msg, 0.0, 0.0)
+        n = len(msg.samples)
+        if self.last_out is not None:
+            held = self.last_out._replace(turn_rate_cmd=0.0, speed_cmd=0.0, crossed=False)
+            for j, z in enumerate(msg.samples):
+                self._record(msg.sim_time_s - (n - 1 - j) * msg.sample_period_s, z, held)
+        self.latency.add(time.perf_counter_ns() - arrived_ns)
+        self.last_act = time.monotonic()
+        if len(self.telemetry) >= self.telemetry_due:
+            self._flush_telemetry()
+
+    def _resume(self) -> None:
+        """After an e-stop: the car stood still through the held samples (the lost check's
+        clock pauses for that time, as for a command that timed out)."""
+        through_s, self.held_through_t_s = self.held_through_t_s, None
+        assert through_s is not None
+        if math.isfinite(self.last_acted_t_s) and through_s > self.last_acted_t_s:
+            self.core.on_missed(through_s, [0], through_s - self.last_acted_t_s, [0])
+            self.last_acted_t_s = through_s
+
+    def _command(self, msg: SensorSamples, turn_rate_rad_s: float, speed_mps: float) -> None:
+        self.cmd_out.put_fields(
+            Command,
+            {
+                "sim_time_s": msg.sim_time_s,
+                "seq": self.cmd_out.next_seq(),
+                "car_id": self.car_id,
+                "turn_rate_rad_s": turn_rate_rad_s,
+                "speed_mps": speed_mps,
+                "for_tick": msg.tick,
+            },
+        )
+
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
+        if self.estop_latch.engaged:
+            self._hold(msg, arrived_ns)
+            return
+        if self.held_through_t_s is not None:
+            self._resume()
         n = len(msg.samples)
         out: OneCarOutput | None = None
         self._coast_over_gap(msg)
@@ -357,17 +437,8 @@ class AgentProcess:
             if out.crossed:
                 crossings.append((t_s, out.side))
         assert out is not None  # a SensorSamples holds at least one sample
-        self.cmd_out.put_fields(
-            Command,
-            {
-                "sim_time_s": msg.sim_time_s,
-                "seq": self.cmd_out.next_seq(),
-                "car_id": self.car_id,
-                "turn_rate_rad_s": out.turn_rate_cmd,
-                "speed_mps": out.speed_cmd,
-                "for_tick": msg.tick,
-            },
-        )
+        self.last_out = out
+        self._command(msg, out.turn_rate_cmd, out.speed_cmd)
         elapsed_ns = time.perf_counter_ns() - arrived_ns
         self.latency.add(elapsed_ns)
         for t_s, side in crossings:  # after the command: the world waits for that
