@@ -14,4 +14,5 @@ BENCHMARKS = (
     "convoy_fleet",
     "bridge",
     "bus_flood",
+    "estop",
 )

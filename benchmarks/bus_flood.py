@@ -5,10 +5,11 @@ on), waits until the world's clock reaches `flood_at_s`, publishes `per_key` inv
 (`tidemark.flood.junk_payloads`) on each of car 1's subscribed keys — ``sensor`` (its agent),
 ``cmd`` and ``telemetry`` (the world), ``peer`` (every agent) — and waits for the run to end.
 The test (tests/test_flood.py) checks the outcome; this benchmark reports, per part, the rate
-at which it counted the payloads of the flood (invalid + shed, messages per second of the
-flood's wall duration). The flooder publishes with congestion control BLOCK, so a put waits
-when a receiver falls behind and the flood lasts as long as the slowest receiver needs: every
-part's rate is then at least the rate the fleet absorbed. Median of several runs.
+at which it rejected (or shed) the flood: the payloads it counted over the wall time between
+its first and its last (each part's report has both times), and how long after the flooder's
+last put it counted its last. The flooder publishes with congestion control BLOCK, so its puts
+wait when the router's queue to a receiver is full: the flood's own rate is the rate the fleet
+absorbed. Also the flooded run's deadline misses. Median of several runs.
 """
 
 from __future__ import annotations
@@ -135,7 +136,9 @@ def flood_run(
             if not flooder.wait_for_sim_time(flood_at_s, RUN_TIMEOUT_S):
                 raise TimeoutError(f"the run did not reach {flood_at_s} s")
             started_s = flooder.now_s()
+            started_unix_s = time.time()
             took_s = flooder.flood(payloads)
+            ended_unix_s = time.time()
             ended_s = flooder.now_s()
             code = proc.wait(timeout=RUN_TIMEOUT_S)
         finally:
@@ -153,6 +156,8 @@ def flood_run(
         "flood_started_s": started_s,
         "flood_ended_s": ended_s,
         "flood_wall_s": took_s,
+        "flood_started_unix_s": started_unix_s,
+        "flood_ended_unix_s": ended_unix_s,
     }
 
 
@@ -168,31 +173,49 @@ def counted(run: dict) -> dict[str, int]:
     return out
 
 
+def rejection_rates(run: dict) -> dict[str, tuple[float, float]]:
+    """Per reading part: (payloads rejected or shed per second while it rejected them, seconds
+    from the flooder's last put to the part's last rejection)."""
+    out = {}
+    for part, n in counted(run).items():
+        health = run["metrics"]["processes"][part]
+        first, last = health["first_rejected_unix_s"], health["last_rejected_unix_s"]
+        rate = n / (last - first) if last > first else float("nan")
+        out[part] = (rate, last - run["flood_ended_unix_s"])
+    return out
+
+
 def main(repeats: int) -> list[Row]:
     repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet of processes
     rates: dict[str, list[float]] = {}
-    absorbed, steal = [], []
+    lags: dict[str, list[float]] = {}
+    absorbed, misses = [], []
     for r in range(repeats):
         meter = StealMeter()
         with tempfile.TemporaryDirectory() as folder:
             run = flood_run(Path(folder), seed=3 + r)
-        steal.append(meter.percent())
+        steal = meter.percent()
         if run["exit_code"] != 0:
             raise RuntimeError(f"the flooded run failed:\n{run['output'][-2000:]}")
-        wall_s = run["flood_wall_s"]
-        absorbed.append(sum(run["sent"].values()) / wall_s)
-        for part, n in counted(run).items():
-            rates.setdefault(part, []).append(n / wall_s)
+        absorbed.append(sum(run["sent"].values()) / run["flood_wall_s"])
+        misses.append(run["metrics"]["fleet"]["deadline_misses"])
+        for part, (rate, lag) in rejection_rates(run).items():
+            rates.setdefault(part, []).append(rate)
+            lags.setdefault(part, []).append(lag)
         print(
-            f"  run {r + 1}: {sum(run['sent'].values())} payloads in {wall_s:.2f} s, "
-            f"counted {counted(run)}, host steal {steal[-1]:.1f} %",
+            f"  run {r + 1}: {sum(run['sent'].values())} payloads in {run['flood_wall_s']:.2f} s, "
+            f"counted {counted(run)}, {misses[-1]} deadline misses, host steal {steal:.1f} %",
             flush=True,
         )
-    rows = [Row("fleet: payloads absorbed", statistics.median(absorbed), "msg/s", digits=0)]
-    rows += [
-        Row(f"{part}: rejected or shed", statistics.median(v), "msg/s", digits=0)
-        for part, v in sorted(rates.items())
+    rows = [
+        Row("flood absorbed by the fleet", statistics.median(absorbed), "msg/s", digits=0),
+        Row("deadline misses of the flooded run", statistics.median(misses), "ticks", digits=0),
     ]
+    for part in sorted(rates):
+        rows += [
+            Row(f"{part}: rejected or shed", statistics.median(rates[part]), "msg/s", digits=0),
+            Row(f"{part}: last one after the flood", statistics.median(lags[part]), "s", digits=2),
+        ]
     print(
         table(
             f"flood of {PER_KEY} invalid payloads per key on car 1's keys, convoy3 lockstep "
