@@ -21,6 +21,7 @@ started before the bridge, from the fleet's messages (docs/recording.md, "Radio 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import logging
 import os
@@ -47,6 +48,9 @@ RECORDER_START_S = 60.0
 GRACE_S = 5.0
 """Time a child has to exit after SIGTERM before its process group is killed [s]."""
 POLL_S = 0.05
+PR_SET_PDEATHSIG = 1
+# Looked up here, not in the child between fork and exec.
+_prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform == "linux" else None
 
 
 @dataclass
@@ -77,6 +81,13 @@ def _accepts(port: int) -> bool:
         return sock.connect_ex(("127.0.0.1", port)) == 0
 
 
+def die_with_parent() -> None:
+    """In a child before it runs: SIGTERM to it when the launcher dies (Linux
+    ``PR_SET_PDEATHSIG``), so a killed launcher leaves no part behind."""
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 class Fleet:
     """The children of one run, started and stopped together."""
 
@@ -101,6 +112,7 @@ class Fleet:
                 # (Linux autogroups), and the fleet's wake-up chain ran 10-20 % slower so.
                 process_group=0,
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                preexec_fn=die_with_parent,
             )
         child = Child(name, role, command, proc, car_id)
         self.children.append(child)
@@ -191,6 +203,7 @@ def run_fleet(
     fleet = Fleet(out_dir)
     stop = _StopRequest()
     outcome = "failed"
+    faults: list[dict] = []
     try:
         router = fleet.start("router", "router", ["router", "--listen", endpoint])
         deadline = time.monotonic() + ROUTER_START_S
@@ -226,7 +239,7 @@ def run_fleet(
             if viewer_port is not None:
                 sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
-        outcome = _supervise(fleet, world, router, stop, viewer_port)
+        outcome = _supervise(fleet, world, router, stop, viewer_port, faults)
     except RuntimeError as exc:
         print(f"tidemark: {exc}", file=sys.stderr)
     finally:
@@ -252,13 +265,14 @@ def run_fleet(
         "fleet": fleet_id,
         "router_endpoint": endpoint,
         "outcome": outcome,
+        "faults": faults,
         "wall_time_s": time.time() - started,
         **extra_recording,
     }
     if viewer_port is not None:
         extra["viewer_url"] = live_viewer.viewer_url(viewer_port)
     write_json(out_dir / "manifest.json", manifest(scenario, fleet.records(), extra))
-    return 0 if outcome == "finished" and metrics_path.exists() else 1
+    return 0 if outcome in ("finished", "degraded") and metrics_path.exists() else 1
 
 
 def _start_recorder(
@@ -329,10 +343,18 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
 
 
 def _supervise(
-    fleet: Fleet, world: Child, router: Child, stop: _StopRequest, viewer_port: int | None = None
+    fleet: Fleet,
+    world: Child,
+    router: Child,
+    stop: _StopRequest,
+    viewer_port: int | None = None,
+    faults: list[dict] | None = None,
 ) -> str:
-    """Wait for the world to finish; 'finished', 'stopped' (a signal) or 'failed'. Once the
-    live recording's port (if any) accepts connections, say how to watch it."""
+    """Wait for the world to finish; 'finished', 'degraded' (it finished, but a part had died
+    before: each in `faults`, with its exit code and when), 'stopped' (a signal) or 'failed'.
+    Once the live recording's port (if any) accepts connections, say how to watch it."""
+    faults = [] if faults is None else faults
+    started = time.monotonic()
     reported: set[str] = set()
     viewer_pending = viewer_port is not None
     while True:
@@ -346,13 +368,22 @@ def _supervise(
             return "stopped"
         code = world.proc.poll()
         if code is not None:
-            return "finished" if code == 0 else "failed"
+            if code != 0:
+                return "failed"
+            if faults:
+                parts = ", ".join(f"{f['part']} at {f['after_s']:.1f} s" for f in faults)
+                print(f"tidemark: the run ended degraded: {parts} died", file=sys.stderr)
+            return "degraded" if faults else "finished"
         if router.proc.poll() is not None:
             print("tidemark: the router exited; stopping the fleet", file=sys.stderr)
             return "failed"
         for child in fleet.children:
             if child.name not in reported and child.proc.poll() is not None:
                 reported.add(child.name)
+                after_s = round(time.monotonic() - started, 3)
+                faults.append(
+                    {"part": child.name, "exit_code": child.proc.returncode, "after_s": after_s}
+                )
                 print(
                     f"tidemark: {child.name} (pid {child.pid}) exited with "
                     f"{child.proc.returncode}; the fleet goes on",

@@ -1,0 +1,90 @@
+"""Faults reported (issue 15), real fleets on loopback: a part that dies makes the run end
+"degraded" and says which and when; a SIGKILLed launcher leaves no part behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import sys
+import time
+from pathlib import Path
+
+from zenoh_procs import REPO_ROOT, is_alive, start_process, wait_until
+
+DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
+START_S = 90.0
+
+
+def tidemark(*args: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", *args]
+
+
+def line_in(path: Path, pattern: str) -> re.Match | None:
+    try:
+        return re.search(pattern, path.read_text())
+    except OSError:
+        return None
+
+
+def children_of(pid: int) -> list[int]:
+    """The processes whose parent is `pid` (from /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", "20", "--tick-timeout", "0.5"),
+                *("--no-record", "--out", str(tmp_path)),
+            )
+        )
+    )
+    agent_log, world_log = tmp_path / "logs" / "agent-2.log", tmp_path / "logs" / "world.log"
+    pid = int(wait_until(lambda: line_in(agent_log, r"\(pid (\d+)\)"), START_S).group(1))
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    os.kill(pid, signal.SIGKILL)
+    assert launcher.wait(timeout=120) == 0, launcher.output
+    launcher.close_output()
+    assert "ended degraded: agent-2" in launcher.output
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["outcome"] == "degraded"
+    [fault] = manifest["faults"]
+    assert fault["part"] == "agent-2" and fault["exit_code"] == -signal.SIGKILL
+    assert fault["after_s"] > 0
+
+
+def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", "600", "--clock", "realtime"),
+                *("--no-record", "--out", str(tmp_path)),
+            )
+        )
+    )
+    world_log = tmp_path / "logs" / "world.log"
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    parts = children_of(launcher.pid)
+    assert len(parts) == 6, parts  # router, station, three agents, world
+    launcher.send_signal(signal.SIGKILL)
+    launcher.wait(timeout=10)
+    launcher.close_output()
+    deadline = time.monotonic() + 30.0
+    while any(is_alive(p) for p in parts) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    alive = [p for p in parts if is_alive(p)]
+    for p in alive:  # do not leave them to the next test
+        os.kill(p, signal.SIGKILL)
+    assert not alive, f"parts outlived their launcher: {alive}"
