@@ -9,12 +9,15 @@ at which it rejected (or shed) the flood: the payloads it counted over the wall 
 its first and its last (each part's report has both times), and how long after the flooder's
 last put it counted its last. The flooder publishes with congestion control BLOCK, so its puts
 wait when the router's queue to a receiver is full: the flood's own rate is the rate the fleet
-absorbed. Also the flooded run's deadline misses. Median of several runs.
+absorbed. Also the flooded run's deadline misses. Then the same flood on realtime runs (once
+on every key, once on all but car 1's samples): deadline-miss rate, lost events, and how long
+after the flood every car is back over the tape for good. Median of several runs.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -22,8 +25,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from benchmarks.common import Row, StealMeter, table
+from deploy import build
 from deploy.launcher import free_loopback_port
+from deploy.scenario import load_scenario
 from deploy.zenoh_config import client_config
 from schemas import Command, PeerState, SensorSamples, Telemetry, TelemetrySample, keys
 from tidemark.flood import Flooder, junk_payloads
@@ -32,6 +39,7 @@ CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy
 FLEET = "flood"
 FLOODED_CAR = 1
 PER_KEY = 10_000
+REALTIME_S = 24.0
 RUN_TIMEOUT_S = 120.0
 
 READERS = {
@@ -41,6 +49,7 @@ READERS = {
     keys.PEER: {"agent-1": "peer", "agent-2": "peer", "agent-3": "peer"},
 }
 """Per flooded topic of car 1: which part reads it, under which kind of its bus."""
+NOT_SENSOR = (keys.CMD, keys.TELEMETRY, keys.PEER)
 KEY_OF = {
     keys.SENSOR: keys.car_sensor,
     keys.CMD: keys.car_cmd,
@@ -109,6 +118,7 @@ def flood_run(
     seed: int = 3,
     clock: str = "lockstep",
     extra_args: tuple[str, ...] = (),
+    topics: tuple[str, ...] = tuple(READERS),
 ) -> dict:
     """One convoy run with a flood (module docstring). Returns the run's exit code and output,
     metrics.json, manifest.json, the payloads sent per flooded key, the world's sim time when
@@ -127,6 +137,7 @@ def flood_run(
     payloads = {
         KEY_OF[topic](FLEET, FLOODED_CAR): junk_payloads(examples[topic], per_key, seed + i)
         for i, topic in enumerate(READERS)
+        if topic in topics
     }
     with open(log_path, "w") as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
@@ -165,7 +176,10 @@ def counted(run: dict) -> dict[str, int]:
     """Per reading part, the flood's payloads it counted (invalid + shed, over the kinds it
     reads car 1's flooded keys under)."""
     out: dict[str, int] = {}
-    for readers in READERS.values():
+    flooded = {key.rsplit("/", 1)[-1] for key in run["sent"]}
+    for topic, readers in READERS.items():
+        if topic not in flooded:
+            continue
         for part, kind in readers.items():
             health = run["metrics"]["processes"][part]
             got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
@@ -183,6 +197,35 @@ def rejection_rates(run: dict) -> dict[str, tuple[float, float]]:
         rate = n / (last - first) if last > first else float("nan")
         out[part] = (rate, last - run["flood_ended_unix_s"])
     return out
+
+
+def back_on_tape_s(run: dict, out_dir: Path, seed: int, duration_s: float) -> float:
+    """Sim seconds from the flooder's last put until every car is over the tape to the end of
+    the run (inf: some car never is)."""
+    scenario = load_scenario(CONVOY3, seed=seed, duration_s=duration_s)
+    surface = build.build_surface(scenario)
+    table = np.genfromtxt(out_dir / "trajectory.csv", delimiter=",", names=True)
+    last_off_s = -math.inf
+    for car in sorted({int(c) for c in table["car"]}):
+        rows = table[table["car"] == car]
+        signed, _ = surface.locate(np.stack([rows["x"], rows["y"]], axis=-1))
+        off = rows["t"][~surface.on_tape(signed)]
+        if off.size:
+            last_off_s = max(last_off_s, float(off.max()))
+    if last_off_s >= duration_s - 2.0 / scenario.sensor.rate_hz:
+        return math.inf
+    return max(0.0, last_off_s - run["flood_ended_s"])
+
+
+def realtime_run(seed: int, topics: tuple[str, ...]) -> dict:
+    """A realtime flooded run: its deadline-miss rate, lost events and `back_on_tape_s`."""
+    with tempfile.TemporaryDirectory() as folder:
+        run = flood_run(Path(folder), clock="realtime", seed=seed, topics=topics)
+        if run["exit_code"] != 0:
+            raise RuntimeError(f"the flooded run failed:\n{run['output'][-2000:]}")
+        back_s = back_on_tape_s(run, Path(folder), seed, REALTIME_S)
+    fleet = run["metrics"]["fleet"]
+    return {"misses": fleet["deadline_miss_rate"], "lost": fleet["lost_events"], "back_s": back_s}
 
 
 def main(repeats: int) -> list[Row]:
@@ -223,7 +266,40 @@ def main(repeats: int) -> list[Row]:
             rows,
         )
     )
-    return rows
+    realtime_rows = []
+    for name, topics in (("every key", tuple(READERS)), ("all but its samples", NOT_SENSOR)):
+        runs = [realtime_run(3 + r, topics) for r in range(repeats)]
+        for r in runs:
+            print(f"  realtime, {name}: {r}", flush=True)
+        realtime_rows += [
+            Row(
+                f"realtime, {name}: deadline-miss rate",
+                100 * statistics.median(r["misses"] for r in runs),
+                "%",
+                digits=2,
+            ),
+            Row(
+                f"realtime, {name}: lost events",
+                statistics.median(r["lost"] for r in runs),
+                "events",
+                digits=0,
+            ),
+            Row(
+                f"realtime, {name}: all cars on the tape after",
+                statistics.median(r["back_s"] for r in runs),
+                "s",
+                floor=2.0,
+                higher_is_better=False,
+                digits=2,
+            ),
+        ]
+    print(
+        table(
+            f"the same flood on a realtime convoy3 run of {REALTIME_S:g} s (median of {repeats})",
+            realtime_rows,
+        )
+    )
+    return rows + realtime_rows
 
 
 if __name__ == "__main__":

@@ -51,22 +51,26 @@ def junk_payloads(valid: Message, n: int, seed: int) -> list[bytes]:
 
 
 class Flooder:
-    """A client session of its own that floods keys and follows the world's clock."""
+    """A client session of its own that floods keys and follows the world's clock (its clock
+    ticks in lockstep, its true poses in both clocks)."""
 
     def __init__(self, config: zenoh.Config, fleet: str):
         self.session = zenoh.open(config)
         self.fleet = fleet
         self._lock = threading.Lock()
         self.sim_time_s = -1.0
-        self._clock = self.session.declare_subscriber(keys.clock(fleet), self._on_clock)
+        self._followed = [
+            self.session.declare_subscriber(key, self._on_time)
+            for key in (keys.clock(fleet), keys.truth_poses(fleet))
+        ]
 
-    def _on_clock(self, sample: zenoh.Sample) -> None:
+    def _on_time(self, sample: zenoh.Sample) -> None:
         try:
-            tick = ClockTick.model_validate(msgpack.unpackb(sample.payload.to_bytes())["d"])
-        except Exception:  # not a clock tick: nothing to follow
+            t_s = float(msgpack.unpackb(sample.payload.to_bytes())["d"]["sim_time_s"])
+        except Exception:  # not the world's: nothing to follow
             return
         with self._lock:
-            self.sim_time_s = max(self.sim_time_s, tick.sim_time_s)
+            self.sim_time_s = max(self.sim_time_s, t_s)
 
     def now_s(self) -> float:
         """The latest sim time the world announced (−1 before its first tick)."""
@@ -107,5 +111,6 @@ class Flooder:
         return took_s
 
     def close(self) -> None:
-        self._clock.undeclare()
+        for subscriber in self._followed:
+            subscriber.undeclare()
         self.session.close()
