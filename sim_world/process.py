@@ -112,8 +112,19 @@ class SimProcess:
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
         self.truth_out = bus.sender(keys.truth_poses(fleet))
         self.clock_out = bus.sender(keys.clock(fleet))
-        bus.subscribe(keys.all_cars(fleet, keys.CMD), "cmd", Command, essential=True)
-        bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry", Telemetry)
+        bus.subscribe_each(
+            [keys.car_cmd(fleet, c) for c in self.car_ids],
+            keys.all_cars(fleet, keys.CMD),
+            "cmd",
+            Command,
+            essential=True,
+        )
+        bus.subscribe_each(
+            [keys.car_telemetry(fleet, c) for c in self.car_ids],
+            keys.all_cars(fleet, keys.TELEMETRY),
+            "telemetry",
+            Telemetry,
+        )
         bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))

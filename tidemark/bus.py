@@ -297,16 +297,20 @@ class FleetBus:
         message_type: type[Message] | None = None,
         *,
         essential: bool = False,
+        skip: set[str] | frozenset[str] = frozenset(),
     ) -> None:
         """Messages on `key` (wildcards allowed) reach the handler labelled `kind`, decoded and
         validated as `message_type` in the callback if one is given (`decode` then hands the
-        message over). `essential`: what a step needs (module docstring)."""
+        message over). `essential`: what a step needs (module docstring). Keys in `skip` are
+        another subscriber's: ignored here, uncounted."""
         self._declare_kind(kind, essential)
 
         def on_sample(sample: zenoh.Sample) -> None:
             arrived_ns = time.perf_counter_ns()
-            payload = sample.payload.to_bytes()
             key_expr = str(sample.key_expr)
+            if key_expr in skip:
+                return
+            payload = sample.payload.to_bytes()
             message = None
             if message_type is not None:
                 try:
@@ -319,6 +323,23 @@ class FleetBus:
         self._keep.append(
             self.session.declare_subscriber(key, on_sample, allowed_origin=zenoh.Locality.REMOTE)
         )
+
+    def subscribe_each(
+        self,
+        each: list[str],
+        rest: str,
+        kind: str,
+        message_type: type[Message],
+        *,
+        essential: bool = False,
+    ) -> None:
+        """`subscribe` each key of `each` on its own (a subscriber has one callback thread and
+        one channel: junk on one car's key must not delay another car's messages), and the
+        wildcard `rest` for the keys not in `each` (a car the scenario does not have)."""
+        for key in each:
+            self.subscribe(key, kind, message_type, essential=essential)
+        own = set(each)
+        self.subscribe(rest, kind, message_type, essential=essential, skip=own)
 
     def watch_alive(self, key: str, kind: str) -> None:
         """Liveliness tokens under `key`, those alive now included, reach the handler labelled

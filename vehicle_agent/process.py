@@ -145,7 +145,12 @@ class AgentProcess:
         bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame, essential=True)
         if self.convoy is not None:
             self.peer_out = bus.sender(keys.car_peer(fleet, car_id))
-            bus.subscribe(keys.all_cars(fleet, keys.PEER), "peer", PeerState)
+            bus.subscribe_each(
+                [keys.car_peer(fleet, c) for c in self.convoy_cars],
+                keys.all_cars(fleet, keys.PEER),
+                "peer",
+                PeerState,
+            )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
