@@ -14,4 +14,6 @@ BENCHMARKS = (
     "convoy_fleet",
     "bridge",
     "acquisition",
+    "bus_flood",
+    "estop",
 )
