@@ -144,9 +144,7 @@ class BridgeProcess:
             stop = self.bus.decode(arrival, EStop)
             if stop is None:
                 return
-            refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
-            if refused is not None:
-                self.bus.health.drop(refused)
+            if not self.estop_latch.take(stop, self.bus.health):
                 return
             self.downlink.on_estop(self.estop_latch.engaged, now_s)
             log.warning(

@@ -155,9 +155,7 @@ class SimProcess:
             stop = self.bus.decode(arrival, EStop)
             if stop is None:
                 return
-            refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
-            if refused is not None:
-                self.bus.health.drop(refused)
+            if not self.estop_latch.take(stop, self.bus.health):
                 return
             self.estop = self.estop_latch.engaged
             log.warning(

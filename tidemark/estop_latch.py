@@ -40,3 +40,11 @@ class EStopLatch:
         if self.engaged != was:
             self.changes += 1
         return None
+
+    def take(self, stop, health) -> bool:
+        """Take an `EStop` message, counting a refused one as dropped in `health` (the bus's
+        `Health`); whether it was taken."""
+        refused = self.on_stop(stop.source, stop.seq, stop.engaged)
+        if refused is not None:
+            health.drop(refused)
+        return refused is None

@@ -216,9 +216,7 @@ class AgentProcess:
         self.frames_done = self.applied_now = False
 
     def _on_estop(self, stop: EStop) -> None:
-        refused = self.estop_latch.on_stop(stop.source, stop.seq, stop.engaged)
-        if refused is not None:
-            self.bus.health.drop(refused)
+        if not self.estop_latch.take(stop, self.bus.health):
             return
         log.warning(
             "car %d: e-stop %s by %s (%s)",
