@@ -27,7 +27,10 @@ class ClockTick(Message):
 class EStop(Message):
     """Emergency stop: while engaged, every car stops and ignores commands (anyone → everyone).
 
-    Receivers keep the latest by ``sim_time_s``/``seq``; releasing takes ``engaged = false``.
+    Each receiver keeps, per ``source``, the highest ``seq`` it took (the sender's own monotonic
+    counter; ``sim_time_s`` orders nothing) and refuses older ones; a source releases only its
+    own stop (``engaged = false``): the fleet is stopped while any source holds one
+    (tidemark/estop_latch.py).
     """
 
     source: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]+$", max_length=64)] = Field(
