@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import AfterValidator, Field, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, model_validator
 
 from schemas.base import (
     AdcSample,
@@ -180,6 +180,19 @@ class CrossingEvent(Message):
     ``x_m``/``y_m`` are the overhead camera's position of the car at the crossing: both or
     neither (null when no camera frame was available).
     """
+
+    # The JSON Schema says "both or neither" too: both numbers, or each null or absent.
+    model_config = ConfigDict(
+        json_schema_extra={
+            "anyOf": [
+                {
+                    "properties": {"x_m": {"type": "number"}, "y_m": {"type": "number"}},
+                    "required": ["x_m", "y_m"],
+                },
+                {"properties": {"x_m": {"type": "null"}, "y_m": {"type": "null"}}},
+            ]
+        }
+    )
 
     car_id: CarId = Field(description="car that crossed (the sender) [id]")
     side: Annotated[

@@ -4,7 +4,8 @@ A client in another language validates payloads with these files; they must acce
 tidemark receiver accepts and refuse what it refuses. Generated messages of every type (the
 strategies of test_schemas) are valid by both; corrupted ones are judged alike by both, but for
 non-finite floats, which msgpack can carry and JSON cannot: JSON Schema has no word for
-"finite", so the receiver alone refuses them.
+"finite", so the receiver alone refuses them. (Nor can JSON Schema say "one pose per car" or
+"times increasing" across the items of an array; the corruptions here do not reach those.)
 """
 
 from __future__ import annotations
@@ -64,7 +65,10 @@ def _codec_accepts(value) -> bool:
 
 
 SETTINGS = settings(
-    max_examples=150, suppress_health_check=[HealthCheck.function_scoped_fixture], deadline=None
+    max_examples=150,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    deadline=None,
+    derandomize=True,  # the same examples every run: CI stays deterministic
 )
 
 
