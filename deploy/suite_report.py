@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from deploy.figures.tables import markdown_table
 from deploy.suite_figures import HIST_TOP_M, row_figures
 from deploy.suite_plan import EDGE, OFF_TAPE_BLIND
 
@@ -101,12 +102,6 @@ OFF_TAPE_HEADER = [
 ]
 
 
-def _table(header: list[str], lines: list[list[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(line) + " |" for line in lines]
-    return "\n".join(out)
-
-
 def edge_table(rows: list[dict]) -> str:
     """The on-edge rows as a Markdown table."""
     lines = [
@@ -125,7 +120,7 @@ def edge_table(rows: list[dict]) -> str:
         for r in rows
         if r["start"] == EDGE
     ]
-    return _table(EDGE_HEADER, lines)
+    return markdown_table(EDGE_HEADER, lines)
 
 
 def off_tape_table(rows: list[dict]) -> str:
@@ -155,7 +150,7 @@ def off_tape_table(rows: list[dict]) -> str:
                 f"{r['lost_per_car_hour']:.1f}",
             ]
         )
-    return _table(OFF_TAPE_HEADER, lines)
+    return markdown_table(OFF_TAPE_HEADER, lines)
 
 
 def machine() -> dict:
