@@ -67,9 +67,12 @@ def test_the_world_goes_on_as_soon_as_the_last_answer_comes(sim):
             sim.cmd_t_s[2] = T_S
 
     timer = threading.Timer(0.1, answer)
+    # Timed from before the timer starts: the answer comes no sooner than 0.1 s after this.
+    started = time.monotonic()
     timer.start()
     try:
-        assert 0.1 <= waited_s(sim) < FAR_S / 2
+        sim.wait_for_answers(T_S)
+        assert 0.1 <= time.monotonic() - started < FAR_S / 2
     finally:
         timer.cancel()
 
