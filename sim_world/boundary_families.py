@@ -53,8 +53,11 @@ _THETA = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
 _COS, _SIN = np.cos(_THETA), np.sin(_THETA)
 CONCAVE_PER_M = -0.5
 """A smooth curve's most concave bend is at least this curved [1/m] (a radius under 2 m)."""
-_MAX_DRAWS = 1000
-"""Draws of a seed's random generator before a family gives up on a parameter."""
+_MAX_DRAWS = 4000
+"""Draws of a seed's random generator before a family gives up on a parameter. A seed's shape
+is its first draw that fits, so raising this changes no shape that was drawn before; it lets
+more seeds succeed (non-convex polygons with 0.30 m corners: shape seeds 12 and 21 need about
+1,300 draws; with 1000 the tune split's 20 seeds could not run)."""
 
 
 @dataclass(frozen=True)

@@ -141,3 +141,12 @@ def test_placement_rotates_then_moves():
 def test_impossible_parameters_are_refused_by_name(family, seed, parameter, match):
     with pytest.raises(ValueError, match=match):
         bf.generate(family, seed, parameter)
+
+
+@pytest.mark.parametrize("seed", [12, 21])
+def test_every_tune_seed_of_the_default_non_convex_polygon_fits(seed):
+    """The suite's tune split runs shape seeds 0–19: seeds whose first fitting draw comes late
+    (12 and 21 need about 1,300) still give a shape, simple and with clearance."""
+    curve = _curve("polygon-concave", 0.30, seed)
+    assert not _segments_cross(curve.points_m[::2])
+    assert bf.has_clearance(curve)

@@ -23,6 +23,7 @@ from deploy.figures.pipeline import FIGURE_FILES, METRICS_FILE
 from deploy.figures.signals import cusum_series, prefilter_series, sums_before_reset
 from deploy.figures.tables import CAR_HEADER
 from deploy.scenario import convoy_order, load_scenario
+from vehicle_agent.cusum import UNKNOWN
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -172,7 +173,7 @@ def test_the_replayed_signals_are_the_cores(made):
     u_eq3, l_eq4 = sums_before_reset(
         raw["z_raw"], upper, lower, p.threshold_b, p.drift_up, p.drift_low
     )
-    flipped = np.concatenate(([False], side[1:] != side[:-1]))
+    flipped = np.concatenate(([side[0] != UNKNOWN], side[1:] != side[:-1]))
     assert np.all(np.maximum(u_eq3, -l_eq4)[flipped] > p.flip_threshold)
     np.testing.assert_array_equal(u_eq3[~flipped], upper[~flipped])
     np.testing.assert_array_equal(l_eq4[~flipped], lower[~flipped])
@@ -225,15 +226,17 @@ FULL_SCALE_VERDICTS = {
     "3": "agrees",
     "4": "agrees",
     "5": "agrees",
-    "6": "partly agrees",
-    "7": "agrees",
+    "6": "differs",
+    "7": "partly agrees",
     "8": "partly agrees",
     "9": "partly agrees",
     "10–11": "agrees",
 }
 """Each figure's verdict at full scale (the runs are deterministic): a change of any of them is
 a change of the project's agreement with the paper and has to be made here, on purpose, with
-docs/results.md. Figs. 6, 8 and 9 do not yet follow as the paper says (docs/results.md)."""
+docs/results.md. Figs. 8 and 9 do not yet follow as the paper says; Fig. 6 (raw samples at 0.30
+m/s) now follows cleanly where the paper's veered off, so the pre-filter is no longer clearly
+the most reliable case of Fig. 7 (docs/results.md)."""
 
 
 @pytest.mark.slow

@@ -57,9 +57,8 @@ def _two_laps_s(family: str) -> float:
     return LAPS * length_m / (scenario.agent.speed * EFFICIENCY_FLOOR)
 
 
-KNOWN_LOSSES = {
-    "polygon-concave": "loses the tape at a reflex corner (docs/algorithm.md §8, open weakness)",
-}
+KNOWN_LOSSES: dict[str, str] = {}
+"""Families whose fixed seed is known to lose the edge (strict xfail), with the reason."""
 
 
 @pytest.mark.parametrize(

@@ -214,8 +214,13 @@ def test_camera_trail_gap_and_events_rows(recorded):
 
 
 def test_lost_and_recovered_events_follow_the_agents_counters(tmp_path):
-    """The bang-bang law (Fig. 8) runs off the tape within half a minute and recovers."""
-    scenario = load_scenario(REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml", duration_s=30)
+    """The bang-bang law (Fig. 8's case, with the pre-filter's delay) runs off the tape within
+    half a minute and recovers."""
+    scenario = load_scenario(
+        REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml",
+        ["agent.prefilter=true"],
+        duration_s=30,
+    )
     run = InProcessRun(scenario)
     run.record_to(tmp_path / RECORDING_NAME)
     run.run()

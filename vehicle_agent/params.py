@@ -17,9 +17,9 @@ class AgentParams:
     prefilter: bool = True
     gain: float = 0.7
     threshold_b: float = 525.0
-    drift_up: float = 100.0
+    drift_up: float = 60.0
     drift_low: float = 100.0
-    flip_threshold: float = 150.0
+    flip_threshold: float = 100.0
     theta_ref_rad: float = np.deg2rad(15.0)
     turn_rate_rad_s: float = 2.0
     """ω: the arc's turning rate."""
@@ -66,7 +66,7 @@ class AgentParams:
     the first turn [m]."""
     acquire_gain_1_s: float = 4.0
     """... steering ω = gain × its heading error, on the search and turning back [1/s]."""
-    acquire_min_teal_samples: int = 2
+    acquire_min_teal_samples: int = 4
     """... a first teal that flips back sooner is a blip of noise on the asphalt."""
     acquire_back_m: float = 0.4
     """... a car turned round on the inner asphalt that meets no teal within this much path
@@ -108,9 +108,11 @@ class AgentParams:
     curvature_smoothing: float = 0.3
     max_chord_m: float = 0.5
     """A longer chord between two crossings says nothing of the edge's direction [m]."""
-    max_tangent_jump_rad: float = np.deg2rad(45.0)
-    """A chord this far from the predicted direction is taken for a false crossing."""
-    hold_chords: float = 1.5
+    max_tangent_jump_rad: float = np.pi
+    """A chord this far from the predicted direction is taken for a false crossing; π (the
+    default): none is — at a bend the prediction is what lags, and the chord is the car's only
+    fresh view of the edge (docs/algorithm.md §3)."""
+    hold_chords: float = 1.0
     hold_margin_m: float = 0.02
     """After eq. 2's turn the car holds the boundary's estimated curvature for `hold_chords`
     times the last chord plus this margin; if no crossing came by then, eq. 1's arc [m]."""
