@@ -23,6 +23,7 @@ from benchmarks.bus_flood import CONVOY3
 from deploy import build, cli
 from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
+from deploy.suite_figures import OFF_EDGE_M
 from deploy.zenoh_config import client_config
 from schemas import Command, EStop, SensorSamples, decode, encode, keys
 from tidemark.estop_latch import EStopLatch
@@ -173,7 +174,8 @@ def test_a_stopped_convoy_holds_and_tracks_on_when_released(tmp_path):
         assert np.count_nonzero(held) > 100 and np.all(rows["speed"][held] == 0.0), car
         after = rows[rows["t"] > released_s + 1.0]
         signed, arc = surface.locate(np.stack([after["x"], after["y"]], axis=-1))
-        assert surface.on_tape(signed).all(), car
+        # It holds the edge (the project's measure: never more than OFF_EDGE_M from it).
+        assert np.all(np.abs(signed) < OFF_EDGE_M), (car, np.abs(signed).max())
         moved_m = np.sum((np.diff(arc) + 0.5 * length) % length - 0.5 * length)
         window_s = after["t"][-1] - after["t"][0]
         assert moved_m > 0.5 * scenario.convoy.speed_low * window_s, (car, moved_m)

@@ -14,6 +14,7 @@ import numpy as np
 from benchmarks.bus_flood import CONVOY3, READERS, flood_run
 from deploy import build
 from deploy.scenario import load_scenario
+from deploy.suite_figures import OFF_EDGE_M
 
 PER_KEY = 10_000
 FLOOD_AT_S = 6.0
@@ -47,7 +48,8 @@ def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_p
         assert health["messages_arrived"] == ends, (name, health)
         assert health["handler_errors"] == 0, (name, health)
 
-    # From SETTLE_S after the flood's end every car is on the tape and moving along it.
+    # From SETTLE_S after the flood's end every car holds the edge (never more than OFF_EDGE_M
+    # from it) and moves along it.
     scenario = load_scenario(CONVOY3, seed=3, duration_s=DURATION_S)
     surface = build.build_surface(scenario)
     table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
@@ -56,7 +58,7 @@ def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_p
     for car in (1, 2, 3):
         rows = table[after & (table["car"] == car)]
         signed, arc = surface.locate(np.stack([rows["x"], rows["y"]], axis=-1))
-        assert surface.on_tape(signed).all(), car
+        assert np.all(np.abs(signed) < OFF_EDGE_M), (car, np.abs(signed).max())
         length = surface.curve.length_m
         moved_m = np.sum((np.diff(arc) + 0.5 * length) % length - 0.5 * length)
         window_s = rows["t"][-1] - rows["t"][0]
