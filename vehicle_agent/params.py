@@ -108,10 +108,6 @@ class AgentParams:
     curvature_smoothing: float = 0.3
     max_chord_m: float = 0.5
     """A longer chord between two crossings says nothing of the edge's direction [m]."""
-    max_tangent_jump_rad: float = np.pi
-    """A chord this far from the predicted direction is taken for a false crossing; π (the
-    default): none is — at a bend the prediction is what lags, and the chord is the car's only
-    fresh view of the edge (docs/algorithm.md §3)."""
     hold_chords: float = 1.0
     hold_margin_m: float = 0.02
     """After eq. 2's turn the car holds the boundary's estimated curvature for `hold_chords`

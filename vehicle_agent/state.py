@@ -136,7 +136,6 @@ PARAMS = np.dtype(
         ("max_curvature_1_m", np.float64),
         ("curvature_smoothing", np.float64),
         ("max_chord_m", np.float64),
-        ("max_tangent_jump_rad", np.float64),
         ("hold_chords", np.float64),
         ("hold_margin_m", np.float64),
         ("hold_bias_fraction", np.float64),

@@ -3,8 +3,9 @@
 Two consecutive crossing points lie on the edge, so the chord between them gives the edge's
 direction at the chord's midpoint; the turn between consecutive chords over the straight
 distance between their midpoints gives the edge's curvature, which carries the direction on
-to the latest crossing. All in the car's dead-reckoned path frame. A chord far from what the
-last ones predict is taken for a false crossing and the prediction is kept instead.
+to the latest crossing. All in the car's dead-reckoned path frame. Every chord of a usable
+length is taken, however far from the prediction: at a bend it is the prediction that lags
+(docs/algorithm.md §3); a chord too short or too long to say anything keeps the prediction.
 """
 
 import math
@@ -32,8 +33,7 @@ def add_crossing(p, c, x_m, y_m):
     fresh = np.isfinite(chord_m) and 0.003 < chord_m < p.max_chord_m
     prior = predicted_direction(c, mid_x, mid_y)
     has_prior = np.isfinite(prior)
-    agrees = fresh and (not has_prior or abs(wrap_angle(chord - prior)) <= p.max_tangent_jump_rad)
-    if agrees:
+    if fresh:
         spacing = math.hypot(mid_x - c.mid_x_m, mid_y - c.mid_y_m)
         if has_prior and spacing > 0.003:
             bend = wrap_angle(chord - c.chord_rad) / spacing
@@ -44,7 +44,7 @@ def add_crossing(p, c, x_m, y_m):
         c.last_chord_m = chord_m
     elif has_prior:
         c.chord_rad = prior
-    if agrees or has_prior:
+    if fresh or has_prior:
         c.mid_x_m = mid_x
         c.mid_y_m = mid_y
     c.point_x_m = x_m
