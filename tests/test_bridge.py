@@ -41,9 +41,9 @@ BACK_WITHIN_S = 2.5
 """After an outage a car counts as back if it tracks again this long after its firmware drives
 again [s]."""
 BACK_SHARE = 0.5
-"""... and at least this share of the car-outages must be back (on the virtual clock, 1.5 s
-outages, 360 car-outages over 120 seeds: 86 % back within 2.5 s, p90 0.6 s; before the agents
-resumed from a fresh side and an approach, 60 %: docs/radio.md, "After an outage")."""
+"""... and at least this share of the car-outages must be back (on the virtual clock, 1.7 s
+outages, 180 car-outages over seeds 60–119: 84–89 % back within 2.5 s; here 76 % over thirteen
+runs, never fewer than 3 of 6: docs/radio.md, "Looking before moving")."""
 JUDGED_FOR_S = 2.0
 """... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 

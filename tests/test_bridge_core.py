@@ -221,8 +221,8 @@ def test_the_latest_pose_goes_down_once():
 # ------------------------------------------------------------------------- emulator
 
 
-def scenario(duration_s: float = 20.0, cars: int | None = None):
-    return load_scenario(DEFAULT, [], duration_s=duration_s, clock="realtime", cars=cars)
+def scenario(duration_s: float = 20.0, cars: int | None = None, seed: int | None = None):
+    return load_scenario(DEFAULT, [], duration_s=duration_s, clock="realtime", cars=cars, seed=seed)
 
 
 def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status():
@@ -394,6 +394,61 @@ def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
     assert float(core.states[0]["turn_cmd_rad_s"]) == 0.0  # the next command slews from 0
 
 
+def tracking_core(levels: list[float]) -> AgentCore:
+    """A core that has tracked a straight edge along x (teal above y = 0), crossing it every
+    few samples, then missed a second of samples: it drove 0.5 s blind, then stood."""
+    params = build.build_agent(scenario())
+    core = AgentCore(params, 1)
+    rng = np.random.default_rng(3)
+    t_s = 0.0
+    for level in levels:
+        for _ in range(12):
+            core.on_sample(t_s, [level + rng.normal(0.0, 30.0)])
+            t_s += PERIOD_S
+    assert int(core.states[0]["crossings"]) >= 3
+    core.on_missed(t_s + 49 * PERIOD_S, [25], 0.5, [5], 2)
+    return core
+
+
+@pytest.mark.parametrize(("reads", "side"), [(800.0, 1), (250.0, -1)])
+def test_after_a_blind_gap_the_car_stands_reads_the_strip_and_takes_its_side_from_it(reads, side):
+    """Dead reckoning cannot say which strip a car stopped on beside the edge; a few samples
+    read standing can (vehicle_agent/resume.py): teal is the teal side, black the black side,
+    whatever side the car believed it was on before the gap."""
+    for before in ([250.0, 800.0] * 3 + [250.0], [250.0, 800.0] * 4):
+        core = tracking_core(before)
+        look = build.build_agent(scenario()).resume_look_samples
+        t_s = float(core.states[0]["last_cross_t_s"]) + 2.0
+        rng = np.random.default_rng(5)
+        k0 = int(core.states[0]["k"])
+        for j in range(look - 1):
+            z = min(max(reads + rng.normal(0.0, 150.0), 0.0), 1023.0)  # the ADC clips
+            out = core.on_sample(t_s + j * PERIOD_S, [z])
+            assert float(out.speed_cmd[0]) == 0.0 and float(out.turn_rate_cmd[0]) == 0.0
+        assert int(core.states[0]["k"]) - k0 == look - 1  # rows added, but standing
+        out = core.on_sample(t_s + look * PERIOD_S, [reads])
+        assert float(out.speed_cmd[0]) > 0.0  # the look is over: it drives
+        assert int(out.side[0]) == side
+        assert int(core.states[0]["lost_events"]) == 0
+
+
+def test_a_car_that_reads_grey_after_a_gap_keeps_the_side_dead_reckoning_gives():
+    """On grey asphalt the reading cannot say which side: the dead-reckoned position against
+    the edge estimate does, and on the teal side no black reading counts before a teal one."""
+    from vehicle_agent.resume import GREY_ASPHALT, surface_read
+
+    core = tracking_core([250.0, 800.0] * 4)  # last seen on teal, heading for black
+    look = build.build_agent(scenario()).resume_look_samples
+    t_s = float(core.states[0]["last_cross_t_s"]) + 2.0
+    for j in range(look):
+        out = core.on_sample(t_s + j * PERIOD_S, [400.0])
+    assert surface_read(core.states[0]) == GREY_ASPHALT
+    assert np.isfinite(float(core.states[0]["approach_until_m"]))
+    side = int(out.side[0])
+    assert side in (-1, 1)
+    assert bool(core.states[0]["black_held"]) == (side == 1)
+
+
 # ----------------------------------------------------------------- the closed loop
 
 
@@ -415,9 +470,16 @@ class Noise:
         return out.tobytes()
 
 
-def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = True) -> dict:
-    """A radio run on a virtual clock: every part's core, bytes between them, no I/O."""
-    sc = scenario(duration_s)
+def closed_loop(
+    duration_s: float,
+    byte_error_rate: float = 0.0,
+    coast: bool = True,
+    outage_s: tuple[float, float] | None = None,
+    seed: int | None = None,
+) -> dict:
+    """A radio run on a virtual clock: every part's core, bytes between them, no I/O. With
+    ``outage_s`` = (from, to) on the run's clock, no byte gets through either way meanwhile."""
+    sc = scenario(duration_s, seed=seed)
     world = build.build_world(sc)
     emu = CarEmulator(world)
     ids = emu.car_ids
@@ -435,10 +497,16 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
     n_steps = build.n_steps(sc)
     seq = {c: 0 for c in ids}
     now_s = 0.0
+    changes = []
     while len(xy) < n_steps:
         previous_s, now_s = now_s, max(now_s, min(emu.next_event_s(), down.next_due_s()))
         assert now_s > previous_s or emu.origin_s is None, f"the loop stalled at {now_s} s"
         data, steps = emu.advance(now_s)
+        changes += emu.take_changes()
+        run_s = now_s - emu.origin_s if emu.origin_s is not None else -1.0
+        dark = outage_s is not None and outage_s[0] <= run_s < outage_s[1]
+        if dark:
+            data = b""
         for step in steps:
             s = step.state
             xy.append(np.stack([s.x_m, s.y_m], -1))
@@ -457,11 +525,13 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
             if batch.samples_skipped and coast:  # as the agent process does
                 first_t_s = batch.last_sample_t_s - (n - 1) * batch.sample_period_s
                 driven = min(batch.samples_skipped, coast_samples)
+                stood_s = (batch.samples_skipped - driven) * batch.sample_period_s
                 agents[batch.car_id].on_missed(
                     first_t_s - batch.sample_period_s,
                     [driven],
-                    (batch.samples_skipped - driven) * batch.sample_period_s,
+                    stood_s,
                     [min(driven, turn_samples)],
+                    n if stood_s > 0 else 0,
                 )
             for j, z in enumerate(batch.samples_adc):
                 t_s = batch.last_sample_t_s - (n - 1 - j) * batch.sample_period_s
@@ -476,10 +546,14 @@ def closed_loop(duration_s: float, byte_error_rate: float = 0.0, coast: bool = T
             )
             seq[batch.car_id] += 1
         downlink = b"".join(encode_frame(f) for f in down.due(now_s))
-        emu.receive(noise_down(downlink), now_s)
+        if not dark:
+            emu.receive(noise_down(downlink), now_s)
     positions = np.array(xy[:n_steps])
     signed, _ = world.surface.locate(positions)
     return {
+        "changes": changes,
+        "dt_s": world.dt_s,
+        "on_tape": world.surface.on_tape(signed),
         "signed_m": signed,
         "rms_cross_track_m": np.sqrt(np.mean(signed**2, axis=0)),
         "lost_events": [int(a.counters.lost_events[0]) for a in agents.values()],
@@ -506,6 +580,30 @@ def test_the_loop_over_the_radio_tracks_like_the_simulated_run(in_process_refere
     for rms, ref in zip(result["rms_cross_track_m"], reference, strict=True):
         assert rms <= 2 * ref["rms_cross_track_m"], (rms, ref["rms_cross_track_m"])
     assert result["reader"].rejected == 0
+
+
+def test_after_an_outage_most_cars_are_back_on_the_tape(in_process_reference):
+    """1.7 s of silence both ways 8 s into the run (where the cars are on the ellipse's flank,
+    the hardest place found): each car drives 0.5 s blind, stands, and once the link is back
+    reads the surface standing, then heads for the edge (vehicle_agent/resume.py). Counted:
+    cars on the tape ≥ 90 % of 2.5–4.5 s after their firmware drives again. Over seeds 0–59
+    the share was 56 % (101 of 180) before the look and 84 % (151) with it (docs/radio.md,
+    "After an outage")."""
+    back, total = 0, 0
+    for seed in range(8):
+        result = closed_loop(16.0, outage_s=(8.0, 9.7), seed=seed)
+        resumed = {
+            c.car_id: c.t_s
+            for c in result["changes"]
+            if c.before == WatchdogState.WATCHDOG and c.after == WatchdogState.RUNNING
+        }
+        assert sorted(resumed) == [1, 2, 3]
+        for i, car in enumerate((1, 2, 3)):
+            lo = round((resumed[car] + 2.5) / result["dt_s"])
+            hi = round((resumed[car] + 4.5) / result["dt_s"])
+            back += float(np.mean(result["on_tape"][lo:hi, i])) >= 0.9
+            total += 1
+    assert back >= 0.6 * total, (back, total)
 
 
 def test_line_noise_is_counted_and_tracking_holds(in_process_reference):

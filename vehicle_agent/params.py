@@ -58,6 +58,9 @@ class AgentParams:
     resume_margin_m: float = 0.10
     """... for as far as the edge estimate lies on that heading and this much further; then
     eq. 1's arc (the estimate was wrong) [m]."""
+    resume_look_samples: int = 20
+    """... but first it stands and reads the surface under it for this many samples: teal,
+    black or grey asphalt (`level_*`) tell its side where dead reckoning cannot [count ≥ 1]."""
     acquire_radius_m: float = 0.5
     """A car set down off the tape searches out along its heading this far, then round the
     point it was set down at, at this radius (vehicle_agent/acquisition.py) [m]."""
@@ -155,6 +158,10 @@ class AgentParams:
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         if self.gain > 1:
             raise ValueError(f"gain: expected 0 < gain ≤ 1, got {self.gain!r}")
+        if self.resume_look_samples < 1:
+            raise ValueError(
+                f"resume_look_samples: expected an integer ≥ 1, got {self.resume_look_samples!r}"
+            )
 
     @property
     def lost_after(self) -> float:

@@ -65,9 +65,15 @@ CAR_STATE = np.dtype(
         ("edge_dir_rad", np.float64),  # the edge's direction there
         ("edge_curvature_1_m", np.float64),
         # after a gap in which the car drove blind (vehicle_agent/resume.py)
-        ("resync", np.bool_),  # the next sample decides the side afresh
+        ("resync", np.bool_),  # the car stands and reads the surface, then decides its side
+        ("look_left", np.int64),  # samples still to read standing
+        ("look_n", np.int64),  # samples read
+        ("look_sum", np.float64),  # their sum [counts]
+        ("look_black_walk", np.float64),  # clipped sums about black|grey and grey|teal [counts]
+        ("look_teal_walk", np.float64),
         ("standing_samples", np.int64),  # samples still to come that the car stood for
         ("approach_until_m", np.float64),  # heading for the edge until a crossing or here
+        ("approach_rad", np.float64),  # ... at this angle to it
         ("black_held", np.bool_),  # no black reading counts before a teal one
         # taking the edge from a start off the tape (vehicle_agent/acquisition.py)
         ("acq_phase", np.int64),
@@ -145,6 +151,7 @@ PARAMS = np.dtype(
         ("resume_approach_teal_rad", np.float64),
         ("resume_gain_1_s", np.float64),
         ("resume_margin_m", np.float64),
+        ("resume_look_samples", np.int64),
         ("acquire_radius_m", np.float64),
         ("acquire_pitch_m", np.float64),
         ("acquire_gain_1_s", np.float64),

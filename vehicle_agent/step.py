@@ -50,7 +50,7 @@ def agent_step(p, states, rows, t_s, z_raw, out):
             if c.started:
                 _slow_loop(p, c, t_s)
         o.turn_rate_cmd = c.turn_cmd_rad_s
-        o.speed_cmd = c.speed_mps
+        o.speed_cmd = 0.0 if c.resync else c.speed_mps  # standing for the look after a gap
         o.z_filt = c.z_hat if p.prefilter else (z if o.valid else np.nan)
         o.upper = c.upper
         o.lower = c.lower
@@ -65,8 +65,10 @@ def _sample(p, c, rows, t_s, z, o):
         c.next_control_t_s = t_s
         c.z_hat = z
     elif c.resync:
-        c.resync = False
-        resume.after_gap(p, c, rows, t_s, z)
+        if not resume.look(p, c, z):
+            _stand(p, c, rows, t_s)
+            return
+        resume.after_gap(p, c, rows, t_s)
     elif p.prefilter:
         c.z_hat = prefilter_step(c.z_hat, z, p.gain)
     z_filt = c.z_hat if p.prefilter else z
@@ -118,6 +120,18 @@ def _sample(p, c, rows, t_s, z, o):
         # servo would swing to full lock), and the path stays put.
         c.turn_cmd_rad_s = 0.0
         c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
+
+
+@njit(cache=True)
+def _stand(p, c, rows, t_s):
+    """A sample of the look after a gap: the car stands, its path stays put, and the lost
+    check's clock pauses."""
+    if c.standing_samples > 0:
+        c.standing_samples -= 1
+    c.still_s += p.sample_period_s
+    _slow_loop(p, c, t_s)
+    c.turn_cmd_rad_s = 0.0
+    c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
 
 
 @njit(cache=True)
@@ -260,7 +274,8 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
     what they turned; the times the lost check and a recovery's probation count from move on by
     the standing time, as a car standing still cannot cross the boundary. Nothing is measured or
     decided but the slow loop's lost check at t_s; a tracking car that drove straight on blind
-    decides its side afresh at the next sample (`resume.after_gap`)."""
+    stands and reads the surface, then decides its side afresh (`resume.look`,
+    `resume.after_gap`)."""
     for i in range(states.shape[0]):
         c = states[i]
         if not c.started or (n_driven[i] <= 0 and stood_s[i] <= 0.0):
@@ -273,7 +288,8 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
         if n_turned[i] < n_driven[i]:
             c.turn_cmd_rad_s = 0.0  # the car's wheel is straight: the next command slews from 0
             # It drove blind: its side may have changed unseen (vehicle_agent/resume.py).
-            c.resync = c.mode == recovery.TRACKING
+            if c.mode == recovery.TRACKING:
+                resume.start_look(p, c)
         c.standing_samples = n_standing[i]
         if stood_s[i] > 0.0:
             c.last_cross_t_s += stood_s[i]
