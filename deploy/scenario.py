@@ -41,6 +41,8 @@ from pydantic import (
     model_validator,
 )
 
+from vehicle_agent.params import AgentParams
+
 __all__ = [
     "AdcLevels",
     "AgentConfig",
@@ -340,40 +342,71 @@ class CameraConfig(BaseModel):
 # ---------------------------------------------------------------------------------- [agent]
 
 
+_AGENT = AgentParams()
+"""The on-board algorithm's defaults: [agent]'s defaults are these, written once."""
+
+
+def _deg(angle_rad: float) -> float:
+    """An angle of `AgentParams` in the scenario's degrees, as written there (15.0, not
+    15.000000000000002) [deg]."""
+    return round(math.degrees(angle_rad), 9)
+
+
 class AgentConfig(BaseModel):
     """One car's on-board brain: pre-filter, CUSUM, crossing decision, steering, recovery."""
 
     model_config = _CONFIG
 
-    speed: float = Field(0.30, gt=0, description="Nominal speed [m/s].")
+    speed: float = Field(_AGENT.speed_mps, gt=0, description="Nominal speed [m/s].")
     controller: Literal["improved", "bang-bang"] = Field(
-        "improved", description="Steering law: eq. 2 ('improved') or eq. 1 ('bang-bang')."
+        _AGENT.controller, description="Steering law: eq. 2 ('improved') or eq. 1 ('bang-bang')."
     )
     decision: Literal["cusum", "threshold"] = Field(
-        "cusum", description="Crossing decision: CUSUM (eqs. 3–4) or a plain threshold at B."
+        _AGENT.decision,
+        description="Crossing decision: CUSUM (eqs. 3–4) or a plain threshold at B.",
     )
-    prefilter: bool = Field(True, description="Fixed-gain pre-filter (eqs. 5–6) on or off.")
-    gain: float = Field(0.7, gt=0, le=1, description="Pre-filter gain G (eq. 6).")
-    threshold_b: float = Field(525.0, ge=0, le=1023, description="B [ADC counts].")
-    drift_up: float = Field(60.0, ge=0, description="c_u (eq. 3) [ADC counts].")
-    drift_low: float = Field(100.0, ge=0, description="c_l (eq. 4) [ADC counts].")
-    flip_threshold: float = Field(100.0, gt=0, description="CUSUM level declaring a crossing.")
-    theta_ref_deg: float = Field(15.0, gt=0, lt=90, description="Crossing angle eq. 2 aims for.")
-    turn_rate_rad_s: float = Field(2.0, gt=0, description="ω, the arc's turning rate [rad/s].")
-    control_hz: float = Field(2.0, gt=0, description="Slow loop rate: the lost check [Hz].")
-    step_rate_rad_s: float = Field(10.0, gt=0, description="Slew rate of heading steps [rad/s].")
-    max_step_deg: float = Field(60.0, gt=0, le=180, description="Largest heading step [deg].")
+    prefilter: bool = Field(
+        _AGENT.prefilter, description="Fixed-gain pre-filter (eqs. 5–6) on or off."
+    )
+    gain: float = Field(_AGENT.gain, gt=0, le=1, description="Pre-filter gain G (eq. 6).")
+    threshold_b: float = Field(_AGENT.threshold_b, ge=0, le=1023, description="B [ADC counts].")
+    drift_up: float = Field(_AGENT.drift_up, ge=0, description="c_u (eq. 3) [ADC counts].")
+    drift_low: float = Field(_AGENT.drift_low, ge=0, description="c_l (eq. 4) [ADC counts].")
+    flip_threshold: float = Field(
+        _AGENT.flip_threshold, gt=0, description="CUSUM level declaring a crossing."
+    )
+    theta_ref_deg: float = Field(
+        _deg(_AGENT.theta_ref_rad), gt=0, lt=90, description="Crossing angle eq. 2 aims for."
+    )
+    turn_rate_rad_s: float = Field(
+        _AGENT.turn_rate_rad_s, gt=0, description="ω, the arc's turning rate [rad/s]."
+    )
+    control_hz: float = Field(
+        _AGENT.control_hz, gt=0, description="Slow loop rate: the lost check [Hz]."
+    )
+    step_rate_rad_s: float = Field(
+        _AGENT.step_rate_rad_s, gt=0, description="Slew rate of heading steps [rad/s]."
+    )
+    max_step_deg: float = Field(
+        _deg(_AGENT.max_step_rad), gt=0, le=180, description="Largest heading step [deg]."
+    )
     detection_delay_samples: float | None = Field(
-        None, ge=0, description="Expected detection delay [samples]; None = derived."
+        _AGENT.detection_delay_samples,
+        ge=0,
+        description="Expected detection delay [samples]; None = derived.",
     )
     lost_after_s: float | None = Field(
-        None, gt=0, description="Declare the boundary lost after this long [s]; None = derived."
+        _AGENT.lost_after_s,
+        gt=0,
+        description="Declare the boundary lost after this long [s]; None = derived.",
     )
     recovery_radius_growth: float = Field(
-        1.3, gt=1, description="Recovery spiral's radius growth per turn [factor]."
+        _AGENT.recovery_radius_growth,
+        gt=1,
+        description="Recovery spiral's radius growth per turn [factor].",
     )
     hold: Literal["curvature", "edge-model"] = Field(
-        "curvature", description="What eq. 2's law steers by between crossings."
+        _AGENT.hold, description="What eq. 2's law steers by between crossings."
     )
 
 

@@ -432,6 +432,23 @@ def test_after_a_blind_gap_the_car_stands_reads_the_strip_and_takes_its_side_fro
         assert int(core.states[0]["lost_events"]) == 0
 
 
+def test_after_a_gap_too_short_to_stop_the_car_the_car_drives_on_at_once():
+    """Samples missed for 0.3 s: the car drove blind but never stopped (its command had not
+    timed out), so there is nothing to read standing: it decides at the next sample."""
+    params = build.build_agent(scenario())
+    core = AgentCore(params, 1)
+    rng = np.random.default_rng(3)
+    t_s = 0.0
+    for level in [250.0, 800.0] * 4:
+        for _ in range(12):
+            core.on_sample(t_s, [level + rng.normal(0.0, 30.0)])
+            t_s += PERIOD_S
+    core.on_missed(t_s + 14 * PERIOD_S, [15], 0.0, [5])
+    out = core.on_sample(t_s + 15 * PERIOD_S, [250.0])
+    assert float(out.speed_cmd[0]) > 0.0
+    assert not bool(core.states[0]["resync"])
+
+
 def test_a_car_that_reads_grey_after_a_gap_keeps_the_side_dead_reckoning_gives():
     """On grey asphalt the reading cannot say which side: the dead-reckoned position against
     the edge estimate does, and on the teal side no black reading counts before a teal one."""

@@ -130,6 +130,24 @@ def test_a_full_file_loads(write):
     assert convoy_order(scenario) == [3, 1, 2]
 
 
+def test_the_agent_tables_defaults_are_the_algorithms_own(write):
+    """[agent] says nothing: the car runs `AgentParams`' defaults, written once (what the car
+    model gives, its turn limits and sample period, aside)."""
+    import dataclasses
+
+    from deploy.build import build_agent
+    from vehicle_agent.params import AgentParams
+
+    built, own = build_agent(load_scenario(write(""))), AgentParams()
+    from_the_car = {"max_turn_rate_rad_s", "turn_slew_rad_s2", "sample_period_s"}
+    differ = {
+        f.name
+        for f in dataclasses.fields(AgentParams)
+        if getattr(built, f.name) != getattr(own, f.name)
+    }
+    assert differ <= from_the_car, differ - from_the_car
+
+
 def test_convoy_order_defaults_to_ids_ascending(write):
     scenario = load_scenario(write("[[cars]]\nid = 4\n[[cars]]\nid = 2\n"))
     assert convoy_order(scenario) == [2, 4]

@@ -29,10 +29,12 @@ So after such a gap the car first stands and reads the surface under it for
   one that reads no teal by the deadline is on the black side;
 - the lost check's clock starts again, giving the approach its full `lost_after_s`.
 
-The look costs 0.4 s standing with the defaults, after an outage of at least the command
-timeout (0.5 s) standing anyway. The samples of the first batch after the gap were taken while
-the car stood (its command had timed out; the next reaches it after them): they are part of
-the look, and dead reckoning holds still over them. A run without gaps never comes here.
+The look costs 0.4 s standing with the defaults, after an outage long enough that the car's
+command timed out (0.5 s) and it stood anyway; after a shorter gap the car never stopped, and
+it decides at once, by dead reckoning alone. The samples of the first batch after the gap
+were taken while the car stood (its command had timed out; the next reaches it after them):
+they are part of the look, and dead reckoning holds still over them. A run without gaps never
+comes here.
 """
 
 import math
@@ -73,10 +75,12 @@ GREY_ASPHALT = 0
 
 
 @njit(cache=True)
-def start_look(p, c):
-    """The car drove blind: it will stand and read the surface before it decides."""
+def start_look(p, c, stood):
+    """The car drove blind: one that then stood (its command timed out) will stand on and
+    read the surface before it decides; one still driving decides at the next sample, by dead
+    reckoning alone (its first samples are not taken standing)."""
     c.resync = True
-    c.look_left = p.resume_look_samples
+    c.look_left = p.resume_look_samples if stood else 1
     c.look_n = 0
     c.look_sum = 0.0
     c.look_black_walk = 0.0
@@ -135,7 +139,7 @@ def after_gap(p, c, rows, t_s):
     c.hold_until_m = -np.inf
     c.still_s = 0.0
     c.last_cross_t_s = t_s  # the lost check gives the approach its full time
-    surface = surface_read(c)
+    surface = surface_read(c) if c.look_n >= p.resume_look_samples else GREY_ASPHALT
     now = dead_reckoning.pose_now(rows, c.k)
     offset = edge_offset_m(c, now[0], now[1])
     if not np.isfinite(offset):

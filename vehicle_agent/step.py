@@ -289,7 +289,7 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
             c.turn_cmd_rad_s = 0.0  # the car's wheel is straight: the next command slews from 0
             # It drove blind: its side may have changed unseen (vehicle_agent/resume.py).
             if c.mode == recovery.TRACKING:
-                resume.start_look(p, c)
+                resume.start_look(p, c, stood_s[i] > 0.0)
         c.standing_samples = n_standing[i]
         if stood_s[i] > 0.0:
             c.last_cross_t_s += stood_s[i]
