@@ -1,7 +1,8 @@
 """`python -m benchmarks [NAME ...] [--repeats N] [--strict]`: run benchmarks, print tables.
 
 `python -m benchmarks tracking [OPTIONS]` runs the boundary suite instead (benchmarks/tracking.py,
-its own options; not among the benchmarks run by default: it takes minutes)."""
+its own options; not among the benchmarks run by default: it takes minutes), and `python -m
+benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import sys
 from benchmarks import BENCHMARKS
 from benchmarks.common import machine_text
 
-SUITES = {"tracking": "benchmarks.tracking"}
+SUITES = {"tracking": "benchmarks.tracking", "outage": "benchmarks.outage"}
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy import build
+from deploy import build, radio_loop
 from deploy.scenario import load_scenario
 from radio_bridge import (
     CommandFrame,
@@ -469,116 +469,9 @@ def test_a_car_that_reads_grey_after_a_gap_keeps_the_side_dead_reckoning_gives()
 # ----------------------------------------------------------------- the closed loop
 
 
-class Noise:
-    """Flips each byte with probability `rate` (to a different value), counting them."""
-
-    def __init__(self, rate: float, seed: int):
-        self.rate = rate
-        self.rng = np.random.default_rng(seed)
-        self.flipped = 0
-
-    def __call__(self, data: bytes) -> bytes:
-        if not self.rate or not data:
-            return data
-        out = np.frombuffer(data, np.uint8).copy()
-        hit = self.rng.random(len(out)) < self.rate
-        out[hit] ^= self.rng.integers(1, 256, int(hit.sum()), dtype=np.uint8)
-        self.flipped += int(hit.sum())
-        return out.tobytes()
-
-
-def closed_loop(
-    duration_s: float,
-    byte_error_rate: float = 0.0,
-    coast: bool = True,
-    outage_s: tuple[float, float] | None = None,
-    seed: int | None = None,
-) -> dict:
-    """A radio run on a virtual clock: every part's core, bytes between them, no I/O. With
-    ``outage_s`` = (from, to) on the run's clock, no byte gets through either way meanwhile."""
-    sc = scenario(duration_s, seed=seed)
-    world = build.build_world(sc)
-    emu = CarEmulator(world)
-    ids = emu.car_ids
-    params = build.build_agent(sc)
-    agents = {c: AgentCore(params, 1) for c in ids}
-    camera = build.build_camera_model(sc, ids)
-    reader = FrameReader()
-    up = Uplink(ids, world.dt_s)
-    down = Downlink(ids)
-    noise_up, noise_down = Noise(byte_error_rate, 1), Noise(byte_error_rate, 2)
-    coast_samples = round(sc.car.cmd_timeout_s * sc.sensor.rate_hz)
-    turn_samples = round(sc.car.turn_timeout_s * sc.sensor.rate_hz)
-    first = emu.reset()
-    xy = [np.stack([first.state.x_m, first.state.y_m], -1)]
-    n_steps = build.n_steps(sc)
-    seq = {c: 0 for c in ids}
-    now_s = 0.0
-    changes = []
-    while len(xy) < n_steps:
-        previous_s, now_s = now_s, max(now_s, min(emu.next_event_s(), down.next_due_s()))
-        assert now_s > previous_s or emu.origin_s is None, f"the loop stalled at {now_s} s"
-        data, steps = emu.advance(now_s)
-        changes += emu.take_changes()
-        run_s = now_s - emu.origin_s if emu.origin_s is not None else -1.0
-        dark = outage_s is not None and outage_s[0] <= run_s < outage_s[1]
-        if dark:
-            data = b""
-        for step in steps:
-            s = step.state
-            xy.append(np.stack([s.x_m, s.y_m], -1))
-            for frame in camera.due(step.observation.t_s):
-                for i, c in enumerate(ids):
-                    agents[c].on_camera(
-                        frame.capture_t_s, frame.x_m[i : i + 1], frame.y_m[i : i + 1],
-                        frame.heading_rad[i : i + 1],
-                    )  # fmt: skip
-            camera.capture(step.observation.t_s, s.x_m, s.y_m, s.heading_rad)
-        for frame in reader.feed(noise_up(data)):
-            batch = up.on_frame(frame, now_s)
-            if batch is None:
-                continue
-            n = len(batch.samples_adc)
-            if batch.samples_skipped and coast:  # as the agent process does
-                first_t_s = batch.last_sample_t_s - (n - 1) * batch.sample_period_s
-                driven = min(batch.samples_skipped, coast_samples)
-                stood_s = (batch.samples_skipped - driven) * batch.sample_period_s
-                agents[batch.car_id].on_missed(
-                    first_t_s - batch.sample_period_s,
-                    [driven],
-                    stood_s,
-                    [min(driven, turn_samples)],
-                    n if stood_s > 0 else 0,
-                )
-            for j, z in enumerate(batch.samples_adc):
-                t_s = batch.last_sample_t_s - (n - 1 - j) * batch.sample_period_s
-                out = agents[batch.car_id].on_sample(t_s, np.array([float(z)]))
-            down.on_command(
-                batch.car_id,
-                seq[batch.car_id],
-                float(out.turn_rate_cmd[0]),
-                float(out.speed_cmd[0]),
-                batch.last_sample_t_s,
-                now_s,
-            )
-            seq[batch.car_id] += 1
-        downlink = b"".join(encode_frame(f) for f in down.due(now_s))
-        if not dark:
-            emu.receive(noise_down(downlink), now_s)
-    positions = np.array(xy[:n_steps])
-    signed, _ = world.surface.locate(positions)
-    return {
-        "changes": changes,
-        "dt_s": world.dt_s,
-        "on_tape": world.surface.on_tape(signed),
-        "signed_m": signed,
-        "rms_cross_track_m": np.sqrt(np.mean(signed**2, axis=0)),
-        "lost_events": [int(a.counters.lost_events[0]) for a in agents.values()],
-        "reader": reader,
-        "uplink": up,
-        "emulator": emu,
-        "noise": (noise_up, noise_down),
-    }
+def closed_loop(duration_s: float, seed: int | None = None, **options) -> dict:
+    """`deploy.radio_loop.run` of the default scenario on the realtime clock's settings."""
+    return radio_loop.run(scenario(duration_s, seed=seed), **options)
 
 
 @pytest.fixture(scope="module")
@@ -599,28 +492,18 @@ def test_the_loop_over_the_radio_tracks_like_the_simulated_run(in_process_refere
     assert result["reader"].rejected == 0
 
 
-def test_after_an_outage_most_cars_are_back_on_the_tape(in_process_reference):
-    """1.7 s of silence both ways 8 s into the run (where the cars are on the ellipse's flank,
-    the hardest place found): each car drives 0.5 s blind, stands, and once the link is back
-    reads the surface standing, then heads for the edge (vehicle_agent/resume.py). Counted:
-    cars on the tape ≥ 90 % of 2.5–4.5 s after their firmware drives again. Over seeds 0–59
-    the share was 56 % (101 of 180) before the look and 84 % (151) with it (docs/radio.md,
-    "After an outage")."""
-    back, total = 0, 0
-    for seed in range(8):
-        result = closed_loop(16.0, outage_s=(8.0, 9.7), seed=seed)
-        resumed = {
-            c.car_id: c.t_s
-            for c in result["changes"]
-            if c.before == WatchdogState.WATCHDOG and c.after == WatchdogState.RUNNING
-        }
-        assert sorted(resumed) == [1, 2, 3]
-        for i, car in enumerate((1, 2, 3)):
-            lo = round((resumed[car] + 2.5) / result["dt_s"])
-            hi = round((resumed[car] + 4.5) / result["dt_s"])
-            back += float(np.mean(result["on_tape"][lo:hi, i])) >= 0.9
-            total += 1
-    assert back >= 0.6 * total, (back, total)
+def test_after_an_outage_most_cars_track_again_within_2_5_s():
+    """1.7 s of silence both ways 8 s into the run (the cars on the ellipse's flanks, the
+    hardest place found): each car drives 0.5 s blind, stands, and once the link is back reads
+    the surface standing, then heads for the edge (vehicle_agent/resume.py). Back is the
+    process test's rule (`benchmarks.outage`). Over seeds 0–59, 56 % were back within 2.5 s
+    before the look and 84 % with it (docs/radio.md, "Looking before moving"); seeds 0–7: 19
+    of 24."""
+    from benchmarks.outage import BACK_WITHIN_S, one
+
+    times = [t for seed in range(8) for t in one((seed, 8.0, 1.7))]
+    back = sum(t <= BACK_WITHIN_S for t in times)
+    assert back >= 0.6 * len(times), times
 
 
 def test_line_noise_is_counted_and_tracking_holds(in_process_reference):
