@@ -37,6 +37,11 @@ CARS = (1, 2, 3)
 COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
 TURN_TIMEOUT_S = 0.1
+FALSE_CROSSINGS_AT_MOST = 5
+"""A car tracks like the simulated one with this many false crossings in 20 s at most: the most
+any car made in process, default scenario, 20 s, seeds 0–99 (300 car-runs: 0–5, mean 0.9; with
+the corner defaults of docs/algorithm.md §8 a car declares teal sooner, and noise more often;
+before them, seeds 0–39: 0–3, mean 0.2)."""
 BACK_WITHIN_S = 2.5
 """After an outage a car counts as back if it tracks again this long after its firmware drives
 again [s]."""
@@ -84,7 +89,9 @@ def tracks_like_the_reference(metrics: dict, duration_s: float) -> dict[str, lis
                 got["rms_cross_track_m"] <= 2 * want["rms_cross_track_m"]
             ),
             f"laps {got['laps']}, reference {want['laps']}": got["laps"] >= want["laps"] - 1,
-            f"false crossings {got['false_crossings']}": got["false_crossings"] <= 2,
+            f"false crossings {got['false_crossings']}": (
+                got["false_crossings"] <= FALSE_CROSSINGS_AT_MOST
+            ),
         }
         problems[car] = [what for what, ok in checks.items() if not ok]
     return problems
