@@ -394,9 +394,9 @@ def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
     assert float(core.states[0]["turn_cmd_rad_s"]) == 0.0  # the next command slews from 0
 
 
-def tracking_core(levels: list[float]) -> AgentCore:
+def tracked_core(levels: list[float]) -> tuple[AgentCore, float]:
     """A core that has tracked a straight edge along x (teal above y = 0), crossing it every
-    few samples, then missed a second of samples: it drove 0.5 s blind, then stood."""
+    few samples; and the time of its next sample [s]."""
     params = build.build_agent(scenario())
     core = AgentCore(params, 1)
     rng = np.random.default_rng(3)
@@ -406,6 +406,12 @@ def tracking_core(levels: list[float]) -> AgentCore:
             core.on_sample(t_s, [level + rng.normal(0.0, 30.0)])
             t_s += PERIOD_S
     assert int(core.states[0]["crossings"]) >= 3
+    return core, t_s
+
+
+def tracking_core(levels: list[float]) -> AgentCore:
+    """`tracked_core`, then a second of samples missed: it drove 0.5 s blind, then stood."""
+    core, t_s = tracked_core(levels)
     core.on_missed(t_s + 49 * PERIOD_S, [25], 0.5, [5], 2)
     return core
 
@@ -435,14 +441,7 @@ def test_after_a_blind_gap_the_car_stands_reads_the_strip_and_takes_its_side_fro
 def test_after_a_gap_too_short_to_stop_the_car_the_car_drives_on_at_once():
     """Samples missed for 0.3 s: the car drove blind but never stopped (its command had not
     timed out), so there is nothing to read standing: it decides at the next sample."""
-    params = build.build_agent(scenario())
-    core = AgentCore(params, 1)
-    rng = np.random.default_rng(3)
-    t_s = 0.0
-    for level in [250.0, 800.0] * 4:
-        for _ in range(12):
-            core.on_sample(t_s, [level + rng.normal(0.0, 30.0)])
-            t_s += PERIOD_S
+    core, t_s = tracked_core([250.0, 800.0] * 4)
     core.on_missed(t_s + 14 * PERIOD_S, [15], 0.0, [5])
     out = core.on_sample(t_s + 15 * PERIOD_S, [250.0])
     assert float(out.speed_cmd[0]) > 0.0

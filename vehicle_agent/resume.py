@@ -186,7 +186,7 @@ def approaching(c, s_now_m):
 
 
 @njit(cache=True)
-def approach_heading_rad(p, c, x_m, y_m, side):
+def approach_heading_rad(c, x_m, y_m, side):
     """The heading that crosses the edge estimate at ``c.approach_rad`` toward the other
     side, from (x_m, y_m): the edge's direction abreast of the car, turned by −side·θ_a
     [rad, path frame]."""
@@ -199,7 +199,7 @@ def approach_heading_rad(p, c, x_m, y_m, side):
 def approach_turn_rate(p, c, rows):
     """Turn rate that holds the approach heading: ω = clip(k·(ψ_a − ψ), ±ω_max) [rad/s]."""
     now = dead_reckoning.pose_now(rows, c.k)
-    target = approach_heading_rad(p, c, now[0], now[1], c.side)
+    target = approach_heading_rad(c, now[0], now[1], c.side)
     limit = p.max_turn_rate_rad_s * c.speed_mps / p.speed_mps
     rate = p.resume_gain_1_s * wrap_angle(target - now[2])
     return min(max(rate, -limit), limit)

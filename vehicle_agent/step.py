@@ -290,6 +290,8 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
             # It drove blind: its side may have changed unseen (vehicle_agent/resume.py).
             if c.mode == recovery.TRACKING:
                 resume.start_look(p, c, stood_s[i] > 0.0)
+            else:
+                c.resync = False  # a recovery decides where the car goes
         c.standing_samples = n_standing[i]
         if stood_s[i] > 0.0:
             c.last_cross_t_s += stood_s[i]
