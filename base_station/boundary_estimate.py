@@ -1,0 +1,389 @@
+"""The fleet's estimate of the boundary, fused from every car's crossings (the paper's
+"estimation"; docs/estimation.md).
+
+Each detected crossing is a point on the edge (`Crossing`): where the car was when it crossed,
+world frame, with its direction and an uncertainty. The estimate is a curve through them, a
+principal curve in the sense of Hastie and Stuetzle: each point's parameter is its projection
+on the last estimate, and the next estimate is the penalised spline through the points at those
+parameters (`base_station.curve_fit`). Nothing about the shape is assumed: not convexity, not a
+centre it is star-shaped about, not that the fleet has gone round.
+
+- **Seed.** With no estimate yet, the car with the most crossings gives one: its first crossings
+  in the order it made them, at their cumulative distance, as long as they follow on from each
+  other (no jump over `reach_m`), for at most `SEED_REACHES` × `reach_m`.
+- **Growth.** An open estimate grows at either end by the points that lie beyond it within
+  `reach_m` (ahead of the end along its tangent, and no farther than that from it); it closes
+  when its ends come within `reach_m` of each other heading the same way round.
+- **Robustness.** A point farther from the curve than `outlier_k` robust deviations (a scaled
+  median absolute deviation of the normal distances) and than `outlier_min_m` gets no weight:
+  a false crossing does not pull the curve.
+- **Overshoot.** A crossing is detected after the car has passed the edge; the agent dates it
+  back by the expected delay, and what is left shows as an offset of every point towards the
+  side it crossed into. The fit takes it out (one number for the fleet, `side_offset_m`).
+- **Forgetting.** A point's weight decays as exp(−age / `forget_s`), so a moving boundary is
+  followed (`forget_s` = ∞ keeps every point equally).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from base_station import curve_fit
+from base_station.curve_fit import Domain, SplineCurve
+
+GROWTH_ROUNDS = 60
+"""Most refits in one update (each may grow the curve by `reach_m` at each end)."""
+ROBUST_SCALE = 1.4826
+"""Median absolute deviation → standard deviation, for normal residuals."""
+SEED_REACHES = 3.0
+"""A seed is at most this many `reach_m` long: shorter than any estimate that closes."""
+BAND_SIGMAS = 2.0
+"""The band is this many standard deviations of the curve wide on each side."""
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """A crossing as a point of the boundary [s, m; world frame]."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    car_id: int
+    side: int
+    """Side the car crossed into: +1 teal, −1 black."""
+    sigma_m: float
+    """Standard deviation of the point's position [m]."""
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    knot_m: float = 0.04
+    """Knot spacing of the spline [m]."""
+    smoothing_m: float = 0.06
+    """Length along the edge over which the fit averages [m]."""
+    reach_m: float = 0.35
+    """How far beyond an open estimate's end a point may lie and still grow it, and the
+    largest jump between a seed's crossings [m]: a car's run between two crossings, up to
+    about 1.2 s at 0.3 m/s."""
+    min_points: int = 6
+    """Crossings in a seed before there is an estimate."""
+    min_closed_m: float = 1.4
+    """An estimate shorter than this does not close [m] (a circle of radius 0.22 m)."""
+    forget_s: float = math.inf
+    """Time constant of the points' weight [s]."""
+    max_points: int = 4000
+    """Most crossings kept (the oldest go first)."""
+    sigma_floor_m: float = 0.002
+    """No point is trusted beyond this [m]; the least robust scale."""
+    outlier_k: float = 4.0
+    """Points farther from the curve than this many robust deviations get no weight..."""
+    outlier_min_m: float = 0.03
+    """... and no point closer than this does: where the curve bends tighter than the
+    crossings resolve, it cuts the bend by a centimetre or two, and the points there are
+    what straightens it [m]."""
+    sample_m: float = 0.01
+    """Spacing of the estimate's samples [m]."""
+    cover_m: float = 0.15
+    """A sample of the estimate is covered when a used crossing is this close along it [m]."""
+
+
+@dataclass(frozen=True)
+class BoundaryEstimate:
+    """The estimate at one time: samples of the curve along it, world frame."""
+
+    t_s: float
+    x_m: np.ndarray
+    y_m: np.ndarray
+    band_m: np.ndarray
+    """Half-width of the uncertainty band across the curve at each sample [m]."""
+    covered: np.ndarray
+    """Samples with a used crossing within `cover_m` along the curve."""
+    closed: bool
+    points_used: int
+    side_offset_m: float
+    """Mean distance of the crossings past the edge, into the side each crossed into [m]."""
+
+    @property
+    def length_m(self) -> float:
+        xy = np.column_stack([self.x_m, self.y_m])
+        if self.closed:
+            xy = np.vstack([xy, xy[:1]])
+        return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+
+    def nearest(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+        """Distance from each point to the estimate [m], and the nearest sample's index."""
+        xy = np.column_stack([np.ravel(x_m), np.ravel(y_m)])
+        line = _Polyline(np.column_stack([self.x_m, self.y_m]), self.closed)
+        at = line.project(xy)
+        return at.distance_m, at.vertex
+
+
+@dataclass
+class _Points:
+    t_s: list = field(default_factory=list)
+    xy_m: list = field(default_factory=list)
+    car_id: list = field(default_factory=list)
+    side: list = field(default_factory=list)
+    sigma_m: list = field(default_factory=list)
+
+    def add(self, c: Crossing, keep: int) -> None:
+        self.t_s.append(c.t_s)
+        self.xy_m.append((c.x_m, c.y_m))
+        self.car_id.append(c.car_id)
+        self.side.append(c.side)
+        self.sigma_m.append(c.sigma_m)
+        if len(self.t_s) > keep:
+            for column in (self.t_s, self.xy_m, self.car_id, self.side, self.sigma_m):
+                del column[: len(column) - keep]
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+
+class BoundaryEstimator:
+    """Crossings in, estimates out (`add`, then `update` whenever an estimate is wanted)."""
+
+    def __init__(self, settings: EstimatorSettings | None = None):
+        self.settings = settings or EstimatorSettings()
+        self._points = _Points()
+        self._line: _Polyline | None = None
+        """The last estimate's samples, which the next one's parameters are measured along."""
+        self.last: BoundaryEstimate | None = None
+
+    @property
+    def n_points(self) -> int:
+        return len(self._points)
+
+    def add(self, crossing: Crossing) -> None:
+        if not (math.isfinite(crossing.x_m) and math.isfinite(crossing.y_m)):
+            raise ValueError("a crossing's position must be finite")
+        self._points.add(crossing, self.settings.max_points)
+
+    def update(self, now_s: float) -> BoundaryEstimate | None:
+        """Refit to every crossing so far; None until a seed has `min_points` crossings."""
+        st = self.settings
+        pts = self._points
+        if len(pts) < st.min_points:
+            return None
+        t_s = np.asarray(pts.t_s)
+        xy = np.asarray(pts.xy_m, dtype=float)
+        side = np.asarray(pts.side, dtype=float)
+        sigma = np.maximum(np.asarray(pts.sigma_m, dtype=float), st.sigma_floor_m)
+        base_w = 1.0 / sigma**2
+        if math.isfinite(st.forget_s):
+            base_w = base_w * np.exp(-np.maximum(now_s - t_s, 0.0) / st.forget_s)
+        line = self._line
+        if line is None:
+            line = _seed(st, t_s, xy, np.asarray(pts.car_id))
+            if line is None:
+                return None
+        offset_m = 0.0
+        for round_ in range(GROWTH_ROUNDS):
+            at = line.project(xy)
+            moved = xy - offset_m * side[:, None] * at.normal
+            across_m = at.normal_m - offset_m * side
+            inside = at.inside(st.reach_m)
+            # Beyond an end a point's distance from the end's tangent is no residual.
+            judged = _robust(across_m, inside & (at.beyond_m == 0), st)
+            w = base_w * inside * np.where(at.beyond_m > 0, 1.0, judged)
+            if np.count_nonzero(w) < st.min_points:
+                return self.last
+            domain = _domain(line, at.s_m, w > 0)
+            curve = curve_fit.fit(domain, st.knot_m, st.smoothing_m, at.s_m, moved, w)
+            offset_m += _side_offset(curve, at.s_m, moved, side, w)
+            grown = _Polyline.of(curve, st.sample_m)
+            if not grown.closed:
+                grown = _closed_if_round(grown, st)
+            settled = (
+                round_ > 0
+                and grown.closed == line.closed
+                and abs(grown.length_m - line.length_m) < st.sample_m
+            )
+            line = grown
+            if settled:
+                break
+        self._line = line
+        used = w > 0
+        self.last = _estimate(now_s, curve, line, line.project(xy[used]).s_m, used, offset_m, st)
+        return self.last
+
+
+def _robust(across_m: np.ndarray, inside: np.ndarray, st: EstimatorSettings) -> np.ndarray:
+    """Weight 1 for points within `outlier_k` robust deviations of the curve, else 0."""
+    r = across_m[inside]
+    if r.size == 0:
+        return np.zeros_like(across_m)
+    scale = max(ROBUST_SCALE * float(np.median(np.abs(r - np.median(r)))), st.sigma_floor_m)
+    return (np.abs(across_m) <= max(st.outlier_k * scale, st.outlier_min_m)).astype(float)
+
+
+def _side_offset(curve: SplineCurve, s_m, xy, side, w) -> float:
+    """The weighted mean of each point's distance from the curve towards the side it crossed
+    into, as signed along the normal: one number the fleet's crossings share [m]."""
+    normal = _left(curve.tangent(s_m))
+    r = np.einsum("nd,nd->n", xy - curve.evaluate(s_m), normal)
+    # Into teal is one way across the curve at every point; which way is what the data says.
+    total = float(np.sum(w))
+    if total <= 0:
+        return 0.0
+    return float(np.sum(w * r * side) / total)
+
+
+def _left(t: np.ndarray) -> np.ndarray:
+    return np.column_stack([-t[:, 1], t[:, 0]])
+
+
+def _domain(line: _Polyline, s_m: np.ndarray, taken: np.ndarray) -> Domain:
+    if line.closed:
+        return Domain(0.0, line.length_m, True)
+    s = s_m[taken]
+    return Domain(min(0.0, float(s.min())), max(line.length_m, float(s.max())), False)
+
+
+def _closed_if_round(line: _Polyline, st: EstimatorSettings) -> _Polyline:
+    """An open estimate that has come round: its end within `reach_m` of its first stretch,
+    heading the same way. The part before the sample nearest the end is cut (in one round
+    each end grows by up to `reach_m`, so they may have passed each other by twice that)
+    and the rest closes."""
+    if line.length_m < max(st.min_closed_m, 4.0 * st.reach_m):
+        return line
+    first = np.flatnonzero(line.s_m <= 2.0 * st.reach_m)
+    d = np.linalg.norm(line.xy[first] - line.xy[-1], axis=1)
+    j = int(first[np.argmin(d)])
+    if d.min() > st.reach_m or j + 1 >= len(line.xy) - 2:
+        return line
+    t_end = line.xy[-1] - line.xy[-2]
+    t_there = line.xy[j + 1] - line.xy[j]
+    if float(np.dot(t_end, t_there)) <= 0:
+        return line
+    return _Polyline(line.xy[j:], closed=True)
+
+
+def _estimate(now_s, curve, line, s_used, used, offset_m, st) -> BoundaryEstimate:
+    return BoundaryEstimate(
+        t_s=float(now_s),
+        x_m=line.xy[:, 0].copy(),
+        y_m=line.xy[:, 1].copy(),
+        band_m=BAND_SIGMAS * curve.std_m(line.param_m),
+        covered=_covered(line, s_used, st.cover_m),
+        closed=line.closed,
+        points_used=int(np.count_nonzero(used)),
+        side_offset_m=float(offset_m),
+    )
+
+
+def _covered(line: _Polyline, s_used: np.ndarray, cover_m: float) -> np.ndarray:
+    """Samples of the line within cover_m (along it) of a used point's foot."""
+    if s_used.size == 0:
+        return np.zeros(len(line.s_m), dtype=bool)
+    feet = np.sort(s_used)
+    if line.closed:
+        feet = np.concatenate([feet - line.length_m, feet, feet + line.length_m])
+    pos = np.clip(np.searchsorted(feet, line.s_m), 1, len(feet) - 1)
+    d = np.minimum(np.abs(line.s_m - feet[pos - 1]), np.abs(feet[pos] - line.s_m))
+    if len(feet) == 1:
+        d = np.abs(line.s_m - feet[0])
+    return d <= cover_m
+
+
+def _seed(st: EstimatorSettings, t_s, xy, car_id) -> _Polyline | None:
+    """The first crossings of the car with the most, in order, while they follow on."""
+    cars, counts = np.unique(car_id, return_counts=True)
+    for car in cars[np.argsort(-counts, kind="stable")]:
+        mine = np.flatnonzero(car_id == car)
+        mine = mine[np.argsort(t_s[mine], kind="stable")]
+        path = xy[mine]
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        # Stop at the first jump, and well before the car can have come round.
+        stop = (steps > st.reach_m) | (np.cumsum(steps) > SEED_REACHES * st.reach_m)
+        end = (int(np.argmax(stop)) + 1) if stop.any() else len(path)
+        if end >= st.min_points:
+            return _Polyline(path[:end], closed=False)
+    return None
+
+
+@dataclass(frozen=True)
+class _Projection:
+    s_m: np.ndarray
+    """Arc length along the line of each point's foot; beyond an open line's ends, the
+    distance along its end tangent (negative before the start) [m]."""
+    normal_m: np.ndarray
+    """Signed distance across the line (positive on its left) [m]."""
+    normal: np.ndarray
+    """(n, 2) unit normal (left) at the foot."""
+    beyond_m: np.ndarray
+    """How far past an open line's end the point lies (0 within it) [m]."""
+    distance_m: np.ndarray
+    """Distance from each point to the line [m]."""
+    vertex: np.ndarray
+    """Index of the segment (its first sample) each point's foot is on."""
+
+    def inside(self, reach_m: float) -> np.ndarray:
+        """Points the fit takes: near the line, or beyond an end within `reach_m`."""
+        return (self.beyond_m <= reach_m) & (np.abs(self.normal_m) <= reach_m)
+
+
+class _Polyline:
+    """Samples of a curve, with arc length, and projection of points onto it."""
+
+    def __init__(self, xy: np.ndarray, closed: bool, param_m: np.ndarray | None = None):
+        self.xy = np.asarray(xy, dtype=float)
+        self.closed = closed
+        ring = np.vstack([self.xy, self.xy[:1]]) if closed else self.xy
+        seg = np.linalg.norm(np.diff(ring, axis=0), axis=1)
+        self.s_m = np.concatenate([[0.0], np.cumsum(seg)])[: len(self.xy)]
+        self.length_m = float(seg.sum())
+        self.param_m = self.s_m if param_m is None else param_m
+
+    @classmethod
+    def of(cls, curve: SplineCurve, sample_m: float) -> _Polyline:
+        d = curve.domain
+        n = max(4, int(math.ceil(d.length_m / sample_m)))
+        s = np.linspace(d.s0_m, d.s1_m, n, endpoint=not d.closed)
+        return cls(curve.evaluate(s), d.closed, s)
+
+    def project(self, xy: np.ndarray) -> _Projection:
+        a = self.xy
+        b = np.roll(a, -1, axis=0) if self.closed else a[1:]
+        a = a if self.closed else a[:-1]
+        seg_s = self.s_m if self.closed else self.s_m[:-1]
+        ab = b - a
+        len2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-18)
+        n = len(xy)
+        best = np.full(n, np.inf)
+        seg = np.zeros(n, dtype=np.int64)
+        frac = np.zeros(n)
+        chunk = max(1, 2_000_000 // max(1, len(a)))
+        for lo in range(0, n, chunk):
+            p = xy[lo : lo + chunk]
+            ap = p[:, None, :] - a[None, :, :]
+            f = np.einsum("nsd,sd->ns", ap, ab) / len2[None, :]
+            fc = np.clip(f, 0.0, 1.0)
+            foot = a[None, :, :] + fc[:, :, None] * ab[None, :, :]
+            d2 = np.sum((p[:, None, :] - foot) ** 2, axis=2)
+            j = np.argmin(d2, axis=1)
+            rows = np.arange(len(p))
+            best[lo : lo + chunk] = d2[rows, j]
+            seg[lo : lo + chunk] = j
+            frac[lo : lo + chunk] = f[rows, j]
+        seg_len = np.sqrt(len2[seg])
+        tangent = ab[seg] / seg_len[:, None]
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        beyond = np.zeros(n)
+        if not self.closed:
+            last = len(a) - 1
+            before = (seg == 0) & (frac < 0)
+            after = (seg == last) & (frac > 1)
+            beyond = np.where(before, -frac * seg_len, beyond)
+            beyond = np.where(after, (frac - 1) * seg_len, beyond)
+            # Beyond an end the foot runs on along the end's tangent.
+            frac = np.where(before | after, frac, np.clip(frac, 0.0, 1.0))
+        else:
+            frac = np.clip(frac, 0.0, 1.0)
+        s = seg_s[seg] + frac * seg_len
+        foot = a[seg] + frac[:, None] * ab[seg]
+        normal_m = np.einsum("nd,nd->n", xy - foot, normal)
+        return _Projection(s, normal_m, normal, beyond, np.sqrt(best), seg)
