@@ -177,8 +177,9 @@ def _not_undecided(side: int) -> int:
 class CrossingEvent(Message):
     """A boundary crossing a car detected (car's agent → station's estimator, recorder).
 
-    ``x_m``/``y_m`` are the overhead camera's position of the car at the crossing: both or
-    neither (null when no camera frame was available).
+    ``x_m``/``y_m`` are where the car was at ``crossing_time_s``: the overhead camera's last
+    position of it, moved along its own dead-reckoned path to that time (docs/estimation.md);
+    both or neither (null when no camera pose was recent enough), with ``sigma_m`` beside them.
     """
 
     # The JSON Schema says "both or neither" too: both numbers, or each null or absent.
@@ -197,16 +198,27 @@ class CrossingEvent(Message):
     car_id: CarId = Field(description="car that crossed (the sender) [id]")
     side: Annotated[
         Side, AfterValidator(_not_undecided), Field(json_schema_extra={"not": {"const": 0}})
-    ] = Field(description="side the car is on after the crossing: +1 teal, −1 black [-]")
+    ] = Field(
+        description="side the car is on after the crossing: +1 teal (it crossed black → "
+        "teal), −1 black (teal → black) [-]"
+    )
     crossing_time_s: NonNegative = Field(
         description="estimated time of the crossing, detection delay removed "
         "[s; sender's sim clock]"
     )
     x_m: float | None = Field(
-        default=None, description="camera x position at the crossing [m; world frame]"
+        default=None, description="estimated x position at the crossing [m; world frame]"
     )
     y_m: float | None = Field(
-        default=None, description="camera y position at the crossing [m; world frame]"
+        default=None, description="estimated y position at the crossing [m; world frame]"
+    )
+    sigma_m: NonNegative | None = Field(
+        default=None, description="standard deviation of the position, null without one [m]"
+    )
+    margin: NonNegative = Field(
+        default=0.0,
+        description="how far the deciding CUSUM sum went past the flip threshold at the "
+        "detection (the margin of the decision) [ADC counts]",
     )
 
     @model_validator(mode="after")

@@ -5,4 +5,6 @@ change a receiver of the old contract would misread: a field added, removed, ren
 a bound tightened, a message renamed.
 """
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2: `CrossingEvent` carries the position at the crossing's time, its ``sigma_m`` and the
+decision's ``margin``."""

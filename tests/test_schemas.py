@@ -75,6 +75,8 @@ def crossing(x_m: st.SearchStrategy, y_m: st.SearchStrategy) -> st.SearchStrateg
         crossing_time_s=times,
         x_m=x_m,
         y_m=y_m,
+        sigma_m=st.none() | times,
+        margin=times,
     )
 
 
@@ -431,7 +433,7 @@ def test_rejects_a_field_of_the_wrong_type(model, body, match):
 
 
 def test_rejects_wrong_types_inside_sequences_and_nested_models():
-    samples = {"v": 1, "t": "SensorSamples", "d": {"sim_time_s": 1.0, "seq": 0, "car_id": 1}}
+    samples = {"v": SCHEMA_VERSION, "t": "SensorSamples", "d": {"sim_time_s": 1.0, "seq": 0, "car_id": 1}}
     samples["d"] |= {"sample_period_s": 0.02, "samples": [500, "501", 502.0]}
     with pytest.raises(SchemaError, match=r"SensorSamples\.samples\[1\]: wrong type") as caught:
         decode(payload(samples), SensorSamples)
@@ -459,7 +461,7 @@ def test_rejects_nan_and_inf_on_the_wire(value):
 
     pose = {"car_id": 3, "x_m": value, "y_m": 0.0, "heading_rad": 0.0}
     body = {"sim_time_s": 1.0, "seq": 0, "frame_index": 0, "capture_time_s": 1.0, "poses": [pose]}
-    raw = payload({"v": 1, "t": "CameraFrame", "d": body})
+    raw = payload({"v": SCHEMA_VERSION, "t": "CameraFrame", "d": body})
     with pytest.raises(SchemaError, match=r"CameraFrame\.poses\[0\]\.x_m: not a finite number"):
         decode(raw, CameraFrame)
 
@@ -476,7 +478,7 @@ def test_rejects_an_extra_field():
     pose = {"car_id": 3, "x_m": 0.0, "y_m": 0.0, "heading_rad": 0.0, "z_m": 0.0}
     body = {"sim_time_s": 1.0, "seq": 0, "frame_index": 0, "capture_time_s": 1.0, "poses": [pose]}
     with pytest.raises(SchemaError, match=r"CameraFrame\.poses\[0\]\.z_m: unknown field"):
-        decode(payload({"v": 1, "t": "CameraFrame", "d": body}), CameraFrame)
+        decode(payload({"v": SCHEMA_VERSION, "t": "CameraFrame", "d": body}), CameraFrame)
 
 
 def _sample(**change) -> dict:
@@ -523,11 +525,11 @@ def test_rejects_a_car_twice_in_one_frame():
     body = {"sim_time_s": 1.0, "seq": 0, "frame_index": 0, "capture_time_s": 1.0}
     body["poses"] = [pose, pose | {"x_m": 1.0}]
     with pytest.raises(SchemaError, match=r"CameraFrame: car ids appear more than once: \[3\]"):
-        decode(payload({"v": 1, "t": "CameraFrame", "d": body}), CameraFrame)
+        decode(payload({"v": SCHEMA_VERSION, "t": "CameraFrame", "d": body}), CameraFrame)
     truth = {"car_id": 5, "x_m": 0.0, "y_m": 0.0, "heading_rad": 0.0, "speed_mps": 0.3}
     body = {"sim_time_s": 1.0, "seq": 0, "cars": [truth, truth]}
     with pytest.raises(SchemaError, match=r"TruthPoses: car ids appear more than once: \[5\]"):
-        decode(payload({"v": 1, "t": "TruthPoses", "d": body}), TruthPoses)
+        decode(payload({"v": SCHEMA_VERSION, "t": "TruthPoses", "d": body}), TruthPoses)
 
 
 @pytest.mark.parametrize("value", [[1, 2, 3], 5, "Command", None, True, 1.5, b"\x81\xa1v\x01"])

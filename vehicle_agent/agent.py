@@ -18,6 +18,7 @@ import numpy as np
 
 from vehicle_agent import dead_reckoning, recovery
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
+from vehicle_agent.crossing_point import CrossingPoint, crossing_point
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
 from vehicle_agent.step import agent_coast, agent_step, camera_update
@@ -197,6 +198,11 @@ class AgentCore:
             np.ascontiguousarray(np.maximum(stood, 0.0)),
             np.ascontiguousarray(np.broadcast_to(np.maximum(n_standing, 0), n.shape)),
         )
+
+    def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
+        """Where car i crossed, for a crossing detected at the sample just taken at
+        detected_t_s (`vehicle_agent.crossing_point`)."""
+        return crossing_point(self.params, self.states[i], self._rows[i], detected_t_s)
 
     def on_one_sample(self, t_s: float, z_raw: float) -> OneCarOutput:
         """`on_sample` for a core of one car, as Python numbers (the agent process's path:

@@ -64,6 +64,7 @@ from tidemark.stop_signals import stop_requested
 from tidemark.trust import SampleClock
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
+from vehicle_agent.crossing_point import CrossingPoint
 from vehicle_agent.recovery import RECOVERING
 
 log = logging.getLogger(__name__)
@@ -437,15 +438,15 @@ class AgentProcess:
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_one_sample(t_s, z)
             self._record(t_s, z, out)
-            if out.crossed:
-                crossings.append((t_s, out.side))
+            if out.crossed:  # where, now: the path's history moves on with the next sample
+                crossings.append((t_s, self.core.crossing_point(0, t_s)))
         assert out is not None  # a SensorSamples holds at least one sample
         self.last_out = out
         self._command(msg, out.turn_rate_cmd, out.speed_cmd)
         elapsed_ns = time.perf_counter_ns() - arrived_ns
         self.latency.add(elapsed_ns)
-        for t_s, side in crossings:  # after the command: the world waits for that
-            self._publish_crossing(t_s, side)
+        for t_s, point in crossings:  # after the command: the world waits for that
+            self._publish_crossing(t_s, point)
         if not self.lockstep and elapsed_ns > msg.sample_period_s * 1e9:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
@@ -493,20 +494,19 @@ class AgentProcess:
             )
         )
 
-    def _publish_crossing(self, t_s: float, side: int) -> None:
-        state = self.core.states[0]
-        x, y = float(state["camera_x_m"]), float(state["camera_y_m"])
-        seen = math.isfinite(x) and math.isfinite(y)
-        delay_s = self.params.delay_samples * self.params.sample_period_s
+    def _publish_crossing(self, t_s: float, point: CrossingPoint) -> None:
+        seen = math.isfinite(point.x_m)
         self.crossing_out.put(
             CrossingEvent(
                 sim_time_s=t_s,
                 seq=self.crossing_out.next_seq(),
                 car_id=self.car_id,
-                side=side,
-                crossing_time_s=max(0.0, t_s - delay_s),
-                x_m=x if seen else None,
-                y_m=y if seen else None,
+                side=point.side,
+                crossing_time_s=point.t_s,
+                x_m=point.x_m if seen else None,
+                y_m=point.y_m if seen else None,
+                sigma_m=point.sigma_m if seen else None,
+                margin=max(0.0, point.margin),
             )
         )
 

@@ -25,6 +25,7 @@ CAR_STATE = np.dtype(
         ("z_hat", np.float64),  # pre-filter state ẑ [counts]
         ("upper", np.float64),  # U (eq. 3) [counts]
         ("lower", np.float64),  # L (eq. 4) [counts]
+        ("flip_margin", np.float64),  # how far the deciding sum passed h at the last flip [counts]
         ("side", np.int64),  # +1 teal, −1 black, 0 unknown
         ("mode", np.int64),  # TRACKING or RECOVERING
         ("last_cross_t_s", np.float64),

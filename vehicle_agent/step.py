@@ -79,6 +79,7 @@ def _sample(p, c, rows, t_s, z, o):
     side_before = c.side
     if p.decision == THRESHOLD:
         c.side = threshold_side(z_filt, p.threshold_b)
+        c.flip_margin = abs(z_filt - p.threshold_b)
         if waiting and c.side == BLACK:
             c.side = TEAL
         elif waiting:
@@ -93,6 +94,7 @@ def _sample(p, c, rows, t_s, z, o):
                 upper = 0.0
         c.side = decide_side(side_before, upper, lower, p.flip_threshold)
         if c.side != side_before:
+            c.flip_margin = max(upper, -lower) - p.flip_threshold
             upper = 0.0
             lower = 0.0
         c.upper = upper
