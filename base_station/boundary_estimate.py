@@ -33,6 +33,7 @@ import numpy as np
 
 from base_station import curve_fit
 from base_station.curve_fit import Domain, SplineCurve
+from base_station.nearest_segment import nearest_segments
 
 GROWTH_ROUNDS = 60
 """Most refits in one update (each may grow the curve by `reach_m` at each end)."""
@@ -353,22 +354,7 @@ class _Polyline:
         ab = b - a
         len2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-18)
         n = len(xy)
-        best = np.full(n, np.inf)
-        seg = np.zeros(n, dtype=np.int64)
-        frac = np.zeros(n)
-        chunk = max(1, 2_000_000 // max(1, len(a)))
-        for lo in range(0, n, chunk):
-            p = xy[lo : lo + chunk]
-            ap = p[:, None, :] - a[None, :, :]
-            f = np.einsum("nsd,sd->ns", ap, ab) / len2[None, :]
-            fc = np.clip(f, 0.0, 1.0)
-            foot = a[None, :, :] + fc[:, :, None] * ab[None, :, :]
-            d2 = np.sum((p[:, None, :] - foot) ** 2, axis=2)
-            j = np.argmin(d2, axis=1)
-            rows = np.arange(len(p))
-            best[lo : lo + chunk] = d2[rows, j]
-            seg[lo : lo + chunk] = j
-            frac[lo : lo + chunk] = f[rows, j]
+        seg, frac, best = nearest_segments(np.ascontiguousarray(xy, dtype=float), a, ab, len2)
         seg_len = np.sqrt(len2[seg])
         tangent = ab[seg] / seg_len[:, None]
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])

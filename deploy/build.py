@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from base_station.boundary_estimate import BoundaryEstimator
 from base_station.camera import Camera, CameraParams
 from deploy.curve import build_curve
 from deploy.scenario import Scenario, convoy_order
@@ -79,6 +80,13 @@ def build_agent(scenario: Scenario) -> AgentParams:
         hold=a.hold,
         **_turn_limits(scenario),
     )
+
+
+def build_estimator(scenario: Scenario) -> BoundaryEstimator | None:
+    """The fleet's boundary estimator; None when the scenario turns it off."""
+    if not scenario.estimate.enabled:
+        return None
+    return BoundaryEstimator(scenario.estimate.settings())
 
 
 def build_convoy(scenario: Scenario) -> ConvoyParams | None:

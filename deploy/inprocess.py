@@ -21,10 +21,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from base_station.boundary_estimate import BoundaryEstimate, Crossing
+from base_station.estimate_file import write_estimate_csv
 from deploy import build, live_viewer
 from deploy.outputs import fleet_metrics, manifest, write_json
 from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
+from sim_world.estimate_error import estimate_error
 from vehicle_agent.agent import AgentCore
 
 if TYPE_CHECKING:
@@ -32,6 +35,7 @@ if TYPE_CHECKING:
     from sim_world.recorder import Recorder
 
 RECORDING_NAME = "run.rrd"
+ESTIMATE_NAME = "boundary_estimate.csv"
 
 
 class InProcessRun:
@@ -55,6 +59,11 @@ class InProcessRun:
         self.tick0 = self.obs.step
         """World step of the log's first row."""
         self.recording: RunRecording | None = None
+        self.estimator = build.build_estimator(scenario)
+        self.estimate: BoundaryEstimate | None = None
+        """The last estimate of the boundary: every `estimate.period_s` while recording (to
+        draw it), and at the end (`final_estimate`)."""
+        self._estimate_due_t_s = scenario.estimate.period_s
 
     def record_to(
         self, path: Path, recording_id: str | None = None, viewer_port: int | None = None
@@ -105,9 +114,35 @@ class InProcessRun:
             side=out.side,
             steer=out.turn_rate_cmd,
         )
+        if self.estimator is not None:
+            self._estimate_step(obs, out.crossed)
         if self.recording is not None:
             self.recording.on_step(obs, frames, out)
         self.obs = self.world.step(out.turn_rate_cmd, out.speed_cmd)
+
+    def _estimate_step(self, obs, crossed: np.ndarray) -> None:
+        """The step's crossings to the estimator; while recording, an estimate when due."""
+        for i in np.flatnonzero(crossed):
+            point = self.agent.crossing_point(int(i), obs.t_s)
+            if np.isfinite(point.x_m):
+                car_id = int(self.cars.car_ids[i])
+                self.estimator.add(
+                    Crossing(point.t_s, point.x_m, point.y_m, car_id, point.side, point.sigma_m)
+                )
+        if self.recording is not None and obs.t_s >= self._estimate_due_t_s:
+            self._estimate_due_t_s += self.scenario.estimate.period_s
+            self.estimate = self.estimator.update(obs.t_s)
+            if self.estimate is not None:
+                self.recording.on_estimate(obs, self.estimate)
+
+    def final_estimate(self) -> BoundaryEstimate | None:
+        """The estimate from every crossing of the run so far (None without one)."""
+        if self.estimator is None:
+            return None
+        t_s = float(self.log.t[self.log.n_steps - 1]) if self.log.n_steps else 0.0
+        if self.estimate is None or self.estimate.t_s < t_s:
+            self.estimate = self.estimator.update(t_s) or self.estimate
+        return self.estimate
 
     def run(self):
         while not self.done:
@@ -131,7 +166,7 @@ class InProcessRun:
             "messages_invalid": int(c.samples_rejected.sum()),
             "messages_dropped": sum(m.rejected_total for m in self.agent.members),
         }
-        return fleet_metrics(
+        metrics = fleet_metrics(
             self.log,
             self.surface,
             self.sensor,
@@ -141,6 +176,9 @@ class InProcessRun:
             convoy_order(self.scenario),
             build.gap_band(self.scenario),
         )
+        if self.estimator is not None:
+            metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.surface)
+        return metrics
 
 
 class RunStopped(Exception):
@@ -183,6 +221,8 @@ def run_in_process(
             run.close_recording()
         metrics = run.metrics()
         run.log.write_csv(out_dir / "trajectory.csv")
+        if run.estimate is not None:
+            write_estimate_csv(out_dir / ESTIMATE_NAME, run.estimate)
         write_json(out_dir / "metrics.json", metrics)
         exit_code = 0
         if stop.signal_number is not None:

@@ -17,6 +17,7 @@ float (an integer is accepted where a float is expected).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import json
 import math
@@ -41,6 +42,7 @@ from pydantic import (
     model_validator,
 )
 
+from base_station.boundary_estimate import EstimatorSettings
 from vehicle_agent.params import AgentParams
 
 __all__ = [
@@ -413,6 +415,37 @@ class AgentConfig(BaseModel):
 # --------------------------------------------------------------------------------- [convoy]
 
 
+_ESTIMATE = EstimatorSettings()
+
+
+class EstimateConfig(BaseModel):
+    """The fleet's estimate of the boundary from its crossings (docs/estimation.md)."""
+
+    model_config = _CONFIG
+
+    enabled: bool = True
+    period_s: float = Field(1.0, gt=0, description="Time between estimates [s].")
+    forget_s: float | None = Field(
+        None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."
+    )
+    knot_m: float = Field(_ESTIMATE.knot_m, gt=0, description="Spline knot spacing [m].")
+    smoothing_m: float = Field(
+        _ESTIMATE.smoothing_m, gt=0, description="Length the fit averages over [m]."
+    )
+    reach_m: float = Field(
+        _ESTIMATE.reach_m, gt=0, description="Largest step between crossings it links [m]."
+    )
+
+    def settings(self) -> EstimatorSettings:
+        return dataclasses.replace(
+            _ESTIMATE,
+            forget_s=math.inf if self.forget_s is None else self.forget_s,
+            knot_m=self.knot_m,
+            smoothing_m=self.smoothing_m,
+            reach_m=self.reach_m,
+        )
+
+
 class ConvoyConfig(BaseModel):
     """The convoy speed law (eq. 7) from peers' positions along the path (docs/convoy.md)."""
 
@@ -526,6 +559,7 @@ class Scenario(BaseModel):
     camera: CameraConfig = Field(default_factory=CameraConfig)
     agent: AgentConfig = Field(default_factory=AgentConfig)
     convoy: ConvoyConfig = Field(default_factory=ConvoyConfig)
+    estimate: EstimateConfig = Field(default_factory=EstimateConfig)
     cars: list[CarSpec] = Field(default_factory=_default_cars, min_length=1)
 
     _source: str = PrivateAttr("")

@@ -15,6 +15,8 @@ _MIN_VERTICES = 8
 """Fewest vertices a resampled curve may have (else `spacing_m` is too coarse for the shape)."""
 _CORNER_RAD = math.radians(10.0)
 """A polyline file's vertices turning more than this are kept as vertices when resampling."""
+OPEN_ESTIMATE_MARK = "# tidemark boundary estimate: open"
+"""First line of a boundary estimate that never closed (base_station.estimate_file)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,7 +207,9 @@ def polyline_file(
 ) -> ClosedCurve:
     """Closed polyline read from a text file and resampled to about spacing_m by arc length.
 
-    The file holds one vertex "x,y" [m] per line; text after '#' and blank lines are ignored;
+    The file holds one vertex "x,y" [m] per line, or a CSV whose header line names columns
+    x_m and y_m (as the fleet's `boundary_estimate.csv`, which is refused when its estimate
+    is open); text after '#' and blank lines are ignored;
     the polygon closes implicitly (a last vertex equal to the first is dropped). Vertices where
     the outline turns by more than 10° are kept; between them the outline is resampled
     uniformly, which smooths (by under a spacing) any gentler bends. Coordinates are
@@ -220,18 +224,29 @@ def polyline_file(
     except (OSError, UnicodeDecodeError) as e:
         raise ValueError(f"{name}: cannot read polyline file: {e}") from e
     rows, line_numbers = [], []
+    columns = None  # (x, y) column indices, after a header line naming x_m and y_m
     for number, raw in enumerate(lines, start=1):
+        if raw.startswith(OPEN_ESTIMATE_MARK):
+            raise ValueError(
+                f"{name}, line {number}: an open boundary estimate (the fleet never came round "
+                "it) is not a closed boundary"
+            )
         text = raw.split("#", 1)[0].strip()
         if not text:
             continue
-        fields = text.split(",")
+        fields = [f.strip() for f in text.split(",")]
+        if columns is None and not rows and "x_m" in fields and "y_m" in fields:
+            columns = (fields.index("x_m"), fields.index("y_m"))
+            continue
         try:
-            if len(fields) != 2:
+            if columns is None and len(fields) != 2:
                 raise ValueError
-            xy = (float(fields[0]), float(fields[1]))
-        except ValueError:
+            ix, iy = columns or (0, 1)
+            xy = (float(fields[ix]), float(fields[iy]))
+        except (ValueError, IndexError):
+            expected = "'x,y' in metres" if columns is None else "a row of the header's columns"
             raise ValueError(
-                f"{name}, line {number}: expected 'x,y' in metres, got {raw.strip()!r}"
+                f"{name}, line {number}: expected {expected}, got {raw.strip()!r}"
             ) from None
         if not all(math.isfinite(v) for v in xy):
             raise ValueError(f"{name}, line {number}: non-finite coordinate {raw.strip()!r}")

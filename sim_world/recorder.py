@@ -17,6 +17,8 @@ Entity paths, per car id `<id>`:
   `cars/<id>/cusum/l` [ADC counts], `cars/<id>/side` (+1 teal, −1 black, 0 unknown),
   `cars/<id>/steer` [rad/s];
 - each camera frame: `world/camera/<id>` (measured position and heading);
+- each boundary estimate: `world/estimate` (the fleet's curve) and `world/estimate/band` (the
+  two edges of its uncertainty band);
 - each event: `events/<id>` (text log).
 
 With `viewer_port` the recording is also served on 127.0.0.1 to Rerun viewers while it is
@@ -266,6 +268,46 @@ class Recorder:
                 (int(tick), float(t), int(i), message, _EVENT_LEVELS.get(kind, "INFO"))
             )
         self._maybe_flush()
+
+    def add_estimate(self, tick: int, t_s: float, x_m, y_m, band_m, closed: bool) -> None:
+        """The fleet's boundary estimate at t_s [s]: its samples along the curve [m] and the
+        half-width of its uncertainty band at each [m]. Logged at once (a few a second)."""
+        self._check_open()
+        xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
+        if closed:
+            xy = np.vstack([xy, xy[:1]])
+            band = np.append(np.asarray(band_m, float), float(band_m[0]))
+        else:
+            band = np.asarray(band_m, float)
+        tangent = np.gradient(xy, axis=0)
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+        edges = [xy + band[:, None] * normal, xy - band[:, None] * normal]
+        self._rec.set_time(TICK, sequence=int(tick))
+        self._rec.set_time(SIM_TIME, duration=float(t_s))
+        try:
+            self._log(
+                "world/estimate",
+                rr.LineStrips2D(
+                    [xy],
+                    radii=style.ESTIMATE_RADIUS_M,
+                    colors=[style.ESTIMATE_RGBA],
+                    draw_order=3.0,
+                ),
+                static=False,
+            )
+            self._log(
+                "world/estimate/band",
+                rr.LineStrips2D(
+                    edges,
+                    radii=style.ESTIMATE_BAND_RADIUS_M,
+                    colors=[style.ESTIMATE_BAND_RGBA],
+                    draw_order=3.0,
+                ),
+                static=False,
+            )
+        finally:
+            self._rec.reset_time()
 
     # ------------------------------------------------------------------------------ output
 

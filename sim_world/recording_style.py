@@ -48,3 +48,10 @@ def with_alpha(rgb: tuple[int, int, int], alpha: int) -> tuple[int, int, int, in
 def paler(rgb: tuple[int, int, int], towards_white: float = 0.5) -> tuple[int, int, int]:
     """The colour moved `towards_white` (0..1) of the way to white."""
     return tuple(round(c + towards_white * (255 - c)) for c in rgb)
+
+
+ESTIMATE_RGBA = (255, 170, 30, 230)
+"""The fleet's boundary estimate: orange, over the tape."""
+ESTIMATE_RADIUS_M = 0.002
+ESTIMATE_BAND_RGBA = (255, 170, 30, 110)
+ESTIMATE_BAND_RADIUS_M = 0.001
