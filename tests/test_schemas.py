@@ -433,7 +433,11 @@ def test_rejects_a_field_of_the_wrong_type(model, body, match):
 
 
 def test_rejects_wrong_types_inside_sequences_and_nested_models():
-    samples = {"v": SCHEMA_VERSION, "t": "SensorSamples", "d": {"sim_time_s": 1.0, "seq": 0, "car_id": 1}}
+    samples = {
+        "v": SCHEMA_VERSION,
+        "t": "SensorSamples",
+        "d": {"sim_time_s": 1.0, "seq": 0, "car_id": 1},
+    }
     samples["d"] |= {"sample_period_s": 0.02, "samples": [500, "501", 502.0]}
     with pytest.raises(SchemaError, match=r"SensorSamples\.samples\[1\]: wrong type") as caught:
         decode(payload(samples), SensorSamples)
