@@ -92,7 +92,7 @@ class EstimatorSettings:
 
 
 @dataclass(frozen=True)
-class BoundaryEstimate:
+class CurveEstimate:
     """The estimate at one time: samples of the curve along it, world frame."""
 
     t_s: float
@@ -152,7 +152,7 @@ class BoundaryEstimator:
         self._points = _Points()
         self._line: _Polyline | None = None
         """The last estimate's samples, which the next one's parameters are measured along."""
-        self.last: BoundaryEstimate | None = None
+        self.last: CurveEstimate | None = None
 
     @property
     def n_points(self) -> int:
@@ -163,7 +163,7 @@ class BoundaryEstimator:
             raise ValueError("a crossing's position must be finite")
         self._points.add(crossing, self.settings.max_points)
 
-    def update(self, now_s: float) -> BoundaryEstimate | None:
+    def update(self, now_s: float) -> CurveEstimate | None:
         """Refit to every crossing so far; None until a seed has `min_points` crossings."""
         st = self.settings
         pts = self._points
@@ -263,8 +263,8 @@ def _closed_if_round(line: _Polyline, st: EstimatorSettings) -> _Polyline:
     return _Polyline(line.xy[j:], closed=True)
 
 
-def _estimate(now_s, curve, line, s_used, used, offset_m, st) -> BoundaryEstimate:
-    return BoundaryEstimate(
+def _estimate(now_s, curve, line, s_used, used, offset_m, st) -> CurveEstimate:
+    return CurveEstimate(
         t_s=float(now_s),
         x_m=line.xy[:, 0].copy(),
         y_m=line.xy[:, 1].copy(),

@@ -10,14 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from base_station.boundary_estimate import BoundaryEstimate
+from base_station.boundary_estimate import CurveEstimate
 
+ESTIMATE_NAME = "boundary_estimate.csv"
+"""The file's name in a run's output folder."""
 MARK = "# tidemark boundary estimate: "
 """Then "closed" or "open" (`sim_world.boundary.OPEN_ESTIMATE_MARK`)."""
 COLUMNS = ("x_m", "y_m", "band_m", "covered")
 
 
-def write_estimate_csv(path: Path, estimate: BoundaryEstimate) -> None:
+def write_estimate_csv(path: Path, estimate: CurveEstimate) -> None:
     shape = "closed" if estimate.closed else "open"
     lines = [
         f"{MARK}{shape}",

@@ -10,6 +10,10 @@ counts as not seen; a message with a car the scenario does not have is dropped. 
 order of ``seq``; one numbered at or below the last is stale unless it is also later in time
 (its sender restarted).
 
+The station also holds the fleet's boundary estimate (`base_station.boundary_estimate`, docs/
+estimation.md): every car's ``crossing`` with a position goes to the estimator, and each
+`estimate.period_s` of the truth's sim time the estimate goes out on ``boundary/estimate``.
+
 Each frame goes out as soon as it is captured, stamped (``sim_time_s``) with the time it is
 delivered — capture plus the camera's latency: the agents hold a frame until their sim time
 reaches it, as the in-process loop does, and under the lockstep clock each tick tells them how
@@ -24,11 +28,12 @@ import logging
 import math
 import time
 
+from base_station.boundary_estimate import Crossing
 from base_station.camera import CameraFrame as CameraModelFrame
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
-from schemas import CameraFrame, TruthPoses, keys
+from schemas import BoundaryEstimate, CameraFrame, CrossingEvent, TruthPoses, keys
 from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
@@ -48,6 +53,19 @@ class StationProcess:
         self.last_truth_seq = -1
         self.last_truth_t_s = -math.inf
         bus.subscribe(keys.truth_poses(fleet), "truth", TruthPoses, essential=True)
+        self.estimator = build.build_estimator(scenario)
+        self.estimate_period_s = scenario.estimate.period_s
+        self.estimate_due_s = self.estimate_period_s
+        self.crossings_used = 0
+        self.estimates_published = 0
+        if self.estimator is not None:
+            self.estimate_out = bus.sender(keys.boundary_estimate(fleet))
+            bus.subscribe_each(
+                [keys.car_crossing(fleet, c) for c in car_ids],
+                keys.all_cars(fleet, keys.CROSSING),
+                "crossing",
+                CrossingEvent,
+            )
         bus.declare_alive(keys.alive(fleet, "station"))
 
     def on_truth(self, truth: TruthPoses) -> None:
@@ -60,6 +78,10 @@ class StationProcess:
             return
         self.last_truth_seq = truth.seq
         self.last_truth_t_s = truth.sim_time_s
+        if self.estimator is not None and truth.sim_time_s >= self.estimate_due_s:
+            period = self.estimate_period_s
+            self.estimate_due_s = (math.floor(truth.sim_time_s / period) + 1) * period
+            self._publish_estimate(truth.sim_time_s)
         poses = [by_car.get(c) for c in self.car_ids]
         captured = self.camera.capture(
             truth.sim_time_s,
@@ -93,8 +115,51 @@ class StationProcess:
         )
         self.frames_published = frame.frame_index + 1
 
+    def on_crossing(self, crossing: CrossingEvent) -> None:
+        """A car's crossing, to the estimator if it has a position (cars of the scenario only)."""
+        if crossing.car_id not in self.car_ids:
+            self.bus.health.drop("crossing of a car the scenario does not have")
+            return
+        if crossing.x_m is None or crossing.y_m is None:
+            return
+        self.estimator.add(
+            Crossing(
+                crossing.crossing_time_s,
+                crossing.x_m,
+                crossing.y_m,
+                crossing.car_id,
+                crossing.side,
+                crossing.sigma_m or 0.0,  # the estimator's floor stands in for a missing one
+            )
+        )
+        self.crossings_used += 1
+
+    def _publish_estimate(self, t_s: float) -> None:
+        estimate = self.estimator.update(t_s)
+        if estimate is None:
+            return
+        self.estimate_out.put(
+            BoundaryEstimate(
+                sim_time_s=t_s,
+                seq=self.estimate_out.next_seq(),
+                closed=estimate.closed,
+                x_m=estimate.x_m.tolist(),
+                y_m=estimate.y_m.tolist(),
+                band_m=estimate.band_m.tolist(),
+                covered=estimate.covered.tolist(),
+                crossings_used=estimate.points_used,
+                side_offset_m=estimate.side_offset_m,
+            )
+        )
+        self.estimates_published += 1
+
     def handle(self, arrival) -> None:
         """One arrival (the bus's worker thread, under the bus lock)."""
+        if arrival.kind == "crossing":
+            crossing = self.bus.decode(arrival, CrossingEvent)
+            if crossing is not None:
+                self.on_crossing(crossing)
+            return
         truth = self.bus.decode(arrival, TruthPoses)
         if truth is not None:
             self.on_truth(truth)
@@ -112,7 +177,11 @@ def run(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     scenario = scenario_from_args(args)
     station = StationProcess(scenario, bus, fleet_name(args, scenario))
-    report.extra = lambda: {"frames_published": station.frames_published}
+    report.extra = lambda: {
+        "frames_published": station.frames_published,
+        "crossings_estimated_from": station.crossings_used,
+        "estimates_published": station.estimates_published,
+    }
     print("tidemark station: publishing camera frames", flush=True)
     station.serve()
     return EXIT_OK

@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from base_station.boundary_estimate import BoundaryEstimate, Crossing
-from base_station.estimate_file import write_estimate_csv
+from base_station.boundary_estimate import Crossing, CurveEstimate
+from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import build, live_viewer
 from deploy.outputs import fleet_metrics, manifest, write_json
 from deploy.scenario import Scenario, convoy_order
@@ -35,7 +35,6 @@ if TYPE_CHECKING:
     from sim_world.recorder import Recorder
 
 RECORDING_NAME = "run.rrd"
-ESTIMATE_NAME = "boundary_estimate.csv"
 
 
 class InProcessRun:
@@ -60,7 +59,7 @@ class InProcessRun:
         """World step of the log's first row."""
         self.recording: RunRecording | None = None
         self.estimator = build.build_estimator(scenario)
-        self.estimate: BoundaryEstimate | None = None
+        self.estimate: CurveEstimate | None = None
         """The last estimate of the boundary: every `estimate.period_s` while recording (to
         draw it), and at the end (`final_estimate`)."""
         self._estimate_due_t_s = scenario.estimate.period_s
@@ -135,7 +134,7 @@ class InProcessRun:
             if self.estimate is not None:
                 self.recording.on_estimate(obs, self.estimate)
 
-    def final_estimate(self) -> BoundaryEstimate | None:
+    def final_estimate(self) -> CurveEstimate | None:
         """The estimate from every crossing of the run so far (None without one)."""
         if self.estimator is None:
             return None

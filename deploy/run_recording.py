@@ -19,7 +19,7 @@ from sim_world.fleet_recording import record_log_rows
 from sim_world.recorder import Recorder
 
 if TYPE_CHECKING:
-    from base_station.boundary_estimate import BoundaryEstimate
+    from base_station.boundary_estimate import CurveEstimate
     from base_station.camera import CameraFrame
     from deploy.inprocess import InProcessRun
     from sim_world.world import Observation
@@ -78,7 +78,7 @@ class RunRecording:
         ):
             self._hand_over()
 
-    def on_estimate(self, obs: Observation, estimate: BoundaryEstimate) -> None:
+    def on_estimate(self, obs: Observation, estimate: CurveEstimate) -> None:
         """The fleet's boundary estimate made at step `obs.step`."""
         self.recorder.add_estimate(
             obs.step, obs.t_s, estimate.x_m, estimate.y_m, estimate.band_m, estimate.closed

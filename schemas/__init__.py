@@ -10,6 +10,7 @@ Nothing else in tidemark defines a message, and this package imports nothing of 
 
 from schemas import keys
 from schemas.base import Message, Record
+from schemas.boundary import BoundaryEstimate
 from schemas.camera import CameraFrame, CarPose, CarTruth, TruthPoses
 from schemas.car import (
     Command,
@@ -30,6 +31,7 @@ __all__ = [
     "KEY_TEMPLATES",
     "MESSAGE_TYPES",
     "SCHEMA_VERSION",
+    "BoundaryEstimate",
     "CameraFrame",
     "CarPose",
     "CarTruth",

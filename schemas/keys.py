@@ -14,6 +14,7 @@ Fleet-wide::
     tidemark/<fleet>/truth/poses          TruthPoses    (simulator only)
     tidemark/<fleet>/clock                ClockTick     (world, lockstep clock)
     tidemark/<fleet>/estop                EStop         (anyone)
+    tidemark/<fleet>/boundary/estimate    BoundaryEstimate (base station)
 
 Liveliness tokens: ``tidemark/<fleet>/alive/car/<id>``, ``tidemark/<fleet>/alive/station``,
 ``.../alive/world``, ``.../alive/bridge``.
@@ -53,6 +54,7 @@ CAMERA_FRAME_TEMPLATE = ROOT + "/{fleet}/camera/frame"
 TRUTH_POSES_TEMPLATE = ROOT + "/{fleet}/truth/poses"
 CLOCK_TEMPLATE = ROOT + "/{fleet}/clock"
 ESTOP_TEMPLATE = ROOT + "/{fleet}/estop"
+BOUNDARY_ESTIMATE_TEMPLATE = ROOT + "/{fleet}/boundary/estimate"
 
 _FLEET = re.compile(r"[A-Za-z0-9_-]+")
 _CAR_ID = re.compile(r"[1-9][0-9]*")
@@ -152,6 +154,11 @@ def clock(fleet: str) -> str:
 def estop(fleet: str) -> str:
     """``tidemark/<fleet>/estop``: `EStop`."""
     return ESTOP_TEMPLATE.format(fleet=check_fleet(fleet, "keys.estop"))
+
+
+def boundary_estimate(fleet: str) -> str:
+    """``tidemark/<fleet>/boundary/estimate``: the station's `BoundaryEstimate`."""
+    return BOUNDARY_ESTIMATE_TEMPLATE.format(fleet=check_fleet(fleet, "keys.boundary_estimate"))
 
 
 def alive(fleet: str, role: str, car_id: int | None = None) -> str:

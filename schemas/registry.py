@@ -11,6 +11,7 @@ from types import MappingProxyType
 
 from schemas import keys
 from schemas.base import Message
+from schemas.boundary import BoundaryEstimate
 from schemas.camera import CameraFrame, TruthPoses
 from schemas.car import Command, CrossingEvent, PeerState, SensorSamples, Telemetry
 from schemas.control import ClockTick, EStop
@@ -25,6 +26,7 @@ _KEYS: dict[type[Message], str] = {
     TruthPoses: keys.TRUTH_POSES_TEMPLATE,
     ClockTick: keys.CLOCK_TEMPLATE,
     EStop: keys.ESTOP_TEMPLATE,
+    BoundaryEstimate: keys.BOUNDARY_ESTIMATE_TEMPLATE,
 }
 
 MESSAGE_TYPES: Mapping[str, type[Message]] = MappingProxyType({m.__name__: m for m in _KEYS})

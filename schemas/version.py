@@ -7,4 +7,4 @@ a bound tightened, a message renamed.
 
 SCHEMA_VERSION = 2
 """2: `CrossingEvent` carries the position at the crossing's time, its ``sigma_m`` and the
-decision's ``margin``."""
+decision's ``margin``; `BoundaryEstimate` is new."""

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from base_station.boundary_estimate import BoundaryEstimate
+from base_station.boundary_estimate import CurveEstimate
 from sim_world.surface import TapeSurface
 
 COVERED_WITHIN_M = 0.05
 """A point of the true edge is covered when a covered sample of the estimate is this close [m]."""
 
 
-def estimate_error(estimate: BoundaryEstimate | None, surface: TapeSurface) -> dict:
+def estimate_error(estimate: CurveEstimate | None, surface: TapeSurface) -> dict:
     """The estimate's distance from the true edge over its covered samples (mean, p95, max
     [m]), the fraction of the true edge it covers, and what it is (closed, length, crossings
     used). Without an estimate: only ``{"estimated": False}``."""

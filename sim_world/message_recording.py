@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from schemas import CameraFrame, Telemetry, TruthPoses
+from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses
 from sim_world.fleet_recording import TelemetryEvents, frame_poses, tape_recorder
 from sim_world.surface import TapeSurface
 
@@ -59,7 +59,7 @@ class MessageRecording:
         )
         self._events = TelemetryEvents(dt_s)
         self._last_pose_t_s = -math.inf
-        self.counts = {"poses": 0, "telemetry": 0, "frames": 0, "refused": 0}
+        self.counts = {"poses": 0, "telemetry": 0, "frames": 0, "estimates": 0, "refused": 0}
         """Messages recorded, by kind, and those refused (out of order, unknown cars)."""
 
     def tick(self, t_s: float) -> int:
@@ -117,6 +117,18 @@ class MessageRecording:
             self.tick(frame.sim_time_s), frame.capture_time_s, x_m, y_m, heading_rad
         )
         self.counts["frames"] += 1
+
+    def on_estimate(self, estimate: BoundaryEstimate) -> None:
+        """The station's boundary estimate, at the step of its time."""
+        self.recorder.add_estimate(
+            self.tick(estimate.sim_time_s),
+            estimate.sim_time_s,
+            estimate.x_m,
+            estimate.y_m,
+            estimate.band_m,
+            estimate.closed,
+        )
+        self.counts["estimates"] += 1
 
     def on_presence(self, car_id: int, event: str) -> None:
         """A car's agent joined or left mid-run (at the newest pose's time)."""

@@ -18,8 +18,10 @@ A command stamped well after the last samples the world sent is refused (it cann
 them), and one above the car's limits is clamped to them and counted (`tidemark.trust`).
 
 Agents' telemetry fills the agent columns of ``trajectory.csv``; the process records the run in
-``run.rrd`` as it goes (`sim_world.fleet_recording`, unless ``--no-record``) and at the end
-writes ``trajectory.csv``, ``metrics.json`` and its part report into ``--out``.
+``run.rrd`` as it goes (`sim_world.fleet_recording`, unless ``--no-record``), with the
+station's boundary estimates, and at the end writes ``trajectory.csv``, ``metrics.json`` (the
+last estimate measured against the true edge) and ``boundary_estimate.csv`` (that estimate)
+and its part report into ``--out``.
 """
 
 from __future__ import annotations
@@ -34,13 +36,16 @@ from pathlib import Path
 
 import numpy as np
 
+from base_station.boundary_estimate import CurveEstimate
 from base_station.camera import CameraSchedule
+from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence, RunLog
 from deploy.scenario import Scenario, convoy_order
 from deploy.zenoh_config import config_from_args
 from schemas import (
+    BoundaryEstimate,
     CameraFrame,
     ClockTick,
     Command,
@@ -50,6 +55,7 @@ from schemas import (
     TruthPoses,
     keys,
 )
+from sim_world.estimate_error import estimate_error
 from sim_world.fleet_recording import FleetRecording
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
@@ -126,6 +132,9 @@ class SimProcess:
             Telemetry,
         )
         bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
+        self.estimate: BoundaryEstimate | None = None
+        """The station's last boundary estimate: recorded, and measured at the end."""
+        bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
         bus.watch_alive(keys.all_alive(fleet), "alive")
         bus.declare_alive(keys.alive(fleet, "world"))
         bus.dispatch_to(self.handle)
@@ -147,6 +156,8 @@ class SimProcess:
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
             self._on_telemetry(arrival)
+        elif arrival.kind == "estimate":
+            self._on_estimate(arrival)
         elif arrival.kind == "camera":
             frame = self.bus.decode(arrival, CameraFrame)
             if frame is not None and self.recording is not None:
@@ -215,6 +226,41 @@ class SimProcess:
         self.run_log.on_telemetry(tm, i, self.bus.health)
         if self.recording is not None:
             self.recording.on_telemetry(tm)
+
+    def _on_estimate(self, arrival: Arrival) -> None:
+        estimate = self.bus.decode(arrival, BoundaryEstimate)
+        if estimate is None:
+            return
+        if self.estimate is not None and estimate.sim_time_s < self.estimate.sim_time_s:
+            self.bus.health.drop("boundary estimate older than the last")
+            return
+        self.estimate = estimate
+        if self.recording is not None:
+            tick = int(round(estimate.sim_time_s / self.dt_s))
+            self.recording.recorder.add_estimate(
+                tick,
+                estimate.sim_time_s,
+                estimate.x_m,
+                estimate.y_m,
+                estimate.band_m,
+                estimate.closed,
+            )
+
+    def final_estimate(self) -> CurveEstimate | None:
+        """The station's last estimate, as the estimator's own record."""
+        e = self.estimate
+        if e is None:
+            return None
+        return CurveEstimate(
+            t_s=e.sim_time_s,
+            x_m=np.array(e.x_m),
+            y_m=np.array(e.y_m),
+            band_m=np.array(e.band_m),
+            covered=np.array(e.covered, dtype=bool),
+            closed=e.closed,
+            points_used=e.crossings_used,
+            side_offset_m=e.side_offset_m,
+        )
 
     def record(self, path: Path, recording_id: str, viewer_port: int | None = None) -> None:
         """Record the run into `path` (run.rrd) from now on, served live on 127.0.0.1 at
@@ -431,7 +477,10 @@ class SimProcess:
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }
-        return self.run_log.metrics(counts, health)
+        metrics = self.run_log.metrics(counts, health)
+        if self.scenario.estimate.enabled:
+            metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.world.surface)
+        return metrics
 
 
 def run(args: argparse.Namespace) -> int:
@@ -465,5 +514,8 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     metrics["fleet"]["wall_time_s"] = wall_s
     metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
     sim.run_log.write(out_dir, metrics)
+    estimate = sim.final_estimate()
+    if estimate is not None:
+        write_estimate_csv(out_dir / ESTIMATE_NAME, estimate)
     print(f"tidemark sim: {'finished' if finished else 'stopped'} after {wall_s:.2f} s", flush=True)
     return EXIT_OK if finished else EXIT_FAILED

@@ -3,10 +3,11 @@
 In a run over the radio (``tidemark run --world radio``) no world process knows the run, so this
 part writes ``run.rrd``: a thin shell over `sim_world.message_recording.MessageRecording`, fed
 from the fleet's keys — ``truth/poses`` (the emulator's truth, or a real tracker's poses),
-every car's telemetry, ``camera/frame`` and the parts' liveliness. It subscribes before it
-opens the file, so once ``run.rrd`` exists nothing published is missed; the launcher starts the
-bridge only then. It records until SIGTERM or SIGINT, then writes the rest and the file's footer
-and exits 0. With ``--viewer-port`` the recording is also served live on 127.0.0.1.
+every car's telemetry, ``camera/frame``, ``boundary/estimate`` and the parts' liveliness. It
+subscribes before it opens the file, so once ``run.rrd`` exists nothing published is missed;
+the launcher starts the bridge only then. It records until SIGTERM or SIGINT, then writes the
+rest and the file's footer and exits 0. With ``--viewer-port`` the recording is also served
+live on 127.0.0.1.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence
 from deploy.scenario import convoy_order
 from deploy.zenoh_config import config_from_args
-from schemas import CameraFrame, Telemetry, TruthPoses, keys
+from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
 from sim_world.message_recording import MessageRecording
 from tidemark.bus import Arrival, FleetBus, key_names_car
 from tidemark.parts import EXIT_OK, PartReport, run_part
@@ -73,6 +74,10 @@ class RecorderProcess:
             frame = self.bus.decode(arrival, CameraFrame)
             if frame is not None:
                 rec.on_frame(frame)
+        elif arrival.kind == "estimate":
+            estimate = self.bus.decode(arrival, BoundaryEstimate)
+            if estimate is not None:
+                rec.on_estimate(estimate)
 
     def serve(self) -> None:
         """Until a stop signal; rows reach the file at least every flush period meanwhile."""
@@ -95,6 +100,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     bus.subscribe(keys.truth_poses(fleet), "poses", TruthPoses)
     bus.subscribe(keys.all_cars(fleet, keys.TELEMETRY), "telemetry", Telemetry)
     bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame)
+    bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
     bus.watch_alive(keys.all_alive(fleet), "alive")
     car_ids = [c.id for c in scenario.cars]
     recording = MessageRecording(

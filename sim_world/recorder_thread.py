@@ -58,6 +58,9 @@ class RecorderThread:
     def add_camera_frames(self, *args: Any, **kwargs: Any) -> None:
         self._put("add_camera_frames", args, kwargs)
 
+    def add_estimate(self, *args: Any, **kwargs: Any) -> None:
+        self._put("add_estimate", args, kwargs)
+
     def add_event(self, *args: Any, **kwargs: Any) -> None:
         self._put("add_event", args, kwargs)
 

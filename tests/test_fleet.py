@@ -106,6 +106,7 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
     for name, part in metrics["processes"].items():
         assert part["messages_received"] > 0, name
         assert part["exit_code"] == 0, name
+        assert part["handler_errors"] == 0, name
 
     # The world recorded the run from its own steps and the agents' telemetry.
     assert manifest["recording"] == "complete"
@@ -119,6 +120,13 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
             np.testing.assert_allclose(recorded, rows[column], atol=1e-3, err_msg=path)
         assert len(tables[f"/world/camera/{car}"]) > 300  # 30 Hz for 12 s, a few tags missed
         assert f"/events/{car}" in tables
+
+    # The station's boundary estimate from the agents' crossings: recorded about once a second
+    # and measured against the true edge.
+    assert len(tables["/world/estimate"]) >= 8
+    estimate = metrics["boundary_estimate"]
+    assert estimate["estimated"] and estimate["mean_m"] < 0.015, estimate
+    assert (tmp_path / "procs" / "boundary_estimate.csv").exists()
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ The test process is a Zenoh client of the router too: it plays the parts that ar
 from __future__ import annotations
 
 import json
+import math
 import random
 import signal
 import sys
@@ -21,11 +22,13 @@ from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port, start_process, 
 
 from deploy.zenoh_config import client_config
 from schemas import (
+    BoundaryEstimate,
     CameraFrame,
     CarPose,
     CarTruth,
     ClockTick,
     Command,
+    CrossingEvent,
     EStop,
     Message,
     PeerState,
@@ -240,6 +243,78 @@ def test_the_station_rejects_bad_truth_and_still_sees_the_cars(processes, tmp_pa
     result = stop_and_report(station, report)
     assert result["health"]["messages_invalid"] == len(sent)
     assert result["health"]["messages_received"] == 2
+
+
+def test_the_station_estimates_the_boundary_from_crossings_and_counts_bad_ones(processes, tmp_path):
+    station, report, port = alone_with_a_router(
+        processes, tmp_path, "station", "publishing camera frames", str(DEFAULT)
+    )
+    estimates = Inbox()
+    radius_m, n = 0.5, 40
+
+    def crossing(k: int, car_id: int = 1) -> CrossingEvent:
+        angle = 2.2 * math.pi * k / n  # a lap and a tenth, sides alternating 6 mm off
+        side = 1 if k % 2 else -1
+        r = radius_m - 0.006 * side
+        return CrossingEvent(
+            sim_time_s=0.3 * k + 0.03,
+            seq=k,
+            car_id=car_id,
+            side=side,
+            crossing_time_s=0.3 * k,
+            x_m=r * math.cos(angle),
+            y_m=r * math.sin(angle),
+            sigma_m=0.004,
+            margin=500.0,
+        )
+
+    def truth(t_s: float, seq: int) -> TruthPoses:
+        cars = [CarTruth(car_id=1, x_m=0.5, y_m=0.0, heading_rad=0.0, speed_mps=0.3)]
+        return TruthPoses(sim_time_s=t_s, seq=seq, cars=cars)
+
+    def newest() -> BoundaryEstimate | None:
+        if not estimates.items:
+            return None
+        key, payload = estimates.items[-1]
+        return decode(payload, BoundaryEstimate, context=key)
+
+    with zenoh.open(client_config(connect=endpoint(port))) as session:
+        session.declare_subscriber(keys.boundary_estimate(FLEET), estimates)
+        crossings = publish_when_matched(session, keys.car_crossing(FLEET, 1))
+        stranger = publish_when_matched(session, keys.car_crossing(FLEET, 9))
+        poses = publish_when_matched(session, keys.truth_poses(FLEET))
+        sent = bad_payloads(crossing(0), seed=11)
+        for payload in sent:
+            crossings.put(payload)
+        stranger.put(encode(crossing(0, car_id=9)))
+        for k in range(n):
+            crossings.put(encode(crossing(k)))
+        # An estimate goes out each second of the truth's time; the crossings arrive on
+        # another key, so the truth goes on until an estimate holds all of them.
+        for seq in range(1, 60):
+            poses.put(encode(truth(1.0 * seq + 0.01, seq)))
+            try:
+                estimate = wait_until(
+                    lambda: (e := newest()) is not None and e.crossings_used == n and e, 0.5
+                )
+                break
+            except TimeoutError:
+                continue
+        else:
+            raise AssertionError(f"no estimate of all {n} crossings: {newest()}")
+    assert estimate.closed and estimate.crossings_used == n
+    distance_m = [
+        abs(math.hypot(x, y) - radius_m) for x, y in zip(estimate.x_m, estimate.y_m, strict=True)
+    ]
+    assert max(distance_m) < 0.01
+    assert estimate.side_offset_m == pytest.approx(0.006, abs=0.002)
+    result = stop_and_report(station, report)
+    assert result["health"]["invalid_by_kind"]["crossing"] == len(sent)
+    assert result["health"]["dropped_by_reason"] == {
+        "crossing of a car the scenario does not have": 1
+    }
+    assert result["crossings_estimated_from"] == n
+    assert result["estimates_published"] == len(estimates.items)
 
 
 def test_the_world_rejects_bad_commands_telemetry_and_estops_and_still_drives(processes, tmp_path):

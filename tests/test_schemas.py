@@ -20,6 +20,7 @@ from schemas import (
     KEY_TEMPLATES,
     MESSAGE_TYPES,
     SCHEMA_VERSION,
+    BoundaryEstimate,
     CameraFrame,
     CarPose,
     CarTruth,
@@ -188,6 +189,20 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         source=names,
         reason=st.text(max_size=256),
         engaged=st.booleans(),
+    ),
+    BoundaryEstimate: st.integers(2, 12).flatmap(
+        lambda n: st.builds(
+            BoundaryEstimate,
+            sim_time_s=times,
+            seq=counts,
+            closed=st.booleans(),
+            x_m=st.lists(finite(), min_size=n, max_size=n),
+            y_m=st.lists(finite(), min_size=n, max_size=n),
+            band_m=st.lists(times, min_size=n, max_size=n),
+            covered=st.lists(st.booleans(), min_size=n, max_size=n),
+            crossings_used=counts,
+            side_offset_m=finite(),
+        )
     ),
 }
 
@@ -515,6 +530,8 @@ def _sample(**change) -> dict:
         (EStop, {"source": "a b"}, r"EStop\.source: .*pattern"),
         (EStop, {"reason": "x" * 257}, r"EStop\.reason: .*at most 256 characters"),
         (ClockTick, {"tick": MAX_COUNT + 1}, r"ClockTick\.tick: .*less than or equal to"),
+        (BoundaryEstimate, {"band_m": [0.0] * 3}, r"BoundaryEstimate: .*one value per sample"),
+        (BoundaryEstimate, {"band_m": [0.01, -0.01]}, r"BoundaryEstimate\.band_m\[1\]: .*"),
     ],
 )
 def test_rejects_values_out_of_bounds(model, body, match):
@@ -685,6 +702,16 @@ def _example(model: type[Message]) -> Message:
         TruthPoses: TruthPoses(**common, cars=[]),
         ClockTick: ClockTick(**common, tick=100, dt_s=0.02),
         EStop: EStop(**common, source="operator", reason="test", engaged=True),
+        BoundaryEstimate: BoundaryEstimate(
+            **common,
+            closed=False,
+            x_m=[0.0, 0.1],
+            y_m=[0.0, 0.0],
+            band_m=[0.01, 0.01],
+            covered=[True, True],
+            crossings_used=6,
+            side_offset_m=0.001,
+        ),
     }
     return examples[model]
 
@@ -704,6 +731,7 @@ def _example(model: type[Message]) -> Message:
         (keys.truth_poses("demo"), "tidemark/demo/truth/poses"),
         (keys.clock("demo"), "tidemark/demo/clock"),
         (keys.estop("demo"), "tidemark/demo/estop"),
+        (keys.boundary_estimate("demo"), "tidemark/demo/boundary/estimate"),
         (keys.alive("demo", "car", 3), "tidemark/demo/alive/car/3"),
         (keys.alive("demo", "station"), "tidemark/demo/alive/station"),
         (keys.alive("demo", "world"), "tidemark/demo/alive/world"),
@@ -732,6 +760,7 @@ def test_key_templates_match_the_builders():
         "TruthPoses": keys.truth_poses("demo"),
         "ClockTick": keys.clock("demo"),
         "EStop": keys.estop("demo"),
+        "BoundaryEstimate": keys.boundary_estimate("demo"),
     }
     assert set(KEY_TEMPLATES) == set(MESSAGE_TYPES) == set(built)
     for name, template in KEY_TEMPLATES.items():
