@@ -10,13 +10,15 @@ centre it is star-shaped about, not that the fleet has gone round.
 
 - **Seed.** With no estimate yet, the car with the most crossings gives one: its first crossings
   in the order it made them, at their cumulative distance, as long as they follow on from each
-  other (no jump over `reach_m`), for at most `SEED_REACHES` × `reach_m`.
+  other (no jump over `straight_reach_m`), for about `SEED_REACHES` × `reach_m`.
 - **Growth.** An open estimate grows at either end by the points that lie beyond it within
-  `reach_m` (ahead of the end along its tangent, and no farther than that from it); it closes
+  `reach_m`, or within `straight_reach_m` close to the end's tangent line; it closes
   when its ends come within `reach_m` of each other heading the same way round.
 - **Robustness.** A point farther from the curve than `outlier_k` robust deviations (a scaled
   median absolute deviation of the normal distances) and than `outlier_min_m` gets no weight:
   a false crossing does not pull the curve.
+- **Chatter.** Two crossings of one car within `chatter_s` are a flip and a flip back at a
+  strip's far border, where the car poked onto the asphalt: neither counts.
 - **Overshoot.** A crossing is detected after the car has passed the edge; the agent dates it
   back by the expected delay, and what is left shows as an offset of every point towards the
   side it crossed into. The fit takes it out (one number for the fleet, `side_offset_m`).
@@ -39,6 +41,8 @@ GROWTH_ROUNDS = 60
 """Most refits in one update (each may grow the curve by `reach_m` at each end)."""
 ROBUST_SCALE = 1.4826
 """Median absolute deviation → standard deviation, for normal residuals."""
+AHEAD_SLOPE = 0.1
+AHEAD_SLACK_M = 0.03
 SEED_REACHES = 3.0
 """A seed is at most this many `reach_m` long: shorter than any estimate that closes."""
 BAND_SIGMAS = 2.0
@@ -66,9 +70,18 @@ class EstimatorSettings:
     smoothing_m: float = 0.06
     """Length along the edge over which the fit averages [m]."""
     reach_m: float = 0.35
-    """How far beyond an open estimate's end a point may lie and still grow it, and the
-    largest jump between a seed's crossings [m]: a car's run between two crossings, up to
-    about 1.2 s at 0.3 m/s."""
+    """How far beyond an open estimate's end a point may lie, in any direction, and still
+    grow it [m]: a car's run between two crossings on a bend, up to about 1.2 s at 0.3 m/s."""
+    straight_reach_m: float = 0.7
+    """... and how far a point straight ahead of the end may lie (within `AHEAD_SLOPE` of
+    the distance ahead, plus `AHEAD_SLACK_M`, of the end's tangent line); the longest step
+    between a seed's crossings [m]: a car's run between crossings along a straight, up to
+    the agent's lost time (2.4 s at 0.3 m/s)."""
+    chatter_s: float = 0.1
+    """Two crossings of one car this close in time are a flip and a flip back where the car
+    poked past a strip's far border onto the asphalt, not the edge: neither gets weight [s].
+    (In-process runs: 1.0 % of the crossings within 2 cm of the edge are in such pairs, 53 %
+    of those farther off.)"""
     min_points: int = 6
     """Crossings in a seed before there is an estimate."""
     min_closed_m: float = 1.4
@@ -181,18 +194,27 @@ class BoundaryEstimator:
             line = _seed(st, t_s, xy, np.asarray(pts.car_id))
             if line is None:
                 return None
+        car_id = np.asarray(pts.car_id)
+        neighbours = _same_car_neighbours(st, t_s, xy, car_id)
+        base_w = base_w * ~_chattering(st, t_s, car_id)
         offset_m = 0.0
+        taken = np.zeros(len(xy), dtype=bool)
         for round_ in range(GROWTH_ROUNDS):
             at = line.project(xy)
             moved = xy - offset_m * side[:, None] * at.normal
             across_m = at.normal_m - offset_m * side
-            inside = at.inside(st.reach_m)
+            inside = at.inside(st.reach_m, st.straight_reach_m)
+            # A car's next crossing after one the estimate holds lies on along the edge,
+            # however the edge turned in between.
+            for link in neighbours:
+                inside |= (at.beyond_m > 0) & (link >= 0) & taken[np.maximum(link, 0)]
             # Beyond an end a point's distance from the end's tangent is no residual.
             judged = _robust(across_m, inside & (at.beyond_m == 0), st)
             w = base_w * inside * np.where(at.beyond_m > 0, 1.0, judged)
             if np.count_nonzero(w) < st.min_points:
                 return self.last
-            domain = _domain(line, at.s_m, w > 0)
+            taken = w > 0
+            domain = _domain(line, at.s_m, taken)
             curve = curve_fit.fit(domain, st.knot_m, st.smoothing_m, at.s_m, moved, w)
             offset_m += _side_offset(curve, at.s_m, moved, side, w)
             grown = _Polyline.of(curve, st.sample_m)
@@ -210,6 +232,32 @@ class BoundaryEstimator:
         used = w > 0
         self.last = _estimate(now_s, curve, line, line.project(xy[used]).s_m, used, offset_m, st)
         return self.last
+
+
+def _same_car_neighbours(st: EstimatorSettings, t_s, xy, car_id) -> tuple[np.ndarray, ...]:
+    """Each point's crossing before and after it by the same car, when that follows within
+    `straight_reach_m` (index, else −1)."""
+    before = np.full(len(t_s), -1)
+    after = np.full(len(t_s), -1)
+    for car in np.unique(car_id):
+        mine = np.flatnonzero(car_id == car)
+        mine = mine[np.argsort(t_s[mine], kind="stable")]
+        close = np.linalg.norm(np.diff(xy[mine], axis=0), axis=1) <= st.straight_reach_m
+        before[mine[1:][close]] = mine[:-1][close]
+        after[mine[:-1][close]] = mine[1:][close]
+    return before, after
+
+
+def _chattering(st: EstimatorSettings, t_s, car_id) -> np.ndarray:
+    """Crossings within `chatter_s` of the same car's previous or next one."""
+    out = np.zeros(len(t_s), dtype=bool)
+    for car in np.unique(car_id):
+        mine = np.flatnonzero(car_id == car)
+        mine = mine[np.argsort(t_s[mine], kind="stable")]
+        quick = np.diff(t_s[mine]) < st.chatter_s
+        out[mine[1:][quick]] = True
+        out[mine[:-1][quick]] = True
+    return out
 
 
 def _robust(across_m: np.ndarray, inside: np.ndarray, st: EstimatorSettings) -> np.ndarray:
@@ -298,9 +346,15 @@ def _seed(st: EstimatorSettings, t_s, xy, car_id) -> _Polyline | None:
         mine = mine[np.argsort(t_s[mine], kind="stable")]
         path = xy[mine]
         steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
-        # Stop at the first jump, and well before the car can have come round.
-        stop = (steps > st.reach_m) | (np.cumsum(steps) > SEED_REACHES * st.reach_m)
-        end = (int(np.argmax(stop)) + 1) if stop.any() else len(path)
+        travelled = np.concatenate([[0.0], np.cumsum(steps)])
+        # Up to the first jump; as long as SEED_REACHES × reach_m or min_points crossings,
+        # whichever is more, and shorter than any estimate that closes.
+        jump = np.flatnonzero(steps > st.straight_reach_m)
+        end = int(jump[0]) + 1 if jump.size else len(path)
+        long_enough = np.flatnonzero(travelled > SEED_REACHES * st.reach_m)
+        if long_enough.size:
+            end = min(end, max(int(long_enough[0]), st.min_points))
+        end = min(end, int(np.count_nonzero(travelled < st.min_closed_m)))
         if end >= st.min_points:
             return _Polyline(path[:end], closed=False)
     return None
@@ -322,9 +376,15 @@ class _Projection:
     vertex: np.ndarray
     """Index of the segment (its first sample) each point's foot is on."""
 
-    def inside(self, reach_m: float) -> np.ndarray:
-        """Points the fit takes: near the line, or beyond an end within `reach_m`."""
-        return (self.beyond_m <= reach_m) & (np.abs(self.normal_m) <= reach_m)
+    def inside(self, reach_m: float, straight_reach_m: float) -> np.ndarray:
+        """Points the fit takes: near the line, or beyond an end within `reach_m`, or
+        straight ahead of it within `straight_reach_m`."""
+        across_m = np.abs(self.normal_m)
+        near = (self.beyond_m <= reach_m) & (across_m <= reach_m)
+        ahead = (self.beyond_m <= straight_reach_m) & (
+            across_m <= AHEAD_SLACK_M + AHEAD_SLOPE * self.beyond_m
+        )
+        return near | ahead
 
 
 class _Polyline:

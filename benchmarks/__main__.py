@@ -2,7 +2,8 @@
 
 `python -m benchmarks tracking [OPTIONS]` runs the boundary suite instead (benchmarks/tracking.py,
 its own options; not among the benchmarks run by default: it takes minutes), and `python -m
-benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py)."""
+benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py), and
+`python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,11 @@ import sys
 from benchmarks import BENCHMARKS
 from benchmarks.common import machine_text
 
-SUITES = {"tracking": "benchmarks.tracking", "outage": "benchmarks.outage"}
+SUITES = {
+    "tracking": "benchmarks.tracking",
+    "outage": "benchmarks.outage",
+    "estimate": "benchmarks.estimate",
+}
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
 
 

@@ -110,12 +110,26 @@ def test_before_a_lap_the_estimate_is_open_and_covers_what_was_driven():
 def test_a_single_bad_crossing_does_not_move_the_curve_beyond_its_band():
     curve = shapes.ellipse(0.5, 0.5)
     good = crossings_along(curve, np.random.default_rng(5))
-    bad = Crossing(good[20].t_s + 0.01, 0.0, 0.42, 1, 1, NOISE_M)  # 8 cm inside the circle
+    t_s = 0.5 * (good[20].t_s + good[21].t_s)
+    bad = Crossing(t_s, 0.0, 0.42, 1, 1, NOISE_M)  # 8 cm inside the circle
     _, clean = estimate_of(good)
     _, with_bad = estimate_of([*good[:21], bad, *good[21:]])
     assert with_bad.points_used == clean.points_used
     moved_m, _ = clean.nearest(with_bad.x_m, with_bad.y_m)
     assert np.all(moved_m <= with_bad.band_m)
+
+
+def test_a_flip_and_a_flip_back_at_once_are_left_out():
+    curve = shapes.ellipse(0.5, 0.5)
+    good = crossings_along(curve, np.random.default_rng(9))
+    t_s = 0.5 * (good[20].t_s + good[21].t_s)
+    # The car poked 5 cm past the far border of the teal strip and came straight back.
+    pair = [Crossing(t_s + dt, 0.0, 0.45, 1, s, NOISE_M) for dt, s in ((0.0, -1), (0.04, 1))]
+    _, clean = estimate_of(good)
+    _, e = estimate_of(sorted([*good, *pair], key=lambda c: c.t_s))
+    assert e.points_used == clean.points_used
+    moved_m, _ = clean.nearest(e.x_m, e.y_m)
+    assert moved_m.max() < 0.001
 
 
 def test_a_boundary_that_moved_is_followed_when_old_crossings_are_forgotten():
