@@ -69,10 +69,10 @@ class EstimatorSettings:
     """Knot spacing of the spline [m]."""
     smoothing_m: float = 0.06
     """Length along the edge over which the fit averages [m]."""
-    reach_m: float = 0.35
+    reach_m: float = 0.36
     """How far beyond an open estimate's end a point may lie, in any direction, and still
     grow it [m]: a car's run between two crossings on a bend, up to about 1.2 s at 0.3 m/s."""
-    straight_reach_m: float = 0.7
+    straight_reach_m: float = 0.71
     """... and how far a point straight ahead of the end may lie (within `AHEAD_SLOPE` of
     the distance ahead, plus `AHEAD_SLACK_M`, of the end's tangent line); the longest step
     between a seed's crossings [m]: a car's run between crossings along a straight, up to

@@ -3,7 +3,8 @@
 `python -m benchmarks tracking [OPTIONS]` runs the boundary suite instead (benchmarks/tracking.py,
 its own options; not among the benchmarks run by default: it takes minutes), and `python -m
 benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py), and
-`python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)."""
+`python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)
+and `... come_back` a lost car's return to it (benchmarks/come_back.py)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ SUITES = {
     "tracking": "benchmarks.tracking",
     "outage": "benchmarks.outage",
     "estimate": "benchmarks.estimate",
+    "come_back": "benchmarks.come_back",
 }
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
 

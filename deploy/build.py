@@ -86,7 +86,8 @@ def build_estimator(scenario: Scenario) -> BoundaryEstimator | None:
     """The fleet's boundary estimator; None when the scenario turns it off."""
     if not scenario.estimate.enabled:
         return None
-    return BoundaryEstimator(scenario.estimate.settings())
+    agent = build_agent(scenario)
+    return BoundaryEstimator(scenario.estimate.settings(agent.speed_mps, agent.lost_after))
 
 
 def build_convoy(scenario: Scenario) -> ConvoyParams | None:

@@ -61,7 +61,8 @@ class InProcessRun:
         self.estimator = build.build_estimator(scenario)
         self.estimate: CurveEstimate | None = None
         """The last estimate of the boundary: every `estimate.period_s` while recording (to
-        draw it), and at the end (`final_estimate`)."""
+        draw it) or while cars home on it (`estimate.home_lost`), and at the end
+        (`final_estimate`)."""
         self._estimate_due_t_s = scenario.estimate.period_s
 
     def record_to(
@@ -128,11 +129,17 @@ class InProcessRun:
                 self.estimator.add(
                     Crossing(point.t_s, point.x_m, point.y_m, car_id, point.side, point.sigma_m)
                 )
-        if self.recording is not None and obs.t_s >= self._estimate_due_t_s:
+        home_lost = self.scenario.estimate.home_lost
+        if (self.recording is not None or home_lost) and obs.t_s >= self._estimate_due_t_s:
             self._estimate_due_t_s += self.scenario.estimate.period_s
             self.estimate = self.estimator.update(obs.t_s)
-            if self.estimate is not None:
+            if self.estimate is None:
+                return
+            if self.recording is not None:
                 self.recording.on_estimate(obs, self.estimate)
+            if home_lost:
+                e = self.estimate
+                self.agent.on_estimate(e.x_m, e.y_m, e.closed)
 
     def final_estimate(self) -> CurveEstimate | None:
         """The estimate from every crossing of the run so far (None without one)."""
@@ -153,6 +160,7 @@ class InProcessRun:
             int(car_id): {
                 "lost_events": int(c.lost_events[i]),
                 "recoveries": int(c.recoveries[i]),
+                "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
                 "samples_rejected": int(c.samples_rejected[i]),
             }
             for i, car_id in enumerate(self.cars.car_ids)

@@ -416,6 +416,9 @@ class AgentConfig(BaseModel):
 
 
 _ESTIMATE = EstimatorSettings()
+REACH_S = 1.2
+"""A car's longest run between two crossings on a bend: `[estimate] reach_m` by default is
+the distance it drives in that time [s] (0.36 m at 0.3 m/s)."""
 
 
 class EstimateConfig(BaseModel):
@@ -425,6 +428,10 @@ class EstimateConfig(BaseModel):
 
     enabled: bool = True
     period_s: float = Field(1.0, gt=0, description="Time between estimates [s].")
+    home_lost: bool = Field(
+        False,
+        description="A car that loses the boundary heads for the estimate's nearest point.",
+    )
     forget_s: float | None = Field(
         None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."
     )
@@ -432,17 +439,24 @@ class EstimateConfig(BaseModel):
     smoothing_m: float = Field(
         _ESTIMATE.smoothing_m, gt=0, description="Length the fit averages over [m]."
     )
-    reach_m: float = Field(
-        _ESTIMATE.reach_m, gt=0, description="Largest step between crossings it links [m]."
+    reach_m: float | None = Field(
+        None,
+        gt=0,
+        description="Farthest beyond an open estimate's end a crossing joins it; default "
+        "the distance the agent drives in 1.2 s [m].",
     )
 
-    def settings(self) -> EstimatorSettings:
+    def settings(self, speed_mps: float, lost_after_s: float) -> EstimatorSettings:
+        """The estimator's settings for cars driving at speed_mps and lost after
+        lost_after_s: two crossings of a tracking car lie at most that far apart."""
+        reach_m = self.reach_m if self.reach_m is not None else REACH_S * speed_mps
         return dataclasses.replace(
             _ESTIMATE,
             forget_s=math.inf if self.forget_s is None else self.forget_s,
             knot_m=self.knot_m,
             smoothing_m=self.smoothing_m,
-            reach_m=self.reach_m,
+            reach_m=reach_m,
+            straight_reach_m=max(reach_m, lost_after_s * speed_mps),
         )
 
 

@@ -19,6 +19,13 @@ import numpy as np
 from vehicle_agent import dead_reckoning, recovery
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.crossing_point import CrossingPoint, crossing_point
+from vehicle_agent.fleet_boundary import (
+    SUSPECT_M,
+    FleetBoundary,
+    far_from,
+    home_on,
+    reject_recovery_crossing,
+)
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
 from vehicle_agent.step import agent_coast, agent_step, camera_update
@@ -108,6 +115,16 @@ class AgentCore:
         self._out = np.zeros(n_cars, dtype=SAMPLE_OUTPUT)
         self._z_one = np.zeros(1)
         self.counters = AgentCounters(self.states)
+        self.fleet_boundary: FleetBoundary | None = None
+        """The fleet's boundary estimate, when cars home on it (`on_estimate`)."""
+        self.homed_on_estimate = np.zeros(n_cars, dtype=np.int64)
+        """Recoveries that headed for the fleet's estimate rather than the car's own points."""
+        self.vetoed_by_estimate = np.zeros(n_cars, dtype=np.int64)
+        """Crossings that would have ended a recovery far from the fleet's estimate."""
+        self._lost_seen = np.zeros(n_cars, dtype=np.int64)
+        self._on_probation = np.zeros(n_cars, dtype=bool)
+        self._homed_at_s = np.full(n_cars, -np.inf)
+        """Capture time of the camera pose each car last homed from."""
         self.convoy = convoy
         self.members: list[ConvoyMember] = []
         if convoy is not None:
@@ -198,6 +215,41 @@ class AgentCore:
             np.ascontiguousarray(np.maximum(stood, 0.0)),
             np.ascontiguousarray(np.broadcast_to(np.maximum(n_standing, 0), n.shape)),
         )
+        if self.fleet_boundary is not None:
+            self._home_the_newly_lost()
+
+    def on_estimate(self, x_m, y_m, closed: bool) -> None:
+        """The fleet's boundary estimate (samples along it, world frame): from now on a car
+        that loses the boundary heads for the estimate's nearest point
+        (`vehicle_agent.fleet_boundary`)."""
+        if self.fleet_boundary is None:
+            self._lost_seen[:] = self.states["lost_events"]  # only losses from now on
+        self.fleet_boundary = FleetBoundary(x_m, y_m, closed)
+
+    def _home_the_newly_lost(self) -> None:
+        """Cars lost since the last sample head for the estimate; a car put on probation by
+        a crossing far from it recovers on."""
+        states, boundary = self.states, self.fleet_boundary
+        lost = states["lost_events"]
+        if not np.array_equal(lost, self._lost_seen):
+            for i in np.flatnonzero(lost != self._lost_seen):
+                if states[i]["mode"] == recovery.RECOVERING and home_on(states[i], boundary):
+                    self.homed_on_estimate[i] += 1
+                    self._homed_at_s[i] = -np.inf
+            self._lost_seen[:] = lost
+        # Each new camera pose of a recovering car far from the estimate picks the nearest
+        # point anew (the car may have drifted, or have been lost on a pose it left since).
+        recovering = states["mode"] == recovery.RECOVERING
+        for i in np.flatnonzero(recovering & (states["camera_t_s"] > self._homed_at_s)):
+            self._homed_at_s[i] = states[i]["camera_t_s"]
+            if states[i]["homing"] or far_from(states[i], boundary, SUSPECT_M):
+                home_on(states[i], boundary)
+        probation = np.isfinite(states["probation_until_s"]) & ~self._on_probation
+        for i in np.flatnonzero(probation):
+            if far_from(states[i], boundary, SUSPECT_M):
+                reject_recovery_crossing(states[i])
+                self.vetoed_by_estimate[i] += 1
+        self._on_probation = np.isfinite(states["probation_until_s"])
 
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at
@@ -211,6 +263,8 @@ class AgentCore:
             raise ValueError(f"on_one_sample is for one car, this core has {self.n_cars}")
         self._z_one[0] = z_raw
         agent_step(self._params, self.states, self._rows, float(t_s), self._z_one, self._out)
+        if self.fleet_boundary is not None:
+            self._home_the_newly_lost()
         return OneCarOutput(*self._out[0].item())
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
@@ -220,6 +274,8 @@ class AgentCore:
             raise ValueError(f"expected {self.n_cars} samples, got {z.size}")
         z = z.reshape(self.n_cars)
         agent_step(self._params, self.states, self._rows, float(t_s), z, self._out)
+        if self.fleet_boundary is not None:
+            self._home_the_newly_lost()
         o = self._out
         return AgentOutput(
             turn_rate_cmd=o["turn_rate_cmd"].copy(),

@@ -47,6 +47,7 @@ from deploy.part_args import fleet_name, scenario_from_args
 from deploy.scenario import convoy_order
 from deploy.zenoh_config import config_from_args
 from schemas import (
+    BoundaryEstimate,
     CameraFrame,
     Command,
     CrossingEvent,
@@ -153,6 +154,8 @@ class AgentProcess:
                 PeerState,
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
+        if scenario.estimate.enabled and scenario.estimate.home_lost:
+            bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
     # ------------------------------------------------------------------- messages
@@ -167,6 +170,12 @@ class AgentProcess:
             frame = self.bus.decode(arrival, CameraFrame)
             if frame is not None:
                 self._on_frame(frame)
+        elif arrival.kind == "estimate":
+            estimate = self.bus.decode(arrival, BoundaryEstimate)
+            if estimate is not None:
+                # Not tied to the lockstep tick: which estimate a car holds when it is lost
+                # depends on when it came (docs/estimation.md).
+                self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
         elif arrival.kind == "peer":
             peer = self.bus.decode(arrival, PeerState)
             if peer is not None:
@@ -527,6 +536,7 @@ class AgentProcess:
         return {
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
+            "homed_on_estimate": int(self.core.homed_on_estimate[0]),
             "sample_sender_restarts": self.sender_restarts,
             "samples_missed": self.samples_missed,
             "samples_rejected": int(state["samples_rejected"]),

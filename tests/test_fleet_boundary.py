@@ -1,0 +1,49 @@
+"""A lost car heads for the fleet's boundary estimate (vehicle_agent.fleet_boundary), and the
+estimate vetoes a recovery's crossing far from it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.come_back import FLOOR_S, one
+from vehicle_agent.fleet_boundary import FleetBoundary, far_from, home_on
+from vehicle_agent.params import AgentParams
+from vehicle_agent.state import initial_state
+
+
+def circle(radius_m=0.5, n=400) -> FleetBoundary:
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return FleetBoundary(radius_m * np.cos(a), radius_m * np.sin(a), closed=True)
+
+
+def test_the_nearest_sample_and_the_direction_the_samples_run():
+    x, y, direction, distance = circle().nearest(1.0, 0.0)
+    assert (x, y) == pytest.approx((0.5, 0.0), abs=0.005)
+    assert distance == pytest.approx(0.5, abs=0.005)
+    assert direction == pytest.approx(math.pi / 2, abs=0.02)  # counter-clockwise at +x
+
+
+def test_a_lost_car_is_pointed_at_the_estimate_and_judged_by_its_distance():
+    state = initial_state(AgentParams(), 1)[0]
+    boundary = circle()
+    assert not home_on(state, boundary)  # no camera pose yet
+    state["camera_x_m"], state["camera_y_m"] = 0.0, -0.9
+    assert home_on(state, boundary)
+    assert (state["boundary_x_m"], state["boundary_y_m"]) == pytest.approx((0.0, -0.5), abs=0.01)
+    assert state["homing"]
+    assert far_from(state, boundary, 0.15)
+    state["camera_y_m"] = -0.45
+    assert not far_from(state, boundary, 0.15)
+
+
+def test_a_boundary_estimate_needs_two_finite_samples():
+    with pytest.raises(ValueError, match="two finite samples"):
+        FleetBoundary([0.0, math.nan], [0.0, 1.0], closed=False)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_car_lost_across_the_shape_holds_the_edge_again_with_the_estimate(seed):
+    assert one((seed, True, 0.5)) <= FLOOR_S

@@ -1,0 +1,83 @@
+"""Coming back to the fleet's boundary estimate (the paper's future work: bring an errant car
+"to the last known position of the boundary or to the average position of the rest of the
+team"; docs/estimation.md).
+
+A car that loses the boundary heads for the nearest boundary point it knows
+(`vehicle_agent.recovery`). Its own are the camera's poses of it at its last crossings
+(`vehicle_agent.seen_boundary`), which lie where it last crossed, not where it is now. The
+fleet's estimate covers the whole boundary: once the car is lost, the estimate's sample
+nearest the car's camera pose becomes the point it homes on, with the estimate's direction
+there. And a crossing that would end the recovery where the camera puts the car far from the
+estimate (grey asphalt reads close to B, and noise flips it) is taken for none: the search
+goes on. The estimate's samples run the way the car whose crossings seeded it drove, and every
+car of a fleet drives the same way round (teal on the same hand), so that direction is the
+car's too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SUSPECT_M = 0.15
+"""A recovery's crossing where the camera puts the car farther than this from the estimate
+is none: the sensor sits within the tape's 5 cm strips of the edge at a true one, the camera
+within a centimetre, the estimate within a few [m]."""
+
+
+class FleetBoundary:
+    """The fleet's estimate as an agent holds it: samples along the curve, world frame."""
+
+    def __init__(self, x_m, y_m, closed: bool):
+        self.xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
+        if len(self.xy) < 2 or not np.all(np.isfinite(self.xy)):
+            raise ValueError("a boundary estimate needs two finite samples or more")
+        self.closed = bool(closed)
+
+    def nearest(self, x_m: float, y_m: float) -> tuple[float, float, float, float]:
+        """The sample nearest (x_m, y_m): its position [m], the estimate's direction there
+        [rad] and its distance [m]."""
+        d = np.hypot(self.xy[:, 0] - x_m, self.xy[:, 1] - y_m)
+        j = int(np.argmin(d))
+        n = len(self.xy)
+        if self.closed:
+            ahead, behind = self.xy[(j + 1) % n], self.xy[(j - 1) % n]
+        else:
+            ahead, behind = self.xy[min(j + 1, n - 1)], self.xy[max(j - 1, 0)]
+        direction = math.atan2(ahead[1] - behind[1], ahead[0] - behind[0])
+        return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, float(d[j])
+
+
+def home_on(state, boundary: FleetBoundary) -> bool:
+    """Point a car that has just lost the boundary (state record) at the estimate's sample
+    nearest its camera pose; False without a camera pose. The car's own point may be the
+    camera's pose at a false crossing on the asphalt: the estimate is every car's crossings."""
+    x, y = float(state["camera_x_m"]), float(state["camera_y_m"])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return False
+    bx, by, direction, _ = boundary.nearest(x, y)
+    state["boundary_x_m"] = bx
+    state["boundary_y_m"] = by
+    state["home_direction_rad"] = direction
+    state["homing"] = True
+    return True
+
+
+def far_from(state, boundary: FleetBoundary, suspect_m: float) -> bool:
+    """Whether the car's camera pose lies farther than suspect_m from the estimate (False
+    without a pose)."""
+    x, y = float(state["camera_x_m"]), float(state["camera_y_m"])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return False
+    return boundary.nearest(x, y)[3] > suspect_m
+
+
+def reject_recovery_crossing(state) -> None:
+    """As `vehicle_agent.recovery.reject`: the crossing that put the car on probation was
+    none; the recovery goes on where it was."""
+    state["mode"] = 1  # recovery.RECOVERING
+    state["probation_until_s"] = math.nan
+    state["pending_fix_t_s"] = math.nan
+    state["step_left_rad"] = 0.0
+    state["hold_until_m"] = -math.inf
