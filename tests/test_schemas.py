@@ -42,6 +42,7 @@ from schemas import (
 )
 from schemas.base import MAX_CAR_ID, MAX_COUNT
 from schemas.codec import encode_fields
+from tidemark.flood import junk_payloads
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -995,3 +996,16 @@ def test_schema_subcommand_needs_a_writable_out(tmp_path):
     )
     assert missing.returncode == 2
     assert "--out" in missing.stderr
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_flood_payload_fails_to_decode_for_every_message_type(seed):
+    """`tidemark.flood.junk_payloads` is what the flood test counts as rejected: not one of
+    them may be a valid message (the schema version's bump to 2 once made 1 in 1,000 valid).
+    One kind is a ClockTick: junk on every other key."""
+    for model in MESSAGE_TYPES.values():
+        if model is ClockTick:
+            continue
+        for payload in junk_payloads(_example(model), 3000, seed):
+            with pytest.raises(SchemaError):
+                decode(payload, model)

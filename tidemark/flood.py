@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import msgpack
 import zenoh
 
-from schemas import ClockTick, Message, encode, keys
+from schemas import SCHEMA_VERSION, ClockTick, Message, encode, keys
 
 
 def junk_payloads(valid: Message, n: int, seed: int) -> list[bytes]:
@@ -33,7 +33,8 @@ def junk_payloads(valid: Message, n: int, seed: int) -> list[bytes]:
     for i in range(n):
         variant = i % 6
         if variant == 0:
-            out.append(msgpack.packb({**envelope, "v": rng.randrange(2, 1000)}))
+            version = rng.randrange(SCHEMA_VERSION + 1, SCHEMA_VERSION + 1000)  # never this one
+            out.append(msgpack.packb({**envelope, "v": version}))
         elif variant == 1:
             gone = rng.choice(("seq", "sim_time_s"))  # every message needs both
             out.append(
