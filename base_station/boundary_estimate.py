@@ -38,7 +38,12 @@ from base_station.curve_fit import Domain, SplineCurve
 from base_station.nearest_segment import nearest_segments
 
 GROWTH_ROUNDS = 60
-"""Most refits in one update (each may grow the curve by `reach_m` at each end)."""
+"""Most refits in an update from scratch, or one asked to settle (each may grow the curve by
+`reach_m` at each end)."""
+LIVE_ROUNDS = 3
+"""Most refits in an update that starts from the last estimate: growth goes on at the next
+(once a second, faster than any car drives), and an estimate that cannot settle — a lost car
+strewing crossings — costs 3 fits an update, not 60."""
 ROBUST_SCALE = 1.4826
 """Median absolute deviation → standard deviation, for normal residuals."""
 AHEAD_SLOPE = 0.1
@@ -88,6 +93,10 @@ class EstimatorSettings:
     """An estimate shorter than this does not close [m] (a circle of radius 0.22 m)."""
     forget_s: float = math.inf
     """Time constant of the points' weight [s]."""
+    max_length_m: float = 25.0
+    """An estimate does not grow longer than this [m] (the suite's longest, a 6 m straight, is
+    18 m round): a wandering car's crossings could
+    chain on without end, and a fit's cost grows as the cube of its length."""
     max_points: int = 4000
     """Most crossings kept (the oldest go first)."""
     sigma_floor_m: float = 0.002
@@ -176,8 +185,9 @@ class BoundaryEstimator:
             raise ValueError("a crossing's position must be finite")
         self._points.add(crossing, self.settings.max_points)
 
-    def update(self, now_s: float) -> CurveEstimate | None:
-        """Refit to every crossing so far; None until a seed has `min_points` crossings."""
+    def update(self, now_s: float, settle: bool = False) -> CurveEstimate | None:
+        """Refit to every crossing so far; None until a seed has `min_points` crossings.
+        From the last estimate at most `LIVE_ROUNDS` refits, unless `settle`."""
         st = self.settings
         pts = self._points
         if len(pts) < st.min_points:
@@ -199,7 +209,9 @@ class BoundaryEstimator:
         base_w = base_w * ~_chattering(st, t_s, car_id)
         offset_m = 0.0
         taken = np.zeros(len(xy), dtype=bool)
-        for round_ in range(GROWTH_ROUNDS):
+        rounds = GROWTH_ROUNDS if settle or self._line is None else LIVE_ROUNDS
+        fitted = None
+        for round_ in range(rounds):
             at = line.project(xy)
             moved = xy - offset_m * side[:, None] * at.normal
             across_m = at.normal_m - offset_m * side
@@ -220,6 +232,9 @@ class BoundaryEstimator:
             grown = _Polyline.of(curve, st.sample_m)
             if not grown.closed:
                 grown = _closed_if_round(grown, st)
+            if grown.length_m > st.max_length_m:
+                break  # the last estimate stands
+            fitted, fitted_w = curve, w
             settled = (
                 round_ > 0
                 and grown.closed == line.closed
@@ -228,9 +243,11 @@ class BoundaryEstimator:
             line = grown
             if settled:
                 break
+        if fitted is None:
+            return self.last
         self._line = line
-        used = w > 0
-        self.last = _estimate(now_s, curve, line, line.project(xy[used]).s_m, used, offset_m, st)
+        used = fitted_w > 0
+        self.last = _estimate(now_s, fitted, line, line.project(xy[used]).s_m, used, offset_m, st)
         return self.last
 
 

@@ -18,6 +18,7 @@ any direction is φ · b(s)ᵀ·A⁻¹·b(s): the band of the estimate. It grows
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -40,15 +41,30 @@ class Domain:
 
 @dataclass(frozen=True)
 class SplineCurve:
-    """A fitted curve: its coefficients, knots and the inverse of its normal matrix."""
+    """A fitted curve: its coefficients and knots, and what its uncertainty is made from."""
 
     domain: Domain
     knot_m: float
     coef: np.ndarray
     """(M, 2) control points [m]."""
-    a_inv: np.ndarray
-    """(M, M) inverse of the normal matrix, scaled by the fit's chi-square: the covariance of
-    either coordinate of the coefficients [m²]."""
+    normal_matrix: np.ndarray
+    """(M, M) the penalised normal matrix A."""
+    data_matrix: np.ndarray
+    """(M, M) its data part BᵀWB."""
+    weighted_rss_m2: float
+    """Σ w_i·|p_i − C(s_i)|² (dimensionless with w = 1/σ²)."""
+    n_points: int
+
+    @cached_property
+    def covariance(self) -> np.ndarray:
+        """A⁻¹·φ, the covariance of either coordinate of the coefficients [m²], with φ the
+        reduced chi-square. Each point's parameter is its projection on the curve: its residual
+        is along the normal, one degree of freedom a point; the effective number of
+        parameters is tr(A⁻¹·BᵀWB). Made when first asked for: an update refits several times
+        and needs it of its last fit only (the inverse costs several solves)."""
+        a_inv = np.linalg.inv(self.normal_matrix)
+        dof = max(1.0, self.n_points - float(np.sum(a_inv * self.data_matrix)))
+        return a_inv * max(self.weighted_rss_m2 / dof, 1e-12)
 
     def evaluate(self, s_m: np.ndarray) -> np.ndarray:
         """C(s) as (n, 2) [m]."""
@@ -64,7 +80,7 @@ class SplineCurve:
     def std_m(self, s_m: np.ndarray) -> np.ndarray:
         """Standard deviation of C(s) along any one direction [m]."""
         idx, b = basis(self.domain, self.knot_m, len(self.coef), s_m)
-        cov = self.a_inv[idx[:, :, None], idx[:, None, :]]
+        cov = self.covariance[idx[:, :, None], idx[:, None, :]]
         return np.sqrt(np.maximum(np.einsum("nk,nkl,nl->n", b, cov, b), 0.0))
 
 
@@ -118,11 +134,10 @@ def basis_derivative(domain: Domain, knot_m: float, m: int, s_m: np.ndarray):
 
 def second_difference_penalty(m: int, closed: bool) -> np.ndarray:
     """DᵀD for second differences of the coefficients (wrapping round a closed curve)."""
-    rows = m if closed else m - 2
-    d = np.zeros((rows, m))
-    for r in range(rows):
-        for k, v in enumerate((1.0, -2.0, 1.0)):
-            d[r, (r + k) % m] = v
+    rows = np.arange(m if closed else m - 2)
+    d = np.zeros((len(rows), m))
+    for k, v in enumerate((1.0, -2.0, 1.0)):
+        d[rows, (rows + k) % m] += v
     return d.T @ d
 
 
@@ -153,11 +168,7 @@ def fit(
     lam = per_coefficient * (smoothing_m / knot_m) ** 4
     a = normal + lam * second_difference_penalty(m, domain.closed)
     a[np.diag_indices(m)] += RIDGE * max(np.trace(a) / m, 1e-12)
-    a_inv = np.linalg.inv(a)
-    coef = a_inv @ rhs
+    coef = np.linalg.solve(a, rhs)
     resid = xy_m - np.einsum("nk,nkd->nd", b, coef[idx])
-    # Each point's parameter is its projection on the curve: its residual is along the normal,
-    # one degree of freedom a point.
-    dof = max(1.0, len(s_m) - float(np.trace(a_inv @ normal)))
-    chi2 = float(np.sum(weight[:, None] * resid**2)) / dof
-    return SplineCurve(domain, knot_m, coef, a_inv * max(chi2, 1e-12))
+    rss = float(np.sum(weight[:, None] * resid**2))
+    return SplineCurve(domain, knot_m, coef, a, normal, rss, len(s_m))

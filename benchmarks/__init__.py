@@ -4,6 +4,10 @@ Each benchmark module has ``run(repeats) -> list[Row]``; `__main__` names the ma
 prints one table per benchmark. Figures are medians over repeats, each repeat on fresh objects.
 """
 
+from tidemark.blas_threads import one_blas_thread
+
+one_blas_thread()
+
 BENCHMARKS = (
     "agent_core",
     "world_speed",

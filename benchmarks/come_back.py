@@ -6,9 +6,11 @@ then). Then car 1 is set down `--off` metres outside the edge (0.5 m), across th
 from where it was (the edge's point half its length further on, the car's heading drawn from
 the seed), and declared lost 0.1 s later, once the camera has seen it there (later if the
 asphalt's noise passes for a crossing meanwhile). From that declaration, it **holds the edge**
-from the first time after which it stays within `OFF_EDGE_M` of it for `HOLD_S`. Two runs per
-seed, the same in all else: with `estimate.home_lost` (it heads for the estimate's nearest
-point) and without (for the nearest of its own last crossings, today's recovery). The table
+from the first time after which it stays within `OFF_EDGE_M` of it for `HOLD_S`. One run per
+seed and arm, the same in all else: without the estimate (the car heads for the nearest of
+its own last crossings, today's recovery), with `estimate.home_lost` (for the estimate's
+nearest point), and with `estimate.inner_check` as well (a tracking car that believes black
+well inside the estimate turns back to it). The table
 gives the time to hold the edge, median and worst over the seeds (inf: not within `AFTER_S`).
 Nothing in the estimator or the recovery was tuned on these runs.
 """
@@ -21,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from benchmarks.common import DEFAULT_SCENARIO, machine_text
+from benchmarks.common import DEFAULT_SCENARIO, add_seed_arguments, machine_text
 
 LOST_AT_S = 30.0
 AFTER_S = 40.0
@@ -34,13 +36,21 @@ FLOOR_S = 10.0
 """Issue 16: held again within 10 s, median and worst over 20 seeds."""
 
 
-def one(job: tuple[int, bool, float]) -> float:
+ARMS = {
+    "its own last crossings": (),
+    "the fleet's estimate": ("estimate.home_lost=true",),
+    "the estimate, inner check on": ("estimate.home_lost=true", "estimate.inner_check=true"),
+}
+"""What the lost car heads for, and the scenario keys that say so."""
+
+
+def one(job: tuple[int, str, float]) -> float:
     """Time from being declared lost to holding the edge [s] (inf if not by the run's end)."""
     from deploy.inprocess import InProcessRun
     from deploy.scenario import load_scenario
 
-    seed, home_lost, off_m = job
-    overrides = [f"estimate.home_lost={'true' if home_lost else 'false'}"]
+    seed, arm, off_m = job
+    overrides = list(ARMS[arm])
     scenario = load_scenario(DEFAULT_SCENARIO, overrides, seed=seed, duration_s=LOST_AT_S + AFTER_S)
     run = InProcessRun(scenario)
     while run.obs.t_s < LOST_AT_S:
@@ -80,26 +90,25 @@ def set_down(run, i: int, off_m: float, rng: np.random.Generator) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks come_back", description=__doc__)
-    parser.add_argument("--seeds", default="0-19", help="seeds, LO-HI (default 0-19)")
+    add_seed_arguments(parser, "0-19")
     parser.add_argument("--off", type=float, default=0.5, help="metres outside the edge (0.5)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     args = parser.parse_args(argv)
-    lo, hi = (int(x) for x in args.seeds.split("-"))
+    seeds = args.seeds
     print(machine_text())
     print(
         f"\na car set down {args.off:g} m outside the edge across the shape and declared lost "
-        f"at {LOST_AT_S:g} s, default scenario (3 cars), seeds {lo}-{hi}; time until it stays "
+        f"at {LOST_AT_S:g} s, default scenario (3 cars), seeds {seeds.start}-{seeds[-1]}; "
+        f"time until it stays "
         f"within {100 * OFF_EDGE_M:g} cm of the edge for {HOLD_S:g} s (floor: {FLOOR_S:g} s)"
     )
-    print(f"  {'heads for':<28} {'runs':>4}  {'median [s]':>10}  {'worst [s]':>9}  within")
-    seeds = range(lo, hi + 1)
-    for home_lost, label in ((False, "its own last crossings"), (True, "the fleet's estimate")):
-        jobs = [(seed, home_lost, args.off) for seed in seeds]
+    print(f"  {'heads for':<30} {'runs':>4}  {'median [s]':>10}  {'worst [s]':>9}  within")
+    for label in ARMS:
+        jobs = [(seed, label, args.off) for seed in seeds]
         with ProcessPoolExecutor(args.workers) as pool:
             times = np.array(list(pool.map(one, jobs)))
         within = np.mean(times <= FLOOR_S)
         print(
-            f"  {label:<28} {len(times):>4}  {np.median(times):>10.1f}  {times.max():>9.1f}  "
+            f"  {label:<30} {len(times):>4}  {np.median(times):>10.1f}  {times.max():>9.1f}  "
             f"{100 * within:>5.0f}%"
         )
     return 0

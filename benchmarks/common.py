@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
@@ -39,6 +40,25 @@ def machine() -> dict[str, str]:
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
+
+
+def seed_range(text: str) -> range:
+    """LO-HI, both included."""
+    try:
+        lo, hi = (int(x) for x in text.split("-"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds LO-HI, got {text!r}") from None
+    if not 0 <= lo <= hi:
+        raise argparse.ArgumentTypeError(f"expected seeds LO-HI with 0 <= LO <= HI, got {text!r}")
+    return range(lo, hi + 1)
+
+
+def add_seed_arguments(parser: argparse.ArgumentParser, default: str, what: str = "seeds") -> None:
+    """``--seeds LO-HI`` (a `range`) and ``--workers N``, as the benchmarks over seeds take them."""
+    parser.add_argument(
+        "--seeds", type=seed_range, default=seed_range(default), help=f"{what}, LO-HI ({default})"
+    )
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
 
 
 def machine_text() -> str:

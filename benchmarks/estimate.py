@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import DEFAULT_SCENARIO, machine_text
+from benchmarks.common import DEFAULT_SCENARIO, add_seed_arguments, machine_text
 
 SHAPES = {
     "ellipse": ("ellipse", 0.8),
@@ -87,14 +87,14 @@ def at_two_laps(result: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks estimate", description=__doc__)
-    parser.add_argument("--seeds", default="100-109", help="seeds, LO-HI (default 100-109)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    add_seed_arguments(parser, "100-109")
     parser.add_argument("--plot", type=Path, default=None, help="write error-vs-time PNG here")
     args = parser.parse_args(argv)
-    lo, hi = (int(x) for x in args.seeds.split("-"))
+    seeds = args.seeds
     print(machine_text())
     print(
-        f"\nboundary estimate against the true edge, in process, seeds {lo}-{hi}; at two laps "
+        f"\nboundary estimate against the true edge, in process, seeds {seeds.start}-{seeds[-1]}; "
+        f"at two laps "
         f"of the fleet (floors: mean <= {100 * MEAN_FLOOR_M:g} cm, max <= {100 * MAX_FLOOR_M:g} cm)"
     )
     header = (
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'covered':>7}  {'closed at [s] p50/max':>21}  verdict"
     )
     print(header)
-    jobs = [(s, c, seed) for s in SHAPES for c in CARS for seed in range(lo, hi + 1)]
+    jobs = [(s, c, seed) for s in SHAPES for c in CARS for seed in seeds]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one, jobs))
     below = 0

@@ -19,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from benchmarks.common import DEFAULT_SCENARIO, machine_text
+from benchmarks.common import DEFAULT_SCENARIO, add_seed_arguments, machine_text
 
 JUDGED_S = 2.0
 """A car tracks again once it has held the tape this long [s]."""
@@ -72,22 +72,21 @@ def one(job: tuple[int, float, float]) -> list[float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks outage", description=__doc__)
-    parser.add_argument("--seeds", default="60-119", help="noise seeds, LO-HI (default 60-119)")
+    add_seed_arguments(parser, "60-119", "noise seeds")
     parser.add_argument(
         "--at", default="4,6,8,10,12", help="outage start times into the run [s] (default 4..12)"
     )
     parser.add_argument("--outage", type=float, default=1.7, help="outage length [s] (1.7)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     args = parser.parse_args(argv)
-    lo, hi = (int(x) for x in args.seeds.split("-"))
+    seeds = args.seeds
     cuts = [float(x) for x in args.at.split(",")]
     print(machine_text())
     print(
         f"\nradio outage of {args.outage:g} s, default scenario (3 cars), virtual clock, "
-        f"seeds {lo}-{hi}; back = tracking again within {BACK_WITHIN_S:g} s"
+        f"seeds {seeds.start}-{seeds[-1]}; back = tracking again within {BACK_WITHIN_S:g} s"
     )
     print(f"  {'outage at':>9}  {'car-outages':>11}  {'back':>6}  {'p50 / p90 / max [s]':>20}")
-    jobs = [(seed, cut, args.outage) for cut in cuts for seed in range(lo, hi + 1)]
+    jobs = [(seed, cut, args.outage) for cut in cuts for seed in seeds]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one, jobs))
     every = []

@@ -52,6 +52,7 @@ class InProcessRun:
         self.agent = AgentCore(
             self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
         )
+        self.agent.inner_check = scenario.estimate.inner_check
         self.n_steps = build.n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
@@ -129,15 +130,15 @@ class InProcessRun:
                 self.estimator.add(
                     Crossing(point.t_s, point.x_m, point.y_m, car_id, point.side, point.sigma_m)
                 )
-        home_lost = self.scenario.estimate.home_lost
-        if (self.recording is not None or home_lost) and obs.t_s >= self._estimate_due_t_s:
+        agents_use = self.scenario.estimate.agents_use
+        if (self.recording is not None or agents_use) and obs.t_s >= self._estimate_due_t_s:
             self._estimate_due_t_s += self.scenario.estimate.period_s
             self.estimate = self.estimator.update(obs.t_s)
             if self.estimate is None:
                 return
             if self.recording is not None:
                 self.recording.on_estimate(obs, self.estimate)
-            if home_lost:
+            if agents_use:
                 e = self.estimate
                 self.agent.on_estimate(e.x_m, e.y_m, e.closed)
 
@@ -147,7 +148,7 @@ class InProcessRun:
             return None
         t_s = float(self.log.t[self.log.n_steps - 1]) if self.log.n_steps else 0.0
         if self.estimate is None or self.estimate.t_s < t_s:
-            self.estimate = self.estimator.update(t_s) or self.estimate
+            self.estimate = self.estimator.update(t_s, settle=True) or self.estimate
         return self.estimate
 
     def run(self):
@@ -161,6 +162,7 @@ class InProcessRun:
                 "lost_events": int(c.lost_events[i]),
                 "recoveries": int(c.recoveries[i]),
                 "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
+                "turned_back_by_estimate": int(self.agent.turned_back_by_estimate[i]),
                 "samples_rejected": int(c.samples_rejected[i]),
             }
             for i, car_id in enumerate(self.cars.car_ids)

@@ -432,6 +432,16 @@ class EstimateConfig(BaseModel):
         False,
         description="A car that loses the boundary heads for the estimate's nearest point.",
     )
+    inner_check: bool = Field(
+        False,
+        description="A tracking car that reads black well inside the estimate turns back.",
+    )
+
+    @property
+    def agents_use(self) -> bool:
+        """Whether the agents hold the estimate (for `home_lost` or `inner_check`)."""
+        return self.enabled and (self.home_lost or self.inner_check)
+
     forget_s: float | None = Field(
         None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."
     )

@@ -9,6 +9,7 @@ import numpy as np
 
 from deploy.inprocess import InProcessRun
 from deploy.scenario import load_scenario
+from vehicle_agent import recovery
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 
@@ -46,3 +47,18 @@ def test_without_a_camera_pose_a_crossing_has_no_position():
     _, points = crossing_points(["camera.dropout_prob=1.0"], duration_s=10.0)
     assert points
     assert all(math.isnan(p.x_m) and math.isnan(p.y_m) and math.isnan(p.sigma_m) for p in points)
+
+
+def test_only_a_tracking_car_past_probation_gives_the_estimate_a_point():
+    run, points = crossing_points(duration_s=10.0)
+    t_s = float(run.log.t[run.log.n_steps - 1])
+    assert math.isfinite(points[-1].x_m)
+    state = run.agent.states[0]
+    assert math.isfinite(run.agent.crossing_point(0, t_s).x_m)  # tracking, as it is
+    state["probation_until_s"] = t_s + 1.0
+    on_probation = run.agent.crossing_point(0, t_s)
+    assert math.isnan(on_probation.x_m) and math.isnan(on_probation.sigma_m)
+    assert on_probation.side == points[-1].side  # still a crossing, with its time and side
+    state["probation_until_s"] = math.nan
+    state["mode"] = recovery.RECOVERING
+    assert math.isnan(run.agent.crossing_point(0, t_s).y_m)

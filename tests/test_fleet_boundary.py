@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from benchmarks.come_back import FLOOR_S, one
-from vehicle_agent.fleet_boundary import FleetBoundary, far_from, home_on
+from vehicle_agent.fleet_boundary import (
+    FleetBoundary,
+    far_from,
+    home_on,
+    turn_back_heading_rad,
+)
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state
 
@@ -39,6 +44,24 @@ def test_a_lost_car_is_pointed_at_the_estimate_and_judged_by_its_distance():
     assert not far_from(state, boundary, 0.15)
 
 
+def test_inside_a_closed_estimate_is_the_teal_side():
+    boundary = circle()
+    assert boundary.inside_m(0.0, 0.3) == pytest.approx(0.2, abs=0.005)
+    assert boundary.inside_m(0.0, -0.8) == pytest.approx(-0.3, abs=0.005)
+    assert math.isnan(FleetBoundary([0.0, 1.0], [0.0, 0.0], closed=False).inside_m(0.5, 0.1))
+
+
+def test_turned_back_a_car_heads_out_to_the_estimate_ahead_of_its_nearest_point():
+    state = initial_state(AgentParams(), 1)[0]
+    state["camera_x_m"], state["camera_y_m"] = 0.3, 0.0  # 0.2 m inside, at +x
+    state["camera_heading_rad"] = math.pi  # heading for the centre
+    # The path frame's heading differs from the world's by 1 rad: the answer is in it.
+    heading = turn_back_heading_rad(state, circle(), pose_heading_rad=math.pi + 1.0)
+    world = heading - 1.0
+    # Toward (0.5, 0.15): out and counter-clockwise, the way the estimate runs.
+    assert world % (2 * math.pi) == pytest.approx(math.atan2(0.15, 0.2), abs=0.03)
+
+
 def test_a_boundary_estimate_needs_two_finite_samples():
     with pytest.raises(ValueError, match="two finite samples"):
         FleetBoundary([0.0, math.nan], [0.0, 1.0], closed=False)
@@ -46,4 +69,4 @@ def test_a_boundary_estimate_needs_two_finite_samples():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_car_lost_across_the_shape_holds_the_edge_again_with_the_estimate(seed):
-    assert one((seed, True, 0.5)) <= FLOOR_S
+    assert one((seed, "the fleet's estimate", 0.5)) <= FLOOR_S

@@ -163,7 +163,7 @@ def update(p, c, rows, t_s, z, z_filt):
             now = dead_reckoning.pose_now(rows, c.k)
             c.acq_heading_rad = now[2]
             c.acq_turned = True  # once: if it finds no teal, the lost check decides
-            _take_back(p, c, now)
+            take_back(p, c, now)
         return
     if c.mode != recovery.TRACKING:
         c.acq_phase = OVER
@@ -230,7 +230,7 @@ def update(p, c, rows, t_s, z, z_filt):
         if c.level_samples >= window:
             # Grey beyond and black strip before (from outside), or the other way round.
             if c.level_walk / c.level_samples > c.acq_before - p.level_margin:
-                _take_back(p, c, now)
+                take_back(p, c, now)
             else:
                 c.acq_phase = OVER
 
@@ -266,7 +266,7 @@ def _teal_confirm(p):
 
 
 @njit(cache=True)
-def _take_back(p, c, now):
+def take_back(p, c, now):
     """The flip to black was the inner asphalt: teal again, and turn round - toward the edge
     estimate at `resume_approach_teal_rad` when the car has one, else back the way it came."""
     c.side = TEAL

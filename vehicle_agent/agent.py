@@ -10,21 +10,25 @@ vehicle_agent/convoy.py) instead of the nominal speed: `update_convoy(t_s, peers
 others' reports and sets it; `peer_states()` gives what each car publishes of itself.
 """
 
+import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 
-from vehicle_agent import dead_reckoning, recovery
+from vehicle_agent import acquisition, dead_reckoning, recovery
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.crossing_point import CrossingPoint, crossing_point
+from vehicle_agent.cusum import BLACK
 from vehicle_agent.fleet_boundary import (
+    INNER_M,
     SUSPECT_M,
     FleetBoundary,
     far_from,
     home_on,
     reject_recovery_crossing,
+    turn_back_heading_rad,
 )
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
@@ -123,6 +127,10 @@ class AgentCore:
         """Crossings that would have ended a recovery far from the fleet's estimate."""
         self._lost_seen = np.zeros(n_cars, dtype=np.int64)
         self._on_probation = np.zeros(n_cars, dtype=bool)
+        self.inner_check = False
+        """With an estimate: a tracking car that believes black well inside it turns back."""
+        self.turned_back_by_estimate = np.zeros(n_cars, dtype=np.int64)
+        self._checked_at_s = np.full(n_cars, -np.inf)
         self._homed_at_s = np.full(n_cars, -np.inf)
         """Capture time of the camera pose each car last homed from."""
         self.convoy = convoy
@@ -250,11 +258,44 @@ class AgentCore:
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
         self._on_probation = np.isfinite(states["probation_until_s"])
+        if self.inner_check and boundary.closed:
+            self._turn_back_the_inner()
+
+    def _turn_back_the_inner(self) -> None:
+        """At each new camera pose of a tracking car that believes black: if the pose lies
+        more than `INNER_M` inside the estimate, the car is on the inner asphalt; it turns
+        back toward the estimate as from an overrun (`acquisition.take_back`), once per
+        crossing."""
+        states, boundary = self.states, self.fleet_boundary
+        candidates = (
+            (states["mode"] == recovery.TRACKING)
+            & (states["side"] == BLACK)
+            & (states["acq_phase"] == acquisition.OVER)
+            & ~states["acq_turned"]
+            & (states["camera_t_s"] > self._checked_at_s)
+        )
+        for i in np.flatnonzero(candidates):
+            c = states[i]
+            self._checked_at_s[i] = c["camera_t_s"]
+            if not boundary.inside_m(float(c["camera_x_m"]), float(c["camera_y_m"])) > INNER_M:
+                continue
+            now = dead_reckoning.pose_now(self._rows[i], int(c["k"])).copy()
+            acquisition.take_back(self._params, c, now)
+            c["acq_heading_rad"] = turn_back_heading_rad(c, boundary, float(now[2]))
+            c["acq_turned"] = True
+            self.turned_back_by_estimate[i] += 1
 
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at
-        detected_t_s (`vehicle_agent.crossing_point`)."""
-        return crossing_point(self.params, self.states[i], self._rows[i], detected_t_s)
+        detected_t_s (`vehicle_agent.crossing_point`); no position for the fleet's estimate
+        unless the car was tracking, past any probation: a searching car's crossings are
+        mostly the asphalt's noise, and an estimate grown from them leads a lost car on
+        along its own path (docs/estimation.md)."""
+        point = crossing_point(self.params, self.states[i], self._rows[i], detected_t_s)
+        c = self.states[i]
+        if c["mode"] == recovery.TRACKING and not np.isfinite(c["probation_until_s"]):
+            return point
+        return replace(point, x_m=math.nan, y_m=math.nan, sigma_m=math.nan)
 
     def on_one_sample(self, t_s: float, z_raw: float) -> OneCarOutput:
         """`on_sample` for a core of one car, as Python numbers (the agent process's path:

@@ -20,6 +20,12 @@ import math
 
 import numpy as np
 
+INNER_M = 0.12
+"""A tracking car that believes black this far inside the estimate is on the inner asphalt:
+the teal strip is 5 cm wide, the sensor a few cm from the camera's point [m]."""
+LEAD_M = 0.15
+"""Turned back from the inner asphalt, a car heads for the estimate this far ahead of its
+nearest point (as the recovery's homing does, `recovery_lead_m`) [m]."""
 SUSPECT_M = 0.15
 """A recovery's crossing where the camera puts the car farther than this from the estimate
 is none: the sensor sits within the tape's 5 cm strips of the edge at a true one, the camera
@@ -34,6 +40,21 @@ class FleetBoundary:
         if len(self.xy) < 2 or not np.all(np.isfinite(self.xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
         self.closed = bool(closed)
+
+    def inside_m(self, x_m: float, y_m: float) -> float:
+        """How far (x_m, y_m) lies inside the closed estimate (negative outside; NaN for an
+        open one) [m]. Teal is the inside of the tape, so a point well inside is on the teal
+        side of the edge whatever the sensor reads there."""
+        if not self.closed:
+            return math.nan
+        x, y = self.xy[:, 0], self.xy[:, 1]
+        x1, y1 = np.roll(x, -1), np.roll(y, -1)
+        straddles = (y > y_m) != (y1 > y_m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross_x = x + (y_m - y) * (x1 - x) / (y1 - y)
+        inside = np.count_nonzero(straddles & (cross_x > x_m)) % 2 == 1
+        distance = self.nearest(x_m, y_m)[3]
+        return distance if inside else -distance
 
     def nearest(self, x_m: float, y_m: float) -> tuple[float, float, float, float]:
         """The sample nearest (x_m, y_m): its position [m], the estimate's direction there
@@ -71,6 +92,17 @@ def far_from(state, boundary: FleetBoundary, suspect_m: float) -> bool:
     if not (math.isfinite(x) and math.isfinite(y)):
         return False
     return boundary.nearest(x, y)[3] > suspect_m
+
+
+def turn_back_heading_rad(state, boundary: FleetBoundary, pose_heading_rad: float) -> float:
+    """The heading, in the car's path frame (whose heading now is pose_heading_rad), toward
+    the estimate `LEAD_M` ahead of the point nearest the car's camera pose [rad]."""
+    x, y = float(state["camera_x_m"]), float(state["camera_y_m"])
+    bx, by, direction, _ = boundary.nearest(x, y)
+    tx, ty = bx + LEAD_M * math.cos(direction), by + LEAD_M * math.sin(direction)
+    bearing = math.atan2(ty - y, tx - x)
+    turn = math.remainder(bearing - float(state["camera_heading_rad"]), 2.0 * math.pi)
+    return pose_heading_rad + turn
 
 
 def reject_recovery_crossing(state) -> None:

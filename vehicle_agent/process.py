@@ -154,7 +154,8 @@ class AgentProcess:
                 PeerState,
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
-        if scenario.estimate.enabled and scenario.estimate.home_lost:
+        self.core.inner_check = scenario.estimate.inner_check
+        if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
         bus.declare_alive(keys.alive(fleet, "car", car_id))
 
@@ -537,6 +538,7 @@ class AgentProcess:
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
             "homed_on_estimate": int(self.core.homed_on_estimate[0]),
+            "turned_back_by_estimate": int(self.core.turned_back_by_estimate[0]),
             "sample_sender_restarts": self.sender_restarts,
             "samples_missed": self.samples_missed,
             "samples_rejected": int(state["samples_rejected"]),
