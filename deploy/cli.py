@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from deploy import live_viewer, part_cli, stop_request
-from deploy.cli_numbers import seconds, tcp_port
+from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
 from deploy.scenario import ScenarioError
@@ -74,7 +74,35 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not write the Rerun recording run.rrd",
     )
+    parser.add_argument(
+        "--agent-outage",
+        type=agent_outage,
+        action="append",
+        default=[],
+        metavar="CAR:FROM[-UNTIL]",
+        help="car CAR's agent ends at FROM seconds of simulated time (as a crash would) and, "
+        "with UNTIL (a whole second), a new one joins at UNTIL; repeatable; under lockstep the "
+        "run is the same every time (docs/processes.md)",
+    )
     live_viewer.add_viewer_arguments(parser)
+
+
+def _outage_problem(args: argparse.Namespace, scenario) -> str | None:
+    """What is wrong with the run's --agent-outage options, if anything."""
+    if not args.agent_outage:
+        return None
+    if args.in_process or args.world == "radio":
+        return "--agent-outage ends an agent's process: it needs the simulated fleet as processes"
+    ids = [c.id for c in scenario.cars]
+    for outage in args.agent_outage:
+        if outage.car_id not in ids:
+            return f"--agent-outage: no car {outage.car_id} in the scenario (ids: {ids})"
+        for at_s in (outage.exit_at_s, outage.join_at_s):
+            if at_s is not None and at_s >= scenario.duration_s:
+                return f"--agent-outage: {at_s:g} s is not before the run's end"
+    if len({o.car_id for o in args.agent_outage}) < len(args.agent_outage):
+        return "--agent-outage: one outage a car"
+    return None
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -84,6 +112,10 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+    problem = _outage_problem(args, scenario)
+    if problem:
+        _fail(problem)
+        return EXIT_USAGE
     if args.world == "sim":
         from deploy.turn_check import turn_warnings  # lazy: the boundary's geometry
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 
 def _number(
@@ -42,3 +43,30 @@ baud_rate = _number(int, "a baud rate 50..4000000", 50, 4_000_000)
 """A serial line's speed [bit/s]: the range POSIX termios and USB radios offer."""
 car_id = _number(int, "a car id >= 1", 1)
 """A scenario car's id."""
+whole_seconds = _number(int, "a whole number of seconds >= 1", 1)
+"""A moment a car joins a running lockstep fleet at (tidemark/membership.py) [s]."""
+
+
+class Outage(NamedTuple):
+    """``--agent-outage CAR:FROM[-UNTIL]``: car's agent ends at FROM; another joins at UNTIL."""
+
+    car_id: int
+    exit_at_s: float
+    join_at_s: int | None
+
+
+def agent_outage(text: str) -> Outage:
+    """CAR:FROM or CAR:FROM-UNTIL, FROM seconds > 0, UNTIL a whole second >= FROM + 1 [s]."""
+    what = "CAR:FROM or CAR:FROM-UNTIL (a car id, seconds > 0, a whole second >= FROM + 1)"
+    try:
+        car, _, span = text.partition(":")
+        start, _, end = span.partition("-")
+        outage = Outage(car_id(car), seconds(start), whole_seconds(end) if end else None)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if outage.join_at_s is not None and outage.join_at_s < outage.exit_at_s + 1.0:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+    return outage
+
+
+agent_outage.__name__ = "CAR:FROM[-UNTIL]"

@@ -220,13 +220,27 @@ def _run_children(
                 raise RuntimeError(f"the router did not start on {endpoint}; see logs/router.log")
             time.sleep(POLL_S)
         fleet.start("station", "station", ["station", *part_args])
+        outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
-            fleet.start(
-                f"agent-{car.id}",
-                "agent",
-                ["agent", "--car", str(car.id), *part_args],
-                car_id=car.id,
-            )
+            agent_args = ["agent", "--car", str(car.id), *part_args]
+            outage = outages.get(car.id)
+            if outage is not None:
+                agent_args += ["--exit-at-s", repr(outage.exit_at_s)]
+            fleet.start(f"agent-{car.id}", "agent", agent_args, car_id=car.id)
+            if outage is not None and outage.join_at_s is not None:
+                fleet.start(
+                    f"agent-{car.id}-rejoin",
+                    "agent",
+                    [
+                        "agent",
+                        "--car",
+                        str(car.id),
+                        *part_args,
+                        "--join-at-s",
+                        str(outage.join_at_s),
+                    ],
+                    car_id=car.id,
+                )
         if radio:
             if not getattr(args, "no_record", False):
                 _start_recorder(fleet, part_args, out_dir, viewer_port, stop)

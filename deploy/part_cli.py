@@ -9,9 +9,17 @@ from __future__ import annotations
 
 import argparse
 
-from deploy.cli_numbers import baud_rate, car_id, seconds, seconds_or_none, tcp_port
+from deploy.cli_numbers import (
+    baud_rate,
+    car_id,
+    seconds,
+    seconds_or_none,
+    tcp_port,
+    whole_seconds,
+)
 from deploy.part_args import add_fleet_argument, add_scenario_arguments
 from deploy.zenoh_config import add_zenoh_arguments
+from tidemark.membership import EXIT_INJECTED
 
 TICK_TIMEOUT_S = 1.0
 """Default lockstep wait for a tick's answers [s wall]."""
@@ -90,6 +98,20 @@ def configure_station(parser: argparse.ArgumentParser) -> None:
 
 def configure_agent(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--car", type=car_id, required=True, metavar="ID", help="the car's id")
+    parser.add_argument(
+        "--join-at-s",
+        type=whole_seconds,
+        metavar="S",
+        help="join the running fleet at S seconds of simulated time, silent until then; "
+        "under lockstep the run is the same every time (docs/processes.md)",
+    )
+    parser.add_argument(
+        "--exit-at-s",
+        type=seconds,
+        metavar="S",
+        help="end this agent at S seconds of simulated time without a word, as a crash would "
+        f"(exit {EXIT_INJECTED}; a drop-out on purpose)",
+    )
     configure_station(parser)
 
 

@@ -3,9 +3,10 @@
 A thin shell over `sim_world.world.World`: each world step it publishes the cars' true poses
 (``truth/poses``, for the base station's camera), the clock tick and every car's sensor sample,
 takes the agents' commands, and advances. Under the **lockstep** clock tick k proceeds once every
-live agent has answered it (its `Command` with ``for_tick = k``); a missing answer is a deadline
-miss and the tick proceeds after ``--tick-timeout``. Each tick's samples say how many camera
-frames are due by then: the world keeps the camera's schedule (when a frame is captured and
+member agent has answered it (its `Command` with ``for_tick = k``; a car whose agent joins during
+the run is a member from the next whole second, `tidemark.membership`); a missing answer is a
+deadline miss and the tick proceeds after ``--tick-timeout``. Each tick's samples say how many
+camera frames are due by then: the world keeps the camera's schedule (when a frame is captured and
 delivered depends on time alone, `base_station.camera.CameraSchedule`), so an agent applies
 exactly the frames it would in one process, whatever order messages arrive in. The true poses go
 to the station only at the steps where the camera captures.
@@ -60,6 +61,7 @@ from sim_world.fleet_recording import FleetRecording
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch
+from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import command_ahead, command_limits
@@ -92,6 +94,8 @@ class SimProcess:
         self.run_log = RunLog(scenario, self.world, missing_side=np.nan)
         self.log = self.run_log.log
         self.presence = Presence()
+        self.admission = Admission(self.dt_s)
+        """Lockstep: the cars whose answers a tick waits for (tidemark/membership.py)."""
         self.turn_cmd = np.zeros(n)
         self.speed_cmd = np.zeros(n)
         self.cmd_t_s = np.full(n, -np.inf)  # sample time the latest command answers
@@ -149,9 +153,7 @@ class SimProcess:
 
     def _handle(self, arrival: Arrival) -> None:
         if arrival.kind == "alive":
-            part = self.presence.update(arrival, self.fleet)
-            if part is not None and self.tick >= 0:
-                self._presence_event(part, "left" if arrival.deleted else "joined")
+            self._on_token(arrival)
         elif arrival.kind == "cmd":
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
@@ -177,9 +179,32 @@ class SimProcess:
                 "stopped" if self.estop else "released",
             )
 
-    def _presence_event(self, part: str, event: str) -> None:
+    def _on_token(self, arrival: Arrival) -> None:
+        """A part's liveliness token came or went. Under the lockstep clock a car that comes
+        during the run counts from the next whole second (`Admission`), its event then."""
+        part = self.presence.update(arrival, self.fleet)
+        if part is None:
+            return
+        car = part.removeprefix("car/")
+        running = self.tick >= 0
+        if car.isdigit():
+            if arrival.deleted:
+                self.admission.left(int(car))
+            else:
+                self.admission.arrived(int(car), running)
+                if self.lockstep and running:
+                    return
+        if running:
+            self._presence_event(part, "left" if arrival.deleted else "joined")
+
+    def _members(self) -> set[int]:
+        """The cars the world counts as in the fleet: admitted ones under lockstep."""
+        return self.admission.members if self.lockstep else self.presence.cars
+
+    def _presence_event(self, part: str, event: str, t_s: float | None = None) -> None:
         """A part joined or left mid-run: kept for metrics.json, and in the recording."""
-        t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
+        if t_s is None:
+            t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
         self.presence_events.append(
             {"sim_time_s": float(t_s), "tick": self.tick, "part": part, "event": event}
         )
@@ -202,6 +227,9 @@ class SimProcess:
             self.bus.health.drop("command ahead of the world's clock")
             return
         if self.lockstep:
+            if cmd.car_id not in self.admission.members:
+                self.bus.health.drop("command of a car not admitted yet")
+                return
             if cmd.for_tick != self.tick:
                 self.bus.health.drop("late or early for its tick")
                 return
@@ -293,6 +321,9 @@ class SimProcess:
         self.tick = k
         self.sent_t_s = float(t_s)
         self.answered.clear()
+        if self.lockstep:
+            for car in self.admission.admit(k):
+                self._presence_event(f"car/{car}", "joined", float(t_s))
         self.camera_schedule.deliver_until(t_s)
         captured = self.camera_schedule.capture_at(t_s) is not None
         due = self.camera_schedule.delivered_through + 1
@@ -334,7 +365,8 @@ class SimProcess:
         return obs
 
     def _live_cars(self) -> list[int]:
-        return [c for c in self.car_ids if c in self.presence.cars]
+        members = self._members()
+        return [c for c in self.car_ids if c in members]
 
     def wait_for_parts(self, timeout_s: float) -> None:
         """Before the first tick: every scenario car's agent and the station, alive and
@@ -362,7 +394,7 @@ class SimProcess:
     # ------------------------------------------------------------------ lockstep
 
     def _tick_answered(self) -> bool:
-        return self.answered.issuperset(self.presence.cars.intersection(self.index_of))
+        return self.answered.issuperset(self._members().intersection(self.index_of))
 
     def _next_tick(self) -> None:
         """Close the current tick (answered or timed out) and publish the next one."""

@@ -22,6 +22,8 @@ CHECKED_TYPES = {
     cli_numbers.tcp_port: ("0", "65536", "-1", "80.5"),
     cli_numbers.baud_rate: ("0", "9", "5000000", "fast"),
     cli_numbers.car_id: ("0", "-2", "one"),
+    cli_numbers.whole_seconds: ("0", "1.5", "-3", "nan"),
+    cli_numbers.agent_outage: ("2", "0:5", "2:0", "2:-1", "2:20-20", "2:20-80.5", "x:1", "2:nan"),
 }
 # Options whose range the scenario checks (it names them the same way: test_bad_scenario_option).
 SCENARIO_CHECKED = {"--seed", "--duration", "--cars"}

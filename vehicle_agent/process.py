@@ -31,6 +31,10 @@ radio) are driven through on dead reckoning with the last command, for at most t
 command timeout (``car.cmd_timeout_s``); after that the car stood still, and the lost check's
 clock pauses for that time (a bridge restarted after seconds finds its cars where they stopped,
 not lost).
+
+``--join-at-s S`` starts the agent standing aside, silent, until S of simulated time (its token
+half a second before); ``--exit-at-s S`` ends its process at S without a word, as a crash would
+(`tidemark.membership`: under lockstep both happen at the same tick every run).
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ from schemas import (
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
+from tidemark.membership import EXIT_INJECTED, Admission, Appearance
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import SampleClock
@@ -97,8 +102,16 @@ def warm_up(params) -> None:
 class AgentProcess:
     """One car's agent and its traffic."""
 
-    def __init__(self, scenario, bus: FleetBus, fleet: str, car_id: int):
+    def __init__(
+        self,
+        scenario,
+        bus: FleetBus,
+        fleet: str,
+        car_id: int,
+        appearance: Appearance | None = None,
+    ):
         self.bus = bus
+        self.fleet = fleet
         self.car_id = car_id
         self.lockstep = scenario.clock == "lockstep"
         self.params = build.build_agent(scenario)
@@ -134,7 +147,13 @@ class AgentProcess:
         self.role = "follower"
         self.car_order = [c.id for c in scenario.cars]
         self.convoy_cars = [c for c in convoy_order(scenario) if c != car_id]
-        self.live_cars: set[int] = set()
+        dt_s = 1.0 / scenario.sensor.rate_hz
+        self.appearance = appearance or Appearance(dt_s)
+        self.members = Admission(dt_s)
+        """The other cars whose PeerStates a lockstep tick waits for (tidemark/membership.py)."""
+        self.announced = False
+        self.due_aside: int | None = None
+        """Lockstep, joining at a set second: the frames due at the last tick it stood aside."""
         self.peers_at: dict[float, dict[int, PeerState]] = {}  # lockstep: by tick time
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
         self.exchange_t_s: float | None = None
@@ -157,7 +176,12 @@ class AgentProcess:
         self.core.inner_check = scenario.estimate.inner_check
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
-        bus.declare_alive(keys.alive(fleet, "car", car_id))
+        if self.appearance.join_at_s is None:
+            self._announce()
+
+    def _announce(self) -> None:
+        self.bus.declare_alive(keys.alive(self.fleet, "car", self.car_id))
+        self.announced = True
 
     # ------------------------------------------------------------------- messages
 
@@ -188,7 +212,10 @@ class AgentProcess:
         elif arrival.kind == "alive":
             tail = arrival.key.rsplit("/", 1)[-1]
             if tail.isdigit():
-                (self.live_cars.discard if arrival.deleted else self.live_cars.add)(int(tail))
+                if arrival.deleted:
+                    self.members.left(int(tail))
+                else:
+                    self.members.arrived(int(tail), self.lockstep and self.ticks_seen > 0)
         if self.pending is not None:
             self._try_pending()
 
@@ -196,6 +223,10 @@ class AgentProcess:
         if msg.car_id != self.car_id:
             self.bus.health.drop("samples of another car")
             return
+        if self.appearance.exits(msg.sim_time_s):
+            log.warning("car %d: ending at t = %.2f s (--exit-at-s)", self.car_id, msg.sim_time_s)
+            logging.shutdown()
+            os._exit(EXIT_INJECTED)
         refused = self.sample_clock.refusal(
             msg.sim_time_s, msg.seq, msg.sample_period_s, arrived_ns * 1e-9
         )
@@ -212,6 +243,9 @@ class AgentProcess:
         self.last_sample_seq = msg.seq
         self.last_sample_t_s = msg.sim_time_s
         self.sample_clock.accept(msg.sim_time_s, msg.seq, arrived_ns * 1e-9)
+        if not self.appearance.acts(msg.sim_time_s):
+            self._stand_aside(msg)
+            return
         if not self.lockstep or msg.tick is None:
             if self._apply_frames_due(msg.sim_time_s) and self.convoy is not None:
                 self._publish_peer_state(msg.sim_time_s)
@@ -222,9 +256,26 @@ class AgentProcess:
         if self.pending is not None:
             # The world gave up waiting for this agent and moved on to the next tick.
             self.bus.health.drop("tick superseded while waiting for camera frames")
+        self.members.admit(msg.tick)
         self.pending = (msg, arrived_ns)
         self.waiting_since = None
         self.frames_done = self.applied_now = False
+
+    def _stand_aside(self, msg: SensorSamples) -> None:
+        """Before its join time: declare the token when due, keep only the camera frames
+        it may still apply, answer nothing."""
+        if not self.announced and self.appearance.announces(msg.sim_time_s):
+            self._announce()
+            log.info("car %d: joining at t = %.1f s", self.car_id, self.appearance.join_at_s)
+        self.due_aside = msg.camera_frames
+        if msg.camera_frames is not None:
+            # Frames due before this tick's last are of no use to an agent that starts later.
+            last_due = msg.camera_frames - 1
+            self.frames = {i: f for i, f in self.frames.items() if i >= last_due}
+        # The others' reports of this tick and before (those of later ticks may be in: the
+        # world does not wait for a car that has not joined).
+        for t_s in [t for t in self.peers_at if t <= msg.sim_time_s]:
+            del self.peers_at[t_s]
 
     def _on_estop(self, stop: EStop) -> None:
         if not self.estop_latch.take(stop, self.bus.health):
@@ -259,12 +310,16 @@ class AgentProcess:
                 self.exchange_t_s, self.exchange_since = t_s, time.monotonic()
                 self._publish_peer_state(t_s)
             heard = self.peers_at.get(t_s, {})
-            missing = [c for c in self.convoy_cars if c in self.live_cars and c not in heard]
+            members = self.members.members
+            missing = [c for c in self.convoy_cars if c in members and c not in heard]
             if missing:
                 if time.monotonic() - self.exchange_since < PEER_WAIT_S:
                     return
                 self._miss()
-            self._update_convoy(t_s, self.peers_at.pop(t_s, {}))
+            heard = self.peers_at.pop(t_s, {})
+            self._update_convoy(
+                t_s, {c: p for c, p in heard.items() if c not in self.members.joining}
+            )
             for old in [t for t in self.peers_at if t < t_s]:
                 del self.peers_at[old]
         self.pending = None
@@ -276,8 +331,12 @@ class AgentProcess:
         """Apply the frames below index `wanted`; False while still waiting for them."""
         if wanted is not None:
             if self.ticks_seen == 0:
-                # Joining a running fleet: frames published before it subscribed never come.
-                self.frames_applied = max(self.frames_applied, min(self.frames, default=wanted))
+                # Started with the fleet, or joining at a set second: subscribed all along, the
+                # agent takes the tick's last due frame, as in one process. Joining a running
+                # fleet by hand: frames published before it subscribed never come.
+                scheduled = self.appearance.join_at_s is not None
+                first = wanted - 1 if scheduled else min(self.frames, default=wanted)
+                self.frames_applied = max(self.frames_applied, first)
             if wanted > self.frames_applied and max(self.frames, default=-1) < wanted - 1:
                 now = time.monotonic()
                 if self.waiting_since is None:
@@ -287,7 +346,11 @@ class AgentProcess:
                 self._miss()
             for index in sorted(i for i in self.frames if i < wanted):
                 self._apply_frame(self.frames.pop(index))
-            self.applied_now = wanted > self.frames_applied
+            # A convoy tick when a frame fell due now: for a car joining at a set second, as
+            # for the others, whose reports it then waits for.
+            before = self.frames_applied if self.due_aside is None else self.due_aside
+            self.applied_now = wanted > before
+            self.due_aside = None
             self.frames_applied = max(self.frames_applied, wanted)
         self.frames_done = True
         return True
@@ -558,7 +621,12 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         ids = ", ".join(str(c.id) for c in scenario.cars)
         print(f"tidemark: {args.scenario}: cars: no car {args.car} (ids: {ids})", file=sys.stderr)
         return EXIT_USAGE
-    agent = AgentProcess(scenario, bus, fleet_name(args, scenario), args.car)
+    appearance = Appearance(
+        1.0 / scenario.sensor.rate_hz,
+        getattr(args, "join_at_s", None),
+        getattr(args, "exit_at_s", None),
+    )
+    agent = AgentProcess(scenario, bus, fleet_name(args, scenario), args.car, appearance)
     report.extra = agent.figures
     print(f"tidemark agent {args.car}: joined fleet (pid {os.getpid()})", flush=True)
     agent.serve()
