@@ -17,16 +17,22 @@ fail, then cannot reopen it); `plug(end)` makes a new pty behind the same symlin
 
 from __future__ import annotations
 
+import fcntl
 import os
 import pty
 import random
 import select
+import struct
+import termios
 import threading
+import time
 import tty
 from dataclasses import dataclass, field
 from pathlib import Path
 
 ENDS = ("cars", "bridge")
+SETTLE_S = 0.05
+"""How long the queues toward an end must stay empty for its process to have read all [s]."""
 
 
 @dataclass
@@ -103,6 +109,33 @@ class PtyRelay:
             for fd in fds:
                 os.close(fd)
 
+    def unread_toward(self, target: str) -> int:
+        """Bytes on their way to the process on ``target`` that it has not read yet: written
+        at the other end and not relayed, or relayed and not read."""
+        source = ENDS[1 - ENDS.index(target)]
+        with self._lock:
+            fds = {end: self._fds[end] for end in ENDS}
+        master_of_source = fds[source][0] if fds[source] is not None else None
+        slave_of_target = fds[target][1] if fds[target] is not None else None
+        return sum(_unread(fd) for fd in (master_of_source, slave_of_target) if fd is not None)
+
+    def wait_until_read(self, target: str, timeout_s: float = 5.0) -> None:
+        """Until the process on ``target`` has read every byte sent toward it (it is still
+        reading): nothing unread on the way, twice `SETTLE_S` apart with nothing relayed in
+        between (a pty hands written bytes to its other side a moment later, so an empty
+        queue can be a passing one). AssertionError after `timeout_s`."""
+        direction = self.up if target == "bridge" else self.down
+        deadline = time.monotonic() + timeout_s
+        seen: int | None = None  # bytes relayed when the queues were last seen empty
+        while True:
+            unread = self.unread_toward(target)
+            if unread == 0 and seen == direction.bytes_relayed:
+                return
+            seen = direction.bytes_relayed if unread == 0 else None
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{unread} bytes toward {target} left unread")
+            time.sleep(SETTLE_S)
+
     def start(self) -> PtyRelay:
         self._thread.start()
         return self
@@ -154,3 +187,12 @@ class PtyRelay:
                 direction.bytes_dropped += len(sent) - written
                 if written:
                     direction.account(data[:written], sent[:written])
+
+
+def _unread(fd: int) -> int:
+    """Bytes waiting to be read on a terminal's fd (its input queue)."""
+    try:
+        got = fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0")
+    except OSError:
+        return 0
+    return struct.unpack("i", got)[0]

@@ -184,7 +184,7 @@ class Fleet:
         """Wait for the emulator's end, stop the rest; the emulator's metrics."""
         code = self.emulator.wait(timeout=timeout_s)
         assert code == 0, self.emulator.output
-        time.sleep(0.3)  # the bridge reads the last bytes
+        self.relay.wait_until_read("bridge")  # the cars' last bytes, before it stops
         self.processes.stop_all()
         return json.loads((self.folder / "emulator" / "metrics.json").read_text())
 
