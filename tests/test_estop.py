@@ -15,6 +15,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 import zenoh
 from test_parts import DEFAULT, FLEET, alone_with_a_router, publish_when_matched
 from zenoh_procs import endpoint, start_process
@@ -132,6 +133,7 @@ def test_the_world_obeys_tidemark_estop_and_refuses_a_stale_release(processes, t
     assert np.count_nonzero(after) > 25 and np.all(car2["speed"][after] > 0.2)
 
 
+@pytest.mark.process
 def test_a_stopped_convoy_holds_and_tracks_on_when_released(tmp_path):
     port = free_loopback_port()
     ep = f"tcp/127.0.0.1:{port}"

@@ -10,6 +10,7 @@ cars are on the tape and driving along it from 2 s after the flood's end.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from benchmarks.bus_flood import CONVOY3, READERS, flood_run
 from deploy import build
@@ -22,6 +23,7 @@ DURATION_S = 16.0
 SETTLE_S = 2.0
 
 
+@pytest.mark.process
 def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_path):
     run = flood_run(tmp_path, per_key=PER_KEY, flood_at_s=FLOOD_AT_S, duration_s=DURATION_S)
     assert run["exit_code"] == 0, run["output"][-3000:]
