@@ -9,7 +9,7 @@ import pytest
 
 from deploy import cli
 from deploy.cli_numbers import Outage, agent_outage
-from tidemark.membership import Admission, Appearance, announce_tick, join_tick
+from tidemark.membership import Admission, Appearance
 
 DT_S = 0.02
 
@@ -50,8 +50,8 @@ def test_a_joining_agent_declares_half_a_second_ahead_and_acts_from_its_second()
     ticks = range(3900, 4100)
     announces = [k for k in ticks if appearance.announces(k * DT_S)]
     acts = [k for k in ticks if appearance.acts(k * DT_S)]
-    assert announces[0] == announce_tick(join_tick(80.0, DT_S), DT_S) == 3975
-    assert acts[0] == join_tick(80.0, DT_S) == 4000
+    assert announces[0] == 3975  # 79.5 s
+    assert acts[0] == 4000  # 80 s
     assert not appearance.exits(1e9)
 
 

@@ -18,8 +18,6 @@ there).
 
 from __future__ import annotations
 
-import math
-
 JOIN_EVERY_S = 1.0
 """A car that joins a running lockstep fleet counts from the next whole multiple of this [s]."""
 ANNOUNCE_S = 0.5
@@ -31,17 +29,6 @@ EXIT_INJECTED = 3
 def ticks_per_join(dt_s: float) -> int:
     """Ticks between two moments a car can join at."""
     return max(1, round(JOIN_EVERY_S / dt_s))
-
-
-def join_tick(at_s: float, dt_s: float) -> int:
-    """The first tick a car can join at, at or after `at_s` of simulated time."""
-    every = ticks_per_join(dt_s)
-    return every * math.ceil(round(at_s / dt_s, 6) / every)
-
-
-def announce_tick(join_at_tick: int, dt_s: float) -> int:
-    """The tick at which an agent joining at `join_at_tick` declares its token."""
-    return max(0, join_at_tick - max(1, round(ANNOUNCE_S / dt_s)))
 
 
 class Admission:
