@@ -53,6 +53,7 @@ class InProcessRun:
             self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
         )
         self.agent.inner_check = scenario.estimate.inner_check
+        self.agent.curvature_ahead = scenario.estimate.curvature_ahead
         self.n_steps = build.n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()

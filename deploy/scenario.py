@@ -437,10 +437,16 @@ class EstimateConfig(BaseModel):
         description="A tracking car that reads black well inside the estimate turns back.",
     )
 
+    curvature_ahead: bool = Field(
+        False,
+        description="A tracking car bends with the estimate's curvature where it is.",
+    )
+
     @property
     def agents_use(self) -> bool:
-        """Whether the agents hold the estimate (for `home_lost` or `inner_check`)."""
-        return self.enabled and (self.home_lost or self.inner_check)
+        """Whether the agents hold the estimate (for `home_lost`, `inner_check` or
+        `curvature_ahead`)."""
+        return self.enabled and (self.home_lost or self.inner_check or self.curvature_ahead)
 
     forget_s: float | None = Field(
         None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."

@@ -23,6 +23,8 @@ from vehicle_agent.crossing_point import CrossingPoint, crossing_point
 from vehicle_agent.cusum import BLACK
 from vehicle_agent.fleet_boundary import (
     INNER_M,
+    MAP_HALF_M,
+    MAP_LEAD_M,
     SUSPECT_M,
     FleetBoundary,
     far_from,
@@ -130,6 +132,10 @@ class AgentCore:
         self.inner_check = False
         """With an estimate: a tracking car that believes black well inside it turns back."""
         self.turned_back_by_estimate = np.zeros(n_cars, dtype=np.int64)
+        self.curvature_ahead = False
+        """With a closed estimate: a tracking car bends with the estimate's curvature where
+        it is, instead of the curvature of its last chords."""
+        self._bent_at_s = np.full(n_cars, -np.inf)
         self._checked_at_s = np.full(n_cars, -np.inf)
         self._homed_at_s = np.full(n_cars, -np.inf)
         """Capture time of the camera pose each car last homed from."""
@@ -260,6 +266,23 @@ class AgentCore:
         self._on_probation = np.isfinite(states["probation_until_s"])
         if self.inner_check and boundary.closed:
             self._turn_back_the_inner()
+        if self.curvature_ahead and boundary.closed:
+            self._bend_with_estimate()
+
+    def _bend_with_estimate(self) -> None:
+        """At each new camera pose of a tracking car near the estimate: the estimate's
+        curvature just ahead of the car is what its hold follows (NaN otherwise)."""
+        states, boundary = self.states, self.fleet_boundary
+        tracking = states["mode"] == recovery.TRACKING
+        states["map_curvature_1_m"][~tracking] = np.nan
+        for i in np.flatnonzero(tracking & (states["camera_t_s"] > self._bent_at_s)):
+            c = states[i]
+            self._bent_at_s[i] = c["camera_t_s"]
+            x, y = float(c["camera_x_m"]), float(c["camera_y_m"])
+            if boundary.nearest(x, y)[3] > SUSPECT_M:
+                c["map_curvature_1_m"] = np.nan
+                continue
+            c["map_curvature_1_m"] = boundary.curvature_near(x, y, MAP_LEAD_M, MAP_HALF_M)
 
     def _turn_back_the_inner(self) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies

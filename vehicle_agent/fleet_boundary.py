@@ -26,6 +26,12 @@ the teal strip is 5 cm wide, the sensor a few cm from the camera's point [m]."""
 LEAD_M = 0.15
 """Turned back from the inner asphalt, a car heads for the estimate this far ahead of its
 nearest point (as the recovery's homing does, `recovery_lead_m`) [m]."""
+MAP_LEAD_M = 0.05
+"""A tracking car bending with the estimate takes its curvature about this far ahead of the
+sample nearest its camera pose: the frame's latency (33 ms, 1 cm at 0.3 m/s) and the sensor's
+place ahead of the camera's point [m]."""
+MAP_HALF_M = 0.05
+"""... averaged over this far either side of that point [m]."""
 SUSPECT_M = 0.15
 """A recovery's crossing where the camera puts the car farther than this from the estimate
 is none: the sensor sits within the tape's 5 cm strips of the edge at a true one, the camera
@@ -40,6 +46,21 @@ class FleetBoundary:
         if len(self.xy) < 2 or not np.all(np.isfinite(self.xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
         self.closed = bool(closed)
+        self.curvature_1_m = _curvature_1_m(self.xy, self.closed)
+        """Signed curvature at each sample, positive to the left of the samples' direction
+        (toward the teal side) [1/m]."""
+
+    def curvature_near(self, x_m: float, y_m: float, lead_m: float, half_m: float) -> float:
+        """Mean curvature of the estimate over ±half_m about the point lead_m ahead of the
+        sample nearest (x_m, y_m) [1/m]."""
+        j = int(np.argmin(np.hypot(self.xy[:, 0] - x_m, self.xy[:, 1] - y_m)))
+        step_m = float(np.median(np.hypot(*np.diff(self.xy, axis=0).T)))
+        lo = j + int(round((lead_m - half_m) / step_m))
+        hi = j + int(round((lead_m + half_m) / step_m))
+        idx = np.arange(lo, hi + 1)
+        n = len(self.xy)
+        idx = idx % n if self.closed else np.clip(idx, 0, n - 1)
+        return float(np.mean(self.curvature_1_m[idx]))
 
     def inside_m(self, x_m: float, y_m: float) -> float:
         """How far (x_m, y_m) lies inside the closed estimate (negative outside; NaN for an
@@ -68,6 +89,24 @@ class FleetBoundary:
             ahead, behind = self.xy[min(j + 1, n - 1)], self.xy[max(j - 1, 0)]
         direction = math.atan2(ahead[1] - behind[1], ahead[0] - behind[0])
         return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, float(d[j])
+
+
+def _curvature_1_m(xy: np.ndarray, closed: bool) -> np.ndarray:
+    """Signed curvature at each sample of a polyline: the turn of its direction over the
+    arc length between the neighbouring samples [1/m]."""
+    if closed:
+        ahead, behind = np.roll(xy, -1, axis=0), np.roll(xy, 1, axis=0)
+    else:
+        ahead = np.vstack([xy[1:], xy[-1:]])
+        behind = np.vstack([xy[:1], xy[:-1]])
+    d_in, d_out = xy - behind, ahead - xy
+    turn = np.arctan2(
+        d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0],
+        d_in[:, 0] * d_out[:, 0] + d_in[:, 1] * d_out[:, 1],
+    )
+    length = 0.5 * (np.hypot(*d_in.T) + np.hypot(*d_out.T))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(length > 0, turn / length, 0.0)
 
 
 def home_on(state, boundary: FleetBoundary) -> bool:

@@ -174,6 +174,7 @@ class AgentProcess:
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
         self.core.inner_check = scenario.estimate.inner_check
+        self.core.curvature_ahead = scenario.estimate.curvature_ahead
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
         if self.appearance.join_at_s is None:

@@ -47,6 +47,7 @@ CAR_STATE = np.dtype(
         ("mid_y_m", np.float64),
         ("curvature_1_m", np.float64),
         ("last_chord_m", np.float64),
+        ("map_curvature_1_m", np.float64),  # the fleet estimate's, where the car is (NaN: none)
         # camera and recovery (world frame)
         ("camera_x_m", np.float64),
         ("camera_y_m", np.float64),
@@ -221,6 +222,7 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
         "approach_until_m",
         "acq_x_m",
         "home_direction_rad",
+        "map_curvature_1_m",
     )
     for name in nan_fields:
         st[name] = np.nan

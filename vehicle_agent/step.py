@@ -173,6 +173,9 @@ def _on_crossing(p, c, rows, t_s):
     if p.controller != BANG_BANG:
         if tangent.add_crossing(p, c, back[0], back[1]):
             edge = tangent.predicted_direction(c, back[0], back[1])
+            if np.isfinite(c.map_curvature_1_m):
+                ahead = np.hypot(back[0] - c.mid_x_m, back[1] - c.mid_y_m)
+                edge = c.chord_rad + c.map_curvature_1_m * ahead
             # A car that has just entered a side heads into it: 0 ≤ α ≤ max_entry.
             alpha = c.side * wrap_angle(now[2] - edge)
             alpha = min(max(alpha, 0.0), p.max_entry_rad)
@@ -210,6 +213,8 @@ def _base_turn(p, c, rows):
     if s_now < c.hold_until_m:
         overdue = (s_now - c.hold_from_m) / (c.hold_until_m - c.hold_from_m)
         trust = 1.0 - min(max(overdue, 0.0), 1.0)
+        if np.isfinite(c.map_curvature_1_m):
+            return c.speed_mps * c.map_curvature_1_m + p.hold_bias_fraction * arc
         return trust * (c.speed_mps * c.hold_curvature_1_m) + p.hold_bias_fraction * arc
     return arc
 

@@ -1,0 +1,67 @@
+"""A tracking car bends with the fleet estimate's curvature where it is
+(`estimate.curvature_ahead`, docs/estimation.md "Bending with the estimate")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from deploy.inprocess import InProcessRun
+from deploy.scenario import load_scenario
+from vehicle_agent.fleet_boundary import FleetBoundary
+
+SCENARIO = "deploy/scenarios/fig7_improved_prefilter_030.toml"
+ESTIMATE_ON = ["estimate.home_lost=true", "estimate.inner_check=true"]
+
+
+def test_the_curvature_of_a_circle_is_its_inverse_radius_signed_by_the_way_it_runs():
+    a = np.linspace(0.0, 2.0 * math.pi, 600, endpoint=False)
+    counter = FleetBoundary(0.5 * np.cos(a), 0.5 * np.sin(a), closed=True)
+    clockwise = FleetBoundary(0.5 * np.cos(-a), 0.5 * np.sin(-a), closed=True)
+    assert counter.curvature_near(0.6, 0.0, 0.05, 0.05) == pytest.approx(2.0, rel=1e-3)
+    assert clockwise.curvature_near(0.0, -0.4, 0.05, 0.05) == pytest.approx(-2.0, rel=1e-3)
+
+
+def test_a_straight_has_no_curvature_and_an_open_end_is_not_run_past():
+    x = np.linspace(0.0, 1.0, 101)
+    line = FleetBoundary(x, np.zeros_like(x), closed=False)
+    assert line.curvature_near(0.99, 0.01, 0.05, 0.05) == pytest.approx(0.0, abs=1e-9)
+
+
+def _run(family: str, radius_m: float, overrides: list[str]) -> tuple[InProcessRun, float]:
+    """A 60 s run on a generated shape (shape and noise seed 0); the time the estimate first
+    closed [s]."""
+    boundary = (
+        f'{{ kind = "generated", family = "{family}", shape_seed = 0, radius_m = {radius_m} }}'
+    )
+    scenario = load_scenario(
+        SCENARIO, [f"world.boundary={boundary}", *overrides], seed=0, duration_s=60.0
+    )
+    run = InProcessRun(scenario)
+    closed_t_s = math.inf
+    while not run.done:
+        run.step()
+        if math.isinf(closed_t_s) and run.estimate is not None and run.estimate.closed:
+            closed_t_s = run.obs.t_s
+    return run, closed_t_s
+
+
+def _cross_track_after_m(run: InProcessRun, t0_s: float) -> np.ndarray:
+    xy = np.stack([run.log.column("x")[:, 0], run.log.column("y")[:, 0]], axis=-1)
+    cross_track_m = run.surface.locate(xy)[0]
+    return cross_track_m[run.log.t[: run.log.n_steps] >= t0_s]
+
+
+@pytest.mark.timeout(120)
+def test_on_a_stadium_the_car_keeps_closer_to_the_edge_once_the_estimate_has_closed():
+    with_map, closed_t_s = _run("stadium", 0.30, [*ESTIMATE_ON, "estimate.curvature_ahead=true"])
+    without, _ = _run("stadium", 0.30, ESTIMATE_ON)
+    assert closed_t_s < 20.0  # one lap
+    after = _cross_track_after_m(with_map, closed_t_s)
+    before = _cross_track_after_m(without, closed_t_s)
+    assert with_map.metrics()["cars"]["1"]["lost_events"] == 0
+    assert np.max(np.abs(after)) < 0.10
+    rms_with, rms_without = (float(np.sqrt(np.mean(v**2))) for v in (after, before))
+    assert rms_with < 0.8 * rms_without, (rms_with, rms_without)
