@@ -12,7 +12,9 @@ order of ``seq``; one numbered at or below the last is stale unless it is also l
 
 The station also holds the fleet's boundary estimate (`base_station.boundary_estimate`, docs/
 estimation.md): every car's ``crossing`` with a position goes to the estimator, and each
-`estimate.period_s` of the truth's sim time the estimate goes out on ``boundary/estimate``.
+`estimate.period_s` of the truth's sim time the estimate goes out on ``boundary/estimate``,
+made from the crossings `tidemark.estimate_schedule` names for it ("none yet" while they are
+too few).
 
 Each frame goes out as soon as it is captured, stamped (``sim_time_s``) with the time it is
 delivered — capture plus the camera's latency: the agents hold a frame until their sim time
@@ -53,12 +55,10 @@ class StationProcess:
         self.last_truth_seq = -1
         self.last_truth_t_s = -math.inf
         bus.subscribe(keys.truth_poses(fleet), "truth", TruthPoses, essential=True)
-        self.estimator = build.build_estimator(scenario)
-        self.estimate_period_s = scenario.estimate.period_s
-        self.estimate_due_s = self.estimate_period_s
+        self.feed = build.build_estimate_feed(scenario)
         self.crossings_used = 0
         self.estimates_published = 0
-        if self.estimator is not None:
+        if self.feed is not None:
             self.estimate_out = bus.sender(keys.boundary_estimate(fleet))
             bus.subscribe_each(
                 [keys.car_crossing(fleet, c) for c in car_ids],
@@ -78,10 +78,12 @@ class StationProcess:
             return
         self.last_truth_seq = truth.seq
         self.last_truth_t_s = truth.sim_time_s
-        if self.estimator is not None and truth.sim_time_s >= self.estimate_due_s:
-            period = self.estimate_period_s
-            self.estimate_due_s = (math.floor(truth.sim_time_s / period) + 1) * period
-            self._publish_estimate(truth.sim_time_s)
+        if self.feed is not None and self.feed.schedule.made_by(truth.sim_time_s) > self.feed.made:
+            # Every crossing sent before this truth has arrived (`tidemark.estimate_schedule`);
+            # the bus hands over the essential keys first, so some may still wait in its queue.
+            for arrival in self.bus.take_queued("crossing"):
+                self._on_crossing_arrival(arrival)
+            self._publish_estimate(self.feed.schedule.made_by(truth.sim_time_s))
         poses = [by_car.get(c) for c in self.car_ids]
         captured = self.camera.capture(
             truth.sim_time_s,
@@ -122,7 +124,8 @@ class StationProcess:
             return
         if crossing.x_m is None or crossing.y_m is None:
             return
-        self.estimator.add(
+        self.feed.add(
+            crossing.sim_time_s,
             Crossing(
                 crossing.crossing_time_s,
                 crossing.x_m,
@@ -130,35 +133,39 @@ class StationProcess:
                 crossing.car_id,
                 crossing.side,
                 crossing.sigma_m or 0.0,  # the estimator's floor stands in for a missing one
-            )
+            ),
         )
         self.crossings_used += 1
 
-    def _publish_estimate(self, t_s: float) -> None:
-        estimate = self.estimator.update(t_s)
-        if estimate is None:
-            return
+    def _publish_estimate(self, n: int) -> None:
+        """Estimate n, or "none yet" (no samples) while the crossings are too few."""
+        estimate = self.feed.make(n)
+        empty: list = []
         self.estimate_out.put(
             BoundaryEstimate(
-                sim_time_s=t_s,
+                sim_time_s=self.feed.schedule.made_at_s(n),
                 seq=self.estimate_out.next_seq(),
-                closed=estimate.closed,
-                x_m=estimate.x_m.tolist(),
-                y_m=estimate.y_m.tolist(),
-                band_m=estimate.band_m.tolist(),
-                covered=estimate.covered.tolist(),
-                crossings_used=estimate.points_used,
-                side_offset_m=estimate.side_offset_m,
+                index=n,
+                closed=estimate is not None and estimate.closed,
+                x_m=empty if estimate is None else estimate.x_m.tolist(),
+                y_m=empty if estimate is None else estimate.y_m.tolist(),
+                band_m=empty if estimate is None else estimate.band_m.tolist(),
+                covered=empty if estimate is None else estimate.covered.tolist(),
+                crossings_used=0 if estimate is None else estimate.points_used,
+                side_offset_m=0.0 if estimate is None else estimate.side_offset_m,
             )
         )
         self.estimates_published += 1
 
+    def _on_crossing_arrival(self, arrival) -> None:
+        crossing = self.bus.decode(arrival, CrossingEvent)
+        if crossing is not None:
+            self.on_crossing(crossing)
+
     def handle(self, arrival) -> None:
         """One arrival (the bus's worker thread, under the bus lock)."""
         if arrival.kind == "crossing":
-            crossing = self.bus.decode(arrival, CrossingEvent)
-            if crossing is not None:
-                self.on_crossing(crossing)
+            self._on_crossing_arrival(arrival)
             return
         truth = self.bus.decode(arrival, TruthPoses)
         if truth is not None:

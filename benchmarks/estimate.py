@@ -59,7 +59,7 @@ def one(job: tuple[str, int, int]) -> dict:
         DEFAULT_SCENARIO, [boundary], seed=seed, cars=cars, duration_s=two_laps_s + MARGIN_S
     )
     run = InProcessRun(scenario)
-    run.estimator = None  # fed here, so that it is asked for an estimate every second
+    run.feed = None  # fed here, so that it is asked for an estimate every second
     estimator = build.build_estimator(scenario)
     rows, due_s = [], 1.0
     while not run.done:

@@ -4,6 +4,7 @@ import numpy as np
 
 from base_station.boundary_estimate import BoundaryEstimator
 from base_station.camera import Camera, CameraParams
+from base_station.estimate_feed import EstimateFeed
 from deploy.curve import build_curve
 from deploy.scenario import Scenario, convoy_order
 from sim_world import boundary as shapes
@@ -11,6 +12,7 @@ from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
 from sim_world.world import CarSetup, SensorParams, World
+from tidemark.estimate_schedule import EstimateSchedule
 from vehicle_agent.convoy import ConvoyParams, gap_band_m
 from vehicle_agent.params import AgentParams
 
@@ -88,6 +90,19 @@ def build_estimator(scenario: Scenario) -> BoundaryEstimator | None:
         return None
     agent = build_agent(scenario)
     return BoundaryEstimator(scenario.estimate.settings(agent.speed_mps, agent.lost_after))
+
+
+def build_estimate_schedule(scenario: Scenario) -> EstimateSchedule:
+    """When estimates are made and taken, on the lockstep tick (`tidemark.estimate_schedule`)."""
+    return EstimateSchedule(scenario.estimate.period_s, 1.0 / scenario.sensor.rate_hz)
+
+
+def build_estimate_feed(scenario: Scenario) -> EstimateFeed | None:
+    """The estimator behind its feed of crossings; None when the scenario turns it off."""
+    estimator = build_estimator(scenario)
+    if estimator is None:
+        return None
+    return EstimateFeed(estimator, build_estimate_schedule(scenario), [c.id for c in scenario.cars])
 
 
 def build_convoy(scenario: Scenario) -> ConvoyParams | None:

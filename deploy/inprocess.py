@@ -60,12 +60,14 @@ class InProcessRun:
         self.tick0 = self.obs.step
         """World step of the log's first row."""
         self.recording: RunRecording | None = None
-        self.estimator = build.build_estimator(scenario)
+        self.feed = build.build_estimate_feed(scenario)
         self.estimate: CurveEstimate | None = None
         """The last estimate of the boundary: every `estimate.period_s` while recording (to
-        draw it) or while cars home on it (`estimate.home_lost`), and at the end
+        draw it) or while the cars use it (`estimate.agents_use`), and at the end
         (`final_estimate`)."""
-        self._estimate_due_t_s = scenario.estimate.period_s
+        self._made: dict[int, CurveEstimate | None] = {}
+        """Estimates made and not yet taken by the cars, by index."""
+        self._taken = 0
 
     def record_to(
         self, path: Path, recording_id: str | None = None, viewer_port: int | None = None
@@ -100,6 +102,8 @@ class InProcessRun:
         if self.convoy is not None and frames:
             # Every car hears every other car's report of itself, as over Zenoh.
             self.agent.update_convoy(obs.t_s, self.agent.peer_states())
+        if self._made:
+            self._take_estimate(obs.t_s)
         self.camera.capture(obs.t_s, s.x_m, s.y_m, s.heading_rad)
         out = self.agent.on_sample(obs.t_s, obs.z_raw)
         self.log.add(
@@ -116,40 +120,54 @@ class InProcessRun:
             side=out.side,
             steer=out.turn_rate_cmd,
         )
-        if self.estimator is not None:
+        if self.feed is not None:
             self._estimate_step(obs, out.crossed)
         if self.recording is not None:
             self.recording.on_step(obs, frames, out)
         self.obs = self.world.step(out.turn_rate_cmd, out.speed_cmd)
 
     def _estimate_step(self, obs, crossed: np.ndarray) -> None:
-        """The step's crossings to the estimator; while recording, an estimate when due."""
+        """The step's crossings to the feed; an estimate when one is due and wanted
+        (`tidemark.estimate_schedule`)."""
         for i in np.flatnonzero(crossed):
             point = self.agent.crossing_point(int(i), obs.t_s)
             if np.isfinite(point.x_m):
                 car_id = int(self.cars.car_ids[i])
-                self.estimator.add(
-                    Crossing(point.t_s, point.x_m, point.y_m, car_id, point.side, point.sigma_m)
+                self.feed.add(
+                    obs.t_s,
+                    Crossing(point.t_s, point.x_m, point.y_m, car_id, point.side, point.sigma_m),
                 )
         agents_use = self.scenario.estimate.agents_use
-        if (self.recording is not None or agents_use) and obs.t_s >= self._estimate_due_t_s:
-            self._estimate_due_t_s += self.scenario.estimate.period_s
-            self.estimate = self.estimator.update(obs.t_s)
-            if self.estimate is None:
-                return
-            if self.recording is not None:
-                self.recording.on_estimate(obs, self.estimate)
+        n = self.feed.schedule.made_by(obs.t_s)
+        if (self.recording is not None or agents_use) and n > self.feed.made:
+            estimate = self.feed.make(n)
             if agents_use:
-                e = self.estimate
-                self.agent.on_estimate(e.x_m, e.y_m, e.closed)
+                self._made[n] = estimate
+            if estimate is None:
+                return
+            self.estimate = estimate
+            if self.recording is not None:
+                self.recording.on_estimate(obs, estimate)
+
+    def _take_estimate(self, t_s: float) -> None:
+        """The cars take the newest estimate due at this step, as each agent process does."""
+        due = self.feed.schedule.due_by(t_s)
+        if due <= self._taken or due not in self._made:
+            return
+        estimate = self._made.pop(due)
+        for old in [n for n in self._made if n < due]:
+            del self._made[old]
+        self._taken = due
+        if estimate is not None:
+            self.agent.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
 
     def final_estimate(self) -> CurveEstimate | None:
         """The estimate from every crossing of the run so far (None without one)."""
-        if self.estimator is None:
+        if self.feed is None:
             return None
         t_s = float(self.log.t[self.log.n_steps - 1]) if self.log.n_steps else 0.0
         if self.estimate is None or self.estimate.t_s < t_s:
-            self.estimate = self.estimator.update(t_s, settle=True) or self.estimate
+            self.estimate = self.feed.settle(t_s) or self.estimate
         return self.estimate
 
     def run(self):
@@ -186,7 +204,7 @@ class InProcessRun:
             convoy_order(self.scenario),
             build.gap_band(self.scenario),
         )
-        if self.estimator is not None:
+        if self.feed is not None:
             metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.surface)
         return metrics
 

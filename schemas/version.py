@@ -5,6 +5,7 @@ change a receiver of the old contract would misread: a field added, removed, ren
 a bound tightened, a message renamed.
 """
 
-SCHEMA_VERSION = 2
-"""2: `CrossingEvent` carries the position at the crossing's time, its ``sigma_m`` and the
+SCHEMA_VERSION = 3
+"""3: `BoundaryEstimate` names its ``index`` and may have no samples ("none yet").
+2: `CrossingEvent` carries the position at the crossing's time, its ``sigma_m`` and the
 decision's ``margin``; `BoundaryEstimate` is new."""

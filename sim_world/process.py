@@ -257,7 +257,7 @@ class SimProcess:
 
     def _on_estimate(self, arrival: Arrival) -> None:
         estimate = self.bus.decode(arrival, BoundaryEstimate)
-        if estimate is None:
+        if estimate is None or not estimate.has_curve:  # "none yet"
             return
         if self.estimate is not None and estimate.sim_time_s < self.estimate.sim_time_s:
             self.bus.health.drop("boundary estimate older than the last")

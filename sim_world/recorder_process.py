@@ -76,7 +76,7 @@ class RecorderProcess:
                 rec.on_frame(frame)
         elif arrival.kind == "estimate":
             estimate = self.bus.decode(arrival, BoundaryEstimate)
-            if estimate is not None:
+            if estimate is not None and estimate.has_curve:  # not "none yet"
                 rec.on_estimate(estimate)
 
     def serve(self) -> None:

@@ -129,6 +129,37 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
     assert (tmp_path / "procs" / "boundary_estimate.csv").exists()
 
 
+ESTIMATE_STEERS = (
+    "--set",
+    "estimate.home_lost=true",
+    "--set",
+    "estimate.inner_check=true",
+    "--set",
+    "estimate.curvature_ahead=true",
+)
+
+
+def test_lockstep_processes_steer_by_the_estimate_of_the_same_tick_as_in_process(
+    processes, tmp_path
+):
+    """The station's estimate n reaches every agent at the tick the in-process loop hands it
+    over (tidemark/estimate_schedule.py): with the cars bending with it, the trajectories
+    agree bit for bit, and differ from a run whose cars do not use it."""
+    common = [str(DEFAULT), "--duration", "20", "--seed", "11", "--no-record"]
+    run_to_end(processes, "run", *common, *ESTIMATE_STEERS, "--out", str(tmp_path / "procs"))
+    run_to_end(
+        processes, "run", *common, *ESTIMATE_STEERS, "--in-process", "--out", str(tmp_path / "in")
+    )
+    run_to_end(processes, "run", *common, "--in-process", "--out", str(tmp_path / "unused"))
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    assert separate.count(b"\n") == 1 + 3 * 1000
+    assert separate == (tmp_path / "in" / "trajectory.csv").read_bytes()
+    assert separate != (tmp_path / "unused" / "trajectory.csv").read_bytes()
+    metrics = read(tmp_path / "procs" / "metrics.json")
+    assert metrics["fleet"]["deadline_misses"] == 0
+    assert metrics["processes"]["station"]["messages_dropped"] == 0
+
+
 @pytest.mark.slow
 def test_six_lockstep_cars_as_processes_write_the_in_process_trajectory_bit_for_bit(
     processes, tmp_path

@@ -191,11 +191,12 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         reason=st.text(max_size=256),
         engaged=st.booleans(),
     ),
-    BoundaryEstimate: st.integers(2, 12).flatmap(
+    BoundaryEstimate: st.sampled_from([0, 2, 3, 7, 12]).flatmap(
         lambda n: st.builds(
             BoundaryEstimate,
             sim_time_s=times,
             seq=counts,
+            index=counts,
             closed=st.booleans(),
             x_m=st.lists(finite(), min_size=n, max_size=n),
             y_m=st.lists(finite(), min_size=n, max_size=n),
@@ -532,6 +533,11 @@ def _sample(**change) -> dict:
         (EStop, {"reason": "x" * 257}, r"EStop\.reason: .*at most 256 characters"),
         (ClockTick, {"tick": MAX_COUNT + 1}, r"ClockTick\.tick: .*less than or equal to"),
         (BoundaryEstimate, {"band_m": [0.0] * 3}, r"BoundaryEstimate: .*one value per sample"),
+        (
+            BoundaryEstimate,
+            {"x_m": [0.0], "y_m": [0.0], "band_m": [0.0], "covered": [True]},
+            r"BoundaryEstimate: .*no samples \(none yet\) or two or more",
+        ),
         (BoundaryEstimate, {"band_m": [0.01, -0.01]}, r"BoundaryEstimate\.band_m\[1\]: .*"),
     ],
 )
@@ -705,6 +711,7 @@ def _example(model: type[Message]) -> Message:
         EStop: EStop(**common, source="operator", reason="test", engaged=True),
         BoundaryEstimate: BoundaryEstimate(
             **common,
+            index=2,
             closed=False,
             x_m=[0.0, 0.1],
             y_m=[0.0, 0.0],

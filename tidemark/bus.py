@@ -448,6 +448,23 @@ class FleetBus:
             with self.lock:
                 self._call(arrival)
 
+    def take_queued(self, kind: str) -> list[Arrival]:
+        """Every arrival of `kind` still queued, oldest first per key, taken out of the queues
+        (the handler's thread, to handle them now rather than after the essential keys)."""
+        taken: list[Arrival] = []
+        with self._cond:
+            for (k, _), queue in self._queues.items():
+                if k == kind:
+                    taken.extend(queue.items)
+                    queue.items.clear()
+            if taken:
+                for ready in self._ready:
+                    kept = [q for q in ready if q.kind != kind]
+                    ready.clear()
+                    ready.extend(kept)
+                self.health.received += len(taken)
+        return taken
+
     def send(self, publisher: zenoh.Publisher, payload: bytes) -> None:
         """Publish `payload` once no lock is held: now, unless this thread holds the state lock
         (then when it leaves it) or another thread is sending (then by that one, in order)."""

@@ -62,6 +62,7 @@ from schemas import (
     keys,
 )
 from tidemark.bus import Arrival, FleetBus
+from tidemark.estimate_schedule import EstimateSchedule
 from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
 from tidemark.membership import EXIT_INJECTED, Admission, Appearance
@@ -175,8 +176,15 @@ class AgentProcess:
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
         self.core.inner_check = scenario.estimate.inner_check
         self.core.curvature_ahead = scenario.estimate.curvature_ahead
+        self.estimate_schedule: EstimateSchedule | None = None
+        """Lockstep, with the cars using the fleet's estimate: which one each tick takes."""
+        self.estimates: dict[int, BoundaryEstimate] = {}  # lockstep: by index, not yet taken
+        self.estimate_taken = 0
+        self.estimate_since: float | None = None
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
+            if self.lockstep:
+                self.estimate_schedule = build.build_estimate_schedule(scenario)
         if self.appearance.join_at_s is None:
             self._announce()
 
@@ -199,9 +207,7 @@ class AgentProcess:
         elif arrival.kind == "estimate":
             estimate = self.bus.decode(arrival, BoundaryEstimate)
             if estimate is not None:
-                # Not tied to the lockstep tick: which estimate a car holds when it is lost
-                # depends on when it came (docs/estimation.md).
-                self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
+                self._on_estimate(estimate)
         elif arrival.kind == "peer":
             peer = self.bus.decode(arrival, PeerState)
             if peer is not None:
@@ -298,12 +304,57 @@ class AgentProcess:
             self.bus.health.drop("camera frame without its tick")
         self.frames[frame.frame_index] = frame
 
+    def _on_estimate(self, estimate: BoundaryEstimate) -> None:
+        """Realtime: taken now. Lockstep: held for the tick it is due at."""
+        if self.estimate_schedule is None:
+            if estimate.has_curve:
+                self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
+            return
+        if estimate.index <= self.estimate_taken:
+            self.bus.health.drop("boundary estimate older than the last taken")
+            return
+        if len(self.estimates) >= PENDING_FRAMES:
+            self.estimates.pop(min(self.estimates))
+            self.bus.health.drop("boundary estimate without its tick")
+        self.estimates[estimate.index] = estimate
+
+    def _take_tick_estimate(self, t_s: float) -> bool:
+        """Lockstep: take the newest estimate due at the tick at t_s, as the in-process loop
+        does (`tidemark.estimate_schedule`); False while still waiting for it."""
+        if self.estimate_schedule is None:
+            return True
+        due = self.estimate_schedule.due_by(t_s)
+        if due <= self.estimate_taken:
+            return True
+        if self.ticks_seen == 0 and self.appearance.join_at_s is None and due not in self.estimates:
+            # Joining a running fleet by hand: the estimates before it subscribed never come.
+            self.estimate_taken = due
+            return True
+        if due not in self.estimates:
+            now = time.monotonic()
+            if self.estimate_since is None:
+                self.estimate_since = now
+            if now - self.estimate_since < FRAME_WAIT_S:
+                return False
+            self._miss()
+        else:
+            estimate = self.estimates[due]
+            if estimate.has_curve:
+                self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
+        for index in [i for i in self.estimates if i <= due]:
+            del self.estimates[index]
+        self.estimate_taken = due
+        self.estimate_since = None
+        return True
+
     def _try_pending(self) -> None:
         """Act on the pending lockstep sample once its camera frames (and, on a convoy tick,
         the other cars' PeerStates) are in or waited for."""
         assert self.pending is not None
         msg, arrived_ns = self.pending
         if not self.frames_done and not self._apply_tick_frames(msg.camera_frames):
+            return
+        if not self._take_tick_estimate(msg.sim_time_s):
             return
         if self.convoy is not None and self.applied_now:
             t_s = msg.sim_time_s
