@@ -429,16 +429,16 @@ class EstimateConfig(BaseModel):
     enabled: bool = True
     period_s: float = Field(1.0, gt=0, description="Time between estimates [s].")
     home_lost: bool = Field(
-        False,
+        True,
         description="A car that loses the boundary heads for the estimate's nearest point.",
     )
     inner_check: bool = Field(
-        False,
+        True,
         description="A tracking car that reads black well inside the estimate turns back.",
     )
 
     curvature_ahead: bool = Field(
-        False,
+        True,
         description="A tracking car bends with the estimate's curvature where it is.",
     )
 

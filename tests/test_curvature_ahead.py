@@ -57,7 +57,7 @@ def _cross_track_after_m(run: InProcessRun, t0_s: float) -> np.ndarray:
 @pytest.mark.timeout(120)
 def test_on_a_stadium_the_car_keeps_closer_to_the_edge_once_the_estimate_has_closed():
     with_map, closed_t_s = _run("stadium", 0.30, [*ESTIMATE_ON, "estimate.curvature_ahead=true"])
-    without, _ = _run("stadium", 0.30, ESTIMATE_ON)
+    without, _ = _run("stadium", 0.30, [*ESTIMATE_ON, "estimate.curvature_ahead=false"])
     assert closed_t_s < 20.0  # one lap
     after = _cross_track_after_m(with_map, closed_t_s)
     before = _cross_track_after_m(without, closed_t_s)
@@ -65,3 +65,21 @@ def test_on_a_stadium_the_car_keeps_closer_to_the_edge_once_the_estimate_has_clo
     assert np.max(np.abs(after)) < 0.10
     rms_with, rms_without = (float(np.sqrt(np.mean(v**2))) for v in (after, before))
     assert rms_with < 0.8 * rms_without, (rms_with, rms_without)
+
+
+def test_a_cars_answer_does_not_depend_on_the_cars_asked_with_it():
+    """The in-process loop asks for every car at once, an agent process for its own car: the
+    answers must agree bit for bit (the lockstep identity)."""
+    a = np.linspace(0.0, 2.0 * math.pi, 431, endpoint=False)
+    boundary = FleetBoundary(0.8 * np.cos(a), 0.55 * np.sin(a), closed=True)
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(-1.0, 1.0, 300), rng.uniform(-0.8, 0.8, 300)
+    j, d = boundary.nearest_of(x, y)
+    inside = boundary.inside_of(x, y)
+    curvature = boundary.curvature_at(j, 0.05, 0.05)
+    for i in range(0, 300, 37):
+        ji, di = boundary.nearest_of(x[i : i + 1], y[i : i + 1])
+        assert (ji[0], di[0]) == (j[i], d[i])
+        assert boundary.inside_of(x[i : i + 1], y[i : i + 1])[0] == inside[i]
+        assert boundary.curvature_at(ji, 0.05, 0.05)[0] == curvature[i]
+    assert np.all((inside > 0) == ((x / 0.8) ** 2 + (y / 0.55) ** 2 < 1.0))

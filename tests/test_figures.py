@@ -229,14 +229,15 @@ FULL_SCALE_VERDICTS = {
     "6": "differs",
     "7": "partly agrees",
     "8": "partly agrees",
-    "9": "partly agrees",
+    "9": "agrees",
     "10–11": "agrees",
 }
 """Each figure's verdict at full scale (the runs are deterministic): a change of any of them is
 a change of the project's agreement with the paper and has to be made here, on purpose, with
-docs/results.md. Figs. 8 and 9 do not yet follow as the paper says; Fig. 6 (raw samples at 0.30
-m/s) now follows cleanly where the paper's veered off, so the pre-filter is no longer clearly
-the most reliable case of Fig. 7 (docs/results.md)."""
+docs/results.md. Fig. 8 (eq. 1 at 0.48 m/s) does not yet follow as the paper says; Fig. 9
+(eq. 2 on raw samples at 0.48 m/s) does since the cars bend with the fleet's estimate; Fig. 6
+(raw samples at 0.30 m/s) now follows cleanly where the paper's veered off, so the pre-filter
+is no longer clearly the most reliable case of Fig. 7 (docs/results.md)."""
 
 
 @pytest.mark.slow

@@ -150,7 +150,10 @@ def test_lockstep_processes_steer_by_the_estimate_of_the_same_tick_as_in_process
     run_to_end(
         processes, "run", *common, *ESTIMATE_STEERS, "--in-process", "--out", str(tmp_path / "in")
     )
-    run_to_end(processes, "run", *common, "--in-process", "--out", str(tmp_path / "unused"))
+    unused = [flag.replace("=true", "=false") for flag in ESTIMATE_STEERS]
+    run_to_end(
+        processes, "run", *common, *unused, "--in-process", "--out", str(tmp_path / "unused")
+    )
     separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
     assert separate.count(b"\n") == 1 + 3 * 1000
     assert separate == (tmp_path / "in" / "trajectory.csv").read_bytes()

@@ -235,7 +235,11 @@ class AgentCore:
     def on_estimate(self, x_m, y_m, closed: bool) -> None:
         """The fleet's boundary estimate (samples along it, world frame): from now on a car
         that loses the boundary heads for the estimate's nearest point
-        (`vehicle_agent.fleet_boundary`)."""
+        (`vehicle_agent.fleet_boundary`). Only a closed one is taken: an open estimate grows
+        at its ends toward the crossings it is given, and a car that tracks false crossings
+        away from the tape would pull it along and home on it, ever further out."""
+        if not closed:
+            return
         if self.fleet_boundary is None:
             self._lost_seen[:] = self.states["lost_events"]  # only losses from now on
         self.fleet_boundary = FleetBoundary(x_m, y_m, closed)
@@ -275,14 +279,14 @@ class AgentCore:
         states, boundary = self.states, self.fleet_boundary
         tracking = states["mode"] == recovery.TRACKING
         states["map_curvature_1_m"][~tracking] = np.nan
-        for i in np.flatnonzero(tracking & (states["camera_t_s"] > self._bent_at_s)):
-            c = states[i]
-            self._bent_at_s[i] = c["camera_t_s"]
-            x, y = float(c["camera_x_m"]), float(c["camera_y_m"])
-            if boundary.nearest(x, y)[3] > SUSPECT_M:
-                c["map_curvature_1_m"] = np.nan
-                continue
-            c["map_curvature_1_m"] = boundary.curvature_near(x, y, MAP_LEAD_M, MAP_HALF_M)
+        cars = np.flatnonzero(tracking & (states["camera_t_s"] > self._bent_at_s))
+        if not len(cars):
+            return
+        c = states[cars]
+        self._bent_at_s[cars] = c["camera_t_s"]
+        j, distance_m = boundary.nearest_of(c["camera_x_m"], c["camera_y_m"])
+        curvature = boundary.curvature_at(j, MAP_LEAD_M, MAP_HALF_M)
+        states["map_curvature_1_m"][cars] = np.where(distance_m > SUSPECT_M, np.nan, curvature)
 
     def _turn_back_the_inner(self) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies
@@ -297,11 +301,13 @@ class AgentCore:
             & ~states["acq_turned"]
             & (states["camera_t_s"] > self._checked_at_s)
         )
-        for i in np.flatnonzero(candidates):
+        cars = np.flatnonzero(candidates)
+        if not len(cars):
+            return
+        self._checked_at_s[cars] = states["camera_t_s"][cars]
+        inside_m = boundary.inside_of(states["camera_x_m"][cars], states["camera_y_m"][cars])
+        for i in cars[inside_m > INNER_M]:
             c = states[i]
-            self._checked_at_s[i] = c["camera_t_s"]
-            if not boundary.inside_m(float(c["camera_x_m"]), float(c["camera_y_m"])) > INNER_M:
-                continue
             now = dead_reckoning.pose_now(self._rows[i], int(c["k"])).copy()
             acquisition.take_back(self._params, c, now)
             c["acq_heading_rad"] = turn_back_heading_rad(c, boundary, float(now[2]))
@@ -311,12 +317,14 @@ class AgentCore:
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at
         detected_t_s (`vehicle_agent.crossing_point`); no position for the fleet's estimate
-        unless the car was tracking, past any probation: a searching car's crossings are
-        mostly the asphalt's noise, and an estimate grown from them leads a lost car on
-        along its own path (docs/estimation.md)."""
+        unless the car was tracking, past any probation and any taking of the edge from the
+        asphalt (`vehicle_agent.acquisition`): a searching car's crossings are mostly the
+        asphalt's noise, and an estimate grown from them leads a lost car on along its own
+        path, and a car bending with it off the edge (docs/estimation.md)."""
         point = crossing_point(self.params, self.states[i], self._rows[i], detected_t_s)
         c = self.states[i]
-        if c["mode"] == recovery.TRACKING and not np.isfinite(c["probation_until_s"]):
+        settled = c["acq_phase"] == acquisition.OVER and not np.isfinite(c["probation_until_s"])
+        if c["mode"] == recovery.TRACKING and settled:
             return point
         return replace(point, x_m=math.nan, y_m=math.nan, sigma_m=math.nan)
 

@@ -32,6 +32,8 @@ sample nearest its camera pose: the frame's latency (33 ms, 1 cm at 0.3 m/s) and
 place ahead of the camera's point [m]."""
 MAP_HALF_M = 0.05
 """... averaged over this far either side of that point [m]."""
+NEAREST_CHUNK = 256
+"""Points asked for their nearest sample at a time (bounds the distance table's memory)."""
 SUSPECT_M = 0.15
 """A recovery's crossing where the camera puts the car farther than this from the estimate
 is none: the sensor sits within the tape's 5 cm strips of the edge at a true one, the camera
@@ -49,46 +51,90 @@ class FleetBoundary:
         self.curvature_1_m = _curvature_1_m(self.xy, self.closed)
         """Signed curvature at each sample, positive to the left of the samples' direction
         (toward the teal side) [1/m]."""
+        self._step_m = float(np.median(np.hypot(*np.diff(self.xy, axis=0).T)))
+        self._ahead = np.roll(self.xy, -1, axis=0)
+        n = len(self.xy)
+        # Prefix sums of the curvature, three periods of a closed curve, for window means.
+        tiled = np.tile(self.curvature_1_m, 3) if self.closed else self.curvature_1_m
+        self._curvature_sums = np.concatenate([[0.0], np.cumsum(tiled)])
+        self._n = n
+        self._query: tuple[float, float] | None = None
+        self._found = (0, 0.0)
+
+    def _nearest_index(self, x_m: float, y_m: float) -> tuple[int, float]:
+        """The nearest sample's index and distance [m] (the last query's kept: every check of
+        one camera pose asks the same)."""
+        if self._query != (x_m, y_m):
+            j, d = self.nearest_of(np.array([x_m]), np.array([y_m]))
+            self._query, self._found = (x_m, y_m), (int(j[0]), float(d[0]))
+        return self._found
+
+    def nearest_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each point: the nearest sample's index and its distance [m]. Element by
+        element, so a point's answer does not depend on the others asked with it."""
+        j = np.empty(len(x_m), dtype=np.int64)
+        d = np.empty(len(x_m))
+        for lo in range(0, len(x_m), NEAREST_CHUNK):
+            hi = lo + NEAREST_CHUNK
+            d2 = (self.xy[None, :, 0] - x_m[lo:hi, None]) ** 2 + (
+                self.xy[None, :, 1] - y_m[lo:hi, None]
+            ) ** 2
+            j[lo:hi] = np.argmin(d2, axis=1)
+            d[lo:hi] = np.sqrt(d2[np.arange(len(d2)), j[lo:hi]])
+        return j, d
+
+    def curvature_at(self, j: np.ndarray, lead_m: float, half_m: float) -> np.ndarray:
+        """Mean curvature over ±half_m about the point lead_m ahead of each sample j (an open
+        estimate's window cut at its ends) [1/m]."""
+        lo = j + int(round((lead_m - half_m) / self._step_m))
+        hi = j + int(round((lead_m + half_m) / self._step_m))
+        if self.closed:
+            lo, hi = lo % self._n + self._n, hi % self._n + self._n
+            hi = np.where(hi < lo, hi + self._n, hi)
+        else:
+            lo, hi = np.clip(lo, 0, self._n - 1), np.clip(hi, 0, self._n - 1)
+        return (self._curvature_sums[hi + 1] - self._curvature_sums[lo]) / (hi - lo + 1)
 
     def curvature_near(self, x_m: float, y_m: float, lead_m: float, half_m: float) -> float:
-        """Mean curvature of the estimate over ±half_m about the point lead_m ahead of the
-        sample nearest (x_m, y_m) [1/m]."""
-        j = int(np.argmin(np.hypot(self.xy[:, 0] - x_m, self.xy[:, 1] - y_m)))
-        step_m = float(np.median(np.hypot(*np.diff(self.xy, axis=0).T)))
-        lo = j + int(round((lead_m - half_m) / step_m))
-        hi = j + int(round((lead_m + half_m) / step_m))
-        idx = np.arange(lo, hi + 1)
-        n = len(self.xy)
-        idx = idx % n if self.closed else np.clip(idx, 0, n - 1)
-        return float(np.mean(self.curvature_1_m[idx]))
+        """`curvature_at` the sample nearest (x_m, y_m) [1/m]."""
+        j, _ = self._nearest_index(x_m, y_m)
+        return float(self.curvature_at(np.array([j]), lead_m, half_m)[0])
 
     def inside_m(self, x_m: float, y_m: float) -> float:
         """How far (x_m, y_m) lies inside the closed estimate (negative outside; NaN for an
         open one) [m]. Teal is the inside of the tape, so a point well inside is on the teal
         side of the edge whatever the sensor reads there."""
+        return float(self.inside_of(np.array([x_m]), np.array([y_m]))[0])
+
+    def inside_of(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """`inside_m` of each point [m]."""
         if not self.closed:
-            return math.nan
-        x, y = self.xy[:, 0], self.xy[:, 1]
-        x1, y1 = np.roll(x, -1), np.roll(y, -1)
-        straddles = (y > y_m) != (y1 > y_m)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cross_x = x + (y_m - y) * (x1 - x) / (y1 - y)
-        inside = np.count_nonzero(straddles & (cross_x > x_m)) % 2 == 1
-        distance = self.nearest(x_m, y_m)[3]
-        return distance if inside else -distance
+            return np.full(len(x_m), math.nan)
+        _, distance = self.nearest_of(x_m, y_m)
+        x, y = self.xy[None, :, 0], self.xy[None, :, 1]
+        x1, y1 = self._ahead[None, :, 0], self._ahead[None, :, 1]
+        inside = np.empty(len(x_m), dtype=bool)
+        for lo in range(0, len(x_m), NEAREST_CHUNK):
+            px, py = x_m[lo : lo + NEAREST_CHUNK, None], y_m[lo : lo + NEAREST_CHUNK, None]
+            straddles = (y > py) != (y1 > py)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cross_x = x + (py - y) * (x1 - x) / (y1 - y)
+            inside[lo : lo + NEAREST_CHUNK] = (
+                np.count_nonzero(straddles & (cross_x > px), axis=1) % 2 == 1
+            )
+        return np.where(inside, distance, -distance)
 
     def nearest(self, x_m: float, y_m: float) -> tuple[float, float, float, float]:
         """The sample nearest (x_m, y_m): its position [m], the estimate's direction there
         [rad] and its distance [m]."""
-        d = np.hypot(self.xy[:, 0] - x_m, self.xy[:, 1] - y_m)
-        j = int(np.argmin(d))
+        j, distance = self._nearest_index(x_m, y_m)
         n = len(self.xy)
         if self.closed:
             ahead, behind = self.xy[(j + 1) % n], self.xy[(j - 1) % n]
         else:
             ahead, behind = self.xy[min(j + 1, n - 1)], self.xy[max(j - 1, 0)]
         direction = math.atan2(ahead[1] - behind[1], ahead[0] - behind[0])
-        return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, float(d[j])
+        return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, distance
 
 
 def _curvature_1_m(xy: np.ndarray, closed: bool) -> np.ndarray:
