@@ -100,6 +100,24 @@ def warm_up(params) -> None:
     core.on_one_sample(2 * params.sample_period_s, 500.0)
 
 
+class BoundedWait:
+    """A wait that ends `limit_s` of wall time after its first look at the latest."""
+
+    def __init__(self, limit_s: float):
+        self.limit_s = limit_s
+        self.since: float | None = None
+
+    def over(self) -> bool:
+        """Whether the wait has run out (the first call starts it)."""
+        now = time.monotonic()
+        if self.since is None:
+            self.since = now
+        return now - self.since >= self.limit_s
+
+    def reset(self) -> None:
+        self.since = None
+
+
 class AgentProcess:
     """One car's agent and its traffic."""
 
@@ -125,7 +143,7 @@ class AgentProcess:
         self.latency = LatencyLog()
         self.deadline_misses = 0
         self.pending: tuple[SensorSamples, int] | None = None  # lockstep: waiting for frames
-        self.waiting_since: float | None = None
+        self.frame_wait = BoundedWait(FRAME_WAIT_S)
         self.ticks_seen = 0
         self.frames: dict[int, CameraFrame] = {}
         self.frames_applied = 0  # frame indices below this are applied (or given up on)
@@ -180,7 +198,7 @@ class AgentProcess:
         """Lockstep, with the cars using the fleet's estimate: which one each tick takes."""
         self.estimates: dict[int, BoundaryEstimate] = {}  # lockstep: by index, not yet taken
         self.estimate_taken = 0
-        self.estimate_since: float | None = None
+        self.estimate_wait = BoundedWait(FRAME_WAIT_S)
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
             if self.lockstep:
@@ -265,7 +283,7 @@ class AgentProcess:
             self.bus.health.drop("tick superseded while waiting for camera frames")
         self.members.admit(msg.tick)
         self.pending = (msg, arrived_ns)
-        self.waiting_since = None
+        self.frame_wait.reset()
         self.frames_done = self.applied_now = False
 
     def _stand_aside(self, msg: SensorSamples) -> None:
@@ -299,10 +317,7 @@ class AgentProcess:
         if frame.frame_index < self.frames_applied:
             self.bus.health.drop("camera frame older than the last applied")
             return
-        if len(self.frames) >= PENDING_FRAMES:
-            self.frames.pop(min(self.frames))
-            self.bus.health.drop("camera frame without its tick")
-        self.frames[frame.frame_index] = frame
+        self._hold_until_due(self.frames, frame.frame_index, frame, "camera frame without its tick")
 
     def _on_estimate(self, estimate: BoundaryEstimate) -> None:
         """Realtime: taken now. Lockstep: held for the tick it is due at."""
@@ -313,10 +328,17 @@ class AgentProcess:
         if estimate.index <= self.estimate_taken:
             self.bus.health.drop("boundary estimate older than the last taken")
             return
-        if len(self.estimates) >= PENDING_FRAMES:
-            self.estimates.pop(min(self.estimates))
-            self.bus.health.drop("boundary estimate without its tick")
-        self.estimates[estimate.index] = estimate
+        self._hold_until_due(
+            self.estimates, estimate.index, estimate, "boundary estimate without its tick"
+        )
+
+    def _hold_until_due(self, held: dict, index: int, item, reason: str) -> None:
+        """Keep `item` under `index` for the tick it is due at; beyond `PENDING_FRAMES` held,
+        the oldest goes, counted as `reason`."""
+        if len(held) >= PENDING_FRAMES:
+            held.pop(min(held))
+            self.bus.health.drop(reason)
+        held[index] = item
 
     def _take_tick_estimate(self, t_s: float) -> bool:
         """Lockstep: take the newest estimate due at the tick at t_s, as the in-process loop
@@ -331,10 +353,7 @@ class AgentProcess:
             self.estimate_taken = due
             return True
         if due not in self.estimates:
-            now = time.monotonic()
-            if self.estimate_since is None:
-                self.estimate_since = now
-            if now - self.estimate_since < FRAME_WAIT_S:
+            if not self.estimate_wait.over():
                 return False
             self._miss()
         else:
@@ -344,7 +363,7 @@ class AgentProcess:
         for index in [i for i in self.estimates if i <= due]:
             del self.estimates[index]
         self.estimate_taken = due
-        self.estimate_since = None
+        self.estimate_wait.reset()
         return True
 
     def _try_pending(self) -> None:
@@ -375,7 +394,7 @@ class AgentProcess:
             for old in [t for t in self.peers_at if t < t_s]:
                 del self.peers_at[old]
         self.pending = None
-        self.waiting_since = None
+        self.frame_wait.reset()
         self.ticks_seen += 1
         self._act(msg, arrived_ns)
 
@@ -390,10 +409,7 @@ class AgentProcess:
                 first = wanted - 1 if scheduled else min(self.frames, default=wanted)
                 self.frames_applied = max(self.frames_applied, first)
             if wanted > self.frames_applied and max(self.frames, default=-1) < wanted - 1:
-                now = time.monotonic()
-                if self.waiting_since is None:
-                    self.waiting_since = now
-                if now - self.waiting_since < FRAME_WAIT_S:
+                if not self.frame_wait.over():
                     return False
                 self._miss()
             for index in sorted(i for i in self.frames if i < wanted):
