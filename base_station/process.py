@@ -30,6 +30,7 @@ import logging
 import math
 import time
 
+from base_station import nearest_segment
 from base_station.boundary_estimate import Crossing
 from base_station.camera import CameraFrame as CameraModelFrame
 from deploy import build
@@ -56,6 +57,8 @@ class StationProcess:
         self.last_truth_t_s = -math.inf
         bus.subscribe(keys.truth_poses(fleet), "truth", TruthPoses, essential=True)
         self.feed = build.build_estimate_feed(scenario)
+        if self.feed is not None:
+            nearest_segment.warm_up()
         self.crossings_used = 0
         self.estimates_published = 0
         if self.feed is not None:

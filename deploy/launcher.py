@@ -160,9 +160,13 @@ class Fleet:
 def warm_compiled_code(scenario: Scenario) -> None:
     """Compile (or load from numba's cache) the world and agent kernels once, here, so the
     children do not all compile them at the same time on a fresh checkout."""
+    from base_station import nearest_segment
     from deploy.inprocess import InProcessRun
+    from vehicle_agent import estimate_kernels
 
     InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
+    nearest_segment.warm_up()
+    estimate_kernels.warm_up()
 
 
 class _StartUpStopped(Exception):

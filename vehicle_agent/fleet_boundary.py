@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from vehicle_agent.estimate_kernels import inside_closed, nearest_samples
+
 INNER_M = 0.12
 """A tracking car that believes black this far inside the estimate is on the inner asphalt:
 the teal strip is 5 cm wide, the sensor a few cm from the camera's point [m]."""
@@ -32,8 +34,6 @@ sample nearest its camera pose: the frame's latency (33 ms, 1 cm at 0.3 m/s) and
 place ahead of the camera's point [m]."""
 MAP_HALF_M = 0.05
 """... averaged over this far either side of that point [m]."""
-NEAREST_CHUNK = 256
-"""Points asked for their nearest sample at a time (bounds the distance table's memory)."""
 SUSPECT_M = 0.15
 """A recovery's crossing where the camera puts the car farther than this from the estimate
 is none: the sensor sits within the tape's 5 cm strips of the edge at a true one, the camera
@@ -52,7 +52,6 @@ class FleetBoundary:
         """Signed curvature at each sample, positive to the left of the samples' direction
         (toward the teal side) [1/m]."""
         self._step_m = float(np.median(np.hypot(*np.diff(self.xy, axis=0).T)))
-        self._ahead = np.roll(self.xy, -1, axis=0)
         n = len(self.xy)
         # Prefix sums of the curvature, three periods of a closed curve, for window means.
         tiled = np.tile(self.curvature_1_m, 3) if self.closed else self.curvature_1_m
@@ -70,18 +69,11 @@ class FleetBoundary:
         return self._found
 
     def nearest_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For each point: the nearest sample's index and its distance [m]. Element by
-        element, so a point's answer does not depend on the others asked with it."""
-        j = np.empty(len(x_m), dtype=np.int64)
-        d = np.empty(len(x_m))
-        for lo in range(0, len(x_m), NEAREST_CHUNK):
-            hi = lo + NEAREST_CHUNK
-            d2 = (self.xy[None, :, 0] - x_m[lo:hi, None]) ** 2 + (
-                self.xy[None, :, 1] - y_m[lo:hi, None]
-            ) ** 2
-            j[lo:hi] = np.argmin(d2, axis=1)
-            d[lo:hi] = np.sqrt(d2[np.arange(len(d2)), j[lo:hi]])
-        return j, d
+        """For each point: the nearest sample's index and its distance [m]. Point by point,
+        so a point's answer does not depend on the others asked with it."""
+        x = np.ascontiguousarray(x_m, dtype=np.float64)
+        y = np.ascontiguousarray(y_m, dtype=np.float64)
+        return nearest_samples(x, y, self.xy)
 
     def curvature_at(self, j: np.ndarray, lead_m: float, half_m: float) -> np.ndarray:
         """Mean curvature over ±half_m about the point lead_m ahead of each sample j (an open
@@ -110,19 +102,10 @@ class FleetBoundary:
         """`inside_m` of each point [m]."""
         if not self.closed:
             return np.full(len(x_m), math.nan)
-        _, distance = self.nearest_of(x_m, y_m)
-        x, y = self.xy[None, :, 0], self.xy[None, :, 1]
-        x1, y1 = self._ahead[None, :, 0], self._ahead[None, :, 1]
-        inside = np.empty(len(x_m), dtype=bool)
-        for lo in range(0, len(x_m), NEAREST_CHUNK):
-            px, py = x_m[lo : lo + NEAREST_CHUNK, None], y_m[lo : lo + NEAREST_CHUNK, None]
-            straddles = (y > py) != (y1 > py)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cross_x = x + (py - y) * (x1 - x) / (y1 - y)
-            inside[lo : lo + NEAREST_CHUNK] = (
-                np.count_nonzero(straddles & (cross_x > px), axis=1) % 2 == 1
-            )
-        return np.where(inside, distance, -distance)
+        x = np.ascontiguousarray(x_m, dtype=np.float64)
+        y = np.ascontiguousarray(y_m, dtype=np.float64)
+        _, distance = nearest_samples(x, y, self.xy)
+        return np.where(inside_closed(x, y, self.xy), distance, -distance)
 
     def nearest(self, x_m: float, y_m: float) -> tuple[float, float, float, float]:
         """The sample nearest (x_m, y_m): its position [m], the estimate's direction there

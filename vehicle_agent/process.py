@@ -69,6 +69,7 @@ from tidemark.membership import EXIT_INJECTED, Admission, Appearance
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import SampleClock
+from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.crossing_point import CrossingPoint
@@ -98,6 +99,7 @@ def warm_up(params) -> None:
     core.on_camera(0.0, [0.0], [0.0], [0.0])
     core.on_missed(params.sample_period_s, [2], 0.0, [1])
     core.on_one_sample(2 * params.sample_period_s, 500.0)
+    estimate_kernels.warm_up()
 
 
 class BoundedWait:
