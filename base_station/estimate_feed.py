@@ -30,14 +30,17 @@ class EstimateFeed:
         detection time and then the cars' order, and it refits at n · period."""
         ready = [h for h in self._held if self.schedule.in_time(h[0], n)]
         self._held = [h for h in self._held if not self.schedule.in_time(h[0], n)]
-        for _, _, crossing in sorted(ready, key=lambda h: (h[0], h[1])):
-            self.estimator.add(crossing)
+        self._hand_over(ready)
         self.made = n
         return self.estimator.update(self.schedule.made_at_s(n))
 
     def settle(self, now_s: float) -> CurveEstimate | None:
         """The estimate from every crossing so far, refitted to rest (the run's end)."""
-        for _, _, crossing in sorted(self._held, key=lambda h: (h[0], h[1])):
-            self.estimator.add(crossing)
+        self._hand_over(self._held)
         self._held = []
         return self.estimator.update(now_s, settle=True)
+
+    def _hand_over(self, held: list[tuple[float, int, Crossing]]) -> None:
+        """Crossings to the estimator by detection time, then the cars' order."""
+        for _, _, crossing in sorted(held, key=lambda h: (h[0], h[1])):
+            self.estimator.add(crossing)

@@ -81,12 +81,8 @@ class StationProcess:
             return
         self.last_truth_seq = truth.seq
         self.last_truth_t_s = truth.sim_time_s
-        if self.feed is not None and self.feed.schedule.made_by(truth.sim_time_s) > self.feed.made:
-            # Every crossing sent before this truth has arrived (`tidemark.estimate_schedule`);
-            # the bus hands over the essential keys first, so some may still wait in its queue.
-            for arrival in self.bus.take_queued("crossing"):
-                self._on_crossing_arrival(arrival)
-            self._publish_estimate(self.feed.schedule.made_by(truth.sim_time_s))
+        if self.feed is not None:
+            self._estimate_if_due(truth.sim_time_s)
         poses = [by_car.get(c) for c in self.car_ids]
         captured = self.camera.capture(
             truth.sim_time_s,
@@ -139,6 +135,16 @@ class StationProcess:
             ),
         )
         self.crossings_used += 1
+
+    def _estimate_if_due(self, t_s: float) -> None:
+        n = self.feed.schedule.made_by(t_s)
+        if n <= self.feed.made:
+            return
+        # Every crossing sent before this truth has arrived (`tidemark.estimate_schedule`); the
+        # bus hands over the essential keys first, so some may still wait in its queue.
+        for arrival in self.bus.take_queued("crossing"):
+            self._on_crossing_arrival(arrival)
+        self._publish_estimate(n)
 
     def _publish_estimate(self, n: int) -> None:
         """Estimate n, or "none yet" (no samples) while the crossings are too few."""

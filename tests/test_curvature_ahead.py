@@ -16,18 +16,24 @@ SCENARIO = "deploy/scenarios/fig7_improved_prefilter_030.toml"
 ESTIMATE_ON = ["estimate.home_lost=true", "estimate.inner_check=true"]
 
 
+def curvature_near(boundary: FleetBoundary, x_m: float, y_m: float) -> float:
+    """The estimate's curvature 5 cm ahead of the sample nearest (x_m, y_m), over ±5 cm."""
+    j, _ = boundary.nearest_of(np.array([x_m]), np.array([y_m]))
+    return float(boundary.curvature_at(j, 0.05, 0.05)[0])
+
+
 def test_the_curvature_of_a_circle_is_its_inverse_radius_signed_by_the_way_it_runs():
     a = np.linspace(0.0, 2.0 * math.pi, 600, endpoint=False)
     counter = FleetBoundary(0.5 * np.cos(a), 0.5 * np.sin(a), closed=True)
     clockwise = FleetBoundary(0.5 * np.cos(-a), 0.5 * np.sin(-a), closed=True)
-    assert counter.curvature_near(0.6, 0.0, 0.05, 0.05) == pytest.approx(2.0, rel=1e-3)
-    assert clockwise.curvature_near(0.0, -0.4, 0.05, 0.05) == pytest.approx(-2.0, rel=1e-3)
+    assert curvature_near(counter, 0.6, 0.0) == pytest.approx(2.0, rel=1e-3)
+    assert curvature_near(clockwise, 0.0, -0.4) == pytest.approx(-2.0, rel=1e-3)
 
 
 def test_a_straight_has_no_curvature_and_an_open_end_is_not_run_past():
     x = np.linspace(0.0, 1.0, 101)
     line = FleetBoundary(x, np.zeros_like(x), closed=False)
-    assert line.curvature_near(0.99, 0.01, 0.05, 0.05) == pytest.approx(0.0, abs=1e-9)
+    assert curvature_near(line, 0.99, 0.01) == pytest.approx(0.0, abs=1e-9)
 
 
 def _run(family: str, radius_m: float, overrides: list[str]) -> tuple[InProcessRun, float]:

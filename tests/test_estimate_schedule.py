@@ -104,7 +104,6 @@ def test_the_bus_hands_over_the_queued_arrivals_of_one_kind_and_keeps_the_rest(p
         while not handled:
             assert time.monotonic() < deadline, "the truth never reached the handler"
             time.sleep(0.01)
-        time.sleep(0.05)
         assert handled == ["truth"] and here.queued() == 0
     finally:
         here.close()

@@ -46,9 +46,10 @@ def test_a_lost_car_is_pointed_at_the_estimate_and_judged_by_its_distance():
 
 def test_inside_a_closed_estimate_is_the_teal_side():
     boundary = circle()
-    assert boundary.inside_m(0.0, 0.3) == pytest.approx(0.2, abs=0.005)
-    assert boundary.inside_m(0.0, -0.8) == pytest.approx(-0.3, abs=0.005)
-    assert math.isnan(FleetBoundary([0.0, 1.0], [0.0, 0.0], closed=False).inside_m(0.5, 0.1))
+    inside = boundary.inside_of(np.array([0.0, 0.0]), np.array([0.3, -0.8]))
+    assert inside == pytest.approx([0.2, -0.3], abs=0.005)
+    line = FleetBoundary([0.0, 1.0], [0.0, 0.0], closed=False)
+    assert math.isnan(line.inside_of(np.array([0.5]), np.array([0.1]))[0])
 
 
 def test_turned_back_a_car_heads_out_to_the_estimate_ahead_of_its_nearest_point():

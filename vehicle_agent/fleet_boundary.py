@@ -52,21 +52,10 @@ class FleetBoundary:
         """Signed curvature at each sample, positive to the left of the samples' direction
         (toward the teal side) [1/m]."""
         self._step_m = float(np.median(np.hypot(*np.diff(self.xy, axis=0).T)))
-        n = len(self.xy)
+        self._n = len(self.xy)
         # Prefix sums of the curvature, three periods of a closed curve, for window means.
         tiled = np.tile(self.curvature_1_m, 3) if self.closed else self.curvature_1_m
         self._curvature_sums = np.concatenate([[0.0], np.cumsum(tiled)])
-        self._n = n
-        self._query: tuple[float, float] | None = None
-        self._found = (0, 0.0)
-
-    def _nearest_index(self, x_m: float, y_m: float) -> tuple[int, float]:
-        """The nearest sample's index and distance [m] (the last query's kept: every check of
-        one camera pose asks the same)."""
-        if self._query != (x_m, y_m):
-            j, d = self.nearest_of(np.array([x_m]), np.array([y_m]))
-            self._query, self._found = (x_m, y_m), (int(j[0]), float(d[0]))
-        return self._found
 
     def nearest_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: the nearest sample's index and its distance [m]. Point by point,
@@ -87,19 +76,10 @@ class FleetBoundary:
             lo, hi = np.clip(lo, 0, self._n - 1), np.clip(hi, 0, self._n - 1)
         return (self._curvature_sums[hi + 1] - self._curvature_sums[lo]) / (hi - lo + 1)
 
-    def curvature_near(self, x_m: float, y_m: float, lead_m: float, half_m: float) -> float:
-        """`curvature_at` the sample nearest (x_m, y_m) [1/m]."""
-        j, _ = self._nearest_index(x_m, y_m)
-        return float(self.curvature_at(np.array([j]), lead_m, half_m)[0])
-
-    def inside_m(self, x_m: float, y_m: float) -> float:
-        """How far (x_m, y_m) lies inside the closed estimate (negative outside; NaN for an
+    def inside_of(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """How far each point lies inside the closed estimate (negative outside; NaN for an
         open one) [m]. Teal is the inside of the tape, so a point well inside is on the teal
         side of the edge whatever the sensor reads there."""
-        return float(self.inside_of(np.array([x_m]), np.array([y_m]))[0])
-
-    def inside_of(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
-        """`inside_m` of each point [m]."""
         if not self.closed:
             return np.full(len(x_m), math.nan)
         x = np.ascontiguousarray(x_m, dtype=np.float64)
@@ -110,8 +90,9 @@ class FleetBoundary:
     def nearest(self, x_m: float, y_m: float) -> tuple[float, float, float, float]:
         """The sample nearest (x_m, y_m): its position [m], the estimate's direction there
         [rad] and its distance [m]."""
-        j, distance = self._nearest_index(x_m, y_m)
-        n = len(self.xy)
+        index, distances = self.nearest_of(np.array([x_m]), np.array([y_m]))
+        j, distance = int(index[0]), float(distances[0])
+        n = self._n
         if self.closed:
             ahead, behind = self.xy[(j + 1) % n], self.xy[(j - 1) % n]
         else:
