@@ -8,9 +8,9 @@ cars; every process is ended by its PID and every wait is bounded.
 The reference is the in-process run of the same scenario and duration (which a lockstep
 ``tidemark sim`` run matches bit for bit). A radio run adds the radio's delays — a sample waits
 up to one 1/30 s slot to go up, a command up to one 1/50 s step to act — and the wall clock's
-jitter, so it is not the same run; it must track as well: no lost events, every car on the tape
-at least 95 % of the time, RMS cross-track within 2× the reference's, and at least the
-reference's laps minus one.
+jitter, so it is not the same run; it must track as well: no lost events, the fleet on the tape
+at least 95 % of the time and every car at least 90 %, RMS cross-track within 2× the
+reference's, and at least the reference's laps minus one.
 
 These are realtime runs of seven processes on what may be a shared machine. Every check holds
 whatever the load, tracking too: nothing is skipped. A tracking failure says how late the
@@ -38,6 +38,12 @@ COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
 TURN_TIMEOUT_S = 0.1
 FALSE_CROSSINGS_AT_MOST = 5
+ON_TAPE_FLEET_AT_LEAST = 0.95
+ON_TAPE_CAR_AT_LEAST = 0.90
+"""Share of a run on the tape, the fleet's and each car's. One car's single swing a centimetre
+past the black strip for 0.4–0.9 s costs it 3–5 % of a 16 s run: in process (seeds 0–39, 120
+car-runs) the least was 0.973, over the radio with line noise 0.946 once in about 25 runs (a
+swing to 6 cm, no lost event). The fleet's share, three times as long, carries the 95 %."""
 """A car tracks like the simulated one with this many false crossings in 20 s at most: the most
 any car made in process, default scenario, 20 s, seeds 0–99 (300 car-runs: 0–5, mean 0.9; with
 the corner defaults of docs/algorithm.md §8 a car declares teal sooner, and noise more often;
@@ -84,7 +90,9 @@ def tracks_like_the_reference(metrics: dict, duration_s: float) -> dict[str, lis
         got, want = metrics["cars"][car], ref[car]
         checks = {
             f"lost events {got['lost_events']}": got["lost_events"] == want["lost_events"] == 0,
-            f"on tape {got['on_tape_fraction']:.3f}": got["on_tape_fraction"] >= 0.95,
+            f"on tape {got['on_tape_fraction']:.3f}": (
+                got["on_tape_fraction"] >= ON_TAPE_CAR_AT_LEAST
+            ),
             f"rms {got['rms_cross_track_m']:.4f} m, reference {want['rms_cross_track_m']:.4f}": (
                 got["rms_cross_track_m"] <= 2 * want["rms_cross_track_m"]
             ),
@@ -94,6 +102,9 @@ def tracks_like_the_reference(metrics: dict, duration_s: float) -> dict[str, lis
             ),
         }
         problems[car] = [what for what, ok in checks.items() if not ok]
+    fleet_on_tape = float(np.mean([metrics["cars"][str(c)]["on_tape_fraction"] for c in CARS]))
+    if fleet_on_tape < ON_TAPE_FLEET_AT_LEAST:
+        problems["fleet"] = [f"on tape {fleet_on_tape:.3f}"]
     return problems
 
 
