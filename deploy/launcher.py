@@ -30,6 +30,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,9 @@ log = logging.getLogger(__name__)
 
 ROUTER_START_S = 20.0
 """Longest wait for the router to accept connections [s]."""
+ROUTER_RESTARTS = 3
+"""A router that exits during a run is started again on the same port (the parts, Zenoh
+clients, reconnect by themselves) this many times at most; then the fleet stops."""
 RECORDER_START_S = 60.0
 """Longest wait for a radio run's recorder to open run.rrd [s]."""
 GRACE_S = 5.0
@@ -214,15 +218,35 @@ def _run_children(
     fleet = Fleet(out_dir)
     outcome = "failed"
     faults: list[dict] = []
-    try:
-        router = fleet.start("router", "router", ["router", "--listen", endpoint])
+
+    def start_router(name: str) -> Child:
+        router = fleet.start(name, "router", ["router", "--listen", endpoint])
         deadline = time.monotonic() + ROUTER_START_S
         while not _accepts(port):
             if stop.signal is not None:
                 raise _StartUpStopped
             if router.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"the router did not start on {endpoint}; see logs/router.log")
+                raise RuntimeError(f"the router did not start on {endpoint}; see logs/{name}.log")
             time.sleep(POLL_S)
+        return router
+
+    restarts = iter(range(2, ROUTER_RESTARTS + 2))
+
+    def restart_router() -> Child | None:
+        """The router again on the same port; None when the restarts are used up or it did
+        not start."""
+        n = next(restarts, None)
+        if n is None:
+            return None
+        print(f"tidemark: the router exited; starting it again on {endpoint}", file=sys.stderr)
+        try:
+            return start_router(f"router-{n}")
+        except (RuntimeError, _StartUpStopped) as exc:
+            print(f"tidemark: {exc or 'stopped while the router restarted'}", file=sys.stderr)
+            return None
+
+    try:
+        router = start_router("router")
         fleet.start("station", "station", ["station", *part_args])
         outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
@@ -266,7 +290,7 @@ def _run_children(
                 sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
         log.info("the fleet is running")
-        outcome = _supervise(fleet, world, router, stop, viewer_port, faults)
+        outcome = _supervise(fleet, world, router, restart_router, stop, viewer_port, faults)
     except _StartUpStopped:
         outcome = "stopped"
     except RuntimeError as exc:
@@ -383,13 +407,16 @@ def _supervise(
     fleet: Fleet,
     world: Child,
     router: Child,
+    restart_router: Callable[[], Child | None],
     stop: stop_request.StopRequest,
     viewer_port: int | None = None,
     faults: list[dict] | None = None,
 ) -> str:
     """Wait for the world to finish; 'finished', 'degraded' (it finished, but a part had died
     before: each in `faults`, with its exit code and when), 'stopped' (a signal) or 'failed'.
-    Once the live recording's port (if any) accepts connections, say how to watch it."""
+    A router that exits is started again (`restart_router`); one that cannot be ends the run
+    'failed'. Once the live recording's port (if any) accepts connections, say how to watch
+    it."""
     faults = [] if faults is None else faults
     started = time.monotonic()
     reported: set[str] = set()
@@ -408,9 +435,6 @@ def _supervise(
                 parts = ", ".join(f"{f['part']} at {f['after_s']:.1f} s" for f in faults)
                 print(f"tidemark: the run ended degraded: {parts} died", file=sys.stderr)
             return "degraded" if faults else "finished"
-        if router.proc.poll() is not None:
-            print("tidemark: the router exited; stopping the fleet", file=sys.stderr)
-            return "failed"
         for child in fleet.children:
             if child.name not in reported and child.proc.poll() is not None:
                 reported.add(child.name)
@@ -423,6 +447,11 @@ def _supervise(
                     f"{child.proc.returncode}; the fleet goes on",
                     file=sys.stderr,
                 )
+        if router.proc.poll() is not None:
+            router = restart_router()
+            if router is None:
+                print("tidemark: no router; stopping the fleet", file=sys.stderr)
+                return "stopped" if stop.signal is not None else "failed"
         time.sleep(POLL_S)
 
 

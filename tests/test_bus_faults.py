@@ -9,8 +9,10 @@ import re
 import signal
 import sys
 import time
+from contextlib import suppress
 from pathlib import Path
 
+import numpy as np
 from zenoh_procs import REPO_ROOT, is_alive, start_process, wait_until
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
@@ -88,3 +90,47 @@ def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):
     for p in alive:  # do not leave them to the next test
         os.kill(p, signal.SIGKILL)
     assert not alive, f"parts outlived their launcher: {alive}"
+
+
+def router_of(launcher_pid: int) -> int:
+    """The PID of the launcher's router child."""
+    for pid in children_of(launcher_pid):
+        with suppress(OSError):
+            if b"router" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
+                return pid
+    raise AssertionError(f"no router among the children of {launcher_pid}")
+
+
+def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_path):
+    duration_s = 20.0
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", str(duration_s), "--clock", "realtime"),
+                *("--no-record", "--out", str(tmp_path)),
+            )
+        )
+    )
+    world_log = tmp_path / "logs" / "world.log"
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    os.kill(router_of(launcher.pid), signal.SIGKILL)
+    assert launcher.wait(timeout=duration_s + 60) == 0, launcher.output
+    launcher.close_output()
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    again = f"starting it again on {manifest['router_endpoint']}"
+    assert again in launcher.output, launcher.output
+    assert manifest["outcome"] == "degraded"
+    [fault] = manifest["faults"]
+    assert fault["part"] == "router" and fault["exit_code"] == -signal.SIGKILL
+    assert (tmp_path / "logs" / "router-2.log").exists()
+    # The parts reconnected: every car is on the tape over the run's last 5 s.
+    from deploy.build import build_surface
+    from deploy.scenario import load_scenario
+
+    surface = build_surface(load_scenario(DEFAULT))
+    rows = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
+    last = rows[rows["t"] >= rows["t"].max() - 5.0]
+    for car in np.unique(last["car"]):
+        mine = last[last["car"] == car]
+        signed = surface.signed_distance_m(np.column_stack([mine["x"], mine["y"]]))
+        assert surface.on_tape(signed).mean() >= 0.9, (car, surface.on_tape(signed).mean())
