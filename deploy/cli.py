@@ -84,6 +84,14 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         "with UNTIL (a whole second), a new one joins at UNTIL; repeatable; under lockstep the "
         "run is the same every time (docs/processes.md)",
     )
+    parser.add_argument(
+        "--restart",
+        choices=("none", "agents"),
+        default="none",
+        help="agents: a car's agent that fails (killed, crashed) is started again, up to 3 "
+        "times a car, and rejoins the running fleet (docs/processes.md); the router is always "
+        "started again",
+    )
     live_viewer.add_viewer_arguments(parser)
 
 
@@ -113,6 +121,8 @@ def _run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
     problem = _outage_problem(args, scenario)
+    if args.in_process and args.restart != "none":
+        problem = "--restart agents starts agent processes again: it needs the fleet as processes"
     if problem:
         _fail(problem)
         return EXIT_USAGE

@@ -39,6 +39,7 @@ from deploy import live_viewer, stop_request
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.scenario import Scenario
+from tidemark.membership import EXIT_INJECTED
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +48,9 @@ ROUTER_START_S = 20.0
 ROUTER_RESTARTS = 3
 """A router that exits during a run is started again on the same port (the parts, Zenoh
 clients, reconnect by themselves) this many times at most; then the fleet stops."""
+AGENT_RESTARTS = 3
+"""With ``--restart agents``: a car's agent that fails (any exit but 0 and an injected
+outage's) is started again this many times at most."""
 RECORDER_START_S = 60.0
 """Longest wait for a radio run's recorder to open run.rrd [s]."""
 GRACE_S = 5.0
@@ -245,8 +249,26 @@ def _run_children(
             print(f"tidemark: {exc or 'stopped while the router restarted'}", file=sys.stderr)
             return None
 
+    agent_restarts: dict[int, int] = {}
+
+    def restart(child: Child) -> Child | None:
+        """What replaces a part that exited: the router always, a failed agent with
+        ``--restart agents``; None for the rest."""
+        if child.role == "router":
+            return restart_router()
+        failed = child.proc.returncode not in (0, EXIT_INJECTED)
+        if child.role != "agent" or not failed or getattr(args, "restart", "none") != "agents":
+            return None
+        n = agent_restarts.get(child.car_id, 0) + 1
+        if n > AGENT_RESTARTS:
+            return None
+        agent_restarts[child.car_id] = n
+        print(f"tidemark: starting car {child.car_id}'s agent again", file=sys.stderr)
+        agent_args = ["agent", "--car", str(child.car_id), *part_args]
+        return fleet.start(f"agent-{child.car_id}-restart-{n}", "agent", agent_args, child.car_id)
+
     try:
-        router = start_router("router")
+        start_router("router")
         fleet.start("station", "station", ["station", *part_args])
         outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
@@ -290,7 +312,7 @@ def _run_children(
                 sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
         log.info("the fleet is running")
-        outcome = _supervise(fleet, world, router, restart_router, stop, viewer_port, faults)
+        outcome = _supervise(fleet, world, restart, stop, viewer_port, faults)
     except _StartUpStopped:
         outcome = "stopped"
     except RuntimeError as exc:
@@ -406,17 +428,16 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
 def _supervise(
     fleet: Fleet,
     world: Child,
-    router: Child,
-    restart_router: Callable[[], Child | None],
+    restart: Callable[[Child], Child | None],
     stop: stop_request.StopRequest,
     viewer_port: int | None = None,
     faults: list[dict] | None = None,
 ) -> str:
     """Wait for the world to finish; 'finished', 'degraded' (it finished, but a part had died
     before: each in `faults`, with its exit code and when), 'stopped' (a signal) or 'failed'.
-    A router that exits is started again (`restart_router`); one that cannot be ends the run
-    'failed'. Once the live recording's port (if any) accepts connections, say how to watch
-    it."""
+    A part that exits is replaced by what `restart` gives (None: nothing); a router that
+    cannot be ends the run 'failed'. Once the live recording's port (if any) accepts
+    connections, say how to watch it."""
     faults = [] if faults is None else faults
     started = time.monotonic()
     reported: set[str] = set()
@@ -435,21 +456,25 @@ def _supervise(
                 parts = ", ".join(f"{f['part']} at {f['after_s']:.1f} s" for f in faults)
                 print(f"tidemark: the run ended degraded: {parts} died", file=sys.stderr)
             return "degraded" if faults else "finished"
-        for child in fleet.children:
-            if child.name not in reported and child.proc.poll() is not None:
-                reported.add(child.name)
-                after_s = round(time.monotonic() - started, 3)
-                faults.append(
-                    {"part": child.name, "exit_code": child.proc.returncode, "after_s": after_s}
-                )
-                print(
-                    f"tidemark: {child.name} (pid {child.pid}) exited with "
-                    f"{child.proc.returncode}; the fleet goes on",
-                    file=sys.stderr,
-                )
-        if router.proc.poll() is not None:
-            router = restart_router()
-            if router is None:
+        for child in list(fleet.children):
+            if child.name in reported or child.proc.poll() is None:
+                continue
+            reported.add(child.name)
+            fault = {
+                "part": child.name,
+                "exit_code": child.proc.returncode,
+                "after_s": round(time.monotonic() - started, 3),
+            }
+            faults.append(fault)
+            print(
+                f"tidemark: {child.name} (pid {child.pid}) exited with "
+                f"{child.proc.returncode}; the fleet goes on",
+                file=sys.stderr,
+            )
+            replacement = restart(child)
+            if replacement is not None:
+                fault["replaced_by"] = replacement.name
+            elif child.role == "router":
                 print("tidemark: no router; stopping the fleet", file=sys.stderr)
                 return "stopped" if stop.signal is not None else "failed"
         time.sleep(POLL_S)

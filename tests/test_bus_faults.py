@@ -1,5 +1,6 @@
 """Faults reported (issue 15), real fleets on loopback: a part that dies makes the run end
-"degraded" and says which and when; a SIGKILLed launcher leaves no part behind."""
+"degraded" and says which and when; a SIGKILLed launcher leaves no part behind; a killed
+router is started again on its port, and a killed agent with ``--restart agents``."""
 
 from __future__ import annotations
 
@@ -122,15 +123,57 @@ def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_p
     assert manifest["outcome"] == "degraded"
     [fault] = manifest["faults"]
     assert fault["part"] == "router" and fault["exit_code"] == -signal.SIGKILL
+    assert fault["replaced_by"] == "router-2"
     assert (tmp_path / "logs" / "router-2.log").exists()
     # The parts reconnected: every car is on the tape over the run's last 5 s.
+    on_tape = on_tape_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in on_tape.values()), on_tape
+
+
+def test_a_killed_agent_is_started_again_with_restart_agents(processes, tmp_path):
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", "20", "--clock", "realtime"),
+                *("--restart", "agents", "--no-record", "--out", str(tmp_path)),
+            )
+        )
+    )
+    agent_log, world_log = tmp_path / "logs" / "agent-2.log", tmp_path / "logs" / "world.log"
+    pid = int(wait_until(lambda: line_in(agent_log, r"\(pid (\d+)\)"), START_S).group(1))
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    os.kill(pid, signal.SIGKILL)
+    assert launcher.wait(timeout=120) == 0, launcher.output
+    launcher.close_output()
+    assert "starting car 2's agent again" in launcher.output, launcher.output
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["outcome"] == "degraded"
+    [fault] = manifest["faults"]
+    assert fault["part"] == "agent-2" and fault["replaced_by"] == "agent-2-restart-1"
+    report = json.loads((tmp_path / "parts" / "agent-2-restart-1.json").read_text())
+    assert report["health"]["handler_errors"] == 0, report
+    # The new agent took car 2 up again (it stood while none drove it): it drove on for
+    # most of the run, and tracks like the others at the end.
+    assert "car/2 joined" in world_log.read_text()
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert (
+        metrics["cars"]["2"]["distance_driven_m"] > 0.5 * metrics["cars"]["1"]["distance_driven_m"]
+    )
+    on_tape = on_tape_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in on_tape.values()), on_tape
+
+
+def on_tape_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float]:
+    """Per car, the share of the run's last `last_s` seconds its sensor was over the tape."""
     from deploy.build import build_surface
     from deploy.scenario import load_scenario
 
     surface = build_surface(load_scenario(DEFAULT))
-    rows = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
-    last = rows[rows["t"] >= rows["t"].max() - 5.0]
+    rows = np.genfromtxt(trajectory, delimiter=",", names=True)
+    last = rows[rows["t"] >= rows["t"].max() - last_s]
+    shares = {}
     for car in np.unique(last["car"]):
         mine = last[last["car"] == car]
         signed = surface.signed_distance_m(np.column_stack([mine["x"], mine["y"]]))
-        assert surface.on_tape(signed).mean() >= 0.9, (car, surface.on_tape(signed).mean())
+        shares[int(car)] = float(surface.on_tape(signed).mean())
+    return shares
