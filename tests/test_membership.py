@@ -87,6 +87,7 @@ def test_an_outage_rejoining_within_a_second_is_refused():
         (["--agent-outage", "1:20-100"], "not before the run's end"),
         (["--agent-outage", "1:20", "--agent-outage", "1:30"], "one outage a car"),
         (["--agent-outage", "1:20", "--in-process"], "needs the simulated fleet as processes"),
+        (["--restart", "agents", "--in-process"], "needs the fleet as processes"),
     ],
 )
 def test_a_bad_outage_is_one_line_and_exit_2(capsys, tmp_path, extra, problem):
