@@ -187,6 +187,11 @@ def format_summary(metrics: Mapping[str, Any], out_dir: Path) -> str:
             f"  car {car_id}: laps {_number(car.get('laps'))}, "
             f"rms cross-track {_number(car.get('rms_cross_track_m'), '.4f')} m, "
             f"lost events {_number(car.get('lost_events'))}"
+            + (
+                f"; no agent for {_number(car.get('without_agent_s'), '.1f')} s: an obstacle"
+                if car.get("obstacle")
+                else ""
+            )
         )
     fleet = metrics.get("fleet")
     gaps = fleet.get("gaps") if isinstance(fleet, Mapping) else None

@@ -46,6 +46,7 @@ def fleet_metrics(
     health: dict,
     convoy_order: list[int] | None = None,
     gap_band_m: tuple[float, float] | None = None,
+    absent: np.ndarray | None = None,
 ) -> dict:
     """metrics.json: one entry per car plus fleet-wide figures.
 
@@ -53,6 +54,12 @@ def fleet_metrics(
     distance between any two cars) and, given the convoy's order and the band its gaps should
     stay in, `gaps`: per consecutive pair "<ahead>_<behind>", the statistics of its gap along
     the boundary (`sim_world.metrics.convoy_gaps`), all from the true trajectory.
+
+    `absent` (steps, cars) marks the steps a car had no agent (`sim_world.metrics.
+    without_agent`): such a car stands on the track as an obstacle. It gets
+    ``without_agent_s`` and ``obstacle: true``; a convoy pair's gap counts only the steps at
+    which both of its cars had an agent (``steps_without_agent`` says how many it left out;
+    `min_gap_m` still counts every step: a car standing in the way is still in the way).
     """
     cars = {}
     arcs = []
@@ -70,6 +77,9 @@ def fleet_metrics(
             with_arc=True,
         )
         m.update(agent_counts.get(int(car_id), {}))
+        if absent is not None and absent[: log.n_steps, i].any():
+            m["without_agent_s"] = float(absent[: log.n_steps, i].sum() / sensor.rate_hz)
+            m["obstacle"] = True
         cars[str(int(car_id))] = m
         arcs.append(arc)
     fleet = {
@@ -86,10 +96,15 @@ def fleet_metrics(
         columns = np.stack([arcs[index[car_id]] for car_id in convoy_order], axis=1)
         gaps = convoy_gaps(columns, surface.curve.length_m)
         fleet["gap_band_m"] = [float(gap_band_m[0]), float(gap_band_m[1])]
-        fleet["gaps"] = {
-            f"{a}_{b}": gap_statistics(gaps[:, k], gap_band_m)
-            for k, (a, b) in enumerate(zip(convoy_order[:-1], convoy_order[1:], strict=True))
-        }
+        fleet["gaps"] = {}
+        for k, (a, b) in enumerate(zip(convoy_order[:-1], convoy_order[1:], strict=True)):
+            both = np.ones(log.n_steps, dtype=bool)
+            if absent is not None:
+                both = ~(absent[: log.n_steps, index[a]] | absent[: log.n_steps, index[b]])
+            stats = gap_statistics(gaps[both, k], gap_band_m) if both.any() else {}
+            if not both.all():
+                stats["steps_without_agent"] = int((~both).sum())
+            fleet["gaps"][f"{a}_{b}"] = stats
     return {"cars": cars, "fleet": fleet}
 
 

@@ -114,9 +114,10 @@ class RunLog:
         if previous is None or tm.seq > previous.seq:
             self.last_telemetry[tm.car_id] = tm
 
-    def metrics(self, counts: dict[int, dict], health: dict) -> dict:
+    def metrics(self, counts: dict[int, dict], health: dict, absent=None) -> dict:
         """metrics.json: per car the tracking metrics, ``counts[car]``, the telemetry rows and
-        the agent's last reported counters; ``health`` goes under ``fleet``."""
+        the agent's last reported counters; ``health`` goes under ``fleet``; ``absent``: the
+        steps each car had no agent (`deploy.outputs.fleet_metrics`)."""
         per_car = {}
         for c in self.car_ids:
             i = self.index_of[c]
@@ -138,6 +139,7 @@ class RunLog:
             health,
             convoy_order(self.scenario),
             build.gap_band(self.scenario),
+            absent,
         )
 
     def write(self, out_dir: Path, metrics: dict) -> None:

@@ -107,6 +107,28 @@ def convoy_gaps(arc_m, length_m: float) -> np.ndarray:
     return (ahead - behind + 0.5 * length_m) % length_m - 0.5 * length_m
 
 
+def without_agent(t_s, car_ids, presence_events) -> np.ndarray:
+    """Steps at which each car had no agent (steps, cars): from a ``car/<id>`` "left" event's
+    simulated time up to the next "joined" one; the world's ``presence_events`` (a car that
+    left stands where it stopped, an obstacle on the track)."""
+    t = np.asarray(t_s, dtype=float)
+    mask = np.zeros((t.size, len(car_ids)), dtype=bool)
+    column = {str(int(c)): i for i, c in enumerate(car_ids)}
+    events = sorted(presence_events, key=lambda e: (e["sim_time_s"], e["event"] == "joined"))
+    left_at: dict[int, float] = {}
+    for event in events:
+        i = column.get(str(event["part"]).removeprefix("car/"))
+        if i is None:
+            continue
+        if event["event"] == "left":
+            left_at.setdefault(i, float(event["sim_time_s"]))
+        elif i in left_at:
+            mask[:, i] |= (t >= left_at.pop(i)) & (t < float(event["sim_time_s"]))
+    for i, since in left_at.items():
+        mask[:, i] |= t >= since
+    return mask
+
+
 def min_distance(x_m, y_m) -> float:
     """The smallest straight-line distance between any two cars over a run [m], from
     positions of shape (steps, cars)."""

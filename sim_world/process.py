@@ -58,6 +58,7 @@ from schemas import (
 )
 from sim_world.estimate_error import estimate_error
 from sim_world.fleet_recording import FleetRecording
+from sim_world.metrics import without_agent
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch
@@ -509,7 +510,9 @@ class SimProcess:
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }
-        metrics = self.run_log.metrics(counts, health)
+        steps = self.log.t[: self.log.n_steps]
+        absent = without_agent(steps, self.car_ids, self.presence_events)
+        metrics = self.run_log.metrics(counts, health, absent)
         if self.scenario.estimate.enabled:
             metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.world.surface)
         return metrics

@@ -66,6 +66,17 @@ def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
     [fault] = manifest["faults"]
     assert fault["part"] == "agent-2" and fault["exit_code"] == -signal.SIGKILL
     assert fault["after_s"] > 0
+    # Its car stood on the track from then on: an obstacle in the metrics, and out of the
+    # convoy's gaps from its leaving on.
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    car = metrics["cars"]["2"]
+    assert car["obstacle"] and 0 < car["without_agent_s"] <= 20.0, car
+    assert "obstacle" not in metrics["cars"]["1"]
+    gaps = metrics["fleet"]["gaps"]
+    steps = metrics["fleet"]["steps"]
+    excluded = gaps["1_2"]["steps_without_agent"]
+    assert 0 < excluded == gaps["2_3"]["steps_without_agent"] <= steps
+    assert ("mean_m" in gaps["1_2"]) == (excluded < steps), gaps
 
 
 def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):

@@ -59,3 +59,19 @@ def test_only_the_time_near_the_edge_counts(surface):
     inside = xy[::-1] + 2 * PROGRESS_BAND_M * inward[::-1]
     m = _metrics(surface, *np.concatenate([xy, inside]).T)
     assert m["progress_m"] == pytest.approx(arc[-1], rel=0.01)
+
+
+def test_a_car_is_without_an_agent_from_its_leaving_until_it_joins_again():
+    from sim_world.metrics import without_agent
+
+    t = np.arange(0.0, 10.0, 0.5)
+    events = [
+        {"sim_time_s": 8.0, "part": "car/3", "event": "left"},
+        {"sim_time_s": 2.0, "part": "car/2", "event": "left"},
+        {"sim_time_s": 5.0, "part": "car/2", "event": "joined"},
+        {"sim_time_s": 1.0, "part": "station", "event": "left"},
+    ]
+    mask = without_agent(t, [1, 2, 3], events)
+    assert not mask[:, 0].any()
+    assert np.array_equal(t[mask[:, 1]], np.arange(2.0, 5.0, 0.5))
+    assert np.array_equal(t[mask[:, 2]], [8.0, 8.5, 9.0, 9.5])
