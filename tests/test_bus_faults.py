@@ -114,7 +114,7 @@ def router_of(launcher_pid: int) -> int:
 
 
 def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_path):
-    duration_s = 20.0
+    duration_s = 18.0
     launcher = processes.add(
         start_process(
             tidemark(
@@ -125,6 +125,7 @@ def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_p
     )
     world_log = tmp_path / "logs" / "world.log"
     wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    time.sleep(3.0)  # the cars' first crossings
     os.kill(router_of(launcher.pid), signal.SIGKILL)
     assert launcher.wait(timeout=duration_s + 60) == 0, launcher.output
     launcher.close_output()
@@ -136,16 +137,21 @@ def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_p
     assert fault["part"] == "router" and fault["exit_code"] == -signal.SIGKILL
     assert fault["replaced_by"] == "router-2"
     assert (tmp_path / "logs" / "router-2.log").exists()
-    # The parts reconnected: every car is on the tape over the run's last 5 s.
-    on_tape = on_tape_at_the_end(tmp_path / "trajectory.csv")
-    assert all(share >= 0.9 for share in on_tape.values()), on_tape
+    # Every part reconnected and declared itself anew, and every car drives on its agent's
+    # commands again (a car without them stands: its firmware's command timeout).
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    events = [(e["part"], e["event"]) for e in metrics["fleet"]["presence_events"]]
+    for part in ("station", "car/1", "car/2", "car/3"):
+        assert events.index((part, "left")) < events.index((part, "joined")), events
+    driving = driving_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in driving.values()), driving
 
 
 def test_a_killed_agent_is_started_again_with_restart_agents(processes, tmp_path):
     launcher = processes.add(
         start_process(
             tidemark(
-                *("run", str(DEFAULT), "--duration", "20", "--clock", "realtime"),
+                *("run", str(DEFAULT), "--duration", "15", "--clock", "realtime"),
                 *("--restart", "agents", "--no-record", "--out", str(tmp_path)),
             )
         )
@@ -172,6 +178,13 @@ def test_a_killed_agent_is_started_again_with_restart_agents(processes, tmp_path
     )
     on_tape = on_tape_at_the_end(tmp_path / "trajectory.csv")
     assert all(share >= 0.9 for share in on_tape.values()), on_tape
+
+
+def driving_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float]:
+    """Per car, the share of the run's last `last_s` seconds it drove (speed above 0.1 m/s)."""
+    rows = np.genfromtxt(trajectory, delimiter=",", names=True)
+    last = rows[rows["t"] >= rows["t"].max() - last_s]
+    return {int(c): float(np.mean(last[last["car"] == c]["speed"] > 0.1)) for c in (1, 2, 3)}
 
 
 def on_tape_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float]:
