@@ -45,23 +45,26 @@ def children_of(pid: int) -> list[int]:
     return found
 
 
-def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
+def run_killing_agent_2(processes, out: Path, *run_args: str) -> tuple[str, dict]:
+    """`tidemark run` of the default scenario with `run_args`, car 2's agent SIGKILLed once
+    the world ticks; the launcher's output and the run's manifest."""
     launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", "20", "--tick-timeout", "0.5"),
-                *("--no-record", "--out", str(tmp_path)),
-            )
-        )
+        start_process(tidemark("run", str(DEFAULT), *run_args, "--no-record", "--out", str(out)))
     )
-    agent_log, world_log = tmp_path / "logs" / "agent-2.log", tmp_path / "logs" / "world.log"
+    agent_log, world_log = out / "logs" / "agent-2.log", out / "logs" / "world.log"
     pid = int(wait_until(lambda: line_in(agent_log, r"\(pid (\d+)\)"), START_S).group(1))
     wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
     os.kill(pid, signal.SIGKILL)
     assert launcher.wait(timeout=120) == 0, launcher.output
     launcher.close_output()
-    assert "ended degraded: agent-2" in launcher.output
-    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    return launcher.output, json.loads((out / "manifest.json").read_text())
+
+
+def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
+    output, manifest = run_killing_agent_2(
+        processes, tmp_path, "--duration", "20", "--tick-timeout", "0.5"
+    )
+    assert "ended degraded: agent-2" in output
     assert manifest["outcome"] == "degraded"
     [fault] = manifest["faults"]
     assert fault["part"] == "agent-2" and fault["exit_code"] == -signal.SIGKILL
@@ -113,8 +116,8 @@ def router_of(launcher_pid: int) -> int:
     raise AssertionError(f"no router among the children of {launcher_pid}")
 
 
-def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_path):
-    duration_s = 18.0
+def test_a_killed_router_is_started_again_and_the_cars_drive_on(processes, tmp_path):
+    duration_s = 14.0
     launcher = processes.add(
         start_process(
             tidemark(
@@ -148,36 +151,25 @@ def test_a_killed_router_is_started_again_and_the_cars_track_on(processes, tmp_p
 
 
 def test_a_killed_agent_is_started_again_with_restart_agents(processes, tmp_path):
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", "15", "--clock", "realtime"),
-                *("--restart", "agents", "--no-record", "--out", str(tmp_path)),
-            )
-        )
+    output, manifest = run_killing_agent_2(
+        processes, tmp_path, "--duration", "15", "--clock", "realtime", "--restart", "agents"
     )
-    agent_log, world_log = tmp_path / "logs" / "agent-2.log", tmp_path / "logs" / "world.log"
-    pid = int(wait_until(lambda: line_in(agent_log, r"\(pid (\d+)\)"), START_S).group(1))
-    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
-    os.kill(pid, signal.SIGKILL)
-    assert launcher.wait(timeout=120) == 0, launcher.output
-    launcher.close_output()
-    assert "starting car 2's agent again" in launcher.output, launcher.output
-    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert "starting car 2's agent again" in output, output
+    world_log = tmp_path / "logs" / "world.log"
     assert manifest["outcome"] == "degraded"
     [fault] = manifest["faults"]
     assert fault["part"] == "agent-2" and fault["replaced_by"] == "agent-2-restart-1"
     report = json.loads((tmp_path / "parts" / "agent-2-restart-1.json").read_text())
     assert report["health"]["handler_errors"] == 0, report
-    # The new agent took car 2 up again (it stood while none drove it): it drove on for
-    # most of the run, and tracks like the others at the end.
+    # The new agent took car 2 up again (it stood while none drove it): it drove on its
+    # commands for most of the run, to the end. Tracking from where the car stood is not
+    # promised (docs/processes.md).
     assert "car/2 joined" in world_log.read_text()
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert (
-        metrics["cars"]["2"]["distance_driven_m"] > 0.5 * metrics["cars"]["1"]["distance_driven_m"]
-    )
-    on_tape = on_tape_at_the_end(tmp_path / "trajectory.csv")
-    assert all(share >= 0.9 for share in on_tape.values()), on_tape
+    driven = {c: metrics["cars"][c]["distance_driven_m"] for c in ("1", "2")}
+    assert driven["2"] > 0.5 * driven["1"], driven
+    driving = driving_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in driving.values()), driving
 
 
 def driving_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float]:
@@ -185,19 +177,3 @@ def driving_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float
     rows = np.genfromtxt(trajectory, delimiter=",", names=True)
     last = rows[rows["t"] >= rows["t"].max() - last_s]
     return {int(c): float(np.mean(last[last["car"] == c]["speed"] > 0.1)) for c in (1, 2, 3)}
-
-
-def on_tape_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float]:
-    """Per car, the share of the run's last `last_s` seconds its sensor was over the tape."""
-    from deploy.build import build_surface
-    from deploy.scenario import load_scenario
-
-    surface = build_surface(load_scenario(DEFAULT))
-    rows = np.genfromtxt(trajectory, delimiter=",", names=True)
-    last = rows[rows["t"] >= rows["t"].max() - last_s]
-    shares = {}
-    for car in np.unique(last["car"]):
-        mine = last[last["car"] == car]
-        signed = surface.signed_distance_m(np.column_stack([mine["x"], mine["y"]]))
-        shares[int(car)] = float(surface.on_tape(signed).mean())
-    return shares

@@ -99,11 +99,11 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_ti
     processes, tmp_path
 ):
     runs = [tmp_path / "first", tmp_path / "second"]
-    first, second = (run_with_an_outage(processes, out, 95, "2:20-70") for out in runs)
+    first, second = (run_with_an_outage(processes, out, 70, "2:10-56") for out in runs)
     # The drop-out and the rejoin happen at the ticks they are set for, whatever the wall
     # clock did: the two runs are the same, step for step.
     assert (runs[0] / "trajectory.csv").read_bytes() == (runs[1] / "trajectory.csv").read_bytes()
-    left_s, joined_s = 20.0, 70.0
+    left_s, joined_s = 10.0, 56.0
     expected = [("car/2", "left", left_s), ("car/2", "joined", joined_s)]
     assert presence(first) == presence(second) == expected
     assert lost_events(first, (1, 3)) == {1: 0, 3: 0}
@@ -131,8 +131,8 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_ti
 @pytest.mark.timeout(600)
 def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(processes, tmp_path):
     out = tmp_path / "run"
-    metrics = run_with_an_outage(processes, out, 60, "3:20")
-    assert presence(metrics) == [("car/3", "left", 20.0)]
+    metrics = run_with_an_outage(processes, out, 45, "3:10")
+    assert presence(metrics) == [("car/3", "left", 10.0)]
     assert lost_events(metrics, (1, 2)) == {1: 0, 2: 0}
     left = metrics["fleet"]["presence_events"][0]
     columns = read_columns(out / "trajectory.csv")

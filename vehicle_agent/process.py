@@ -46,7 +46,7 @@ import os
 import sys
 import time
 
-from deploy import build
+from deploy import agent_build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.scenario import convoy_order
 from deploy.zenoh_config import config_from_args
@@ -135,8 +135,8 @@ class AgentProcess:
         self.fleet = fleet
         self.car_id = car_id
         self.lockstep = scenario.clock == "lockstep"
-        self.params = build.build_agent(scenario)
-        self.convoy = build.build_convoy(scenario)
+        self.params = agent_build.build_agent(scenario)
+        self.convoy = agent_build.build_convoy(scenario)
         self.core = AgentCore(self.params, 1, self.convoy, [car_id])
         warm_up(self.params)
         self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
@@ -204,7 +204,7 @@ class AgentProcess:
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
             if self.lockstep:
-                self.estimate_schedule = build.build_estimate_schedule(scenario)
+                self.estimate_schedule = agent_build.build_estimate_schedule(scenario)
         if self.appearance.join_at_s is None:
             self._announce()
 
