@@ -181,6 +181,74 @@ class _StartUpStopped(Exception):
     """A stop signal was noted while the fleet was starting."""
 
 
+class Replacements:
+    """What replaces a part that exits mid-run: the router, on the same port (its parts
+    reconnect by themselves), up to `ROUTER_RESTARTS` times; with ``--restart agents`` a car's
+    agent that failed, up to `AGENT_RESTARTS` times a car. Nothing else."""
+
+    def __init__(
+        self,
+        fleet: Fleet,
+        port: int,
+        part_args: list[str],
+        restart_agents: bool,
+        stop: stop_request.StopRequest,
+    ):
+        self.fleet = fleet
+        self.port = port
+        self.endpoint = f"tcp/127.0.0.1:{port}"
+        self.part_args = part_args
+        self.restart_agents = restart_agents
+        self.stop = stop
+        self.routers = 0
+        self.agents: dict[int, int] = {}
+        """Restarts so far, per car."""
+
+    def start_router(self) -> Child:
+        """A router on the fleet's port, once it accepts connections (`router`, `router-2`, …)."""
+        self.routers += 1
+        name = "router" if self.routers == 1 else f"router-{self.routers}"
+        router = self.fleet.start(name, "router", ["router", "--listen", self.endpoint])
+        deadline = time.monotonic() + ROUTER_START_S
+        while not _accepts(self.port):
+            if self.stop.signal is not None:
+                raise _StartUpStopped
+            if router.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(
+                    f"the router did not start on {self.endpoint}; see logs/{name}.log"
+                )
+            time.sleep(POLL_S)
+        return router
+
+    def replace(self, child: Child) -> Child | None:
+        """The part started in place of `child`, which has exited; None when nothing is."""
+        if child.role == "router":
+            return self._router_again()
+        failed = child.proc.returncode not in (0, EXIT_INJECTED)
+        if child.role == "agent" and failed and self.restart_agents:
+            return self._agent_again(child.car_id)
+        return None
+
+    def _router_again(self) -> Child | None:
+        if self.routers > ROUTER_RESTARTS:
+            return None
+        print(f"tidemark: the router exited; starting it again on {self.endpoint}", file=sys.stderr)
+        try:
+            return self.start_router()
+        except (RuntimeError, _StartUpStopped) as exc:
+            print(f"tidemark: {exc or 'stopped while the router restarted'}", file=sys.stderr)
+            return None
+
+    def _agent_again(self, car_id: int) -> Child | None:
+        n = self.agents.get(car_id, 0) + 1
+        if n > AGENT_RESTARTS:
+            return None
+        self.agents[car_id] = n
+        print(f"tidemark: starting car {car_id}'s agent again", file=sys.stderr)
+        args = ["agent", "--car", str(car_id), *self.part_args]
+        return self.fleet.start(f"agent-{car_id}-restart-{n}", "agent", args, car_id)
+
+
 def run_fleet(
     scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
 ) -> int:
@@ -222,53 +290,10 @@ def _run_children(
     fleet = Fleet(out_dir)
     outcome = "failed"
     faults: list[dict] = []
-
-    def start_router(name: str) -> Child:
-        router = fleet.start(name, "router", ["router", "--listen", endpoint])
-        deadline = time.monotonic() + ROUTER_START_S
-        while not _accepts(port):
-            if stop.signal is not None:
-                raise _StartUpStopped
-            if router.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"the router did not start on {endpoint}; see logs/{name}.log")
-            time.sleep(POLL_S)
-        return router
-
-    restarts = iter(range(2, ROUTER_RESTARTS + 2))
-
-    def restart_router() -> Child | None:
-        """The router again on the same port; None when the restarts are used up or it did
-        not start."""
-        n = next(restarts, None)
-        if n is None:
-            return None
-        print(f"tidemark: the router exited; starting it again on {endpoint}", file=sys.stderr)
-        try:
-            return start_router(f"router-{n}")
-        except (RuntimeError, _StartUpStopped) as exc:
-            print(f"tidemark: {exc or 'stopped while the router restarted'}", file=sys.stderr)
-            return None
-
-    agent_restarts: dict[int, int] = {}
-
-    def restart(child: Child) -> Child | None:
-        """What replaces a part that exited: the router always, a failed agent with
-        ``--restart agents``; None for the rest."""
-        if child.role == "router":
-            return restart_router()
-        failed = child.proc.returncode not in (0, EXIT_INJECTED)
-        if child.role != "agent" or not failed or getattr(args, "restart", "none") != "agents":
-            return None
-        n = agent_restarts.get(child.car_id, 0) + 1
-        if n > AGENT_RESTARTS:
-            return None
-        agent_restarts[child.car_id] = n
-        print(f"tidemark: starting car {child.car_id}'s agent again", file=sys.stderr)
-        agent_args = ["agent", "--car", str(child.car_id), *part_args]
-        return fleet.start(f"agent-{child.car_id}-restart-{n}", "agent", agent_args, child.car_id)
-
+    restart_agents = getattr(args, "restart", "none") == "agents"
+    replacements = Replacements(fleet, port, part_args, restart_agents, stop)
     try:
-        start_router("router")
+        replacements.start_router()
         fleet.start("station", "station", ["station", *part_args])
         outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
@@ -312,7 +337,7 @@ def _run_children(
                 sim_args += ["--viewer-port", str(viewer_port)]
             world = fleet.start("world", "world", sim_args)
         log.info("the fleet is running")
-        outcome = _supervise(fleet, world, restart, stop, viewer_port, faults)
+        outcome = _supervise(fleet, world, replacements.replace, stop, viewer_port, faults)
     except _StartUpStopped:
         outcome = "stopped"
     except RuntimeError as exc:
