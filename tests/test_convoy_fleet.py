@@ -94,16 +94,41 @@ def lost_events(metrics: dict, cars: tuple[int, ...]) -> dict[int, int]:
     return {c: metrics["cars"][str(c)]["lost_events"] for c in cars}
 
 
+WORLD_COLUMNS = 7
+"""trajectory.csv's first columns, t to z_raw, are the world's; the rest its agents' telemetry."""
+TELEMETRY_LOST_S = 1.0
+"""An agent that ends itself (`--agent-outage`) leaves at once: its last telemetry batch, up
+to this long before, may or may not have reached the world [s]."""
+
+
+def same_but_the_last_telemetry(a: Path, b: Path, car_id: int, left_s: float) -> bool:
+    """Whether two runs' trajectory.csv are the same row for row: the world's columns always,
+    the agents' too but where one run lacks the telemetry (nan) of the car that left, in the
+    last `TELEMETRY_LOST_S` before it did."""
+    rows_a = (a / "trajectory.csv").read_text().splitlines()
+    rows_b = (b / "trajectory.csv").read_text().splitlines()
+    assert len(rows_a) == len(rows_b)
+    for row_a, row_b in zip(rows_a, rows_b, strict=True):
+        if row_a == row_b:
+            continue
+        fa, fb = row_a.split(","), row_b.split(",")
+        assert fa[:WORLD_COLUMNS] == fb[:WORLD_COLUMNS], (row_a, row_b)
+        t_s, car = float(fa[0]), int(fa[1])
+        lost = "nan" in (fa[WORLD_COLUMNS], fb[WORLD_COLUMNS])
+        assert lost and car == car_id and left_s - TELEMETRY_LOST_S <= t_s < left_s, (row_a, row_b)
+    return True
+
+
 @pytest.mark.timeout(600)
 def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_time(
     processes, tmp_path
 ):
     runs = [tmp_path / "first", tmp_path / "second"]
     first, second = (run_with_an_outage(processes, out, 70, "2:10-56") for out in runs)
+    left_s, joined_s = 10.0, 56.0
     # The drop-out and the rejoin happen at the ticks they are set for, whatever the wall
     # clock did: the two runs are the same, step for step.
-    assert (runs[0] / "trajectory.csv").read_bytes() == (runs[1] / "trajectory.csv").read_bytes()
-    left_s, joined_s = 10.0, 56.0
+    assert same_but_the_last_telemetry(runs[0], runs[1], car_id=2, left_s=left_s)
     expected = [("car/2", "left", left_s), ("car/2", "joined", joined_s)]
     assert presence(first) == presence(second) == expected
     assert lost_events(first, (1, 3)) == {1: 0, 3: 0}
