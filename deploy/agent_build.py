@@ -32,6 +32,8 @@ def build_agent(scenario: Scenario) -> AgentParams:
         lost_after_s=a.lost_after_s,
         recovery_radius_growth=a.recovery_radius_growth,
         hold=a.hold,
+        circling_share=a.circling_share,
+        circling_window_turns=a.circling_window_turns,
         **_turn_limits(scenario),
     )
 

@@ -179,6 +179,7 @@ class InProcessRun:
         counts = {
             int(car_id): {
                 "lost_events": int(c.lost_events[i]),
+                "circling_events": int(c.circling_events[i]),
                 "recoveries": int(c.recoveries[i]),
                 "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
                 "turned_back_by_estimate": int(self.agent.turned_back_by_estimate[i]),

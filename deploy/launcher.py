@@ -437,7 +437,13 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
     cars = {}
     for car in scenario.cars:
         agent = reports.get(f"agent-{car.id}", {})
-        counters = ("crossings_detected", "lost_events", "recoveries", "samples_rejected")
+        counters = (
+            "crossings_detected",
+            "lost_events",
+            "circling_events",
+            "recoveries",
+            "samples_rejected",
+        )
         cars[str(car.id)] = {k: agent[k] for k in counters if k in agent}
         cars[str(car.id)]["link"] = links.get(str(car.id), {})
     fleet = {

@@ -410,6 +410,17 @@ class AgentConfig(BaseModel):
     hold: Literal["curvature", "edge-model"] = Field(
         _AGENT.hold, description="What eq. 2's law steers by between crossings."
     )
+    circling_share: float = Field(
+        _AGENT.circling_share,
+        ge=0,
+        description="Lost when the path's mean curvature over the window passes this share "
+        "of eq. 1's ω/v; 0: no circling check.",
+    )
+    circling_window_turns: float = Field(
+        _AGENT.circling_window_turns,
+        gt=0,
+        description="The circling check's window, in circles of eq. 1's arc [count].",
+    )
 
 
 # --------------------------------------------------------------------------------- [convoy]

@@ -66,10 +66,10 @@ def test_set_down_0p7_m_outside_holds_the_edge_within_15_s(camera):
     assert all(time <= 15.0 for time in times), f"times to the edge: {times}"
 
 
-def _steep_start(monkeypatch, seed: int, turn_back_after_s: float):
+def _steep_start(monkeypatch, seed: int, turn_back_after_s: float, run_out: list | None = None):
     """A car on the default ellipse's edge at (0.8, 0) heading 45° into it (135°): it runs over
     the teal strip onto the inner asphalt. Returns (time of the first lost event or None, time
-    it first turned back while tracking or None)."""
+    it first turned back while tracking or None); the run is appended to `run_out`."""
     plain = build.build_agent
     monkeypatch.setattr(
         build,
@@ -95,15 +95,48 @@ def _steep_start(monkeypatch, seed: int, turn_back_after_s: float):
         ):
             turned_t = t
         phase = state["acq_phase"]
+    if run_out is not None:
+        run_out.append(run)
     return lost_t, turned_t
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_a_steep_start_into_the_teal_is_held_without_the_no_crossing_rule(monkeypatch, seed):
-    """With the defaults (the rule off) the car takes the steep start without a lost event."""
-    lost_s, turned_s = _steep_start(monkeypatch, seed, float("inf"))
+def _off_edge_s(run, last_s: float) -> float:
+    """Time the car's sensor spent over 10 cm from the edge in the run's last `last_s` [s]."""
+    xy = np.stack([run.log.column("x")[:, 0], run.log.column("y")[:, 0]], axis=-1)
+    signed = run.surface.locate(xy)[0]
+    steps = int(round(last_s * 50))
+    return float(np.sum(np.abs(signed[-steps:]) > 0.10)) / 50
+
+
+def test_a_steep_start_into_the_teal_is_held_without_the_no_crossing_rule(monkeypatch):
+    """With the defaults (the rule off) seed 1 takes the steep start without a lost event and
+    holds the edge."""
+    runs = []
+    lost_s, turned_s = _steep_start(monkeypatch, 1, float("inf"), runs)
     assert lost_s is None, f"lost at {lost_s} s"
     assert turned_s is None
+    assert _off_edge_s(runs[0], 10.0) == 0.0
+
+
+def test_the_loop_a_steep_start_can_fall_into_is_declared_by_the_circling_check(monkeypatch):
+    """Seed 2 overruns the strip and loops across the tape at the same place, crossing every
+    second or so, so the lost check never fires. The circling check declares it lost (before
+    it, the loop passed for tracking: no lost event in 20 s, 9.8 s of them off the edge)."""
+    runs = []
+    lost_s, _ = _steep_start(monkeypatch, 2, float("inf"), runs)
+    assert lost_s is not None and lost_s < 12.0
+    assert runs[0].agent.states["circling_events"][0] >= 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14: after the circling check's search seed 2 takes the edge and loops again "
+    "(docs/algorithm.md §4, docs/boundary-suite.md)",
+)
+def test_a_steep_start_that_looped_holds_the_edge_by_the_end(monkeypatch):
+    runs = []
+    _steep_start(monkeypatch, 2, float("inf"), runs)
+    assert _off_edge_s(runs[0], 5.0) == 0.0
 
 
 def test_no_crossing_rule_turns_back_before_the_car_would_be_lost(monkeypatch):

@@ -78,15 +78,44 @@ def holds_lost_check(c):
 
 
 @njit(cache=True)
-def _start_search(c, centre):
+def _start_search(p, c, centre):
     """Search round the pose `centre` (x, y, heading, distance): out along its heading, then
-    round it."""
+    round it. A car that has seen the boundary (camera fixes at its crossings) knows the edge
+    is near: its search gives up after the first turn (`give_up`)."""
     c.acq_phase = SEARCH
     tangent.forget(c)  # crossings before it were blips of noise
     c.acq_x_m = centre[0]
     c.acq_y_m = centre[1]
     c.acq_leg_rad = centre[2]
     c.acq_from_m = centre[3]
+    c.acq_give_up_m = np.inf
+    if c.seen_n > 0:
+        first_turn_m = 2.0 * math.pi * (p.acquire_radius_m + 0.5 * p.acquire_pitch_m)
+        c.acq_give_up_m = centre[3] + p.acquire_radius_m + first_turn_m
+
+
+@njit(cache=True)
+def search_again(p, c, rows):
+    """A tracking car that has lost the edge without knowing which side it is on (the
+    circling check, vehicle_agent/circling.py): search round where it is, as from a start off
+    the tape, and take the edge by the first teal and the asphalt test."""
+    now = dead_reckoning.pose_now(rows, c.k)
+    c.step_left_rad = 0.0
+    c.hold_until_m = -np.inf
+    c.approach_until_m = np.nan
+    c.black_held = False
+    _start_search(p, c, now)
+
+
+@njit(cache=True)
+def give_up(c):
+    """A search near a seen boundary that found no edge in its first turn: lost, and home to
+    the nearest boundary point seen (not along the direction there: after circling, the
+    loop's crossing points tell none)."""
+    c.acq_phase = OVER
+    c.acq_give_up_m = np.inf
+    recovery.start(c)
+    c.home_direction_rad = np.nan
 
 
 @njit(cache=True)
@@ -168,6 +197,9 @@ def update(p, c, rows, t_s, z, z_filt):
     if c.mode != recovery.TRACKING:
         c.acq_phase = OVER
         return
+    if phase == SEARCH and dead_reckoning.pose_now(rows, c.k)[3] > c.acq_give_up_m:
+        give_up(c)
+        return
     if phase == IDLE:
         if c.side == TEAL:
             # Teal that holds: the car stands at the edge (a blip on the asphalt does not).
@@ -189,7 +221,7 @@ def update(p, c, rows, t_s, z, z_filt):
                 # it was set down with.
                 now = dead_reckoning.pose_now(rows, c.k).copy()
                 now[0] = now[1] = now[2] = 0.0
-                _start_search(c, now)
+                _start_search(p, c, now)
             elif level == asphalt_level.STRIP:
                 c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
     elif phase == CROSS_TEAL:
@@ -211,7 +243,7 @@ def update(p, c, rows, t_s, z, z_filt):
             c.side = BLACK
             if np.isfinite(c.acq_x_m):
                 # The tape is near: search round here, not round where the car was set down.
-                _start_search(c, now)
+                _start_search(p, c, now)
             else:
                 c.acq_phase = OVER
     elif phase == TEST:

@@ -98,6 +98,11 @@ class AgentCounters:
     def recoveries(self) -> np.ndarray:
         return self._states["recoveries"]
 
+    @property
+    def circling_events(self) -> np.ndarray:
+        """Lost events the circling check declared (vehicle_agent/circling.py)."""
+        return self._states["circling_events"]
+
 
 class AgentCore:
     """Boundary following for `n_cars` cars that share one set of parameters, and optionally

@@ -41,6 +41,12 @@ class AgentParams:
     """Homing after a lost event steers for the seen boundary point nearest the car, aimed
     this far ahead of the car's foot on the boundary's line there, so that it meets the
     edge along it (vehicle_agent/seen_boundary.py) [m]."""
+    circling_window_turns: float = 3.0
+    """The circling check looks back over this many circles of eq. 1's arc of path
+    (vehicle_agent/circling.py)."""
+    circling_share: float = 0.65
+    """... and declares the car lost where the path turned more than this share of eq. 1's
+    ω/v per metre over it (a feasible bend asks at most 0.5); 0: no circling check."""
     camera_max_age_s: float = 0.5
     """Homing trusts the camera's pose of the car only this long after its capture [s]."""
     recovery_confirm_s: float = 0.12
@@ -152,12 +158,17 @@ class AgentParams:
             "max_turn_rate_rad_s",
             "turn_slew_rad_s2",
             "heading_gain_1_s",
+            "circling_window_turns",
         ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         if self.gain > 1:
             raise ValueError(f"gain: expected 0 < gain ≤ 1, got {self.gain!r}")
+        if not (np.isfinite(self.circling_share) and self.circling_share >= 0):
+            raise ValueError(
+                f"circling_share: expected a finite number ≥ 0, got {self.circling_share!r}"
+            )
         if self.resume_look_samples < 1:
             raise ValueError(
                 f"resume_look_samples: expected an integer ≥ 1, got {self.resume_look_samples!r}"

@@ -677,6 +677,7 @@ class AgentProcess:
             "samples_rejected": int(state["samples_rejected"]),
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),
+            "circling_events": int(state["circling_events"]),
             "recoveries": int(state["recoveries"]),
         }
 

@@ -6,6 +6,7 @@ names); the parameters are one record too, built from `AgentParams`.
 
 import numpy as np
 
+from vehicle_agent.circling import RING as CIRCLING_RING
 from vehicle_agent.params import AgentParams
 
 IMPROVED = 0
@@ -91,15 +92,21 @@ CAR_STATE = np.dtype(
         ("acq_before", np.float64),  # mean before the first teal, as the asphalt test reads it
         ("z_ring", np.float64, (32,)),  # the last raw samples
         ("acq_turned", np.bool_),  # turned back for want of a crossing since the last one
+        ("acq_give_up_m", np.float64),  # a search after circling ends here (path distance)
         # the boundary seen by the camera at the last crossings (vehicle_agent/seen_boundary.py)
         ("seen_x_m", np.float64, (16,)),
         ("seen_y_m", np.float64, (16,)),
         ("seen_n", np.int64),
         ("home_direction_rad", np.float64),  # the boundary's direction at the point homed to
+        # the circling check's dead-reckoned headings (vehicle_agent/circling.py)
+        ("circ_heading_rad", np.float64, (CIRCLING_RING,)),
+        ("circ_distance_m", np.float64, (CIRCLING_RING,)),
+        ("circ_n", np.int64),
         # counters
         ("samples_rejected", np.int64),
         ("crossings", np.int64),
         ("lost_events", np.int64),
+        ("circling_events", np.int64),  # lost events declared by the circling check
         ("recoveries", np.int64),
     ]
 )
@@ -171,6 +178,8 @@ PARAMS = np.dtype(
         ("level_margin", np.float64),
         ("turn_back_after_s", np.float64),
         ("recovery_lead_m", np.float64),
+        ("circling_window_turns", np.float64),
+        ("circling_share", np.float64),
         # what the car steers by between crossings
         ("hold", np.int64),
         ("heading_gain_1_s", np.float64),
@@ -227,5 +236,6 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
     for name in nan_fields:
         st[name] = np.nan
     st["hold_until_m"] = -np.inf
+    st["acq_give_up_m"] = np.inf
     st["speed_mps"] = p.speed_mps
     return st

@@ -11,6 +11,7 @@ from numba import njit
 
 from vehicle_agent import (
     acquisition,
+    circling,
     dead_reckoning,
     edge_model,
     recovery,
@@ -48,7 +49,7 @@ def agent_step(p, states, rows, t_s, z_raw, out):
         else:
             c.samples_rejected += 1
             if c.started:
-                _slow_loop(p, c, t_s)
+                _slow_loop(p, c, rows[i], t_s)
         o.turn_rate_cmd = c.turn_cmd_rad_s
         o.speed_cmd = 0.0 if c.resync else c.speed_mps  # standing for the look after a gap
         o.z_filt = c.z_hat if p.prefilter else (z if o.valid else np.nan)
@@ -107,7 +108,7 @@ def _sample(p, c, rows, t_s, z, o):
         recovery.confirm(c)
     acquisition.update(p, c, rows, t_s, z, z_filt)
 
-    _slow_loop(p, c, t_s)
+    _slow_loop(p, c, rows, t_s)
     if c.standing_samples > 0:
         # Taken while its firmware held it after a gap: it starts straight on this batch's
         # command (vehicle_agent/resume.py).
@@ -117,6 +118,10 @@ def _sample(p, c, rows, t_s, z, o):
     elif c.speed_mps > 0.0:
         c.turn_cmd_rad_s = _turn_command(p, c, rows, t_s)
         c.k = dead_reckoning.advance(rows, c.k, c.turn_cmd_rad_s, c.speed_mps, p.sample_period_s)
+        if _checks_circling(c):
+            circling.note(p, c, rows)
+        else:
+            circling.forget(c)
     else:
         # Standing (the convoy's stop): no turn is asked of a car that does not move (its
         # servo would swing to full lock), and the path stays put.
@@ -131,16 +136,17 @@ def _stand(p, c, rows, t_s):
     if c.standing_samples > 0:
         c.standing_samples -= 1
     c.still_s += p.sample_period_s
-    _slow_loop(p, c, t_s)
+    _slow_loop(p, c, rows, t_s)
     c.turn_cmd_rad_s = 0.0
     c.k = dead_reckoning.advance(rows, c.k, 0.0, 0.0, p.sample_period_s)
 
 
 @njit(cache=True)
-def _slow_loop(p, c, t_s):
+def _slow_loop(p, c, rows, t_s):
     """The slow loop (the paper's 2 Hz): is the car lost? Runs on rejected samples too, so a
     car whose sensor has failed is declared lost rather than driving on blind. Time spent
-    standing still (speed setpoint 0) does not count toward lost."""
+    standing still (speed setpoint 0) does not count toward lost. A tracking car that circles
+    on the spot is lost too, however often it crosses (vehicle_agent/circling.py)."""
     if c.speed_mps <= 0.0:
         c.still_s += p.sample_period_s
     if t_s >= c.next_control_t_s:
@@ -153,6 +159,24 @@ def _slow_loop(p, c, t_s):
             and recovery.is_lost(driving_t_s, c.last_cross_t_s, p.lost_after_s)
         ):
             recovery.start(c)
+        elif _checks_circling(c) and circling.is_circling(p, c, rows):
+            c.circling_events += 1
+            c.lost_events += 1
+            acquisition.search_again(p, c, rows)
+            circling.forget(c)
+
+
+@njit(cache=True)
+def _checks_circling(c):
+    """The circling check runs on a car that tracks: not searching or recovering, not on a
+    recovery's probation, not approaching the edge after a gap."""
+    return (
+        c.mode == recovery.TRACKING
+        and not acquisition.holds_lost_check(c)
+        and not np.isfinite(c.probation_until_s)
+        and not np.isfinite(c.approach_until_m)
+        and not c.resync
+    )
 
 
 @njit(cache=True)
@@ -305,7 +329,7 @@ def agent_coast(p, states, rows, t_s, n_driven, n_turned, stood_s, n_standing):
             c.last_cross_t_s += stood_s[i]
             c.next_control_t_s += stood_s[i]
             c.probation_until_s += stood_s[i]  # inf (no probation) stays inf
-        _slow_loop(p, c, t_s)
+        _slow_loop(p, c, rows[i], t_s)
 
 
 @njit(cache=True)
