@@ -9,6 +9,11 @@ STAMP := $(VENV)/.installed
 
 export UV_PROJECT_ENVIRONMENT := $(VENV)
 export UV_PYTHON_DOWNLOADS := never
+# Bytecode compiled at install, and for the project before the tests: a machine that sets
+# PYTHONDONTWRITEBYTECODE would otherwise compile numba, numpy and Rerun from source in every
+# process a test starts (docs/dependencies.md).
+export UV_COMPILE_BYTECODE := 1
+PACKAGES := tidemark schemas vehicle_agent sim_world base_station deploy radio_bridge benchmarks
 
 .PHONY: demo test test-fast lint bench upgrade clean
 
@@ -23,6 +28,7 @@ $(STAMP): pyproject.toml uv.lock $(UV)
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(PY) -m compileall -q $(PACKAGES)
 	$(VENV)/bin/tidemark run deploy/scenarios/convoy3.toml --out runs/demo
 
 lint: $(STAMP)
@@ -30,10 +36,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 
 test: lint
+	$(PY) -m compileall -q $(PACKAGES)
 	$(PY) -m pytest
 
 # The in-process tier for the edit-test loop; `make test` (what CI runs) runs every tier.
 test-fast: lint
+	$(PY) -m compileall -q $(PACKAGES)
 	$(PY) -m pytest -m "not process and not realtime and not slow"
 
 bench: $(STAMP)
