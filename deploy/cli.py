@@ -22,7 +22,7 @@ from deploy import live_viewer, part_cli, stop_request
 from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
-from deploy.scenario import ScenarioError
+from deploy.scenario_error import ScenarioError
 
 EXIT_OK = 0
 

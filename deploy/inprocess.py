@@ -24,7 +24,8 @@ import numpy as np
 from base_station.boundary_estimate import Crossing, CurveEstimate
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import build, live_viewer
-from deploy.outputs import fleet_metrics, manifest, write_json
+from deploy.fleet_metrics import fleet_metrics
+from deploy.outputs import manifest, write_json
 from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from sim_world.estimate_error import estimate_error

@@ -39,6 +39,7 @@ from deploy import live_viewer, stop_request
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.scenario import Scenario
+from deploy.warm_up import warm_compiled_code
 from tidemark.membership import EXIT_INJECTED
 
 log = logging.getLogger(__name__)
@@ -163,18 +164,6 @@ class Fleet:
             }
             for c in self.children
         ]
-
-
-def warm_compiled_code(scenario: Scenario) -> None:
-    """Compile (or load from numba's cache) the world and agent kernels once, here, so the
-    children do not all compile them at the same time on a fresh checkout."""
-    from base_station import nearest_segment
-    from deploy.inprocess import InProcessRun
-    from vehicle_agent import estimate_kernels
-
-    InProcessRun(scenario.model_copy(update={"duration_s": 0.04})).run()
-    nearest_segment.warm_up()
-    estimate_kernels.warm_up()
 
 
 class _StartUpStopped(Exception):

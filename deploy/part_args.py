@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import re
+from typing import TYPE_CHECKING
 
-from deploy.scenario import Scenario, load_scenario
+if TYPE_CHECKING:
+    from deploy.scenario import Scenario
 
 _NOT_IN_FLEET_NAME = re.compile(r"[^A-Za-z0-9_-]+")
 
@@ -40,6 +42,8 @@ def add_fleet_argument(parser: argparse.ArgumentParser) -> None:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe; raises `ScenarioError` naming file and key."""
+    from deploy.scenario import load_scenario  # lazy: the router needs no scenario
+
     return load_scenario(
         args.scenario,
         args.set,

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from deploy import build
-from deploy.outputs import fleet_metrics, write_json
+from deploy.fleet_metrics import fleet_metrics
+from deploy.outputs import write_json
 from deploy.scenario import Scenario, convoy_order
 from deploy.trajectory import TrajectoryLog
 from schemas import Telemetry, keys
@@ -117,7 +118,7 @@ class RunLog:
     def metrics(self, counts: dict[int, dict], health: dict, absent=None) -> dict:
         """metrics.json: per car the tracking metrics, ``counts[car]``, the telemetry rows and
         the agent's last reported counters; ``health`` goes under ``fleet``; ``absent``: the
-        steps each car had no agent (`deploy.outputs.fleet_metrics`)."""
+        steps each car had no agent (`deploy.fleet_metrics.fleet_metrics`)."""
         per_car = {}
         for c in self.car_ids:
             i = self.index_of[c]

@@ -42,7 +42,8 @@ from pydantic import (
     model_validator,
 )
 
-from base_station.boundary_estimate import EstimatorSettings
+from base_station.estimator_settings import EstimatorSettings
+from deploy.scenario_error import ScenarioError
 from vehicle_agent.params import AgentParams
 
 __all__ = [
@@ -75,26 +76,6 @@ _CONFIG = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=Fal
 # TOML has no tuples: a pair is written as an array, so pairs are validated leniently on the
 # container (list -> tuple) while their items stay strict floats.
 XY = Annotated[tuple[float, float], Strict(False)]
-
-
-class ScenarioError(Exception):
-    """A scenario that cannot be used: ``"<file>: <dotted.key>: <expected, got>"``.
-
-    Attributes: ``file`` (as given by the caller), ``key`` (dotted, list items as ``cars[0]``;
-    ``""`` when the problem is the file as a whole), ``problem``, and ``errors``: every
-    ``(key, problem)`` found, the first of which is the message.
-    """
-
-    def __init__(self, file: str, key: str, problem: str, errors: Sequence[tuple[str, str]] = ()):
-        self.file = file
-        self.key = key
-        self.problem = problem
-        self.errors = list(errors) or [(key, problem)]
-        message = f"{file}: {key}: {problem}" if key else f"{file}: {problem}"
-        more = [k or "(file)" for k, _ in self.errors[1:]]
-        if more:
-            message += f" (and {len(more)} more: {', '.join(more)})"
-        super().__init__(message)
 
 
 class _KeyedValueError(ValueError):

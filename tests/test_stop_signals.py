@@ -17,6 +17,9 @@ import sys
 import pytest
 from zenoh_procs import REPO_ROOT, OutputProcess, Processes, is_alive, start_process
 
+from deploy import warm_up
+from tidemark import jit_cache
+
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 PHASE_TIMEOUT_S = 120.0
 END_TIMEOUT_S = 60.0
@@ -57,6 +60,7 @@ def _assert_children_ended(manifest: dict) -> list[str]:
 
 
 def test_ctrl_c_while_the_kernels_warm_up_starts_nothing(processes, tmp_path):
+    jit_cache.forget_warm(warm_up.compiled_package_dirs())  # so that this launch warms them
     out = tmp_path / "warm"
     proc = _launch(processes, out)
     _signal_in_phase(proc, "warming the compiled kernels", signal.SIGINT)
