@@ -66,13 +66,7 @@ def test_set_down_0p7_m_outside_holds_the_edge_within_15_s(camera):
     assert all(time <= 15.0 for time in times), f"times to the edge: {times}"
 
 
-def _steep_start(
-    monkeypatch,
-    seed: int,
-    turn_back_after_s: float,
-    run_out: list | None = None,
-    circling_share: float = 0.0,
-):
+def _steep_start(monkeypatch, seed: int, turn_back_after_s: float, run_out: list | None = None):
     """A car on the default ellipse's edge at (0.8, 0) heading 45° into it (135°): it runs over
     the teal strip onto the inner asphalt. Returns (time of the first lost event or None, time
     it first turned back while tracking or None); the run is appended to `run_out`."""
@@ -80,9 +74,7 @@ def _steep_start(
     monkeypatch.setattr(
         build,
         "build_agent",
-        lambda s: dataclasses.replace(
-            plain(s), turn_back_after_s=turn_back_after_s, circling_share=circling_share
-        ),
+        lambda s: dataclasses.replace(plain(s), turn_back_after_s=turn_back_after_s),
     )
     cars = "cars=[{id = 1, start = {x_m = 0.8, y_m = 0.0, heading_deg = 135.0}}]"
     run = InProcessRun(
@@ -108,10 +100,6 @@ def _steep_start(
     return lost_t, turned_t
 
 
-CIRCLING_SHARE = 0.65
-"""The circling check's measured setting (off by default for now: docs/algorithm.md §4)."""
-
-
 def _off_edge_s(run, last_s: float) -> float:
     """Time the car's sensor spent over 10 cm from the edge in the run's last `last_s` [s]."""
     xy = np.stack([run.log.column("x")[:, 0], run.log.column("y")[:, 0]], axis=-1)
@@ -135,7 +123,7 @@ def test_the_loop_a_steep_start_can_fall_into_is_declared_by_the_circling_check(
     second or so, so the lost check never fires. The circling check declares it lost (before
     it, the loop passed for tracking: no lost event in 20 s, 9.8 s of them off the edge)."""
     runs = []
-    lost_s, _ = _steep_start(monkeypatch, 2, float("inf"), runs, circling_share=CIRCLING_SHARE)
+    lost_s, _ = _steep_start(monkeypatch, 2, float("inf"), runs)
     assert lost_s is not None and lost_s < 12.0
     assert runs[0].agent.states["circling_events"][0] >= 1
 
@@ -147,7 +135,7 @@ def test_the_loop_a_steep_start_can_fall_into_is_declared_by_the_circling_check(
 )
 def test_a_steep_start_that_looped_holds_the_edge_by_the_end(monkeypatch):
     runs = []
-    _steep_start(monkeypatch, 2, float("inf"), runs, circling_share=CIRCLING_SHARE)
+    _steep_start(monkeypatch, 2, float("inf"), runs)
     assert _off_edge_s(runs[0], 5.0) == 0.0
 
 

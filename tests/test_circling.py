@@ -31,8 +31,7 @@ def drive(p: AgentParams, curvature_1_m, distance_m: float, speed_mps: float | N
     )
 
 
-P = AgentParams(circling_share=0.65)
-"""The measured setting (the default is off for now: docs/algorithm.md §4)."""
+P = AgentParams()
 ARC_1_M = P.turn_rate_rad_s / P.speed_mps
 """Eq. 1's arc: curvature ω/v [1/m]."""
 
@@ -113,7 +112,7 @@ def loop_on_the_asphalt(p: AgentParams, duration_s: float = 20.0) -> np.ndarray:
 def test_a_car_that_loops_while_crossing_is_declared_lost():
     without = loop_on_the_asphalt(AgentParams(circling_share=0.0))
     assert without["lost_events"][0] == 0 and without["crossings"][0] > 30
-    states = loop_on_the_asphalt(P)
+    states = loop_on_the_asphalt(AgentParams())
     assert states["circling_events"][0] >= 1
     assert states["lost_events"][0] >= states["circling_events"][0]
 
@@ -122,7 +121,7 @@ def test_a_car_that_circled_searches_round_where_it_is_and_gives_up_after_one_tu
     """After the circling check the car searches as from a start off the tape (the lost check
     waits meanwhile); a car that has seen the boundary knows it is near, so a search that
     finds nothing in its first turn ends in the recovery, homing to the nearest point seen."""
-    p = P
+    p = AgentParams()
     agent = AgentCore(p, 1)
     rng = np.random.default_rng(2)
     t = 0.0

@@ -44,10 +44,9 @@ class AgentParams:
     circling_window_turns: float = 3.0
     """The circling check looks back over this many circles of eq. 1's arc of path
     (vehicle_agent/circling.py)."""
-    circling_share: float = 0.0
+    circling_share: float = 0.65
     """... and declares the car lost where the path turned more than this share of eq. 1's
-    ω/v per metre over it (a feasible bend asks at most 0.5; 0.65 is the measured setting);
-    0: no circling check, the default for now (docs/algorithm.md §4)."""
+    ω/v per metre over it (a feasible bend asks at most 0.5); 0: no circling check."""
     camera_max_age_s: float = 0.5
     """Homing trusts the camera's pose of the car only this long after its capture [s]."""
     recovery_confirm_s: float = 0.12
