@@ -12,6 +12,8 @@ from deploy import build
 from deploy.inprocess import InProcessRun
 from deploy.scenario import load_scenario
 from vehicle_agent import acquisition
+from vehicle_agent.agent import AgentCore
+from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 ROUND = "world.boundary={a_m = 0.9, b_m = 0.8}"
@@ -148,3 +150,29 @@ def test_no_crossing_rule_turns_back_before_the_car_would_be_lost(monkeypatch):
     assert turned_without_s is None
     _, turned_with_s = _steep_start(monkeypatch, 4, 1.4)
     assert turned_with_s is not None and turned_with_s < lost_without_s
+
+
+def test_a_flip_of_noise_before_the_asphalt_test_is_not_a_boundary_seen():
+    """A car set down on the asphalt that reads teal for a moment (noise) makes a crossing, and
+    the camera's pose there was kept as a boundary point; once the asphalt test says grey, that
+    point is forgotten, so its search is one from a start off the tape, not cut short after one
+    turn as a search near a seen boundary is (on the suite it ended in a recovery that drove the
+    car back to where it was set down)."""
+    p = AgentParams()
+    agent = AgentCore(p, 1)
+    rng = np.random.default_rng(4)
+    t, seen_before_search = 0.0, 0
+    for k in range(200):
+        t += p.sample_period_s
+        if k % 3 == 0:
+            agent.on_camera(t, [0.5], [0.2], [0.0])
+        z = 900.0 if 2 <= k < 4 else 400.0 + rng.normal(0.0, 20.0)
+        agent.on_sample(t, [z])
+        c = agent.states[0]
+        if c["acq_phase"] == acquisition.SEARCH:
+            break
+        seen_before_search = max(seen_before_search, int(c["seen_n"]))
+    assert c["acq_phase"] == acquisition.SEARCH
+    assert seen_before_search > 0  # the flip was taken for a crossing, and its point kept
+    assert c["seen_n"] == 0 and not np.isfinite(c["fix_t_s"])
+    assert c["acq_give_up_m"] == np.inf

@@ -37,7 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vehicle_agent import asphalt_level, dead_reckoning, recovery, tangent
+from vehicle_agent import asphalt_level, dead_reckoning, recovery, seen_boundary, tangent
 from vehicle_agent.cusum import BLACK, TEAL
 from vehicle_agent.steering import crossing_turn, wrap_angle
 
@@ -221,6 +221,9 @@ def update(p, c, rows, t_s, z, z_filt):
                 # it was set down with.
                 now = dead_reckoning.pose_now(rows, c.k).copy()
                 now[0] = now[1] = now[2] = 0.0
+                # On the asphalt: the flips before were noise, and it has seen no boundary
+                # (its search is not cut short as one near a seen boundary is).
+                seen_boundary.forget(c)
                 _start_search(p, c, now)
             elif level == asphalt_level.STRIP:
                 c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon

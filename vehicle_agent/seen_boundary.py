@@ -31,6 +31,13 @@ def remember(c, x_m, y_m):
 
 
 @njit(cache=True)
+def forget(c):
+    """Forget every point, and a fix still to come (the crossings were noise, not the edge)."""
+    c.seen_n = 0
+    c.fix_t_s = np.nan
+
+
+@njit(cache=True)
 def nearest(c, x_m, y_m):
     """Age of the seen point nearest (x_m, y_m): 0 the newest; −1 if none."""
     best = -1
