@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.come_back import FLOOR_S, one
+from vehicle_agent.agent import AgentCore
 from vehicle_agent.fleet_boundary import (
     FleetBoundary,
     far_from,
@@ -66,6 +67,28 @@ def test_turned_back_a_car_heads_out_to_the_estimate_ahead_of_its_nearest_point(
 def test_a_boundary_estimate_needs_two_finite_samples():
     with pytest.raises(ValueError, match="two finite samples"):
         FleetBoundary([0.0, math.nan], [0.0, 1.0], closed=False)
+
+
+def test_repeated_samples_of_an_estimate_are_dropped():
+    """An estimate with samples heaped at one place: its windows are measured between distinct
+    samples (a median step of zero once made them infinitely long and crashed the agent)."""
+    a = np.linspace(0.0, 2.0 * math.pi, 200, endpoint=False)
+    x, y = np.repeat(0.5 * np.cos(a), 3), np.repeat(0.5 * np.sin(a), 3)
+    heaped, plain = FleetBoundary(x, y, closed=True), circle(0.5, 200)
+    j = np.array([0, 50, 120])
+    assert np.allclose(heaped.curvature_at(j, 0.1, 0.05), plain.curvature_at(j, 0.1, 0.05))
+    with pytest.raises(ValueError, match="two distinct samples"):
+        FleetBoundary([0.3, 0.3, 0.3], [0.1, 0.1, 0.1], closed=True)
+
+
+def test_an_unusable_estimate_leaves_the_last_one_in_place():
+    agent = AgentCore(AgentParams(), 1)
+    agent.on_estimate(
+        0.5 * np.cos(np.linspace(0, 6.2, 100)), 0.5 * np.sin(np.linspace(0, 6.2, 100)), True
+    )
+    kept = agent.fleet_boundary
+    agent.on_estimate([0.3, 0.3, 0.3], [0.1, 0.1, 0.1], True)
+    assert agent.fleet_boundary is kept and agent.estimates_unusable == 1
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -132,6 +132,8 @@ class AgentCore:
         """Recoveries that headed for the fleet's estimate rather than the car's own points."""
         self.vetoed_by_estimate = np.zeros(n_cars, dtype=np.int64)
         """Crossings that would have ended a recovery far from the fleet's estimate."""
+        self.estimates_unusable = 0
+        """Fleet estimates dropped as unusable (fewer than two distinct samples)."""
         self._lost_seen = np.zeros(n_cars, dtype=np.int64)
         self._on_probation = np.zeros(n_cars, dtype=bool)
         self.inner_check = False
@@ -245,9 +247,14 @@ class AgentCore:
         away from the tape would pull it along and home on it, ever further out."""
         if not closed:
             return
+        try:
+            boundary = FleetBoundary(x_m, y_m, closed)
+        except ValueError:
+            self.estimates_unusable += 1  # the last usable estimate stays
+            return
         if self.fleet_boundary is None:
             self._lost_seen[:] = self.states["lost_events"]  # only losses from now on
-        self.fleet_boundary = FleetBoundary(x_m, y_m, closed)
+        self.fleet_boundary = boundary
 
     def _home_the_newly_lost(self) -> None:
         """Cars lost since the last sample head for the estimate; a car put on probation by

@@ -44,9 +44,15 @@ class FleetBoundary:
     """The fleet's estimate as an agent holds it: samples along the curve, world frame."""
 
     def __init__(self, x_m, y_m, closed: bool):
-        self.xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
-        if len(self.xy) < 2 or not np.all(np.isfinite(self.xy)):
+        xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
+        if len(xy) < 2 or not np.all(np.isfinite(xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
+        # Repeated samples (an estimate of crossings heaped at one place) say nothing of its
+        # direction, and a median step of zero would make every window infinitely long.
+        keep = np.concatenate([[True], np.any(np.diff(xy, axis=0) != 0.0, axis=1)])
+        self.xy = xy[keep]
+        if len(self.xy) < 2:
+            raise ValueError("a boundary estimate needs two distinct samples or more")
         self.closed = bool(closed)
         self.curvature_1_m = _curvature_1_m(self.xy, self.closed)
         """Signed curvature at each sample, positive to the left of the samples' direction

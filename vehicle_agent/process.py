@@ -671,6 +671,7 @@ class AgentProcess:
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
             "homed_on_estimate": int(self.core.homed_on_estimate[0]),
+            "estimates_unusable": self.core.estimates_unusable,
             "turned_back_by_estimate": int(self.core.turned_back_by_estimate[0]),
             "sample_sender_restarts": self.sender_restarts,
             "samples_missed": self.samples_missed,
