@@ -188,8 +188,10 @@ class BoundaryEstimator:
             grown = _Polyline.of(curve, st.sample_m)
             if not grown.closed:
                 grown = _closed_if_round(grown, st)
-            if grown.length_m > st.max_length_m:
-                break  # the last estimate stands
+            if grown.length_m > st.max_length_m or (
+                grown.closed and grown.length_m < st.min_closed_m
+            ):
+                break  # the last estimate stands (a closed fit can collapse to a point)
             fitted, fitted_w = curve, w
             settled = (
                 round_ > 0

@@ -71,7 +71,8 @@ def test_a_boundary_estimate_needs_two_finite_samples():
 
 def test_repeated_samples_of_an_estimate_are_dropped():
     """An estimate with samples heaped at one place: its windows are measured between distinct
-    samples (a median step of zero once made them infinitely long and crashed the agent)."""
+    samples (a median step of zero, or of 1e-13 m in a closed estimate of four samples the base
+    station published, made them infinitely long and crashed the agent)."""
     a = np.linspace(0.0, 2.0 * math.pi, 200, endpoint=False)
     x, y = np.repeat(0.5 * np.cos(a), 3), np.repeat(0.5 * np.sin(a), 3)
     heaped, plain = FleetBoundary(x, y, closed=True), circle(0.5, 200)
@@ -79,6 +80,8 @@ def test_repeated_samples_of_an_estimate_are_dropped():
     assert np.allclose(heaped.curvature_at(j, 0.1, 0.05), plain.curvature_at(j, 0.1, 0.05))
     with pytest.raises(ValueError, match="two distinct samples"):
         FleetBoundary([0.3, 0.3, 0.3], [0.1, 0.1, 0.1], closed=True)
+    with pytest.raises(ValueError, match="two distinct samples"):  # seen from the station
+        FleetBoundary([0.3, 0.3 + 2e-13, 0.3, 0.3 - 1e-13], [0.1, 0.1, 0.1 + 1e-13, 0.1], True)
 
 
 def test_an_unusable_estimate_leaves_the_last_one_in_place():
@@ -94,3 +97,36 @@ def test_an_unusable_estimate_leaves_the_last_one_in_place():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_car_lost_across_the_shape_holds_the_edge_again_with_the_estimate(seed):
     assert one((seed, "the fleet's estimate", 0.5)) <= FLOOR_S
+
+
+def test_no_closed_estimate_collapses_to_a_point(monkeypatch, tmp_path):
+    """A run whose cars strewed crossings far from the tape (a wide search off it) once made
+    the station refit its closed estimate into four samples 1e-13 m apart, and the next fit
+    divided by its length; a closed refit shorter than `min_closed_m` now leaves the last
+    estimate in place."""
+    import dataclasses
+
+    from deploy import build
+    from deploy.inprocess import InProcessRun
+    from deploy.suite_command import BASE_SCENARIO
+    from deploy.suite_plan import OFF_TAPE, Case, RunSpec
+    from deploy.suite_runs import scenario_of
+
+    plain = build.build_agent
+    monkeypatch.setattr(
+        build,
+        "build_agent",
+        lambda s: dataclasses.replace(plain(s), acquire_radius_m=1.1, acquire_pitch_m=0.55),
+    )
+    base = tmp_path / "base.toml"
+    base.write_text(BASE_SCENARIO)
+    spec = RunSpec(Case("smooth", 0.36, 0.30, True, OFF_TAPE), 5, 5, 5, 30.0)
+    run = InProcessRun(scenario_of(spec, base, ())[0])
+    min_closed_m = run.scenario.estimate.settings(0.3, 2.36).min_closed_m
+    lengths = []
+    while not run.done:
+        run.step()
+        if run.estimate is not None and run.estimate.closed:
+            lengths.append(run.estimate.length_m)
+    assert run.done  # the collapsed refit had ended the run (a division by its zero length)
+    assert all(length >= min_closed_m for length in lengths)

@@ -40,6 +40,11 @@ is none: the sensor sits within the tape's 5 cm strips of the edge at a true one
 within a centimetre, the estimate within a few [m]."""
 
 
+MIN_STEP_M = 1e-4
+"""A sample closer than this to the one before it adds nothing [m] (the base station's are 1 cm
+apart)."""
+
+
 class FleetBoundary:
     """The fleet's estimate as an agent holds it: samples along the curve, world frame."""
 
@@ -47,11 +52,11 @@ class FleetBoundary:
         xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
         if len(xy) < 2 or not np.all(np.isfinite(xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
-        # Repeated samples (an estimate of crossings heaped at one place) say nothing of its
-        # direction, and a median step of zero would make every window infinitely long.
-        keep = np.concatenate([[True], np.any(np.diff(xy, axis=0) != 0.0, axis=1)])
-        self.xy = xy[keep]
-        if len(self.xy) < 2:
+        # Samples heaped at one place say nothing of the curve's direction, and a median step
+        # of (nearly) zero would make every window (nearly) infinitely long.
+        step = np.hypot(*np.diff(xy, axis=0).T)
+        self.xy = xy[np.concatenate([[True], step >= MIN_STEP_M])]
+        if len(self.xy) < (3 if closed else 2):
             raise ValueError("a boundary estimate needs two distinct samples or more")
         self.closed = bool(closed)
         self.curvature_1_m = _curvature_1_m(self.xy, self.closed)
