@@ -212,7 +212,12 @@ class SimProcess:
         log.warning("%s %s at t = %.2f s", part, event, t_s)
         car = part.removeprefix("car/")
         if self.recording is not None and car.isdigit() and int(car) in self.index_of:
-            self.recording.recorder.add_event(self.tick, float(t_s), int(car), event)
+            recorder = self.recording.recorder
+            recorder.add_event(self.tick, float(t_s), int(car), event)
+            if event == "left":
+                recorder.mark_obstacle(self.tick, float(t_s), int(car))
+            else:
+                recorder.clear_obstacle(self.tick, float(t_s), int(car))
 
     def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
         return self.run_log.car_index(arrival, car_id, self.bus.health)

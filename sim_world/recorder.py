@@ -126,6 +126,8 @@ class Recorder:
         self._agent = _Rows(6, len(ids))  # raw, filtered, U, L, side, steer
         self._camera = _Rows(3, len(ids))  # x, y, heading
         self._events: list[tuple[int, float, int, str, str]] = []
+        self._obstacles: dict[int, list[float]] = {}
+        """Cars left without an agent: [since, until] [s] (`mark_obstacle`)."""
         self._trail = _Trails(len(ids), trail_window_s, trail_spacing_s, trail_period_s)
 
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
@@ -268,6 +270,25 @@ class Recorder:
                 (int(tick), float(t), int(i), message, _EVENT_LEVELS.get(kind, "INFO"))
             )
         self._maybe_flush()
+
+    def mark_obstacle(self, tick: int, t_s: float, car_id: int) -> None:
+        """The car's agent has left at `t_s`: the car stands on the track, an obstacle. From
+        then on its position is drawn inside a pale ring labelled "no agent" as well
+        (``world/cars/<id>/obstacle``), until `clear_obstacle`."""
+        self._check_open()
+        self._obstacles[int(car_id)] = [float(t_s), math.inf]
+
+    def clear_obstacle(self, tick: int, t_s: float, car_id: int) -> None:
+        """The car's agent is back at `t_s`: the ring goes."""
+        self._check_open()
+        if int(car_id) in self._obstacles:
+            self._obstacles[int(car_id)][1] = float(t_s)
+        self._send(
+            f"world/cars/{car_id}/obstacle",
+            _TimeIndex()(np.array([tick]), np.array([t_s])),
+            # An empty batch, not a Clear: the entity keeps one schema (Points2D only).
+            rr.Points2D.columns(positions=np.zeros((0, 2))).partition([0]),
+        )
 
     def add_estimate(self, tick: int, t_s: float, x_m, y_m, band_m, closed: bool) -> None:
         """The fleet's boundary estimate at t_s [s]: its samples along the curve [m] and the
@@ -434,6 +455,16 @@ class Recorder:
             rr.Arrows2D.from_fields(radii=style.HEADING_RADIUS_M, colors=[rgb], draw_order=11.0),
         )
         self._log(
+            f"{car}/obstacle",
+            rr.Points2D.from_fields(
+                radii=style.OBSTACLE_RADIUS_M,
+                colors=[style.OBSTACLE_RGBA],
+                labels=[style.OBSTACLE_LABEL],
+                show_labels=True,
+                draw_order=9.0,
+            ),
+        )
+        self._log(
             f"{car}/trail",
             rr.LineStrips2D.from_fields(
                 radii=style.TRAIL_RADIUS_M, colors=[style.with_alpha(rgb, 180)], draw_order=5.0
@@ -524,6 +555,19 @@ class Recorder:
                 rr.Arrows2D.columns(origins=xy, vectors=style.HEADING_LENGTH_M * direction),
             )
             self._send(f"cars/{car_id}/speed", rows, rr.Scalars.columns(scalars=v[:, 3, i]))
+        for car_id, (since_s, until_s) in list(self._obstacles.items()):
+            standing = (times >= since_s) & (times < until_s)
+            if np.any(standing):
+                i = self._index[car_id]
+                self._send(
+                    f"world/cars/{car_id}/obstacle",
+                    _TimeIndex()(ticks[standing], times[standing]),
+                    rr.Points2D.columns(
+                        positions=np.column_stack([x[standing, i], y[standing, i]])
+                    ),
+                )
+            if until_s <= times[-1]:
+                del self._obstacles[car_id]
         for (a, b), path in zip(self._gap_pairs, self._gap_paths, strict=True):
             gap_m = np.hypot(x[:, b] - x[:, a], y[:, b] - y[:, a])
             self._send(path, rows, rr.Scalars.columns(scalars=gap_m))

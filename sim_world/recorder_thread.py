@@ -64,6 +64,12 @@ class RecorderThread:
     def add_event(self, *args: Any, **kwargs: Any) -> None:
         self._put("add_event", args, kwargs)
 
+    def mark_obstacle(self, *args: Any, **kwargs: Any) -> None:
+        self._put("mark_obstacle", args, kwargs)
+
+    def clear_obstacle(self, *args: Any, **kwargs: Any) -> None:
+        self._put("clear_obstacle", args, kwargs)
+
     def close(self) -> None:
         """Write everything handed over, then the file's footer; closing twice is harmless."""
         if self._closed:

@@ -30,6 +30,10 @@ RAW_MARKER_SIZE = 1.5
 
 CAR_RADIUS_M = 0.022
 CAMERA_RADIUS_M = 0.008
+OBSTACLE_RADIUS_M = 0.045
+"""A car left without its agent is drawn inside a ring this wide [m]."""
+OBSTACLE_RGBA = (230, 230, 230, 120)
+OBSTACLE_LABEL = "no agent"
 HEADING_LENGTH_M = 0.07
 HEADING_RADIUS_M = 0.004
 TRAIL_RADIUS_M = 0.003

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rrd_reading import load, points, sim_time_s, temporal
 from zenoh_procs import REPO_ROOT, start_process
 
 from deploy import build
@@ -62,7 +63,9 @@ def test_the_convoy_as_processes_matches_the_in_process_run(processes, tmp_path)
     assert speeds.max() > 0.33  # the law sped a car up (nominal 0.30, bias ±10 %)
 
 
-def run_with_an_outage(processes, out: Path, duration_s: int, outage: str) -> dict:
+def run_with_an_outage(
+    processes, out: Path, duration_s: int, outage: str, record: bool = False
+) -> dict:
     """convoy3 in lockstep for `duration_s` with ``--agent-outage OUTAGE``; its metrics."""
     launcher = processes.add(
         start_process(
@@ -73,7 +76,7 @@ def run_with_an_outage(processes, out: Path, duration_s: int, outage: str) -> di
                 str(duration_s),
                 "--tick-timeout",
                 "0.5",
-                "--no-record",
+                *([] if record else ["--no-record"]),
                 "--agent-outage",
                 outage,
                 "--out",
@@ -156,7 +159,7 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_ti
 @pytest.mark.timeout(600)
 def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(processes, tmp_path):
     out = tmp_path / "run"
-    metrics = run_with_an_outage(processes, out, 45, "3:10")
+    metrics = run_with_an_outage(processes, out, 45, "3:10", record=True)
     assert presence(metrics) == [("car/3", "left", 10.0)]
     assert lost_events(metrics, (1, 2)) == {1: 0, 2: 0}
     left = metrics["fleet"]["presence_events"][0]
@@ -169,3 +172,13 @@ def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(process
     assert after.sum() > 1000  # over 20 s of it
     assert np.all((gap[after] > low) & (gap[after] < high)), gap[after]
     assert by_car(columns, "speed", 2)[after].max() > 0.25  # the new lead drives on
+
+    # The recording shows car 3 as an obstacle from its agent's leaving to the end, where the
+    # car stands.
+    ring = temporal(load(out / "run.rrd"))["/world/cars/3/obstacle"]
+    ring_t = sim_time_s(ring)
+    assert ring_t.min() == pytest.approx(left["sim_time_s"], abs=0.05)
+    assert ring_t.max() == pytest.approx(t[-1], abs=0.05)
+    stands = by_car(columns, "t", 3) >= left["sim_time_s"]
+    xy_3 = np.column_stack([by_car(columns, "x", 3), by_car(columns, "y", 3)])[stands]
+    np.testing.assert_allclose(points(ring), xy_3[: len(ring)], atol=1e-5)

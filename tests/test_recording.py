@@ -322,6 +322,35 @@ def test_telemetry_keyed_by_car_lands_on_that_car(tmp_path, strict_rerun):
     assert verify_recording(path).ok
 
 
+def test_a_car_without_its_agent_is_drawn_as_an_obstacle_until_the_agent_is_back(
+    tmp_path, strict_rerun
+):
+    """From the agent's leaving to its return the car's position is drawn inside a ring
+    labelled "no agent" as well (`Recorder.mark_obstacle`); after it, an empty batch ends the
+    ring."""
+    path = tmp_path / "obstacle.rrd"
+    with Recorder(path, [1, 2], small_drawing(), recording_id="obstacle", strict=True) as rec:
+        for k in range(10):
+            t = 0.02 * k
+            if k == 3:
+                rec.mark_obstacle(k, t, 2)
+            if k == 7:
+                rec.clear_obstacle(k, t, 2)
+            if k in (5, 9):
+                rec.flush()  # the ring is drawn from the rows written, however they are flushed
+            rec.add_world_step(k, t, [0.0, 0.1 * k], [0.0, 0.3], [0.0, 1.0], [0.3, 0.0])
+    store = load(path)
+    assert "/world/cars/2/obstacle" in static_paths(store)
+    assert "/world/cars/1/obstacle" not in temporal(store)
+    ring = temporal(store)["/world/cars/2/obstacle"]
+    np.testing.assert_array_equal(ticks(ring), [3, 4, 5, 6, 7])
+    drawn = ring.column("Points2D:positions").combine_chunks()
+    np.testing.assert_array_equal(drawn.value_lengths().to_numpy(), [1, 1, 1, 1, 0])
+    xy = np.asarray(drawn.flatten().flatten().to_numpy()).reshape(-1, 2)
+    np.testing.assert_allclose(xy[:, 0], 0.1 * np.arange(3, 7), rtol=1e-6)
+    assert verify_recording(path).ok
+
+
 def test_writers_of_one_recording_merge_into_one(tmp_path):
     """A world process logs the drawing and the poses; an agent process, without the drawing,
     logs only its car's rows into a file of its own; merged, they are one recording."""
