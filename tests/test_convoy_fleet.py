@@ -86,7 +86,10 @@ def run_with_an_outage(
     )
     assert launcher.wait(timeout=240) == 0, launcher.output
     launcher.close_output()
-    return json.loads((out / "metrics.json").read_text())
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name, part in metrics["processes"].items():
+        assert part["handler_errors"] == 0, (name, part)  # e.g. a recorder call that failed
+    return metrics
 
 
 def presence(metrics: dict) -> list[tuple[str, str, float]]:
