@@ -46,6 +46,7 @@ def build_physics(scenario: Scenario) -> CarPhysics:
         speed_noise_tau_s=c.speed_noise_tau_s,
         cmd_timeout_s=c.cmd_timeout_s,
         turn_timeout_s=c.turn_timeout_s,
+        command_delay_steps=round(c.command_delay_s * scenario.sensor.rate_hz),
     )
 
 

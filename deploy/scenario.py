@@ -303,6 +303,13 @@ class CarPhysics(BaseModel):
     turn_timeout_s: float = Field(
         0.1, gt=0, description="Drive straight on (turn rate 0) when commands are this stale [s]."
     )
+    command_delay_s: float = Field(
+        0.0,
+        ge=0,
+        le=1.0,
+        description="Extra time a command takes to act, rounded to whole world steps: a radio "
+        "link's latency [s].",
+    )
 
 
 # --------------------------------------------------------------------------------- [camera]

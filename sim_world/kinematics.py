@@ -27,6 +27,9 @@ class CarPhysics:
     turn_timeout_s: float = 0.1
     """A car whose last command is older than this straightens its wheel (turn rate 0) and
     keeps its speed until ``cmd_timeout_s`` (firmware) [s]."""
+    command_delay_steps: int = 0
+    """World steps between the step a command arrives for and the step it acts in: a radio
+    link's latency (the simulator's own, one step, is not counted) [steps]."""
 
 
 def steer_for_turn_rate(turn_rate_rad_s, speed_mps, physics: CarPhysics) -> np.ndarray:

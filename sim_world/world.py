@@ -6,6 +6,7 @@ random draw comes from `NoiseSource` (streams named in `_kernels`), so a car's n
 depend on how many cars share the batch. Observations are copies.
 """
 
+import collections
 import operator
 from dataclasses import dataclass, field, fields
 
@@ -107,6 +108,8 @@ class World:
         self._block, self._rows = None, ()  # the state block of the last step, and its rows
         self.state: CarState | None = None
         self.step_index = -1
+        self._in_flight: collections.deque = collections.deque()
+        """Commands on their way to the cars (`CarPhysics.command_delay_steps`)."""
 
     @property
     def t_s(self) -> float:
@@ -116,6 +119,7 @@ class World:
         n = self.n_cars
         c = self.cars
         self.step_index = 0
+        self._in_flight.clear()
         draws = self._noise.uniforms(0)
         self.state = CarState(
             x_m=per_car(np.array(c.start_x_m, dtype=float), n),
@@ -155,12 +159,19 @@ class World:
             raise RuntimeError("World.step() before reset()")
         n = self.n_cars
         fresh_mask = self._all_fresh if fresh is None else per_car(fresh, n, bool)
+        turn_rate_cmd, speed_cmd = per_car(turn_rate_cmd, n), per_car(speed_cmd, n)
+        if self.physics.command_delay_steps > 0:
+            self._in_flight.append((turn_rate_cmd.copy(), speed_cmd.copy(), fresh_mask.copy()))
+            if len(self._in_flight) > self.physics.command_delay_steps:
+                turn_rate_cmd, speed_cmd, fresh_mask = self._in_flight.popleft()
+            else:
+                fresh_mask = np.zeros(n, bool)  # nothing has reached the cars yet
         block = np.empty((len(_kernels.STATE_ROWS), n))
         z = np.empty(n)
         _kernels.step_each(
             self._state_block(),
-            per_car(turn_rate_cmd, n),
-            per_car(speed_cmd, n),
+            turn_rate_cmd,
+            speed_cmd,
             fresh_mask,
             self.t_s,
             self._noise.seed_key,
