@@ -99,12 +99,8 @@ def search_again(p, c, rows):
     """A tracking car that has lost the edge without knowing which side it is on (the
     circling check, vehicle_agent/circling.py): search round where it is, as from a start off
     the tape, and take the edge by the first teal and the asphalt test."""
-    now = dead_reckoning.pose_now(rows, c.k)
-    c.step_left_rad = 0.0
-    c.hold_until_m = -np.inf
-    c.approach_until_m = np.nan
-    c.black_held = False
-    _start_search(p, c, now)
+    recovery.drop_steering(c)
+    _start_search(p, c, dead_reckoning.pose_now(rows, c.k))
 
 
 @njit(cache=True)

@@ -53,10 +53,17 @@ def start(c):
         c.home_direction_rad = seen_boundary.direction_rad(c, age)
     c.search_turned_rad = 0.0
     c.search_circles = 0.0
+    drop_steering(c)
+
+
+@njit(cache=True)
+def drop_steering(c):
+    """A car that has lost the edge: eq. 2's step still to turn, the hold, an approach after a
+    gap and a black side held against noise all end (the search ends at any crossing)."""
     c.step_left_rad = 0.0
     c.hold_until_m = -np.inf
     c.approach_until_m = np.nan
-    c.black_held = False  # the search ends at any crossing
+    c.black_held = False
 
 
 @njit(cache=True)
