@@ -23,6 +23,7 @@ def build_agent(scenario: Scenario) -> AgentParams:
         drift_low=a.drift_low,
         flip_threshold=a.flip_threshold,
         theta_ref_rad=float(np.deg2rad(a.theta_ref_deg)),
+        theta_ref_map_rad=float(np.deg2rad(a.theta_ref_map_deg)),
         turn_rate_rad_s=a.turn_rate_rad_s,
         control_hz=a.control_hz,
         step_rate_rad_s=a.step_rate_rad_s,

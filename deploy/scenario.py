@@ -368,6 +368,12 @@ class AgentConfig(BaseModel):
     theta_ref_deg: float = Field(
         _deg(_AGENT.theta_ref_rad), gt=0, lt=90, description="Crossing angle eq. 2 aims for."
     )
+    theta_ref_map_deg: float = Field(
+        _deg(_AGENT.theta_ref_map_rad),
+        gt=0,
+        lt=90,
+        description="Crossing angle where the fleet's estimate gives the bend ahead.",
+    )
     turn_rate_rad_s: float = Field(
         _AGENT.turn_rate_rad_s, gt=0, description="ω, the arc's turning rate [rad/s]."
     )

@@ -89,3 +89,20 @@ def test_a_cars_answer_does_not_depend_on_the_cars_asked_with_it():
         assert boundary.inside_of(x[i : i + 1], y[i : i + 1])[0] == inside[i]
         assert boundary.curvature_at(ji, 0.05, 0.05)[0] == curvature[i]
     assert np.all((inside > 0) == ((x / 0.8) ** 2 + (y / 0.55) ** 2 < 1.0))
+
+
+@pytest.mark.timeout(120)
+def test_once_the_estimate_gives_the_bend_a_shallower_crossing_angle_tightens_the_track():
+    """`agent.theta_ref_map_deg` (docs/algorithm.md §3 "On the fleet's estimate"): eq. 2 aims
+    at a shallower angle where the estimate gives the bend ahead than θ_ref, which has to
+    leave room for the chord estimate's lag."""
+    shallow, closed_t_s = _run("stadium", 0.30, ESTIMATE_ON)
+    one_angle, _ = _run("stadium", 0.30, [*ESTIMATE_ON, "agent.theta_ref_map_deg=15"])
+    assert closed_t_s < 20.0
+    cars = [run.metrics()["cars"]["1"] for run in (shallow, one_angle)]
+    assert [car["lost_events"] for car in cars] == [0, 0]
+    after = [_cross_track_after_m(run, closed_t_s) for run in (shallow, one_angle)]
+    rms_shallow, rms_one = (float(np.sqrt(np.mean(v**2))) for v in after)
+    assert np.max(np.abs(after[0])) < 0.10
+    assert rms_shallow < 0.9 * rms_one, (rms_shallow, rms_one)
+    assert cars[0]["progress_efficiency"] > cars[1]["progress_efficiency"] + 0.005

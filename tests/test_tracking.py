@@ -30,7 +30,7 @@ RECOVERY_DURATION_S = 150.0
 TRACKING_WINDOW_S = 20.0
 TAKEN_WITHIN_S = 30.0
 """Issue 14's floor for a car set down within 1 m of the edge: every start tracks within 30 s."""
-LATE_SEEDS = {"centre": {1}, "outside": {1, 2}}
+LATE_SEEDS = {"centre": set(), "outside": {1, 2}}
 """The seeds that do not yet track within `TAKEN_WITHIN_S` (docs/acquisition.md, what limits
 it). The runs are deterministic, so the set is pinned: a seed that joins or leaves it is a
 change of behaviour, to be made here on purpose."""
@@ -141,8 +141,8 @@ def test_ten_laps_without_getting_lost_on_twenty_seeds(runs):
 @pytest.mark.parametrize("start", list(RECOVERY_STARTS))
 def test_a_car_off_the_tape_is_brought_back(runs, empty_scenario, start):
     """Placed on the asphalt, a car takes the edge and tracks it for a 20 s stretch within 30 s,
-    on every seed but the pinned late ones (today 117 s from the centre, 45 s before the
-    circling check; from outside 34 s and one never, and seed 5 now at 29.9 s, 31 s before)."""
+    on every seed but the pinned late ones (from the centre seed 1 left the set when eq. 2
+    began to aim at `theta_ref_map_deg` on the estimate: 18.8 s, 117 s before)."""
     x_m, y_m, heading_deg, signed_distance_m = RECOVERY_STARTS[start]
     surface = build_surface(load_scenario(empty_scenario, _placed(x_m, y_m, heading_deg)))
     assert surface.locate(np.array([x_m, y_m]))[0] == pytest.approx(signed_distance_m, abs=1e-3)

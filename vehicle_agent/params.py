@@ -21,6 +21,9 @@ class AgentParams:
     drift_low: float = 100.0
     flip_threshold: float = 100.0
     theta_ref_rad: float = np.deg2rad(15.0)
+    theta_ref_map_rad: float = np.deg2rad(10.0)
+    """θ_ref where the fleet's estimate gives the bend ahead (`map_curvature_1_m`): θ_ref leaves
+    room for the lag of the car's own chords at a bend, which the estimate does not have."""
     turn_rate_rad_s: float = 2.0
     """ω: the arc's turning rate."""
     control_hz: float = 2.0

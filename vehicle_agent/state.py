@@ -136,6 +136,7 @@ PARAMS = np.dtype(
         ("drift_low", np.float64),
         ("flip_threshold", np.float64),
         ("theta_ref_rad", np.float64),
+        ("theta_ref_map_rad", np.float64),
         ("turn_rate_rad_s", np.float64),
         ("step_rate_rad_s", np.float64),
         ("max_step_rad", np.float64),

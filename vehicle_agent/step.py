@@ -196,15 +196,17 @@ def _on_crossing(p, c, rows, t_s):
         tangent.forget(c)
     if p.controller != BANG_BANG:
         if tangent.add_crossing(p, c, back[0], back[1]):
+            theta_ref = p.theta_ref_rad
             if np.isfinite(c.map_curvature_1_m):  # the fleet's estimate knows the bend
                 ahead = np.hypot(back[0] - c.mid_x_m, back[1] - c.mid_y_m)
                 edge = c.chord_rad + c.map_curvature_1_m * ahead
+                theta_ref = p.theta_ref_map_rad
             else:
                 edge = tangent.predicted_direction(c, back[0], back[1])
             # A car that has just entered a side heads into it: 0 ≤ α ≤ max_entry.
             alpha = c.side * wrap_angle(now[2] - edge)
             alpha = min(max(alpha, 0.0), p.max_entry_rad)
-            turn = crossing_turn(c.side, alpha, p.theta_ref_rad)
+            turn = crossing_turn(c.side, alpha, theta_ref)
             c.step_left_rad = min(max(turn, -p.max_step_rad), p.max_step_rad)
             c.hold_curvature_1_m = c.curvature_1_m
             chord = c.last_chord_m if np.isfinite(c.last_chord_m) else 0.0
