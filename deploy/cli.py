@@ -2,7 +2,8 @@
 
 Each subcommand is one entry in `SUBCOMMANDS`: a help line, a function adding its arguments to
 its parser, and a handler ``(args) -> exit code``. Exit codes: 0 success, 1 a run failed, 2 bad
-usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr), 128 + N
+usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr), 3 a
+run that finished degraded (a part died on the way: `deploy.launcher.EXIT_DEGRADED`), 128 + N
 a run stopped early by signal N (143 for SIGTERM, 130 for SIGINT; its outputs cover the part
 run).
 """

@@ -52,6 +52,9 @@ clients, reconnect by themselves) this many times at most; then the fleet stops.
 AGENT_RESTARTS = 3
 """With ``--restart agents``: a car's agent that fails (any exit but 0 and an injected
 outage's) is started again this many times at most."""
+EXIT_DEGRADED = 3
+"""`tidemark run`'s exit code for a run that finished with a part that died on the way
+(`outcome: "degraded"`; `manifest.json`'s `faults` say which and when)."""
 RECORDER_START_S = 60.0
 """Longest wait for a radio run's recorder to open run.rrd [s]."""
 GRACE_S = 5.0
@@ -242,9 +245,10 @@ def run_fleet(
     scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
 ) -> int:
     """Run `scenario` as separate processes into `out_dir`; the exit code (0 success, 1 failed,
-    128 + N stopped by signal N). With `viewer_port` the process that records serves the
-    recording live on 127.0.0.1 there, and the command that opens a viewer on it is printed
-    once it is up. A stop signal before the first child starts raises `stop_request.Stopped`."""
+    `EXIT_DEGRADED` finished with a part that died, 128 + N stopped by signal N). With
+    `viewer_port` the process that records serves the recording live on 127.0.0.1 there, and
+    the command that opens a viewer on it is printed once it is up. A stop signal before the
+    first child starts raises `stop_request.Stopped`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     radio = getattr(args, "world", "sim") == "radio"
@@ -257,7 +261,9 @@ def run_fleet(
         log.info("the fleet has stopped: %s", outcome)
     if outcome == "stopped":
         return stop_request.exit_code(stop.signal)
-    return 0 if outcome in ("finished", "degraded") and (out_dir / "metrics.json").exists() else 1
+    if not (out_dir / "metrics.json").exists():
+        return 1
+    return {"finished": 0, "degraded": EXIT_DEGRADED}.get(outcome, 1)
 
 
 def _run_children(
@@ -454,7 +460,9 @@ def _supervise(
     faults: list[dict] | None = None,
 ) -> str:
     """Wait for the world to finish; 'finished', 'degraded' (it finished, but a part had died
-    before: each in `faults`, with its exit code and when), 'stopped' (a signal) or 'failed'.
+    before: each in `faults`, with its exit code and when; an agent that ended as its
+    ``--agent-outage`` asked is listed as `planned` and degrades nothing), 'stopped' (a
+    signal) or 'failed'.
     A part that exits is replaced by what `restart` gives (None: nothing); a router that
     cannot be ends the run 'failed'. Once the live recording's port (if any) accepts
     connections, say how to watch it."""
@@ -472,10 +480,11 @@ def _supervise(
         if code is not None:
             if code != 0:
                 return "failed"
-            if faults:
-                parts = ", ".join(f"{f['part']} at {f['after_s']:.1f} s" for f in faults)
+            unplanned = [f for f in faults if not f.get("planned")]
+            if unplanned:
+                parts = ", ".join(f"{f['part']} at {f['after_s']:.1f} s" for f in unplanned)
                 print(f"tidemark: the run ended degraded: {parts} died", file=sys.stderr)
-            return "degraded" if faults else "finished"
+            return "degraded" if unplanned else "finished"
         for child in list(fleet.children):
             if child.name in reported or child.proc.poll() is None:
                 continue
@@ -485,6 +494,8 @@ def _supervise(
                 "exit_code": child.proc.returncode,
                 "after_s": round(time.monotonic() - started, 3),
             }
+            if child.role == "agent" and child.proc.returncode == EXIT_INJECTED:
+                fault["planned"] = True
             faults.append(fault)
             print(
                 f"tidemark: {child.name} (pid {child.pid}) exited with "

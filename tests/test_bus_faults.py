@@ -1,6 +1,7 @@
 """Faults reported (issue 15), real fleets on loopback: a part that dies makes the run end
-"degraded" and says which and when; a SIGKILLed launcher leaves no part behind; a killed
-router is started again on its port, and a killed agent with ``--restart agents``."""
+"degraded" (exit code `EXIT_DEGRADED`) and says which and when; a killed station leaves the
+cars driving, a killed world fails the run, a SIGKILLed launcher leaves no part behind; a
+killed router is started again on its port, and a killed agent with ``--restart agents``."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 from zenoh_procs import REPO_ROOT, is_alive, start_process, wait_until
+
+from deploy.launcher import EXIT_DEGRADED
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 START_S = 90.0
@@ -55,7 +58,7 @@ def run_killing_agent_2(processes, out: Path, *run_args: str) -> tuple[str, dict
     pid = int(wait_until(lambda: line_in(agent_log, r"\(pid (\d+)\)"), START_S).group(1))
     wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
     os.kill(pid, signal.SIGKILL)
-    assert launcher.wait(timeout=120) == 0, launcher.output
+    assert launcher.wait(timeout=120) == EXIT_DEGRADED, launcher.output
     launcher.close_output()
     return launcher.output, json.loads((out / "manifest.json").read_text())
 
@@ -101,19 +104,69 @@ def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):
     deadline = time.monotonic() + 30.0
     while any(is_alive(p) for p in parts) and time.monotonic() < deadline:
         time.sleep(0.1)
+    assert_none_alive(parts)
+
+
+def child_running(launcher_pid: int, command: str) -> int:
+    """The PID of the launcher's child that runs `tidemark COMMAND` (router, station, sim)."""
+    for pid in children_of(launcher_pid):
+        with suppress(OSError):
+            if command.encode() in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
+                return pid
+    raise AssertionError(f"no {command} among the children of {launcher_pid}")
+
+
+def kill_in_a_realtime_run(processes, out: Path, command: str, duration_s: float):
+    """A realtime `tidemark run` of the default scenario whose child running `command` is
+    SIGKILLed 2 s after the world ticks; the launcher's exit code and output, the run's
+    manifest, and the PIDs of every part it had."""
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", str(duration_s), "--clock", "realtime"),
+                *("--no-record", "--out", str(out)),
+            )
+        )
+    )
+    world_log = out / "logs" / "world.log"
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    time.sleep(2.0)  # the cars' first crossings
+    parts = children_of(launcher.pid)
+    os.kill(child_running(launcher.pid, command), signal.SIGKILL)
+    code = launcher.wait(timeout=duration_s + 60)
+    launcher.close_output()
+    return code, launcher.output, json.loads((out / "manifest.json").read_text()), parts
+
+
+def assert_none_alive(parts: list[int]) -> None:
     alive = [p for p in parts if is_alive(p)]
     for p in alive:  # do not leave them to the next test
         os.kill(p, signal.SIGKILL)
-    assert not alive, f"parts outlived their launcher: {alive}"
+    assert not alive, f"parts outlived their run: {alive}"
 
 
-def router_of(launcher_pid: int) -> int:
-    """The PID of the launcher's router child."""
-    for pid in children_of(launcher_pid):
-        with suppress(OSError):
-            if b"router" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
-                return pid
-    raise AssertionError(f"no router among the children of {launcher_pid}")
+def test_a_killed_station_ends_a_realtime_run_degraded_with_the_cars_driving_on(
+    processes, tmp_path
+):
+    code, output, manifest, parts = kill_in_a_realtime_run(processes, tmp_path, "station", 10.0)
+    assert code == EXIT_DEGRADED, output
+    assert "ended degraded: station" in output
+    assert manifest["outcome"] == "degraded"
+    [fault] = manifest["faults"]
+    assert fault["part"] == "station" and fault["exit_code"] == -signal.SIGKILL
+    assert_none_alive(parts)
+    # Without camera frames and the fleet's estimate the agents steer on their sensors alone.
+    driving = driving_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in driving.values()), driving
+
+
+def test_a_killed_world_fails_a_realtime_run_and_leaves_no_part_behind(processes, tmp_path):
+    code, output, manifest, parts = kill_in_a_realtime_run(processes, tmp_path, "sim", 600.0)
+    assert code == 1, output
+    assert manifest["outcome"] == "failed"
+    world = next(p for p in manifest["processes"] if p["role"] == "world")
+    assert world["exit_code"] == -signal.SIGKILL
+    assert_none_alive(parts)
 
 
 def test_a_killed_router_is_started_again_and_the_cars_drive_on(processes, tmp_path):
@@ -129,8 +182,8 @@ def test_a_killed_router_is_started_again_and_the_cars_drive_on(processes, tmp_p
     world_log = tmp_path / "logs" / "world.log"
     wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
     time.sleep(3.0)  # the cars' first crossings
-    os.kill(router_of(launcher.pid), signal.SIGKILL)
-    assert launcher.wait(timeout=duration_s + 60) == 0, launcher.output
+    os.kill(child_running(launcher.pid, "router"), signal.SIGKILL)
+    assert launcher.wait(timeout=duration_s + 60) == EXIT_DEGRADED, launcher.output
     launcher.close_output()
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     again = f"starting it again on {manifest['router_endpoint']}"

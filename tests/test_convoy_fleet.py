@@ -84,8 +84,12 @@ def run_with_an_outage(
             )
         )
     )
-    assert launcher.wait(timeout=240) == 0, launcher.output
+    assert launcher.wait(timeout=240) == 0, launcher.output  # planned: not degraded
     launcher.close_output()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["outcome"] == "finished"
+    [fault] = manifest["faults"]
+    assert fault["part"] == f"agent-{outage.split(':')[0]}" and fault["planned"], fault
     metrics = json.loads((out / "metrics.json").read_text())
     for name, part in metrics["processes"].items():
         assert part["handler_errors"] == 0, (name, part)  # e.g. a recorder call that failed
