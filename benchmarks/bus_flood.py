@@ -3,7 +3,9 @@
 `flood_run` starts a convoy run (`tidemark run convoy3.toml`, separate processes, the convoy
 on), waits until the world's clock reaches `flood_at_s`, publishes `per_key` invalid payloads
 (`tidemark.flood.junk_payloads`) on each of car 1's subscribed keys — ``sensor`` (its agent),
-``cmd`` and ``telemetry`` (the world), ``peer`` (every agent) — and waits for the run to end.
+``cmd`` and ``telemetry`` (the world), ``peer`` (every agent); with `topics` also the
+station's keys and the fleet's shared ones (`OTHER_READERS`); with `lies` valid payloads that
+lie instead (`tidemark.flood.lying_payloads`) — and waits for the run to end.
 The test (tests/test_flood.py) checks the outcome; this benchmark reports, per part, the rate
 at which it rejected (or shed) the flood: the payloads it counted over the wall time between
 its first and its last (each part's report has both times), and how long after the flooder's
@@ -32,8 +34,20 @@ from deploy import build
 from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
 from deploy.zenoh_config import client_config
-from schemas import Command, PeerState, SensorSamples, Telemetry, TelemetrySample, keys
-from tidemark.flood import Flooder, junk_payloads
+from schemas import (
+    BoundaryEstimate,
+    CameraFrame,
+    Command,
+    CrossingEvent,
+    EStop,
+    PeerState,
+    SensorSamples,
+    Telemetry,
+    TelemetrySample,
+    TruthPoses,
+    keys,
+)
+from tidemark.flood import Flooder, junk_payloads, lying_payloads
 
 CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
 FLEET = "flood"
@@ -49,12 +63,28 @@ READERS = {
     keys.PEER: {"agent-1": "peer", "agent-2": "peer", "agent-3": "peer"},
 }
 """Per flooded topic of car 1: which part reads it, under which kind of its bus."""
+AGENTS = ("agent-1", "agent-2", "agent-3")
+OTHER_READERS = {
+    keys.CROSSING: {"station": "crossing"},
+    "poses": {"station": "truth"},
+    "frame": dict.fromkeys(AGENTS, "camera"),
+    "estop": {"world": "estop", **dict.fromkeys(AGENTS, "estop")},
+    "estimate": {"world": "estimate", **dict.fromkeys(AGENTS, "estimate")},
+}
+"""The station's key of car 1 and the fleet's shared keys (each named by its key's last
+part): who reads them (convoy3 as `flood_run` starts it: no recording, the estimate used)."""
+ALL_READERS = {**READERS, **OTHER_READERS}
 NOT_SENSOR = (keys.CMD, keys.TELEMETRY, keys.PEER)
 KEY_OF = {
     keys.SENSOR: keys.car_sensor,
     keys.CMD: keys.car_cmd,
     keys.TELEMETRY: keys.car_telemetry,
     keys.PEER: keys.car_peer,
+    keys.CROSSING: keys.car_crossing,
+    "poses": lambda fleet, _car: keys.truth_poses(fleet),
+    "frame": lambda fleet, _car: keys.camera_frame(fleet),
+    "estop": lambda fleet, _car: keys.estop(fleet),
+    "estimate": lambda fleet, _car: keys.boundary_estimate(fleet),
 }
 
 
@@ -72,7 +102,23 @@ def _examples(car_id: int) -> dict[str, object]:
         turn_rate_cmd_rad_s=0.0,
         speed_cmd_mps=0.3,
     )
+    common = {"sim_time_s": 1.0, "seq": 0}
     return {
+        keys.CROSSING: CrossingEvent(**common, car_id=car_id, side=-1, crossing_time_s=0.9),
+        "poses": TruthPoses(**common, cars=[]),
+        "frame": CameraFrame(**common, frame_index=30, capture_time_s=0.97, poses=[]),
+        "estop": EStop(**common, source="flood", reason="flood", engaged=True),
+        "estimate": BoundaryEstimate(
+            **common,
+            index=2,
+            closed=False,
+            x_m=[0.0, 0.1],
+            y_m=[0.0, 0.0],
+            band_m=[0.01, 0.01],
+            covered=[True, True],
+            crossings_used=6,
+            side_offset_m=0.0,
+        ),
         keys.SENSOR: SensorSamples(
             sim_time_s=1.0, seq=0, car_id=car_id, sample_period_s=0.02, samples=[500]
         ),
@@ -119,6 +165,7 @@ def flood_run(
     clock: str = "lockstep",
     extra_args: tuple[str, ...] = (),
     topics: tuple[str, ...] = tuple(READERS),
+    lies: bool = False,
 ) -> dict:
     """One convoy run with a flood (module docstring). Returns the run's exit code and output,
     metrics.json, manifest.json, the payloads sent per flooded key, the world's sim time when
@@ -134,9 +181,14 @@ def flood_run(
         *extra_args,
     ]
     examples = _examples(FLOODED_CAR)
+    make = (
+        (lambda msg, n, s: lying_payloads(msg, n, s, other_car=FLOODED_CAR + 1))
+        if lies
+        else junk_payloads
+    )
     payloads = {
-        KEY_OF[topic](FLEET, FLOODED_CAR): junk_payloads(examples[topic], per_key, seed + i)
-        for i, topic in enumerate(READERS)
+        KEY_OF[topic](FLEET, FLOODED_CAR): make(examples[topic], per_key, seed + i)
+        for i, topic in enumerate(ALL_READERS)
         if topic in topics
     }
     with open(log_path, "w") as log:
@@ -177,7 +229,7 @@ def counted(run: dict) -> dict[str, int]:
     reads car 1's flooded keys under)."""
     out: dict[str, int] = {}
     flooded = {key.rsplit("/", 1)[-1] for key in run["sent"]}
-    for topic, readers in READERS.items():
+    for topic, readers in ALL_READERS.items():
         if topic not in flooded:
             continue
         for part, kind in readers.items():

@@ -112,7 +112,8 @@ class RunLog:
             )
             self.telemetry_rows[index] += 1
         previous = self.last_telemetry.get(tm.car_id)
-        if previous is None or tm.seq > previous.seq:
+        # By time, not number: an agent started again numbers its telemetry from 0.
+        if previous is None or tm.sim_time_s >= previous.sim_time_s:
             self.last_telemetry[tm.car_id] = tm
 
     def metrics(self, counts: dict[int, dict], health: dict, absent=None) -> dict:

@@ -65,7 +65,7 @@ from tidemark.estop_latch import EStopLatch
 from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
-from tidemark.trust import command_ahead, command_limits
+from tidemark.trust import COMMAND_AHEAD_S, command_ahead, command_limits, report_refusal
 
 log = logging.getLogger(__name__)
 
@@ -256,6 +256,17 @@ class SimProcess:
             return
         i = self._car_index(arrival, tm.car_id)
         if i is None:
+            return
+        last = self.run_log.last_telemetry.get(tm.car_id)
+        refused = report_refusal(
+            "telemetry",
+            tm.sim_time_s,
+            self.sent_t_s,
+            COMMAND_AHEAD_S,
+            None if last is None else last.sim_time_s,
+        )
+        if refused is not None:
+            self.bus.health.drop(refused)
             return
         self.run_log.on_telemetry(tm, i, self.bus.health)
         if self.recording is not None:

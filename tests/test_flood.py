@@ -1,18 +1,26 @@
-"""A flood of invalid payloads on a convoy run's keys (issue 15): real processes, a real router.
+"""Floods on a convoy run's keys (issue 15): real processes, a real router.
 
-10,000 invalid payloads (`tidemark.flood.junk_payloads`) on each of car 1's subscribed keys —
-its samples, its commands, its telemetry and its peer states, which every agent reads — in
-about a second of a lockstep convoy3 run. Afterwards every part has lived to the end and left
-on its own (no SIGKILL), every payload is counted by every part that reads its key, and the
-cars are on the tape and driving along it from 2 s after the flood's end.
+10,000 payloads on each of car 1's subscribed keys — its samples, its commands, its telemetry
+and its peer states, which every agent reads — in about a second of a lockstep convoy3 run:
+invalid ones (`tidemark.flood.junk_payloads`; on the station's keys — car 1's crossings, the
+true poses — and the fleet's shared ones — camera frames, e-stop, boundary estimate — too),
+or valid ones that lie
+(`tidemark.flood.lying_payloads`: stamped far ahead, numbered near 2⁵³, in another car's name;
+before receivers held reports to their clocks, such peer states evicted the real ones and
+stopped the convoy for good). Afterwards every part has lived to the end and left on its own
+(no SIGKILL), every payload is counted by every part that reads its key — as invalid, shed or
+refused, none believed — and the cars are on the tape and driving along it from 2 s after the
+flood's end.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from benchmarks.bus_flood import CONVOY3, READERS, flood_run
+from benchmarks.bus_flood import ALL_READERS, CONVOY3, READERS, flood_run
 from deploy import build
 from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
@@ -24,8 +32,48 @@ SETTLE_S = 2.0
 
 
 @pytest.mark.process
-def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_path):
-    run = flood_run(tmp_path, per_key=PER_KEY, flood_at_s=FLOOD_AT_S, duration_s=DURATION_S)
+def test_a_flood_on_every_key_a_part_reads_is_counted_and_the_convoy_tracks_on(tmp_path):
+    run = flood_run(
+        tmp_path,
+        per_key=PER_KEY,
+        flood_at_s=FLOOD_AT_S,
+        duration_s=DURATION_S,
+        topics=tuple(ALL_READERS),
+    )
+    assert_ended_cleanly(run)
+    assert len(run["sent"]) == len(ALL_READERS)
+    parts = run["metrics"]["processes"]
+    for topic, readers in ALL_READERS.items():
+        for part, kind in readers.items():
+            health = parts[part]
+            got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
+            assert got == PER_KEY, (topic, part, health)
+    assert_tracking_after(run, tmp_path)
+
+
+@pytest.mark.process
+def test_a_flood_of_lies_on_every_key_of_a_car_is_refused_and_the_convoy_tracks_on(tmp_path):
+    run = flood_run(
+        tmp_path, per_key=PER_KEY, flood_at_s=FLOOD_AT_S, duration_s=DURATION_S, lies=True
+    )
+    assert_ended_cleanly(run)
+    parts = run["metrics"]["processes"]
+    expected: dict[str, int] = {}
+    for readers in READERS.values():
+        for part in readers:
+            expected[part] = expected.get(part, 0) + PER_KEY
+    for part, n in expected.items():
+        health = parts[part]
+        assert health["messages_invalid"] == 0, (part, health)
+        # Each lie refused or shed; a real message may be shed behind them (non-essential
+        # queues keep their newest), hence the slack.
+        refused = health["messages_dropped"] + health["messages_shed"]
+        assert n <= refused <= n + n // 100, (part, health)
+    assert parts["world"]["messages_clamped"] == 0  # no 20 m/s command got as far as that
+    assert_tracking_after(run, tmp_path)
+
+
+def assert_ended_cleanly(run: dict) -> None:
     assert run["exit_code"] == 0, run["output"][-3000:]
 
     manifest = run["manifest"]
@@ -35,11 +83,6 @@ def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_p
 
     parts = run["metrics"]["processes"]
     assert set(run["sent"].values()) == {PER_KEY}
-    for topic, readers in READERS.items():
-        for part, kind in readers.items():
-            health = parts[part]
-            got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
-            assert got == PER_KEY, (topic, part, health)
     for name, health in parts.items():
         ends = (
             health["messages_received"]
@@ -50,11 +93,13 @@ def test_a_flood_on_every_key_of_a_car_is_counted_and_the_convoy_tracks_on(tmp_p
         assert health["messages_arrived"] == ends, (name, health)
         assert health["handler_errors"] == 0, (name, health)
 
+
+def assert_tracking_after(run: dict, out: Path) -> None:
     # From SETTLE_S after the flood's end every car holds the edge (never more than OFF_EDGE_M
     # from it) and moves along it.
     scenario = load_scenario(CONVOY3, seed=3, duration_s=DURATION_S)
     surface = build.build_surface(scenario)
-    table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
+    table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     after = table["t"] >= run["flood_ended_s"] + SETTLE_S
     assert np.count_nonzero(after) > 0
     for car in (1, 2, 3):

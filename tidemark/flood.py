@@ -1,11 +1,16 @@
-"""A hostile neighbour on the bus: floods of invalid payloads on a fleet's keys.
+"""A hostile neighbour on the bus: floods of invalid payloads, and of valid ones that lie, on
+a fleet's keys.
 
-Used by the flood test (tests/test_flood.py) and benchmark (benchmarks/bus_flood.py) to show
+Used by the flood tests (tests/test_flood.py) and benchmark (benchmarks/bus_flood.py) to show
 that a fleet process keeps reading, counts every payload it rejects, and keeps tracking.
 
 Every payload `junk_payloads` makes fails `schemas.codec.decode` for the key's message type:
 random bytes of random length, or the envelope of a valid message with one thing wrong (the
 schema version, a field missing, a field of the wrong type, a NaN, another message type).
+Every payload `lying_payloads` makes decodes, and no receiver may believe it
+(`tidemark.trust`): stamped `AHEAD_OF_ANY_CLOCK_S` later than the message it is made from,
+numbered near 2⁵³, or naming another car than its key's — with values no car should obey
+(a speed of 20 m/s) where the type has them.
 The flooder publishes with congestion control BLOCK, as the fleet's parts do: nothing is lost
 on the way, so each subscriber of a key sees every payload sent on it.
 """
@@ -48,6 +53,34 @@ def junk_payloads(valid: Message, n: int, seed: int) -> list[bytes]:
             out.append(other)
         else:
             out.append(rng.randbytes(rng.randrange(0, 200)))
+    return out
+
+
+AHEAD_OF_ANY_CLOCK_S = 1.0e6
+"""How far ahead of the message it is made from a lying payload is stamped [s]."""
+HIGHEST_SEQ = 2**53 - 1
+"""The largest sequence number every receiver's number type holds exactly."""
+
+
+def lying_payloads(valid: Message, n: int, seed: int, other_car: int) -> list[bytes]:
+    """`n` valid messages of `valid`'s type that no receiver may believe (module docstring),
+    cycling through: stamped far ahead, numbered near 2⁵³, of car `other_car` on `valid`'s
+    car's key."""
+    rng = random.Random(seed)
+    lies = {}
+    if "speed_mps" in type(valid).model_fields:
+        lies["speed_mps"] = 20.0
+    out = []
+    for i in range(n):
+        variant = i % 3
+        if variant == 0:
+            ahead_s = AHEAD_OF_ANY_CLOCK_S * (1.0 + rng.random())
+            lie = {"sim_time_s": valid.sim_time_s + ahead_s, **lies}
+        elif variant == 1:
+            lie = {"seq": HIGHEST_SEQ - rng.randrange(1000), **lies}
+        else:
+            lie = {"car_id": other_car}
+        out.append(encode(valid.model_copy(update=lie)))
     return out
 
 

@@ -68,7 +68,7 @@ from tidemark.latency import LatencyLog
 from tidemark.membership import EXIT_INJECTED, Admission, Appearance
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
-from tidemark.trust import SampleClock
+from tidemark.trust import AHEAD_S, SampleClock, report_refusal
 from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
@@ -177,6 +177,7 @@ class AgentProcess:
         """Lockstep, joining at a set second: the frames due at the last tick it stood aside."""
         self.peers_at: dict[float, dict[int, PeerState]] = {}  # lockstep: by tick time
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
+        self.peer_last_t_s: dict[int, float] = {}  # the time of each car's last one taken
         self.exchange_t_s: float | None = None
         self.exchange_since = 0.0
         self.estop_latch = EStopLatch()
@@ -433,15 +434,29 @@ class AgentProcess:
 
     def _on_peer(self, key: str, peer: PeerState) -> None:
         if peer.car_id == self.car_id:
-            return  # its own, heard back
+            # Not its own (its subscriptions hear other sessions only): someone in its name.
+            self.bus.health.drop("peer state in this car's name")
+            return
         if keys.car_id_from_key(key) != peer.car_id or peer.car_id not in self.convoy_cars:
             self.bus.health.drop("peer state of a car not in the convoy")
             return
+        clock_s = self.last_sample_t_s if math.isfinite(self.last_sample_t_s) else None
+        last_t_s = self.peer_last_t_s.get(peer.car_id)
+        refused = report_refusal("peer state", peer.sim_time_s, clock_s, AHEAD_S, last_t_s)
+        if refused is not None:
+            self.bus.health.drop(refused)
+            return
+        self.peer_last_t_s[peer.car_id] = peer.sim_time_s
         if self.lockstep:
-            if len(self.peers_at) >= PENDING_FRAMES:
-                self.peers_at.pop(min(self.peers_at))
+            t_s = peer.sim_time_s
+            if len(self.peers_at) >= PENDING_FRAMES and t_s not in self.peers_at:
+                # The tick furthest ahead goes: the reports of the ticks next due are kept.
                 self.bus.health.drop("peer state without its tick")
-            self.peers_at.setdefault(peer.sim_time_s, {})[peer.car_id] = peer
+                furthest_s = max(self.peers_at)
+                if t_s > furthest_s:
+                    return
+                self.peers_at.pop(furthest_s)
+            self.peers_at.setdefault(t_s, {})[peer.car_id] = peer
         else:
             self.peer_news[peer.car_id] = peer
 
