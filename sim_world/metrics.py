@@ -110,7 +110,8 @@ def convoy_gaps(arc_m, length_m: float) -> np.ndarray:
 def without_agent(t_s, car_ids, presence_events) -> np.ndarray:
     """Steps at which each car had no agent (steps, cars): from a ``car/<id>`` "left" event's
     simulated time up to the next "joined" one; the world's ``presence_events`` (a car that
-    left stands where it stopped, an obstacle on the track)."""
+    left stands where it stopped, an obstacle on the track). "out of reach" and "back in
+    reach" (the world's own stall cut it off) count as neither."""
     t = np.asarray(t_s, dtype=float)
     mask = np.zeros((t.size, len(car_ids)), dtype=bool)
     column = {str(int(c)): i for i, c in enumerate(car_ids)}
@@ -122,7 +123,7 @@ def without_agent(t_s, car_ids, presence_events) -> np.ndarray:
             continue
         if event["event"] == "left":
             left_at.setdefault(i, float(event["sim_time_s"]))
-        elif i in left_at:
+        elif event["event"] == "joined" and i in left_at:
             mask[:, i] |= (t >= left_at.pop(i)) & (t < float(event["sim_time_s"]))
     for i, since in left_at.items():
         mask[:, i] |= t >= since

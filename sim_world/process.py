@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import threading
 import time
@@ -74,6 +75,10 @@ TELEMETRY_GRACE_S = 2.0
 POLL_S = 0.1
 ANSWER_POLL_S = 0.0005  # realtime: how often a late world looks for the commands it waits for
 SILENT_STEPS = 2  # realtime: a car that missed this many deadlines in a row is not waited for
+STALL_S = 0.5
+"""The world's own loop standing this long [s wall] is a stall of the world's (its process
+stopped, or the machine): a realtime world then slips its clock instead of driving the missed
+steps blind, and the parts whose tokens go meanwhile were cut off, not gone."""
 
 
 class SimProcess:
@@ -117,6 +122,12 @@ class SimProcess:
         self.silent_steps = np.zeros(n, dtype=int)  # realtime: deadlines missed in a row
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
+        self.slipped_s = 0.0  # realtime: wall time the world's clock fell behind and let go
+        self.beat_s = time.monotonic()  # when the world's own loop last ran [s wall]
+        self.stall_seen_s = -math.inf
+        self.stalls: list[dict] = []
+        """The world's own stalls: when (sim time, tick) and how long [s wall]."""
+        self.cut_off: set[str] = set()  # parts out of reach since a stall of the world's
         self.recording: FleetRecording | None = None
         self.presence_events: list[dict] = []
 
@@ -195,8 +206,41 @@ class SimProcess:
                 self.admission.arrived(int(car), running)
                 if self.lockstep and running:
                     return
-        if running:
+        if not running:
+            return
+        if arrival.deleted and self._was_away():
+            self.cut_off.add(part)
+            self._presence_event(part, "out of reach")
+        elif not arrival.deleted and part in self.cut_off:
+            self.cut_off.discard(part)
+            self._presence_event(part, "back in reach")
+        else:
             self._presence_event(part, "left" if arrival.deleted else "joined")
+
+    def _beat(self) -> None:
+        """The world's own loop runs now (under `bus.lock`); after standing longer than
+        `STALL_S`, the stall is noted."""
+        now = time.monotonic()
+        stood_s = now - self.beat_s
+        self.beat_s = now
+        if stood_s > STALL_S:
+            self.stall_seen_s = now
+            t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
+            self.stalls.append(
+                {"sim_time_s": float(t_s), "tick": self.tick, "wall_s": round(stood_s, 3)}
+            )
+            log.warning(
+                "the world stood %.1f s at t = %.2f s (its process stopped, or the machine); "
+                "parts whose tokens go now were cut off from it, not gone",
+                stood_s,
+                t_s,
+            )
+
+    def _was_away(self) -> bool:
+        """Whether the world itself stood a moment ago (or stands: its loop has not run for
+        `STALL_S`): a token that goes now went with the world's own link."""
+        now = time.monotonic()
+        return now - self.beat_s > STALL_S or now - self.stall_seen_s < STALL_S
 
     def _members(self) -> set[int]:
         """The cars the world counts as in the fleet: admitted ones under lockstep."""
@@ -216,7 +260,7 @@ class SimProcess:
             recorder.add_event(self.tick, float(t_s), int(car), event)
             if event == "left":
                 recorder.mark_obstacle(self.tick, float(t_s), int(car))
-            else:
+            elif event == "joined":
                 recorder.clear_obstacle(self.tick, float(t_s), int(car))
 
     def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
@@ -429,12 +473,14 @@ class SimProcess:
         """Ticks advance in the bus's worker as answers complete them; this thread ends a tick
         whose answers are late (deadline misses) and watches for a stop request."""
         with self.bus.lock:
+            self.beat_s = time.monotonic()
             obs = self.world.reset()
             self.ticking = True
             self.publish_step(0, obs.t_s, obs.z_raw)
             self.tick_started = time.monotonic()
         while not self.finished.wait(POLL_S):
             with self.bus.lock:
+                self._beat()
                 self._record_ready()
             if stop_requested():
                 with self.bus.lock:
@@ -453,6 +499,7 @@ class SimProcess:
     def run_realtime(self) -> bool:
         """The world steps on the wall clock with the commands that have arrived."""
         with self.bus.lock:
+            self.beat_s = time.monotonic()
             obs = self.world.reset()
             self.publish_step(0, obs.t_s, obs.z_raw)
         start = time.monotonic()
@@ -461,7 +508,16 @@ class SimProcess:
             while (left := due - time.monotonic()) > 0:
                 if stop_requested():
                     return False
+                with self.bus.lock:
+                    self._beat()
                 time.sleep(min(left, POLL_S))
+            with self.bus.lock:
+                self._beat()
+            behind_s = time.monotonic() - due
+            if behind_s > STALL_S:
+                # Slip: steps the world could not take on time are not driven blind now.
+                start += behind_s
+                self.slipped_s += behind_s
             self.wait_for_answers(obs.t_s)
             with self.bus.lock:
                 if time.monotonic() - due > self.dt_s:
@@ -523,6 +579,8 @@ class SimProcess:
             "deadline_misses": int(self.misses_by_car.sum()),
             "deadline_miss_rate": float(self.misses_by_car.sum() / ticks) if ticks else 0.0,
             "world_overruns": self.overruns,
+            "world_stalls": self.stalls,
+            "world_clock_slipped_s": round(self.slipped_s, 3),
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
         }

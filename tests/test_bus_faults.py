@@ -230,3 +230,46 @@ def driving_at_the_end(trajectory: Path, last_s: float = 5.0) -> dict[int, float
     rows = np.genfromtxt(trajectory, delimiter=",", names=True)
     last = rows[rows["t"] >= rows["t"].max() - last_s]
     return {int(c): float(np.mean(last[last["car"] == c]["speed"] > 0.1)) for c in (1, 2, 3)}
+
+
+def test_a_world_that_stood_two_seconds_slips_its_clock_and_counts_no_part_gone(
+    processes, tmp_path
+):
+    """SIGSTOP of the world for 2 s in a realtime run (longer than the session's lease: the
+    router drops its link, and its view of every other part's token goes): the world notes
+    its own stall, slips its clock instead of driving the missed steps blind, and books the
+    tokens that went as "out of reach", not as parts gone — no car an obstacle."""
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", "12", "--clock", "realtime"),
+                *("--no-record", "--out", str(tmp_path)),
+            )
+        )
+    )
+    world_log = tmp_path / "logs" / "world.log"
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    time.sleep(3.0)
+    world = child_running(launcher.pid, "sim")
+    os.kill(world, signal.SIGSTOP)
+    try:
+        time.sleep(2.0)
+    finally:
+        os.kill(world, signal.SIGCONT)
+    assert launcher.wait(timeout=90) == 0, launcher.output
+    launcher.close_output()
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["outcome"] == "finished" and manifest["faults"] == []
+    fleet = json.loads((tmp_path / "metrics.json").read_text())
+    stalls = fleet["fleet"]["world_stalls"]
+    assert max(stall["wall_s"] for stall in stalls) >= 1.9, stalls
+    assert fleet["fleet"]["world_clock_slipped_s"] >= 1.5, fleet["fleet"]
+    events = [(e["part"], e["event"]) for e in fleet["fleet"]["presence_events"]]
+    assert all(event in ("out of reach", "back in reach") for _, event in events), events
+    for part in {p for p, _ in events}:
+        assert events.count((part, "out of reach")) == events.count((part, "back in reach"))
+    for car in ("1", "2", "3"):
+        assert "obstacle" not in fleet["cars"][car], fleet["cars"][car]
+        assert fleet["cars"][car]["lost_events"] == 0, fleet["cars"][car]
+    driving = driving_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for share in driving.values()), driving
