@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import os
 import threading
 import time
@@ -60,13 +59,20 @@ from schemas import (
 from sim_world.estimate_error import estimate_error
 from sim_world.fleet_recording import FleetRecording
 from sim_world.metrics import without_agent
+from sim_world.stall_watch import STALL_S, StallWatch
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch
 from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
-from tidemark.trust import COMMAND_AHEAD_S, command_ahead, command_limits, report_refusal
+from tidemark.trust import (
+    COMMAND_AHEAD_S,
+    TELEMETRY_BEHIND_S,
+    command_ahead,
+    command_limits,
+    report_refusal,
+)
 
 log = logging.getLogger(__name__)
 
@@ -75,10 +81,12 @@ TELEMETRY_GRACE_S = 2.0
 POLL_S = 0.1
 ANSWER_POLL_S = 0.0005  # realtime: how often a late world looks for the commands it waits for
 SILENT_STEPS = 2  # realtime: a car that missed this many deadlines in a row is not waited for
-STALL_S = 0.5
-"""The world's own loop standing this long [s wall] is a stall of the world's (its process
-stopped, or the machine): a realtime world then slips its clock instead of driving the missed
-steps blind, and the parts whose tokens go meanwhile were cut off, not gone."""
+SLIP_AFTER_S = STALL_S
+"""A realtime world this far behind the wall clock [s] slips its clock by as much instead of
+driving the missed steps at once on stale commands."""
+CUT_OFF_S = 3.0
+"""A part whose token went with the world's own stall and has not come back this long after
+[s wall] is booked as gone, from when its token went."""
 
 
 class SimProcess:
@@ -123,11 +131,9 @@ class SimProcess:
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
         self.slipped_s = 0.0  # realtime: wall time the world's clock fell behind and let go
-        self.beat_s = time.monotonic()  # when the world's own loop last ran [s wall]
-        self.stall_seen_s = -math.inf
-        self.stalls: list[dict] = []
-        """The world's own stalls: when (sim time, tick) and how long [s wall]."""
-        self.cut_off: set[str] = set()  # parts out of reach since a stall of the world's
+        self.stall_watch = StallWatch(lambda: self.tick * self.dt_s)
+        self.cut_off: dict[str, tuple[float, float]] = {}
+        """Parts whose token went with a stall of the world's own: (sim time, wall time)."""
         self.recording: FleetRecording | None = None
         self.presence_events: list[dict] = []
 
@@ -199,6 +205,8 @@ class SimProcess:
             return
         car = part.removeprefix("car/")
         running = self.tick >= 0
+        if running and self._cut_off_or_back(part, arrival.deleted):
+            return
         if car.isdigit():
             if arrival.deleted:
                 self.admission.left(int(car))
@@ -206,41 +214,35 @@ class SimProcess:
                 self.admission.arrived(int(car), running)
                 if self.lockstep and running:
                     return
-        if not running:
-            return
-        if arrival.deleted and self._was_away():
-            self.cut_off.add(part)
-            self._presence_event(part, "out of reach")
-        elif not arrival.deleted and part in self.cut_off:
-            self.cut_off.discard(part)
-            self._presence_event(part, "back in reach")
-        else:
+        if running:
             self._presence_event(part, "left" if arrival.deleted else "joined")
 
-    def _beat(self) -> None:
-        """The world's own loop runs now (under `bus.lock`); after standing longer than
-        `STALL_S`, the stall is noted."""
-        now = time.monotonic()
-        stood_s = now - self.beat_s
-        self.beat_s = now
-        if stood_s > STALL_S:
-            self.stall_seen_s = now
+    def _cut_off_or_back(self, part: str, deleted: bool) -> bool:
+        """A token that went with the world's own stall ("out of reach": the part is still
+        counted in, under lockstep too), or one that came back after it ("back in reach");
+        False for any other."""
+        if deleted and self.stall_watch.was_away():
             t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
-            self.stalls.append(
-                {"sim_time_s": float(t_s), "tick": self.tick, "wall_s": round(stood_s, 3)}
-            )
-            log.warning(
-                "the world stood %.1f s at t = %.2f s (its process stopped, or the machine); "
-                "parts whose tokens go now were cut off from it, not gone",
-                stood_s,
-                t_s,
-            )
+            self.cut_off[part] = (float(t_s), time.monotonic())
+            self._presence_event(part, "out of reach")
+            return True
+        if not deleted and part in self.cut_off:
+            del self.cut_off[part]
+            self._presence_event(part, "back in reach")
+            return True
+        return False
 
-    def _was_away(self) -> bool:
-        """Whether the world itself stood a moment ago (or stands: its loop has not run for
-        `STALL_S`): a token that goes now went with the world's own link."""
+    def _settle_cut_off(self) -> None:
+        """Book a part cut off by the world's stall that has not come back within
+        `CUT_OFF_S` as gone, from when its token went (under `bus.lock`)."""
         now = time.monotonic()
-        return now - self.beat_s > STALL_S or now - self.stall_seen_s < STALL_S
+        for part, (t_s, wall_s) in list(self.cut_off.items()):
+            if now - wall_s > CUT_OFF_S:
+                del self.cut_off[part]
+                car = part.removeprefix("car/")
+                if car.isdigit():
+                    self.admission.left(int(car))
+                self._presence_event(part, "left", t_s)
 
     def _members(self) -> set[int]:
         """The cars the world counts as in the fleet: admitted ones under lockstep."""
@@ -301,13 +303,8 @@ class SimProcess:
         i = self._car_index(arrival, tm.car_id)
         if i is None:
             return
-        last = self.run_log.last_telemetry.get(tm.car_id)
         refused = report_refusal(
-            "telemetry",
-            tm.sim_time_s,
-            self.sent_t_s,
-            COMMAND_AHEAD_S,
-            None if last is None else last.sim_time_s,
+            "telemetry", tm.sim_time_s, self.sent_t_s, COMMAND_AHEAD_S, TELEMETRY_BEHIND_S
         )
         if refused is not None:
             self.bus.health.drop(refused)
@@ -473,14 +470,13 @@ class SimProcess:
         """Ticks advance in the bus's worker as answers complete them; this thread ends a tick
         whose answers are late (deadline misses) and watches for a stop request."""
         with self.bus.lock:
-            self.beat_s = time.monotonic()
             obs = self.world.reset()
             self.ticking = True
             self.publish_step(0, obs.t_s, obs.z_raw)
             self.tick_started = time.monotonic()
         while not self.finished.wait(POLL_S):
             with self.bus.lock:
-                self._beat()
+                self._settle_cut_off()
                 self._record_ready()
             if stop_requested():
                 with self.bus.lock:
@@ -499,7 +495,6 @@ class SimProcess:
     def run_realtime(self) -> bool:
         """The world steps on the wall clock with the commands that have arrived."""
         with self.bus.lock:
-            self.beat_s = time.monotonic()
             obs = self.world.reset()
             self.publish_step(0, obs.t_s, obs.z_raw)
         start = time.monotonic()
@@ -508,13 +503,9 @@ class SimProcess:
             while (left := due - time.monotonic()) > 0:
                 if stop_requested():
                     return False
-                with self.bus.lock:
-                    self._beat()
                 time.sleep(min(left, POLL_S))
-            with self.bus.lock:
-                self._beat()
             behind_s = time.monotonic() - due
-            if behind_s > STALL_S:
+            if behind_s > SLIP_AFTER_S:
                 # Slip: steps the world could not take on time are not driven blind now.
                 start += behind_s
                 self.slipped_s += behind_s
@@ -535,6 +526,7 @@ class SimProcess:
                 obs = self.advance()
                 self.publish_step(k, obs.t_s, obs.z_raw)
             with self.bus.lock:  # the samples went out on leaving the lock, before this
+                self._settle_cut_off()
                 self._record_ready()
         return True
 
@@ -579,7 +571,7 @@ class SimProcess:
             "deadline_misses": int(self.misses_by_car.sum()),
             "deadline_miss_rate": float(self.misses_by_car.sum() / ticks) if ticks else 0.0,
             "world_overruns": self.overruns,
-            "world_stalls": self.stalls,
+            "world_stalls": self.stall_watch.stalls,
             "world_clock_slipped_s": round(self.slipped_s, 3),
             "messages_invalid": self.bus.health.invalid,
             "messages_dropped": self.bus.health.dropped,
@@ -612,7 +604,11 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         flush=True,
     )
     started = time.monotonic()
-    finished = sim.run_lockstep() if sim.lockstep else sim.run_realtime()
+    sim.stall_watch.start()
+    try:
+        finished = sim.run_lockstep() if sim.lockstep else sim.run_realtime()
+    finally:
+        sim.stall_watch.stop()
     wall_s = time.monotonic() - started
     sim.wait_for_telemetry(TELEMETRY_GRACE_S if finished else 0.2)
     with bus.lock:

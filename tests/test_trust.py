@@ -6,24 +6,30 @@ from __future__ import annotations
 from tidemark.trust import AHEAD_S, SampleClock, report_refusal
 
 
-def test_a_report_within_the_bound_and_not_older_than_its_cars_last_is_believed():
-    assert report_refusal("peer state", 10.0 + AHEAD_S, 10.0, AHEAD_S, 9.98) is None
-    assert report_refusal("peer state", 9.98, 10.0, AHEAD_S, 9.98) is None  # the same again
+def test_a_report_within_the_bounds_of_the_receivers_clock_is_believed():
+    assert report_refusal("peer state", 10.0 + AHEAD_S, 10.0, AHEAD_S, AHEAD_S) is None
+    assert report_refusal("peer state", 10.0 - AHEAD_S, 10.0, AHEAD_S, AHEAD_S) is None
 
 
 def test_a_report_stamped_beyond_the_receivers_clock_is_refused():
-    refused = report_refusal("telemetry", 10.0 + AHEAD_S + 0.01, 10.0, AHEAD_S, None)
+    refused = report_refusal("telemetry", 10.0 + AHEAD_S + 0.01, 10.0, AHEAD_S, AHEAD_S)
     assert refused == "telemetry ahead of the receiver's clock"
 
 
-def test_a_report_older_than_its_cars_last_is_refused():
-    refused = report_refusal("peer state", 1.0, 10.0, AHEAD_S, 9.98)
-    assert refused == "peer state older than its car's last"
+def test_a_report_far_behind_the_receivers_clock_is_refused():
+    refused = report_refusal("peer state", 1.0, 10.0, AHEAD_S, AHEAD_S)
+    assert refused == "peer state behind the receiver's clock"
 
 
-def test_before_the_receiver_has_a_clock_only_the_order_counts():
-    assert report_refusal("peer state", 1e9, None, AHEAD_S, None) is None
-    assert report_refusal("peer state", 5.0, None, AHEAD_S, 6.0) is not None
+def test_a_lie_just_inside_the_bound_does_not_make_the_next_real_report_look_old():
+    # Held against the receiver's clock, not the car's last report: after a lie stamped at
+    # 10.9 s, the real report of 10.02 s is still believed.
+    assert report_refusal("peer state", 10.9, 10.0, AHEAD_S, AHEAD_S) is None
+    assert report_refusal("peer state", 10.02, 10.0, AHEAD_S, AHEAD_S) is None
+
+
+def test_before_the_receiver_has_a_clock_nothing_is_refused():
+    assert report_refusal("peer state", 1e9, None, AHEAD_S, AHEAD_S) is None
 
 
 def test_the_sample_clock_takes_the_first_sample_and_refuses_what_runs_ahead_of_it():

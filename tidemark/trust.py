@@ -11,9 +11,9 @@ clock (docs/processes.md, "Receivers that do not believe senders"):
   the agent's own estimate of its sender's clock, or numbered further ahead than the time since
   the last sample allows, is refused; neither becomes the latest;
 - a car's reports — its peer states to the other agents, its telemetry to the world — against
-  the receiver's clock and the car's last report (`report_refusal`): one stamped beyond the
-  receiver's clock by more than a bound, or older than the car's last, is refused, so that a
-  replayed or far-future report neither steers the convoy nor evicts the real ones;
+  the receiver's clock (`report_refusal`): one stamped beyond it or behind it by more than a
+  bound is refused, so that a replayed or far-future report neither steers the convoy nor
+  evicts the real ones;
 - command values against the car's limits from the scenario (`CommandLimits`): a speed above
   the fastest the car is ever told to drive, or a turn rate beyond what its steering allows at
   that speed, is clamped to the limit and counted.
@@ -72,16 +72,25 @@ def command_ahead(command_t_s: float, last_sample_t_s: float | None) -> bool:
     return last_sample_t_s is None or command_t_s > last_sample_t_s + COMMAND_AHEAD_S
 
 
+TELEMETRY_BEHIND_S = 5.0
+"""How far a car's telemetry may trail the world's clock [s; sim clock]: a batch covers 0.5 s
+of samples, and a flood can hold it up behind junk for a second or so."""
+
+
 def report_refusal(
-    what: str, t_s: float, clock_s: float | None, ahead_s: float, last_t_s: float | None
+    what: str, t_s: float, clock_s: float | None, ahead_s: float, behind_s: float
 ) -> str | None:
     """Why a car's report `what` stamped `t_s` is not believed by a receiver whose own clock
-    reads `clock_s` (None: none yet) and which took that car's last report at `last_t_s`
-    (None: none yet); None if it is."""
-    if clock_s is not None and t_s > clock_s + ahead_s:
+    reads `clock_s` (None: none yet, and nothing is refused): more than `ahead_s` beyond it,
+    or more than `behind_s` behind it; None if it is. The receiver's clock, not the car's
+    last report: a lie stamped just inside the bound must not make the car's real reports
+    after it look old."""
+    if clock_s is None:
+        return None
+    if t_s > clock_s + ahead_s:
         return f"{what} ahead of the receiver's clock"
-    if last_t_s is not None and t_s < last_t_s:
-        return f"{what} older than its car's last"
+    if t_s < clock_s - behind_s:
+        return f"{what} behind the receiver's clock"
     return None
 
 

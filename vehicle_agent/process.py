@@ -177,7 +177,6 @@ class AgentProcess:
         """Lockstep, joining at a set second: the frames due at the last tick it stood aside."""
         self.peers_at: dict[float, dict[int, PeerState]] = {}  # lockstep: by tick time
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
-        self.peer_last_t_s: dict[int, float] = {}  # the time of each car's last one taken
         self.exchange_t_s: float | None = None
         self.exchange_since = 0.0
         self.estop_latch = EStopLatch()
@@ -395,7 +394,8 @@ class AgentProcess:
                 t_s, {c: p for c, p in heard.items() if c not in self.members.joining}
             )
             for old in [t for t in self.peers_at if t < t_s]:
-                del self.peers_at[old]
+                for _ in self.peers_at.pop(old):
+                    self.bus.health.drop("peer state of a tick gone by")
         self.pending = None
         self.frame_wait.reset()
         self.ticks_seen += 1
@@ -441,12 +441,10 @@ class AgentProcess:
             self.bus.health.drop("peer state of a car not in the convoy")
             return
         clock_s = self.last_sample_t_s if math.isfinite(self.last_sample_t_s) else None
-        last_t_s = self.peer_last_t_s.get(peer.car_id)
-        refused = report_refusal("peer state", peer.sim_time_s, clock_s, AHEAD_S, last_t_s)
+        refused = report_refusal("peer state", peer.sim_time_s, clock_s, AHEAD_S, AHEAD_S)
         if refused is not None:
             self.bus.health.drop(refused)
             return
-        self.peer_last_t_s[peer.car_id] = peer.sim_time_s
         if self.lockstep:
             t_s = peer.sim_time_s
             if len(self.peers_at) >= PENDING_FRAMES and t_s not in self.peers_at:
