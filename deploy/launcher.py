@@ -486,7 +486,9 @@ def _supervise(
                 print(f"tidemark: the run ended degraded: {parts} died", file=sys.stderr)
             return "degraded" if unplanned else "finished"
         for child in list(fleet.children):
-            if child.name in reported or child.proc.poll() is None:
+            # The world's own end is read above, at the next poll: one that exited between
+            # the two polls is not a fault.
+            if child is world or child.name in reported or child.proc.poll() is None:
                 continue
             reported.add(child.name)
             fault = {

@@ -33,13 +33,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import zenoh
 from pty_relay import PtyRelay
 from radio_cars import emulate_cars, radio_run, started_relay, tidemark, trajectory_rows
-from zenoh_procs import Processes, endpoint, free_loopback_port, start_process
+from zenoh_procs import Processes, endpoint, free_loopback_port, start_process, wait_until
+
+from deploy.estop import stop_message
+from deploy.scenario import load_scenario
+from deploy.zenoh_config import client_config
+from schemas import Command, SensorSamples, decode, encode, keys
+from tidemark.trust import command_limits
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"
 CARS = (1, 2, 3)
+FLEET = "radio-test"
 COMMAND_TIMEOUT_S = 0.5
 STEP_S = 0.02
 TURN_TIMEOUT_S = 0.1
@@ -200,7 +208,7 @@ class Fleet:
             "--duration",
             str(duration_s),
             "--fleet",
-            "radio-test",
+            FLEET,
             "--connect",
             endpoint(self.port),
         ]
@@ -479,3 +487,64 @@ def test_the_bridge_refuses_cars_the_radio_cannot_carry(tmp_path, processes):
     assert bridge.wait(timeout=30) == 2
     bridge.close_output()
     assert "ids [300] cannot run over the radio" in bridge.output
+
+
+def test_the_bridge_holds_what_it_is_sent_to_its_clock_and_the_cars_limits(
+    tmp_path, processes, relay
+):
+    """Once the cars track: a command for car 1 stamped 10⁶ s ahead, one in car 2's name on
+    car 1's key, and one at 20 m/s; then an e-stop, its stale release (`seq` 0) and the real
+    release 1.5 s later. The bridge refuses the first two and the stale release, counted,
+    clamps the third to the scenario's limit (no car drives faster), and every car stands from
+    the engage until the real release, then drives again."""
+    fleet = Fleet(processes, relay, tmp_path, duration_s=16.0)
+    fleet.wait_until_running()
+    time.sleep(2.0)
+    session = zenoh.open(client_config(connect=endpoint(fleet.port)))
+    latest_s = [0.0]
+
+    def on_samples(sample: zenoh.Sample) -> None:
+        msg = decode(sample.payload.to_bytes(), SensorSamples)
+        latest_s[0] = max(latest_s[0], msg.sim_time_s)
+
+    try:
+        session.declare_subscriber(keys.car_sensor(FLEET, 1), on_samples)
+        wait_until(lambda: latest_s[0] > 0.0, 10.0, message="car 1's samples")
+        commands = session.declare_publisher(keys.car_cmd(FLEET, 1))
+        estop = session.declare_publisher(keys.estop(FLEET))
+        wait_until(lambda: commands.matching_status.matching, 10.0, message="the bridge")
+        lie = {"seq": 1, "turn_rate_rad_s": 0.0, "for_tick": None}
+        commands.put(encode(Command(sim_time_s=latest_s[0] + 1e6, car_id=1, speed_mps=0.3, **lie)))
+        commands.put(encode(Command(sim_time_s=latest_s[0], car_id=2, speed_mps=0.3, **lie)))
+        commands.put(encode(Command(sim_time_s=latest_s[0], car_id=1, speed_mps=20.0, **lie)))
+        time.sleep(0.5)
+        engaged_unix_s = time.time()
+        estop.put(encode(stop_message("test", "", engaged=True)))
+        time.sleep(0.5)
+        stale = stop_message("test", "stale", engaged=False).model_copy(update={"seq": 0})
+        estop.put(encode(stale))
+        time.sleep(1.5)
+        released_unix_s = time.time()
+        estop.put(encode(stop_message("test", "", engaged=False)))
+    finally:
+        session.close()
+    metrics = fleet.finish(timeout_s=40)
+
+    health = fleet.report("bridge")["health"]
+    dropped = health["dropped_by_reason"]
+    assert dropped.get("command ahead of the samples sent", 0) >= 1, dropped
+    assert dropped.get("car id differs from the key's", 0) >= 1, dropped
+    assert dropped.get("e-stop not newer than the last from its source", 0) == 1, dropped
+    assert health["clamped_by_reason"].get("speed above the car's limit", 0) >= 1, health
+    limit_mps = command_limits(load_scenario(DEFAULT)).max_speed_mps
+    rows = trajectory(tmp_path)
+    for car in CARS:
+        fastest = max(r["speed"] for r in rows[car])
+        assert fastest < 1.2 * limit_mps, (car, fastest, limit_mps)
+        changes = [c for c in metrics["emulator"]["firmware_changes"] if c["car_id"] == car]
+        stopped = [c for c in changes if c["after"] == "estopped"]
+        resumed = [c for c in changes if c["before"] == "estopped"]
+        assert len(stopped) == len(resumed) == 1, changes
+        assert engaged_unix_s < stopped[0]["seen_unix_s"] < engaged_unix_s + 0.5, changes
+        # Not at the stale release: at the real one.
+        assert released_unix_s < resumed[0]["seen_unix_s"] < released_unix_s + 0.5, changes
