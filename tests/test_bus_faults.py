@@ -34,6 +34,21 @@ def line_in(path: Path, pattern: str) -> re.Match | None:
         return None
 
 
+def ticking_realtime_run(processes, out: Path, duration_s: float):
+    """A realtime `tidemark run` of the default scenario into `out`, once its world ticks."""
+    launcher = processes.add(
+        start_process(
+            tidemark(
+                *("run", str(DEFAULT), "--duration", str(duration_s), "--clock", "realtime"),
+                *("--no-record", "--out", str(out)),
+            )
+        )
+    )
+    world_log = out / "logs" / "world.log"
+    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    return launcher
+
+
 def children_of(pid: int) -> list[int]:
     """The processes whose parent is `pid` (from /proc)."""
     found = []
@@ -86,16 +101,7 @@ def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
 
 
 def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", "600", "--clock", "realtime"),
-                *("--no-record", "--out", str(tmp_path)),
-            )
-        )
-    )
-    world_log = tmp_path / "logs" / "world.log"
-    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    launcher = ticking_realtime_run(processes, tmp_path, 600.0)
     parts = children_of(launcher.pid)
     assert len(parts) == 6, parts  # router, station, three agents, world
     launcher.send_signal(signal.SIGKILL)
@@ -120,16 +126,7 @@ def kill_in_a_realtime_run(processes, out: Path, command: str, duration_s: float
     """A realtime `tidemark run` of the default scenario whose child running `command` is
     SIGKILLed 2 s after the world ticks; the launcher's exit code and output, the run's
     manifest, and the PIDs of every part it had."""
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", str(duration_s), "--clock", "realtime"),
-                *("--no-record", "--out", str(out)),
-            )
-        )
-    )
-    world_log = out / "logs" / "world.log"
-    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    launcher = ticking_realtime_run(processes, out, duration_s)
     time.sleep(2.0)  # the cars' first crossings
     parts = children_of(launcher.pid)
     os.kill(child_running(launcher.pid, command), signal.SIGKILL)
@@ -171,16 +168,7 @@ def test_a_killed_world_fails_a_realtime_run_and_leaves_no_part_behind(processes
 
 def test_a_killed_router_is_started_again_and_the_cars_drive_on(processes, tmp_path):
     duration_s = 14.0
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", str(duration_s), "--clock", "realtime"),
-                *("--no-record", "--out", str(tmp_path)),
-            )
-        )
-    )
-    world_log = tmp_path / "logs" / "world.log"
-    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    launcher = ticking_realtime_run(processes, tmp_path, duration_s)
     time.sleep(3.0)  # the cars' first crossings
     os.kill(child_running(launcher.pid, "router"), signal.SIGKILL)
     assert launcher.wait(timeout=duration_s + 60) == EXIT_DEGRADED, launcher.output
@@ -239,16 +227,7 @@ def test_a_world_that_stood_two_seconds_slips_its_clock_and_counts_no_part_gone(
     router drops its link, and its view of every other part's token goes): the world notes
     its own stall, slips its clock instead of driving the missed steps blind, and books the
     tokens that went as "out of reach", not as parts gone — no car an obstacle."""
-    launcher = processes.add(
-        start_process(
-            tidemark(
-                *("run", str(DEFAULT), "--duration", "12", "--clock", "realtime"),
-                *("--no-record", "--out", str(tmp_path)),
-            )
-        )
-    )
-    world_log = tmp_path / "logs" / "world.log"
-    wait_until(lambda: line_in(world_log, r"tidemark sim:"), START_S, message="the world ticks")
+    launcher = ticking_realtime_run(processes, tmp_path, 12.0)
     time.sleep(3.0)
     world = child_running(launcher.pid, "sim")
     os.kill(world, signal.SIGSTOP)
