@@ -506,9 +506,11 @@ class SimProcess:
                 time.sleep(min(left, POLL_S))
             behind_s = time.monotonic() - due
             if behind_s > SLIP_AFTER_S:
-                # Slip: steps the world could not take on time are not driven blind now.
+                # Slip: steps the world could not take on time are not driven blind now, and
+                # the cars get their whole period from now to answer the samples sent before.
                 start += behind_s
                 self.slipped_s += behind_s
+                self.samples_sent_at = time.monotonic()
             self.wait_for_answers(obs.t_s)
             with self.bus.lock:
                 if time.monotonic() - due > self.dt_s:
