@@ -4,7 +4,13 @@ trajectory (DESIGN.md §5)."""
 import numpy as np
 
 from deploy.trajectory import TrajectoryLog
-from sim_world.metrics import car_metrics, convoy_gaps, gap_statistics, min_distance
+from sim_world.metrics import (
+    car_metrics,
+    convoy_gaps,
+    gap_statistics,
+    gaps_across_absent,
+    min_distance,
+)
 from sim_world.surface import TapeSurface
 from sim_world.world import SensorParams
 
@@ -32,6 +38,7 @@ def fleet_metrics(
     ``without_agent_s`` and ``obstacle: true``; a convoy pair's gap counts only the steps at
     which both of its cars had an agent (``steps_without_agent`` says how many it left out;
     `min_gap_m` still counts every step: a car standing in the way is still in the way).
+    The pairs the law joins across absent cars are in `gaps_across_absent`.
     """
     cars = {}
     arcs = []
@@ -77,4 +84,9 @@ def fleet_metrics(
             if not both.all():
                 stats["steps_without_agent"] = int((~both).sum())
             fleet["gaps"][f"{a}_{b}"] = stats
+        if absent is not None:
+            present = ~absent[: log.n_steps, [index[c] for c in convoy_order]]
+            across = gaps_across_absent(gaps, present, convoy_order, gap_band_m)
+            if across:
+                fleet["gaps_across_absent"] = across
     return {"cars": cars, "fleet": fleet}

@@ -107,6 +107,25 @@ def convoy_gaps(arc_m, length_m: float) -> np.ndarray:
     return (ahead - behind + 0.5 * length_m) % length_m - 0.5 * length_m
 
 
+def gaps_across_absent(gaps_m, present, order, band_m: tuple[float, float]) -> dict:
+    """The gaps the convoy law keeps while cars are away: per pair "<ahead>_<behind>" of cars
+    that are not neighbours in `order`, the statistics of the gap from the car behind to the
+    car ahead (the sum of the consecutive gaps between them) over the steps at which both
+    had an agent and every car between them had none — the law then closes the car behind up
+    on the car before the missing ones (docs/convoy.md, §4). `gaps_m` is `convoy_gaps`' output
+    (steps, cars − 1), `present` (steps, cars) whether each car had an agent, both in the
+    convoy's order; pairs with no such step are left out."""
+    out = {}
+    n = len(order)
+    for i in range(n):
+        for j in range(i + 2, n):
+            steps = present[:, i] & present[:, j] & ~present[:, i + 1 : j].any(axis=1)
+            if steps.any():
+                stats = gap_statistics(gaps_m[steps, i:j].sum(axis=1), band_m)
+                out[f"{order[i]}_{order[j]}"] = {**stats, "steps": int(steps.sum())}
+    return out
+
+
 def without_agent(t_s, car_ids, presence_events) -> np.ndarray:
     """Steps at which each car had no agent (steps, cars): from a ``car/<id>`` "left" event's
     simulated time up to the next "joined" one; the world's ``presence_events`` (a car that

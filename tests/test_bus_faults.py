@@ -98,6 +98,8 @@ def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
     excluded = gaps["1_2"]["steps_without_agent"]
     assert 0 < excluded == gaps["2_3"]["steps_without_agent"] <= steps
     assert ("mean_m" in gaps["1_2"]) == (excluded < steps), gaps
+    # ... and car 3 follows car 1 across it: that gap is measured over the same steps.
+    assert metrics["fleet"]["gaps_across_absent"]["1_3"]["steps"] == excluded
 
 
 def test_a_killed_launcher_leaves_no_part_behind(processes, tmp_path):

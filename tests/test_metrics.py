@@ -75,3 +75,26 @@ def test_a_car_is_without_an_agent_from_its_leaving_until_it_joins_again():
     assert not mask[:, 0].any()
     assert np.array_equal(t[mask[:, 1]], np.arange(2.0, 5.0, 0.5))
     assert np.array_equal(t[mask[:, 2]], [8.0, 8.5, 9.0, 9.5])
+
+
+def test_the_gap_across_an_absent_car_is_the_sum_of_the_gaps_between_while_it_is_away():
+    from sim_world.metrics import gaps_across_absent
+
+    # Order 3, 2, 1 (front first); car 2 away for steps 2-4, cars 2 and 1 both for step 6.
+    gaps = np.array([[0.3, 0.3]] * 8)
+    gaps[2:5] = [[0.5, 0.2]] * 3
+    present = np.ones((8, 3), dtype=bool)
+    present[2:5, 1] = False
+    present[6, 1:] = False
+    across = gaps_across_absent(gaps, present, [3, 2, 1], (0.3, 0.8))
+    assert set(across) == {"3_1"}
+    assert across["3_1"]["steps"] == 3
+    assert across["3_1"]["mean_m"] == pytest.approx(0.7)
+    assert across["3_1"]["in_band_fraction"] == 1.0
+
+
+def test_no_gap_across_is_reported_when_nobody_was_away():
+    from sim_world.metrics import gaps_across_absent
+
+    gaps = np.full((5, 2), 0.3)
+    assert gaps_across_absent(gaps, np.ones((5, 3), dtype=bool), [1, 2, 3], (0.2, 0.5)) == {}
