@@ -81,6 +81,11 @@ class Child:
         return self.proc.pid
 
 
+def planned_exit(child: Child) -> bool:
+    """Whether `child` ended as its ``--agent-outage`` asked (an injected exit)."""
+    return child.role == "agent" and child.proc.returncode == EXIT_INJECTED
+
+
 def free_loopback_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind(("127.0.0.1", 0))
@@ -216,7 +221,7 @@ class Replacements:
         """The part started in place of `child`, which has exited; None when nothing is."""
         if child.role == "router":
             return self._router_again()
-        failed = child.proc.returncode not in (0, EXIT_INJECTED)
+        failed = child.proc.returncode != 0 and not planned_exit(child)
         if child.role == "agent" and failed and self.restart_agents:
             return self._agent_again(child.car_id)
         return None
@@ -496,7 +501,7 @@ def _supervise(
                 "exit_code": child.proc.returncode,
                 "after_s": round(time.monotonic() - started, 3),
             }
-            if child.role == "agent" and child.proc.returncode == EXIT_INJECTED:
+            if planned_exit(child):
                 fault["planned"] = True
             faults.append(fault)
             print(

@@ -222,8 +222,7 @@ class SimProcess:
         counted in, under lockstep too), or one that came back after it ("back in reach");
         False for any other."""
         if deleted and self.stall_watch.was_away():
-            t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
-            self.cut_off[part] = (float(t_s), time.monotonic())
+            self.cut_off[part] = (self._last_step_s(), time.monotonic())
             self._presence_event(part, "out of reach")
             return True
         if not deleted and part in self.cut_off:
@@ -235,6 +234,8 @@ class SimProcess:
     def _settle_cut_off(self) -> None:
         """Book a part cut off by the world's stall that has not come back within
         `CUT_OFF_S` as gone, from when its token went (under `bus.lock`)."""
+        if not self.cut_off:
+            return
         now = time.monotonic()
         for part, (t_s, wall_s) in list(self.cut_off.items()):
             if now - wall_s > CUT_OFF_S:
@@ -244,6 +245,10 @@ class SimProcess:
                     self.admission.left(int(car))
                 self._presence_event(part, "left", t_s)
 
+    def _last_step_s(self) -> float:
+        """The sim time of the last step logged (0 before the first)."""
+        return float(self.log.t[self.log.n_steps - 1]) if self.log.n_steps else 0.0
+
     def _members(self) -> set[int]:
         """The cars the world counts as in the fleet: admitted ones under lockstep."""
         return self.admission.members if self.lockstep else self.presence.cars
@@ -251,7 +256,7 @@ class SimProcess:
     def _presence_event(self, part: str, event: str, t_s: float | None = None) -> None:
         """A part joined or left mid-run: kept for metrics.json, and in the recording."""
         if t_s is None:
-            t_s = self.log.t[self.log.n_steps - 1] if self.log.n_steps else 0.0
+            t_s = self._last_step_s()
         self.presence_events.append(
             {"sim_time_s": float(t_s), "tick": self.tick, "part": part, "event": event}
         )

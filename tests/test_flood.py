@@ -24,9 +24,12 @@ from benchmarks.bus_flood import ALL_READERS, CONVOY3, READERS, flood_run
 from deploy import build
 from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
+from tidemark.trust import TELEMETRY_BEHIND_S
 
 PER_KEY = 10_000
-FLOOD_AT_S = 6.0
+FLOOD_AT_S = TELEMETRY_BEHIND_S + 1.0
+"""After the receivers' widest bound behind their clock: the replayed lies (stamped at 0.1 s
+and 1 s) are then refused as behind it."""
 DURATION_S = 16.0
 SETTLE_S = 2.0
 
