@@ -56,7 +56,7 @@ BOUNDARIES = {
 TUNE = [
     Case(b, seed, seed + 100, camera)
     for b in ("ellipse", "smooth-0", "stadium-0", "polygon-0")
-    for seed in (1, 2)
+    for seed in range(1, 13)
     for camera in (True, False)
 ]
 REPORT = [

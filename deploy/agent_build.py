@@ -35,6 +35,7 @@ def build_agent(scenario: Scenario) -> AgentParams:
         hold=a.hold,
         circling_share=a.circling_share,
         circling_window_turns=a.circling_window_turns,
+        acquire_speed_mps=a.acquire_speed,
         **_turn_limits(scenario),
     )
 

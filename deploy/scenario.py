@@ -415,6 +415,12 @@ class AgentConfig(BaseModel):
         gt=0,
         description="The circling check's window, in circles of eq. 1's arc [count].",
     )
+    acquire_speed: float = Field(
+        _AGENT.acquire_speed_mps,
+        gt=0,
+        description="Speed of the search for the edge off the tape, when above the car's "
+        "setpoint [m/s].",
+    )
 
 
 # --------------------------------------------------------------------------------- [convoy]

@@ -55,10 +55,11 @@ class CommandLimits:
 
 
 def command_limits(scenario) -> CommandLimits:
-    """A scenario's limits: the agents' nominal speed, or the convoy's `speed_high` when the
-    convoy law runs (the fastest an agent commands), and the turn rate of the steering's full
-    lock at that speed, v · tan(max_steer) / wheelbase (the kinematic bicycle's largest)."""
-    speed = scenario.agent.speed
+    """A scenario's limits: the fastest an agent commands - its nominal speed, its search's
+    (`agent.acquire_speed`), or the convoy's `speed_high` when the convoy law runs - and the
+    turn rate of the steering's full lock at that speed, v · tan(max_steer) / wheelbase (the
+    kinematic bicycle's largest)."""
+    speed = max(scenario.agent.speed, scenario.agent.acquire_speed)
     if scenario.convoy.enabled and len(scenario.cars) > 1:
         speed = max(speed, scenario.convoy.speed_high)
     car = scenario.car

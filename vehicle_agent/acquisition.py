@@ -6,8 +6,9 @@ declares black, and eq. 1's arc would circle it on the spot until the lost check
 the recovery spiral. Instead, once it has read black for a second with no teal that holds and
 the asphalt test (`asphalt_level`) says grey, the car **searches**: out from where it was set
 down, along the heading it was set down with, for `acquire_radius_m`, then counter-clockwise
-round that point, the radius growing by `acquire_pitch_m` a turn, steered by dead reckoning in
-its path frame; the lost check waits meanwhile.
+round that point on Archimedes' spiral, the radius growing by `acquire_pitch_m` a turn, steered
+by dead reckoning in its path frame, at `acquire_speed_mps` when that is above its setpoint
+(back to the setpoint at the first teal); the lost check waits meanwhile.
 
 Teal is the first thing the car can be sure of, but not which side it met it from: from
 outside (black strip, then teal) that was the edge; from inside (teal, then black strip) the
@@ -24,6 +25,18 @@ teal with what it reads beyond it, over as many samples as the strip took (`TEST
   `resume_approach_teal_rad`), no black counting before teal has held (`TURN_BACK`), and the
   flip to black beyond the strip is tested again. A car that finds no teal within
   `acquire_back_m` was wrong, and searches round where it is.
+
+**The search's sense.** Round a point outside the boundary, a car circling counter-clockwise
+meets the edge going clockwise, against the tracking sense; round a point inside, going with
+it. So a first teal met on the search's circle (past its straight leg) and crossed from
+outside is met at the strip's angle β going the wrong way round: the car turns round
+counter-clockwise (`REVERSE`), out over the strip (those crossings do not count), to the
+edge's direction plus `REVERSE_APPROACH_RAD`, and meets the edge from outside on a gentle arc
+toward it, its way round; the teal there, once it holds, is the first crossing. Steeper than
+`REVERSE_BELOW_RAD` the sense does not matter: eq. 2's turn for the teal side (β + θ,
+clockwise) takes the car out the right way round either way. On the circle, teal again before
+the level test has decided is taken for the second case too, unless the samples beyond say
+black strip.
 
 While tracking, a car on the black side with no crossing for `turn_back_after_s` (longer than
 the geometry allows) is taken for one on the inner asphalt and turned back in the same way,
@@ -63,18 +76,22 @@ TURN_BACK = 4
 """Overran the teal strip onto the inner asphalt: turning round to cross it again."""
 OVER = 5
 """Tracking (or recovering)."""
+REVERSE = 6
+"""Met the tape from outside on the search's circle, going against the tracking sense: turning
+round counter-clockwise, out over the strip, to meet the edge the right way round."""
 
 
 @njit(cache=True)
 def steers(c):
     """Whether acquisition sets the turn command now."""
-    return c.acq_phase == SEARCH or c.acq_phase == CROSS_TEAL or c.acq_phase == TURN_BACK
+    phase = c.acq_phase
+    return phase == SEARCH or phase == CROSS_TEAL or phase == TURN_BACK or phase == REVERSE
 
 
 @njit(cache=True)
 def holds_lost_check(c):
     """Whether the lost check waits: searching, or on the way from the first teal."""
-    return c.acq_phase == SEARCH or c.acq_phase == CROSS_TEAL or c.acq_phase == TURN_BACK
+    return steers(c)
 
 
 @njit(cache=True)
@@ -92,6 +109,13 @@ def _start_search(p, c, centre):
     if c.seen_n > 0:
         first_turn_m = 2.0 * math.pi * (p.acquire_radius_m + 0.5 * p.acquire_pitch_m)
         c.acq_give_up_m = centre[3] + p.acquire_radius_m + first_turn_m
+
+
+@njit(cache=True)
+def _search_speed_off(p, c):
+    """Back to at most the nominal speed as the search ends (the convoy law sets the car's
+    setpoint again at its next update)."""
+    c.speed_mps = min(c.speed_mps, p.speed_mps)
 
 
 @njit(cache=True)
@@ -151,8 +175,13 @@ def counts_crossing(p, c, rows):
     """At a change of the declared side (`c.side` is the new one): whether it is a crossing of
     the edge (eq. 2 acts on it) rather than the inner strip's border."""
     phase = c.acq_phase
+    if phase == REVERSE:
+        return False  # the edge counts once its teal holds (`update`)
     if phase == SEARCH or phase == TURN_BACK:
         if c.side == TEAL:
+            _search_speed_off(p, c)
+            now = dead_reckoning.pose_now(rows, c.k)
+            c.acq_on_circle = phase == SEARCH and now[3] - c.acq_from_m >= p.acquire_radius_m
             c.acq_phase = CROSS_TEAL
             c.level_samples = 0
             c.acq_teal_samples = 0
@@ -167,6 +196,14 @@ def counts_crossing(p, c, rows):
             _start_test(c, TEST)
             return True
         return False
+    if phase == TEST and c.acq_on_circle:
+        # Teal again before the test has decided. On the search's circle the car meets the
+        # edge from inside going its way, or from outside going against it, and the turn after
+        # the strip brings it back over the strip only in the second case, unless the samples
+        # beyond so far say black strip.
+        if c.level_samples < TEST_MIN_SAMPLES or not _darker_beyond(p, c):
+            _crossed_from_outside(p, c, dead_reckoning.pose_now(rows, c.k))
+            return False
     if phase == TEST:
         c.acq_phase = OVER  # back on teal before a decision: the car is at the edge
     c.acq_turned = False
@@ -194,8 +231,11 @@ def update(p, c, rows, t_s, z, z_filt):
         c.acq_phase = OVER
         return
     if phase == SEARCH and dead_reckoning.pose_now(rows, c.k)[3] > c.acq_give_up_m:
+        _search_speed_off(p, c)
         give_up(c)
         return
+    if phase == SEARCH and c.speed_mps > 0.0:
+        c.speed_mps = max(c.speed_mps, p.acquire_speed_mps)
     if phase == IDLE:
         if c.side == TEAL:
             # Teal that holds: the car stands at the edge (a blip on the asphalt does not).
@@ -235,6 +275,7 @@ def update(p, c, rows, t_s, z, z_filt):
         if not c.black_held:
             c.lower = 0.0
             c.acq_phase = CROSS_TEAL
+            c.acq_on_circle = False
             c.acq_teal_samples = c.level_samples
             c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)  # the inner asphalt, it says
         elif now[3] > c.acq_back_m + p.acquire_back_m:
@@ -245,6 +286,29 @@ def update(p, c, rows, t_s, z, z_filt):
                 _start_search(p, c, now)
             else:
                 c.acq_phase = OVER
+    elif phase == REVERSE:
+        now = dead_reckoning.pose_now(rows, c.k)
+        if not c.acq_turn_done and abs(c.acq_heading_rad - now[2]) < REVERSE_DONE_RAD:
+            c.acq_turn_done = True
+            c.acq_teal_samples = 0
+            c.acq_back_m = now[3]
+            c.side = BLACK  # outside the strip now, on the black strip or the outer asphalt
+            c.upper = 0.0
+            c.lower = 0.0
+        elif c.acq_turn_done:
+            if c.side == TEAL:
+                c.acq_teal_samples += z_filt >= _teal_confirm(p)
+            else:
+                c.acq_teal_samples = 0
+            if c.acq_teal_samples >= p.acquire_min_teal_samples:
+                # Teal that holds: the edge, met the right way round. Its crossing counts at
+                # the next sample, as eqs. 3-4 flip to teal again.
+                c.acq_phase = OVER
+                c.side = BLACK
+                c.upper = p.flip_threshold
+                c.lower = 0.0
+            elif now[3] > c.acq_back_m + REVERSE_REACH_M:
+                _start_search(p, c, now)  # no edge where it should be: search round here
     elif phase == TEST:
         now = dead_reckoning.pose_now(rows, c.k)
         if c.level_samples == 0:
@@ -260,10 +324,35 @@ def update(p, c, rows, t_s, z, z_filt):
         window = min(max(c.acq_teal_samples, BEFORE_SAMPLES), p.level_max_samples)
         if c.level_samples >= window:
             # Grey beyond and black strip before (from outside), or the other way round.
-            if c.level_walk / c.level_samples > c.acq_before - p.level_margin:
-                take_back(p, c, now)
-            else:
+            if _darker_beyond(p, c):
                 c.acq_phase = OVER
+            else:
+                _crossed_from_outside(p, c, now)
+
+
+@njit(cache=True)
+def _darker_beyond(p, c):
+    """The level test: the samples beyond the teal read darker than those before it, by
+    `level_margin` (black strip beyond: the car crossed from inside)."""
+    return c.level_walk / max(c.level_samples, 1) <= c.acq_before - p.level_margin
+
+
+@njit(cache=True)
+def _crossed_from_outside(p, c, now):
+    """The car crossed the teal strip from outside onto the inner asphalt. Met on the search's
+    circle at the strip's angle β, it came against the tracking sense: below
+    `REVERSE_BELOW_RAD` it turns round counter-clockwise (`reverse`), steeper it takes eq. 2's
+    turn for the teal side, β + θ clockwise, which brings it out the right way round whichever
+    way it came. Met otherwise, it turns back as before (`take_back`)."""
+    beta = strip_angle_rad(p, c.acq_teal_samples)
+    if not c.acq_on_circle:
+        take_back(p, c, now)
+    elif beta < REVERSE_BELOW_RAD:
+        reverse(p, c, now)
+    else:
+        flip_heading_rad = c.acq_heading_rad
+        take_back(p, c, now)
+        c.acq_heading_rad = flip_heading_rad - beta - p.acquire_out_rad
 
 
 @njit(cache=True)
@@ -317,13 +406,54 @@ def take_back(p, c, now):
     c.level_samples = 0
 
 
+TEST_MIN_SAMPLES = 4
+"""Samples beyond the teal the level test needs before its reading overrides the search's
+geometry (`counts_crossing`)."""
+REVERSE_BELOW_RAD = np.deg2rad(70.0)
+"""Met steeper, the strip is crossed near a right angle whichever way round: eq. 2's turn for
+the teal side (β + θ, clockwise) takes the car out the right way round."""
+REVERSE_DONE_RAD = np.deg2rad(5.0)
+"""The reversal's turn is done within this of its heading."""
+REVERSE_APPROACH_RAD = np.deg2rad(30.0)
+"""... and approaches the edge from outside at this angle to it [rad]..."""
+REVERSE_APPROACH_RADIUS_M = 0.5
+"""... on an arc this wide, curving toward it [m]."""
+REVERSE_REACH_M = 0.8
+"""After its turn, a reversing car meets the edge within this [m] (about 0.4 m when the strip
+was met as the search's geometry says)."""
+
+
+@njit(cache=True)
+def reverse(p, c, now):
+    """The first teal, met on the search's circle, was crossed from outside onto the inner
+    asphalt. A car circling counter-clockwise round a point outside the boundary meets it going
+    clockwise, against the tracking sense, at the strip's angle β: the edge's direction (the
+    tracking sense) is the heading over the strip turned back by π − β. Turn round
+    counter-clockwise - out over the strip, whose crossings do not count - to that direction
+    plus `REVERSE_APPROACH_RAD`, then on an arc of `REVERSE_APPROACH_RADIUS_M` toward the
+    edge (`update`)."""
+    beta = strip_angle_rad(p, c.acq_teal_samples)
+    edge = c.acq_heading_rad - math.pi + beta
+    target = edge + REVERSE_APPROACH_RAD
+    c.acq_heading_rad = now[2] + (target - now[2]) % (2.0 * math.pi)
+    c.acq_turn_done = False
+    c.acq_phase = REVERSE
+    c.side = TEAL  # beyond the edge, on the teal side
+    c.upper = 0.0
+    c.lower = 0.0
+    c.black_held = False
+    c.step_left_rad = 0.0
+    c.hold_until_m = -np.inf
+    tangent.forget(c)
+
+
 @njit(cache=True)
 def search_radius_m(p, driven_m):
     """The search circle's radius after `driven_m` of search path: `acquire_radius_m`, growing
     by `acquire_pitch_m` a turn once the straight leg is done [m]."""
-    radius = p.acquire_radius_m
-    around_m = max(driven_m - radius, 0.0)
-    return radius + p.acquire_pitch_m * around_m / (2.0 * math.pi * radius)
+    around_m = max(driven_m - p.acquire_radius_m, 0.0)
+    # Archimedes' spiral, r(θ) = r₀ + pitch·θ/2π, driven as s = ∫ r dθ.
+    return math.sqrt(p.acquire_radius_m**2 + p.acquire_pitch_m * around_m / math.pi)
 
 
 @njit(cache=True)
@@ -347,7 +477,9 @@ def search_turn_rate(p, c, x_m, y_m, heading_rad, driven_m):
 def turn_rate(p, c, rows):
     """The turn command while acquisition steers (before the car's limits) [rad/s]."""
     now = dead_reckoning.pose_now(rows, c.k)
-    if c.acq_phase == TURN_BACK:
+    if c.acq_phase == REVERSE and c.acq_turn_done:
+        return c.speed_mps / REVERSE_APPROACH_RADIUS_M
+    if c.acq_phase == TURN_BACK or c.acq_phase == REVERSE:
         return p.acquire_gain_1_s * (c.acq_heading_rad - now[2])
     if c.acq_phase == CROSS_TEAL:
         return 0.0  # straight over the strip: the time it takes tells the angle

@@ -76,6 +76,10 @@ class AgentParams:
     acquire_pitch_m: float = 0.55
     """... the search radius grows this much each turn: a boundary within 1.05 m is met in
     the first turn [m]."""
+    acquire_speed_mps: float = 0.48
+    """... at this speed (the paper's faster one) when it is above the car's setpoint: a
+    boundary 1 m away in an unknown direction is 5-6 m of search path (docs/acquisition.md)
+    [m/s]."""
     acquire_gain_1_s: float = 4.0
     """... steering ω = gain × its heading error, on the search and turning back [1/s]."""
     acquire_min_teal_samples: int = 4

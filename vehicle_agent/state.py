@@ -93,6 +93,8 @@ CAR_STATE = np.dtype(
         ("z_ring", np.float64, (32,)),  # the last raw samples
         ("acq_turned", np.bool_),  # turned back for want of a crossing since the last one
         ("acq_give_up_m", np.float64),  # a search after circling ends here (path distance)
+        ("acq_on_circle", np.bool_),  # the first teal was met on the search's circle
+        ("acq_turn_done", np.bool_),  # the reversal's turn is done: straight on to the edge
         # the boundary seen by the camera at the last crossings (vehicle_agent/seen_boundary.py)
         ("seen_x_m", np.float64, (16,)),
         ("seen_y_m", np.float64, (16,)),
@@ -164,6 +166,7 @@ PARAMS = np.dtype(
         ("resume_look_samples", np.int64),
         ("acquire_radius_m", np.float64),
         ("acquire_pitch_m", np.float64),
+        ("acquire_speed_mps", np.float64),
         ("acquire_gain_1_s", np.float64),
         ("acquire_min_teal_samples", np.int64),
         ("acquire_back_m", np.float64),

@@ -1,0 +1,120 @@
+"""The search for the edge from off the tape (vehicle_agent/acquisition.py): its spiral, its
+speed, and the turn round of a car that meets the edge on the search's circle from outside,
+going against the tracking sense (docs/acquisition.md, "The search's sense")."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.acquisition import time_to_edge_s
+from deploy.inprocess import InProcessRun
+from deploy.scenario import ScenarioError, load_scenario
+from tidemark.trust import command_limits
+from vehicle_agent import acquisition
+from vehicle_agent.params import AgentParams
+from vehicle_agent.state import initial_state, params_record
+
+DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
+P = AgentParams()
+ROUND = "world.boundary={a_m = 0.9, b_m = 0.8}"
+OUTSIDE = (1.6, 0.0)
+"""0.7 m outside ROUND's edge (nearest point (0.9, 0))."""
+HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
+"""One car set down at OUTSIDE per heading (a run's noise depends on how many cars it has)."""
+
+
+def fresh():
+    return params_record(P)[0], initial_state(P, 1)[0]
+
+
+def test_the_spiral_widens_by_its_pitch_each_turn():
+    p, _ = fresh()
+    leg = P.acquire_radius_m
+    assert acquisition.search_radius_m(p, 0.0) == pytest.approx(leg)
+    assert acquisition.search_radius_m(p, leg) == pytest.approx(leg)
+    # Archimedes' spiral: one turn from r₀ is 2π·(r₀ + pitch/2) of path, and ends at r₀ + pitch.
+    first_turn_m = 2.0 * math.pi * (leg + 0.5 * P.acquire_pitch_m)
+    r1 = acquisition.search_radius_m(p, leg + first_turn_m)
+    assert r1 == pytest.approx(leg + P.acquire_pitch_m)
+    second_turn_m = 2.0 * math.pi * (r1 + 0.5 * P.acquire_pitch_m)
+    r2 = acquisition.search_radius_m(p, leg + first_turn_m + second_turn_m)
+    assert r2 == pytest.approx(leg + 2.0 * P.acquire_pitch_m)
+
+
+@pytest.mark.parametrize("beta_deg", [20.0, 45.0, 65.0])
+def test_the_turn_round_approaches_the_edge_its_way_from_outside(beta_deg):
+    """Edge along +x (the tracking sense), inside to its left. A car that met it on the
+    search's circle from outside came going clockwise, heading π − β, and turns round
+    counter-clockwise to the edge's direction plus the approach angle."""
+    p, c = fresh()
+    beta = math.radians(beta_deg)
+    path_m = P.tape_width_m / math.sin(beta)
+    c["acq_teal_samples"] = round(path_m / (P.speed_mps * P.sample_period_s))
+    flip_heading = math.pi - acquisition.strip_angle_rad(p, c["acq_teal_samples"])
+    c["acq_heading_rad"] = flip_heading
+    now = np.array([0.0, 0.05, flip_heading + 0.3, 1.0])  # turned a little since the flip
+    acquisition.reverse(p, c, now)
+    target = c["acq_heading_rad"]
+    assert c["acq_phase"] == acquisition.REVERSE
+    assert now[2] < target < now[2] + 2.0 * math.pi  # counter-clockwise, less than a turn
+    wrapped = math.remainder(target, 2.0 * math.pi)
+    assert wrapped == pytest.approx(acquisition.REVERSE_APPROACH_RAD)
+
+
+def _round_run(headings_deg, duration_s=25.0):
+    cars = ", ".join(
+        f"{{id = {i + 1}, start = {{x_m = {OUTSIDE[0]}, y_m = {OUTSIDE[1]}, heading_deg = {h}}}}}"
+        for i, h in enumerate(headings_deg)
+    )
+    scenario = load_scenario(
+        DEFAULT, [ROUND, "convoy.enabled=false", f"cars=[{cars}]"], seed=14, duration_s=duration_s
+    )
+    run = InProcessRun(scenario)
+    phases, speeds = [], []
+    while not run.done:
+        run.step()
+        phases.append(run.agent.states["acq_phase"].copy())
+        speeds.append(run.agent.states["speed_mps"].copy())
+    return run, np.array(phases), np.array(speeds)
+
+
+def test_a_car_met_from_outside_on_the_circle_turns_round_and_tracks_its_way():
+    """Set down 0.7 m outside heading 90° or 270°, the car meets the edge on its search's
+    circle, turns round and holds the edge within 15 s, going counter-clockwise."""
+    run, phases, _ = _round_run(HEADINGS_DEG)
+    n = run.log.n_steps
+    t = run.log.t[:n]
+    x, y = run.log.column("x")[:n], run.log.column("y")[:n]
+    for i in (1, 3):
+        assert np.any(phases[:, i] == acquisition.REVERSE)
+        signed = run.surface.signed_distance_m(np.stack([x[:, i], y[:, i]], axis=-1))
+        assert time_to_edge_s(t, signed) <= 15.0
+        last = t >= t[-1] - 8.0
+        winding = np.unwrap(np.arctan2(y[last, i], x[last, i]))
+        assert winding[-1] - winding[0] > 1.0  # counter-clockwise round the boundary
+
+
+def test_the_search_drives_at_its_speed_and_the_edge_at_the_setpoint():
+    _, phases, speeds = _round_run(HEADINGS_DEG, duration_s=16.0)
+    searching = phases[:, 0] == acquisition.SEARCH
+    # The first sample of a search (and of each blip's return to it) is still at the setpoint.
+    assert np.mean(speeds[searching, 0] == P.acquire_speed_mps) > 0.95
+    after = phases[:, 0] != acquisition.SEARCH
+    after &= np.cumsum(phases[:, 0] == acquisition.CROSS_TEAL) > 0
+    assert np.all(speeds[after, 0] == P.speed_mps)
+
+
+def test_the_command_limits_allow_the_search_speed():
+    scenario = load_scenario(DEFAULT, ["agent.acquire_speed=0.55"])
+    assert command_limits(scenario).max_speed_mps == pytest.approx(0.55)
+    # Slower than the setpoint, the search drives at the setpoint: the limit is as without it.
+    slower = load_scenario(DEFAULT, ["agent.acquire_speed=0.2"])
+    nominal = load_scenario(DEFAULT, [f"agent.acquire_speed={slower.agent.speed}"])
+    assert command_limits(slower) == command_limits(nominal)
+
+
+def test_a_search_speed_that_is_not_positive_is_refused():
+    with pytest.raises(ScenarioError, match="acquire_speed"):
+        load_scenario(DEFAULT, ["agent.acquire_speed=0"])
