@@ -22,3 +22,8 @@ class ScenarioError(Exception):
         if more:
             message += f" (and {len(more)} more: {', '.join(more)})"
         super().__init__(message)
+
+    def __reduce__(self):
+        # Rebuilt from its fields, not its message: raised in a worker process (the suite's, a
+        # benchmark's), it reaches the parent as itself rather than breaking the pool.
+        return (type(self), (self.file, self.key, self.problem, self.errors))

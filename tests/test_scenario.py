@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -544,3 +545,18 @@ def test_cli_as_a_subprocess(write):
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith("tidemark: ")
     assert str(path) in done.stderr and "sensor.rate_hz" in done.stderr
+
+
+def test_a_scenario_error_raised_in_a_worker_process_reaches_the_caller_as_itself():
+    """Pickled (as a process pool does to a worker's exception), it keeps its fields and its
+    message."""
+    error = ScenarioError("s.toml", "agent.gain", "expected > 0, got 0", [("agent.gain", "x")])
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is ScenarioError
+    assert (back.file, back.key, back.problem, back.errors) == (
+        error.file,
+        error.key,
+        error.problem,
+        error.errors,
+    )
+    assert str(back) == str(error)
