@@ -12,7 +12,7 @@ from benchmarks.acquisition import time_to_edge_s
 from deploy.inprocess import InProcessRun
 from deploy.scenario import ScenarioError, load_scenario
 from tidemark.trust import command_limits
-from vehicle_agent import acquisition
+from vehicle_agent import acquisition, search_path
 from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state, params_record
 
@@ -32,14 +32,14 @@ def fresh():
 def test_the_spiral_widens_by_its_pitch_each_turn():
     p, _ = fresh()
     leg = P.acquire_radius_m
-    assert acquisition.search_radius_m(p, 0.0) == pytest.approx(leg)
-    assert acquisition.search_radius_m(p, leg) == pytest.approx(leg)
+    assert search_path.radius_m(p, 0.0) == pytest.approx(leg)
+    assert search_path.radius_m(p, leg) == pytest.approx(leg)
     # Archimedes' spiral: one turn from r₀ is 2π·(r₀ + pitch/2) of path, and ends at r₀ + pitch.
     first_turn_m = 2.0 * math.pi * (leg + 0.5 * P.acquire_pitch_m)
-    r1 = acquisition.search_radius_m(p, leg + first_turn_m)
+    r1 = search_path.radius_m(p, leg + first_turn_m)
     assert r1 == pytest.approx(leg + P.acquire_pitch_m)
     second_turn_m = 2.0 * math.pi * (r1 + 0.5 * P.acquire_pitch_m)
-    r2 = acquisition.search_radius_m(p, leg + first_turn_m + second_turn_m)
+    r2 = search_path.radius_m(p, leg + first_turn_m + second_turn_m)
     assert r2 == pytest.approx(leg + 2.0 * P.acquire_pitch_m)
 
 

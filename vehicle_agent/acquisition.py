@@ -50,7 +50,14 @@ import math
 import numpy as np
 from numba import njit
 
-from vehicle_agent import asphalt_level, dead_reckoning, recovery, seen_boundary, tangent
+from vehicle_agent import (
+    asphalt_level,
+    dead_reckoning,
+    recovery,
+    search_path,
+    seen_boundary,
+    tangent,
+)
 from vehicle_agent.cusum import BLACK, TEAL
 from vehicle_agent.steering import crossing_turn, wrap_angle
 
@@ -448,32 +455,6 @@ def reverse(p, c, now):
 
 
 @njit(cache=True)
-def search_radius_m(p, driven_m):
-    """The search circle's radius after `driven_m` of search path: `acquire_radius_m`, growing
-    by `acquire_pitch_m` a turn once the straight leg is done [m]."""
-    around_m = max(driven_m - p.acquire_radius_m, 0.0)
-    # Archimedes' spiral, r(θ) = r₀ + pitch·θ/2π, driven as s = ∫ r dθ.
-    return math.sqrt(p.acquire_radius_m**2 + p.acquire_pitch_m * around_m / math.pi)
-
-
-@njit(cache=True)
-def search_turn_rate(p, c, x_m, y_m, heading_rad, driven_m):
-    """Out from the search's centre along its heading to the search radius, then
-    counter-clockwise round the centre: the circle's own rate v/R plus `acquire_gain_1_s` times
-    the heading error to the circle's tangent, bent toward the circle by up to 60° for a radial
-    error of 15 cm [rad/s]."""
-    radius = search_radius_m(p, driven_m)
-    dx = x_m - c.acq_x_m
-    dy = y_m - c.acq_y_m
-    if driven_m < p.acquire_radius_m and math.hypot(dx, dy) < radius:
-        return p.acquire_gain_1_s * wrap_angle(c.acq_leg_rad - heading_rad)
-    bearing = math.atan2(dy, dx)
-    off = min(max((math.hypot(dx, dy) - radius) / 0.15, -1.0), 1.0)
-    wanted = bearing + 0.5 * math.pi + off * (math.pi / 3.0)
-    return c.speed_mps / radius + p.acquire_gain_1_s * wrap_angle(wanted - heading_rad)
-
-
-@njit(cache=True)
 def turn_rate(p, c, rows):
     """The turn command while acquisition steers (before the car's limits) [rad/s]."""
     now = dead_reckoning.pose_now(rows, c.k)
@@ -483,4 +464,4 @@ def turn_rate(p, c, rows):
         return p.acquire_gain_1_s * (c.acq_heading_rad - now[2])
     if c.acq_phase == CROSS_TEAL:
         return 0.0  # straight over the strip: the time it takes tells the angle
-    return search_turn_rate(p, c, now[0], now[1], now[2], now[3] - c.acq_from_m)
+    return search_path.turn_rate(p, c, now[0], now[1], now[2], now[3] - c.acq_from_m)
