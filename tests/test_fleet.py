@@ -129,6 +129,37 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
     assert (tmp_path / "procs" / "boundary_estimate.csv").exists()
 
 
+def test_a_car_searching_off_the_tape_as_processes_is_the_in_process_car(processes, tmp_path):
+    """A car set down outside the edge searches at `agent.acquire_speed`, above its setpoint
+    (docs/acquisition.md): the world's command limits allow that speed, so nothing is clamped
+    and the lockstep processes write the in-process trajectory bit for bit."""
+    common = [
+        str(DEFAULT),
+        "--duration",
+        "12",
+        "--seed",
+        "14",
+        "--no-record",
+        "--set",
+        "world.boundary={a_m = 0.9, b_m = 0.8}",
+        "--set",
+        "convoy.enabled=false",
+        "--set",
+        "cars=[{id = 1, start = {x_m = 1.6, y_m = 0.0, heading_deg = 270.0}}]",
+    ]
+    run_to_end(processes, "run", *common, "--out", str(tmp_path / "procs"))
+    run_to_end(processes, "run", *common, "--in-process", "--out", str(tmp_path / "inproc"))
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    assert separate.count(b"\n") == 1 + 600
+    assert separate == (tmp_path / "inproc" / "trajectory.csv").read_bytes()
+    columns = np.genfromtxt(tmp_path / "procs" / "trajectory.csv", delimiter=",", names=True)
+    nominal = 0.30
+    assert np.mean(columns["speed"] > 1.3 * nominal) > 0.2  # searching at 0.48 m/s
+    metrics = read(tmp_path / "procs" / "metrics.json")
+    assert metrics["processes"]["world"]["messages_clamped"] == 0
+    assert metrics["fleet"]["deadline_misses"] == 0
+
+
 ESTIMATE_STEERS = (
     "--set",
     "estimate.home_lost=true",
