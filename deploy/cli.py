@@ -302,6 +302,21 @@ def _suite(args: argparse.Namespace) -> int:
     return run(args)
 
 
+# ------------------------------------------------------------------------------------ sweep
+
+
+def _configure_sweep(parser: argparse.ArgumentParser) -> None:
+    from deploy.sweep_command import configure
+
+    configure(parser)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from deploy.sweep_command import run
+
+    return run(args)
+
+
 # ------------------------------------------------------------------------------------ parts
 
 
@@ -340,6 +355,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         "its tables and plot",
         _configure_suite,
         _suite,
+    ),
+    "sweep": Subcommand(
+        "run a grid of scenario settings x seeds in process and write a table and plots "
+        "(resumable)",
+        _configure_sweep,
+        _sweep,
     ),
     "router": Subcommand(
         "run the fleet's Zenoh router (loopback by default)", _configure_router, _router
