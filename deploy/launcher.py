@@ -178,6 +178,12 @@ class _StartUpStopped(Exception):
     """A stop signal was noted while the fleet was starting."""
 
 
+def _stop_starting(stop: stop_request.StopRequest) -> None:
+    """Between two parts of the start: stop now if a stop signal was noted."""
+    if stop.signal is not None:
+        raise _StartUpStopped
+
+
 class Replacements:
     """What replaces a part that exits mid-run: the router, on the same port (its parts
     reconnect by themselves), up to `ROUTER_RESTARTS` times; with ``--restart agents`` a car's
@@ -297,6 +303,7 @@ def _run_children(
         fleet.start("station", "station", ["station", *part_args])
         outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
+            _stop_starting(stop)  # one car at a time: a fleet of many stops between two
             agent_args = ["agent", "--car", str(car.id), *part_args]
             outage = outages.get(car.id)
             if outage is not None:
@@ -316,6 +323,7 @@ def _run_children(
                     ],
                     car_id=car.id,
                 )
+        _stop_starting(stop)
         if radio:
             if not getattr(args, "no_record", False):
                 _start_recorder(fleet, part_args, out_dir, viewer_port, stop)

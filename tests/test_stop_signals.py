@@ -22,6 +22,7 @@ from tidemark import jit_cache
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 PHASE_TIMEOUT_S = 120.0
+MANY_CARS = 20
 END_TIMEOUT_S = 60.0
 
 
@@ -82,6 +83,24 @@ def test_ctrl_c_while_the_router_starts_stops_the_router(processes, tmp_path):
     assert _assert_children_ended(manifest) == ["router"]
 
 
+def test_sigterm_while_the_agents_start_starts_no_more_of_them(processes, tmp_path):
+    """A fleet of many cars stops between two agents' starts, not after the last: noted as
+    the first agent starts (the launcher goes straight on to the next, so the signal lands a
+    few agents later at most), neither the other agents nor the world start."""
+    out = tmp_path / "parts"
+    command = [sys.executable, "-m", "deploy.cli", "--log-level", "info", "run", str(DEFAULT)]
+    command += ["--cars", str(MANY_CARS), "--duration", "600", "--no-record", "--out", str(out)]
+    proc = processes.add(start_process(command))
+    _signal_in_phase(proc, "started agent-1 ", signal.SIGTERM)
+    assert _ended(proc) == 128 + signal.SIGTERM, proc.output
+    assert "SIGTERM: stopping the fleet" in proc.output
+    manifest = _manifest(out)
+    assert manifest["outcome"] == "stopped"
+    roles = _assert_children_ended(manifest)
+    assert "world" not in roles
+    assert 1 <= roles.count("agent") < MANY_CARS, roles
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_while_the_fleet_runs_stops_every_part(processes, tmp_path, signum):
     out = tmp_path / "running"
@@ -105,6 +124,7 @@ def test_a_second_signal_during_teardown_changes_nothing(processes, tmp_path):
     _assert_children_ended(manifest)
 
 
+@pytest.mark.process
 def test_a_forked_worker_of_a_command_dies_of_sigterm_without_a_traceback(tmp_path):
     """The suite's worker pool is forked from the command: its workers inherit the handler,
     and a pool's SIGTERM must end them the default way, not raise `Stopped` in them."""
