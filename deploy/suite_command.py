@@ -9,11 +9,11 @@ value is checked here, so that a bad one is one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
-import os
 import shlex
 import sys
 from pathlib import Path
 
+from deploy.batch_options import UsageError, add_batch_options, positive, usage_failure
 from deploy.suite_figures import HOLD_S
 from deploy.suite_plan import (
     DEFAULT_DURATION_S,
@@ -27,7 +27,7 @@ from deploy.suite_plan import (
 )
 from sim_world.boundary_families import FAMILIES
 
-EXIT_OK, EXIT_USAGE = 0, 2
+EXIT_OK = 0
 BASE_SCENARIO = """\
 # The scenario every run of the boundary suite starts from (all defaults, one car); each run
 # sets its boundary, speed, pre-filter, seed, duration and, off the tape, its start and camera.
@@ -37,10 +37,6 @@ name = "suite"
 
 RUN_KEYS = ("seed", "duration_s", "cars", "world.boundary", "agent.speed", "agent.prefilter")
 """Keys every run sets itself (`deploy.suite_runs.scenario_of`); --set may not."""
-
-
-class UsageError(ValueError):
-    """A bad option value: one line for stderr."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -84,36 +80,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "rows (default %(default)s)",
     )
     parser.add_argument(
-        "--jobs",
-        default=str(os.cpu_count() or 1),
-        metavar="N",
-        help="processes running the runs (default: the cores, %(default)s)",
-    )
-    parser.add_argument("--out", metavar="DIR", help="output folder (default: runs/suite-<split>)")
-    parser.add_argument(
         "--scenario",
         metavar="PATH",
         help="scenario every run starts from (default: all defaults, one car)",
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key in every run (repeatable), e.g. agent.gain=0.6",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-
-
-def _positive(name: str, text: str, *, integer: bool = False, zero: bool = False) -> float:
-    try:
-        value = int(text) if integer else float(text)
-    except ValueError:
-        kind = "an integer" if integer else "a number"
-        raise UsageError(f"{name}: expected {kind}, got {text!r}") from None
-    if not (value > 0 or (zero and value == 0)) or value != value or value == float("inf"):
-        raise UsageError(f"{name}: expected a value {'>= 0' if zero else '> 0'}, got {text!r}")
-    return value
+    add_batch_options(parser, "runs/suite-<split>")
 
 
 def options(args: argparse.Namespace) -> dict:
@@ -124,18 +95,18 @@ def options(args: argparse.Namespace) -> dict:
         families = parse_families(args.families)
     except ValueError as exc:
         raise UsageError(f"--families: {exc}") from None
-    speeds = [_positive("--speeds", item.strip()) for item in args.speeds.split(",")]
-    seeds = int(_positive("--seeds", args.seeds, integer=True))
+    speeds = [positive("--speeds", item.strip()) for item in args.speeds.split(",")]
+    seeds = int(positive("--seeds", args.seeds, integer=True))
     if seeds > MAX_SEEDS:
         raise UsageError(f"--seeds: expected at most {MAX_SEEDS}, got {seeds}")
-    duration = _positive("--duration", args.duration)
-    off_tape = _positive("--off-tape-duration", args.off_tape_duration, zero=True)
+    duration = positive("--duration", args.duration)
+    off_tape = positive("--off-tape-duration", args.off_tape_duration, zero=True)
     if 0 < off_tape <= HOLD_S:
         raise UsageError(
             f"--off-tape-duration: expected 0 or more than {HOLD_S:g} s (a car takes the edge "
             f"by holding it {HOLD_S:g} s), got {args.off_tape_duration!r}"
         )
-    jobs = int(_positive("--jobs", args.jobs, integer=True))
+    jobs = int(positive("--jobs", args.jobs, integer=True))
     for text in args.set:
         key = text.split("=", 1)[0].strip()
         if any(key == k or key.startswith((f"{k}.", f"{k}[")) for k in RUN_KEYS):
@@ -170,8 +141,7 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     """Run the suite; 0 when it ran, 2 on a bad option or scenario."""
 
     def fail(message: str) -> int:
-        print(f"{prog}: {' '.join(message.split())}", file=sys.stderr)
-        return EXIT_USAGE
+        return usage_failure(prog, message)
 
     try:
         o = options(args)

@@ -8,21 +8,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 from pathlib import Path
 
+from deploy.batch_options import UsageError, add_batch_options, positive, usage_failure
 from deploy.stop_request import Stopped, exit_code
 from deploy.sweep_plan import MAX_SEEDS, parse_grid, plan, settings
 
-EXIT_OK, EXIT_USAGE = 0, 2
+EXIT_OK = 0
 RUN_KEYS = ("seed", "duration_s")
 """Chosen by --seeds and --duration, not by --grid or --set."""
-
-
-class UsageError(ValueError):
-    """A bad option value: one line for stderr."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -41,32 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", metavar="S", help="simulated length of each run [s] (default: the scenario's)"
     )
-    parser.add_argument(
-        "--jobs",
-        default=str(os.cpu_count() or 1),
-        metavar="N",
-        help="processes running the runs (default: the cores, %(default)s)",
-    )
-    parser.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<name>)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key in every run (repeatable)",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-
-
-def _number(name: str, text: str, *, integer: bool = False) -> float:
-    try:
-        value = int(text) if integer else float(text)
-    except ValueError:
-        kind = "an integer" if integer else "a number"
-        raise UsageError(f"{name}: expected {kind}, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise UsageError(f"{name}: expected a value > 0, got {text!r}")
-    return value
+    add_batch_options(parser, "runs/sweep-<scenario>")
 
 
 def options(args: argparse.Namespace) -> dict:
@@ -91,11 +62,11 @@ def options(args: argparse.Namespace) -> dict:
         settings(grids)
     except ValueError as exc:
         raise UsageError(f"--grid: {exc}") from None
-    seeds = int(_number("--seeds", args.seeds, integer=True))
+    seeds = int(positive("--seeds", args.seeds, integer=True))
     if seeds > MAX_SEEDS:
         raise UsageError(f"--seeds: expected at most {MAX_SEEDS}, got {seeds}")
-    duration = None if args.duration is None else _number("--duration", args.duration)
-    jobs = int(_number("--jobs", args.jobs, integer=True))
+    duration = None if args.duration is None else positive("--duration", args.duration)
+    jobs = int(positive("--jobs", args.jobs, integer=True))
     return {"grids": grids, "seeds": seeds, "duration": duration, "jobs": jobs}
 
 
@@ -104,8 +75,7 @@ def run(args: argparse.Namespace, prog: str = "tidemark sweep") -> int:
     stopped by signal N (what finished is kept)."""
 
     def fail(message: str) -> int:
-        print(f"{prog}: {' '.join(message.split())}", file=sys.stderr)
-        return EXIT_USAGE
+        return usage_failure(prog, message)
 
     try:
         o = options(args)
