@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 
 EXIT_USAGE = 2
@@ -50,3 +51,11 @@ def usage_failure(prog: str, message: str) -> int:
     """Print `message` as one line on stderr, after `prog`; the usage exit code (2)."""
     print(f"{prog}: {' '.join(message.split())}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def command_line(prog: str) -> str:
+    """The command as typed: `prog` and the words after its last one in sys.argv."""
+    last = prog.split()[-1]
+    words = sys.argv[1:]
+    tail = words[words.index(last) + 1 :] if last in words else words
+    return " ".join([prog, shlex.join(tail)]).strip()

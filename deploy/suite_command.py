@@ -9,11 +9,15 @@ value is checked here, so that a bad one is one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from pathlib import Path
 
-from deploy.batch_options import UsageError, add_batch_options, positive, usage_failure
+from deploy.batch_options import (
+    UsageError,
+    add_batch_options,
+    command_line,
+    positive,
+    usage_failure,
+)
 from deploy.suite_figures import HOLD_S
 from deploy.suite_plan import (
     DEFAULT_DURATION_S,
@@ -129,14 +133,6 @@ def options(args: argparse.Namespace) -> dict:
     }
 
 
-def _command_line(prog: str) -> str:
-    """The command as typed: `prog` and the words after its last one in sys.argv."""
-    last = prog.split()[-1]
-    words = sys.argv[1:]
-    tail = words[words.index(last) + 1 :] if last in words else words
-    return " ".join([prog, shlex.join(tail)]).strip()
-
-
 def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     """Run the suite; 0 when it ran, 2 on a bad option or scenario."""
 
@@ -169,7 +165,7 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
         return fail(str(exc))
     records, wall_s = run_all(specs, base, args.set, o["jobs"], progress=not args.no_progress)
     header = {
-        "command": _command_line(prog),
+        "command": command_line(prog),
         "split": args.split,
         "seeds_per_row": o["seeds"],
         "runs": len(records),

@@ -12,7 +12,13 @@ import signal
 import sys
 from pathlib import Path
 
-from deploy.batch_options import UsageError, add_batch_options, positive, usage_failure
+from deploy.batch_options import (
+    UsageError,
+    add_batch_options,
+    command_line,
+    positive,
+    usage_failure,
+)
 from deploy.stop_request import Stopped, exit_code
 from deploy.sweep_plan import MAX_SEEDS, parse_grid, plan, settings
 
@@ -129,7 +135,7 @@ def run(args: argparse.Namespace, prog: str = "tidemark sweep") -> int:
     table = markdown(rows)
     try:
         (out_dir / "table.md").write_text(
-            f"# Sweep\n\n`{prog} {' '.join(sys.argv[2:])}`\n\n{len(runs)} runs "
+            f"# Sweep\n\n`{command_line(prog)}`\n\n{len(runs)} runs "
             f"({len(todo)} this time, {wall_s:.0f} s on {o['jobs']} processes), "
             f"{o['seeds']} seeds a setting, {duration:g} s each. Each cell: the median over "
             "the seeds [lower–upper quartile].\n\n" + table + "\n",
