@@ -33,6 +33,7 @@ from benchmarks.common import Row, StealMeter, table
 from deploy import build
 from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
+from deploy.secure_dir import init_folder, secure_config
 from deploy.zenoh_config import client_config
 from schemas import (
     BoundaryEstimate,
@@ -166,10 +167,17 @@ def flood_run(
     extra_args: tuple[str, ...] = (),
     topics: tuple[str, ...] = tuple(READERS),
     lies: bool = False,
+    secure: Path | None = None,
+    flooder: str = "car-2",
+    flood_until_s: float | None = None,
+    flooded_car: int = FLOODED_CAR,
 ) -> dict:
     """One convoy run with a flood (module docstring). Returns the run's exit code and output,
     metrics.json, manifest.json, the payloads sent per flooded key, the world's sim time when
-    the flood started and ended, and its wall duration."""
+    the flood started and ended, and its wall duration. With `secure` (a `tidemark secure init`
+    folder for fleet `FLEET`) the fleet runs secured and the flood comes from a session with
+    the identity `flooder`; with `flood_until_s` the payloads are sent over again until the
+    world's sim time reaches it."""
     port = free_loopback_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -179,34 +187,38 @@ def flood_run(
         *("--duration", str(duration_s), "--seed", str(seed), "--clock", clock),
         *("--zenoh-port", str(port), "--fleet", FLEET, "--out", str(out_dir), "--no-record"),
         *extra_args,
+        *(("--secure", str(secure)) if secure is not None else ()),
     ]
-    examples = _examples(FLOODED_CAR)
+    examples = _examples(flooded_car)
     make = (
-        (lambda msg, n, s: lying_payloads(msg, n, s, other_car=FLOODED_CAR + 1))
+        (lambda msg, n, s: lying_payloads(msg, n, s, other_car=flooded_car + 1))
         if lies
         else junk_payloads
     )
     payloads = {
-        KEY_OF[topic](FLEET, FLOODED_CAR): make(examples[topic], per_key, seed + i)
+        KEY_OF[topic](FLEET, flooded_car): make(examples[topic], per_key, seed + i)
         for i, topic in enumerate(ALL_READERS)
         if topic in topics
     }
+    config = client_config(connect=endpoint)
+    if secure is not None:
+        secure_config(config, secure, flooder)
     with open(log_path, "w") as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
-        flooder = None
+        session = None
         try:
-            flooder = Flooder(client_config(connect=endpoint), FLEET)
-            if not flooder.wait_for_sim_time(flood_at_s, RUN_TIMEOUT_S):
+            session = Flooder(config, FLEET)
+            if not session.wait_for_sim_time(flood_at_s, RUN_TIMEOUT_S):
                 raise TimeoutError(f"the run did not reach {flood_at_s} s")
-            started_s = flooder.now_s()
+            started_s = session.now_s()
             started_unix_s = time.time()
-            took_s = flooder.flood(payloads)
+            took_s, sent = session.flood(payloads, until_sim_s=flood_until_s)
             ended_unix_s = time.time()
-            ended_s = flooder.now_s()
+            ended_s = session.now_s()
             code = proc.wait(timeout=RUN_TIMEOUT_S)
         finally:
-            if flooder is not None:
-                flooder.close()
+            if session is not None:
+                session.close()
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
@@ -215,7 +227,7 @@ def flood_run(
         "output": log_path.read_text(),
         "metrics": json.loads((out_dir / "metrics.json").read_text()),
         "manifest": json.loads((out_dir / "manifest.json").read_text()),
-        "sent": {key: len(items) for key, items in payloads.items()},
+        "sent": sent,
         "flood_started_s": started_s,
         "flood_ended_s": ended_s,
         "flood_wall_s": took_s,
@@ -269,13 +281,28 @@ def back_on_tape_s(run: dict, out_dir: Path, seed: int, duration_s: float) -> fl
     return max(0.0, last_off_s - run["flood_ended_s"])
 
 
-def realtime_run(seed: int, topics: tuple[str, ...]) -> dict:
-    """A realtime flooded run: its deadline-miss rate, lost events and `back_on_tape_s`."""
+def realtime_run(
+    seed: int, topics: tuple[str, ...], secured: bool = False, flooded_car: int = FLOODED_CAR
+) -> dict:
+    """A realtime flooded run: its deadline-miss rate, lost events and `back_on_tape_s`.
+    `secured`: the fleet runs with `tidemark secure init`'s identities and the flood comes
+    from a session with car 2's (docs/security.md)."""
     with tempfile.TemporaryDirectory() as folder:
-        run = flood_run(Path(folder), clock="realtime", seed=seed, topics=topics)
+        secure = None
+        if secured:
+            secure = Path(folder) / "secure"
+            init_folder(secure, FLEET, [1, 2, 3])
+        run = flood_run(
+            Path(folder) / "run",
+            clock="realtime",
+            seed=seed,
+            topics=topics,
+            secure=secure,
+            flooded_car=flooded_car,
+        )
         if run["exit_code"] != 0:
             raise RuntimeError(f"the flooded run failed:\n{run['output'][-2000:]}")
-        back_s = back_on_tape_s(run, Path(folder), seed, REALTIME_S)
+        back_s = back_on_tape_s(run, Path(folder) / "run", seed, REALTIME_S)
     fleet = run["metrics"]["fleet"]
     return {"misses": fleet["deadline_miss_rate"], "lost": fleet["lost_events"], "back_s": back_s}
 
@@ -319,8 +346,14 @@ def main(repeats: int) -> list[Row]:
         )
     )
     realtime_rows = []
-    for name, topics in (("every key", tuple(READERS)), ("all but its samples", NOT_SENSOR)):
-        runs = [realtime_run(3 + r, topics) for r in range(repeats)]
+    cases = (
+        ("every key", tuple(READERS), False, FLOODED_CAR),
+        ("all but its samples", NOT_SENSOR, False, FLOODED_CAR),
+        ("secured, every key, by car 2", tuple(READERS), True, FLOODED_CAR),
+        ("secured, car 2 on its own peer key", (keys.PEER,), True, 2),
+    )
+    for name, topics, secured, car in cases:
+        runs = [realtime_run(3 + r, topics, secured, car) for r in range(repeats)]
         for r in runs:
             print(f"  realtime, {name}: {r}", flush=True)
         realtime_rows += [

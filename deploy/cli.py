@@ -93,7 +93,29 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         "times a car, and rejoins the running fleet (docs/processes.md); the router is always "
         "started again",
     )
+    parser.add_argument(
+        "--secure",
+        metavar="DIR",
+        help="run the fleet secured with the identities in DIR (tidemark secure init): the "
+        "router lets each part do only its own work and admits no one else (docs/security.md)",
+    )
     live_viewer.add_viewer_arguments(parser)
+
+
+def _secure_problem(args: argparse.Namespace, scenario) -> str | None:
+    """What is wrong with the run's --secure folder for this scenario, if anything."""
+    if args.secure is None:
+        return None
+    if args.in_process:
+        return "--secure secures the bus between processes; it cannot be --in-process"
+    from deploy.part_args import fleet_name
+    from deploy.secure_dir import SecureFolderError, check_covers
+
+    try:
+        check_covers(Path(args.secure), fleet_name(args, scenario), [c.id for c in scenario.cars])
+    except SecureFolderError as exc:
+        return f"--secure: {exc}"
+    return None
 
 
 def _outage_problem(args: argparse.Namespace, scenario) -> str | None:
@@ -121,7 +143,7 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
-    problem = _outage_problem(args, scenario)
+    problem = _outage_problem(args, scenario) or _secure_problem(args, scenario)
     if args.in_process and args.restart != "none":
         problem = "--restart agents starts agent processes again: it needs the fleet as processes"
     if problem:
@@ -361,6 +383,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         "(resumable)",
         _configure_sweep,
         _sweep,
+    ),
+    "secure": Subcommand(
+        "make a fleet's identities and access rules (tidemark secure init DIR SCENARIO)",
+        _configure("deploy.secure_command"),
+        _part("deploy.secure_command"),
     ),
     "router": Subcommand(
         "run the fleet's Zenoh router (loopback by default)", _configure_router, _router

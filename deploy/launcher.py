@@ -196,8 +196,10 @@ class Replacements:
         part_args: list[str],
         restart_agents: bool,
         stop: stop_request.StopRequest,
+        router_args: list[str] = (),
     ):
         self.fleet = fleet
+        self.router_args = list(router_args)
         self.port = port
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.part_args = part_args
@@ -211,7 +213,9 @@ class Replacements:
         """A router on the fleet's port, once it accepts connections (`router`, `router-2`, …)."""
         self.routers += 1
         name = "router" if self.routers == 1 else f"router-{self.routers}"
-        router = self.fleet.start(name, "router", ["router", "--listen", self.endpoint])
+        router = self.fleet.start(
+            name, "router", ["router", "--listen", self.endpoint, *self.router_args]
+        )
         deadline = time.monotonic() + ROUTER_START_S
         while not _accepts(self.port):
             if self.stop.signal is not None:
@@ -293,11 +297,13 @@ def _run_children(
     part_args = [*forwarded(args), "--fleet", fleet_id, "--connect", endpoint]
     if radio:
         part_args += ["--clock", "realtime"]
+    secure = ["--secure", str(args.secure)] if getattr(args, "secure", None) else []
+    part_args += secure
     fleet = Fleet(out_dir)
     outcome = "failed"
     faults: list[dict] = []
     restart_agents = getattr(args, "restart", "none") == "agents"
-    replacements = Replacements(fleet, port, part_args, restart_agents, stop)
+    replacements = Replacements(fleet, port, part_args, restart_agents, stop, secure)
     try:
         replacements.start_router()
         fleet.start("station", "station", ["station", *part_args])
@@ -374,6 +380,7 @@ def _run_children(
         "clock": scenario.clock,
         "fleet": fleet_id,
         "router_endpoint": endpoint,
+        "secured_by": str(args.secure) if getattr(args, "secure", None) else None,
         "outcome": outcome,
         "faults": faults,
         "wall_time_s": time.time() - started,

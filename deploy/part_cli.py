@@ -65,7 +65,7 @@ def configure_sim(parser: argparse.ArgumentParser) -> None:
         "--recording-id", metavar="ID", help="the Rerun recording id (default: a new UUID)"
     )
     add_viewer_port_argument(parser)
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, user="world")
 
 
 def add_viewer_port_argument(parser: argparse.ArgumentParser) -> None:
@@ -86,14 +86,14 @@ def configure_recorder(parser: argparse.ArgumentParser) -> None:
         "--recording-id", metavar="ID", help="the Rerun recording id (default: a new UUID)"
     )
     add_viewer_port_argument(parser)
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, user="recorder")
 
 
-def configure_station(parser: argparse.ArgumentParser) -> None:
+def configure_station(parser: argparse.ArgumentParser, user: str = "station") -> None:
     add_scenario_arguments(parser)
     add_fleet_argument(parser)
     add_report_argument(parser)
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, user=user)
 
 
 def configure_agent(parser: argparse.ArgumentParser) -> None:
@@ -112,7 +112,7 @@ def configure_agent(parser: argparse.ArgumentParser) -> None:
         help="end this agent at S seconds of simulated time without a word, as a crash would "
         f"(exit {EXIT_INJECTED}; a drop-out on purpose)",
     )
-    configure_station(parser)
+    configure_station(parser, user="car")
 
 
 def configure_status(parser: argparse.ArgumentParser) -> None:
@@ -178,7 +178,7 @@ def configure_bridge(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="end S seconds after the first samples published (default: run until stopped)",
     )
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, user="bridge")
 
 
 def configure_emulator(parser: argparse.ArgumentParser) -> None:
@@ -195,4 +195,4 @@ def configure_emulator(parser: argparse.ArgumentParser) -> None:
         help="longest wait for the bridge, the station, the agents and the port before the "
         f"cars start [s wall] (default {STARTUP_TIMEOUT_S:g})",
     )
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, user="emulator")

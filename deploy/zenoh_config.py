@@ -196,9 +196,13 @@ def _one_line(exc: BaseException) -> str:
 # --------------------------------------------------------------------------------- argparse
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser, *, mode: Mode = "client") -> None:
-    """Add ``--zenoh-config FILE``, ``--connect``/``--listen ENDPOINT`` and
-    ``--allow-non-loopback`` to `parser`; read them back with `config_from_args`."""
+def add_zenoh_arguments(
+    parser: argparse.ArgumentParser, *, mode: Mode = "client", user: str = "operator"
+) -> None:
+    """Add ``--zenoh-config FILE``, ``--connect``/``--listen ENDPOINT``,
+    ``--allow-non-loopback`` and ``--secure DIR`` to `parser`; read them back with
+    `config_from_args`. `user` is who the process is in a secured fleet (deploy.secure_rules;
+    ``car`` for an agent, whose ``--car`` gives its user)."""
     group = parser.add_argument_group("zenoh")
     group.add_argument(
         "--zenoh-config",
@@ -224,12 +228,32 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, mode: Mode = "client
         action="store_true",
         help="allow endpoints and multicast beyond this host (default: loopback only)",
     )
-    parser.set_defaults(zenoh_mode=mode)
+    group.add_argument(
+        "--secure",
+        metavar="DIR",
+        help="join a secured fleet with the identities in DIR (tidemark secure init; "
+        "docs/security.md)",
+    )
+    parser.set_defaults(zenoh_mode=mode, zenoh_user=user)
 
 
 def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     """The `zenoh.Config` for options added by `add_zenoh_arguments`."""
     allow = bool(getattr(args, "allow_non_loopback", False))
     if getattr(args, "zenoh_mode", "client") == "router":
-        return router_config(args.zenoh_config, args.listen, allow_non_loopback=allow)
-    return client_config(args.zenoh_config, args.connect, allow_non_loopback=allow)
+        config = router_config(args.zenoh_config, args.listen, allow_non_loopback=allow)
+    else:
+        config = client_config(args.zenoh_config, args.connect, allow_non_loopback=allow)
+    folder = getattr(args, "secure", None)
+    if folder is None:
+        return config
+    from deploy.secure_dir import SecureFolderError, secure_config
+    from deploy.secure_rules import car_user
+
+    user = getattr(args, "zenoh_user", "operator")
+    if user == "car":
+        user = car_user(args.car)
+    try:
+        return secure_config(config, Path(folder), user)
+    except SecureFolderError as exc:
+        raise ZenohConfigError(str(exc)) from None

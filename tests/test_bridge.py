@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -264,12 +265,25 @@ def trajectory(folder: Path) -> dict[int, list[dict[str, float]]]:
 # ------------------------------------------------------------------------------ the tests
 
 
-def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes, relay):
-    """``tidemark run --world radio`` on one end of the cable, the emulator on the other."""
+@pytest.mark.parametrize("secured", [False, True], ids=["open", "secured"])
+def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes, relay, secured):
+    """``tidemark run --world radio`` on one end of the cable, the emulator on the other;
+    secured, every part (the bridge, the emulator, the recorder among them) with its own
+    identity from `tidemark secure init` (docs/security.md)."""
     duration_s = 20.0
     zenoh_port = free_loopback_port()
     run_dir, emulator_dir = tmp_path / "run", tmp_path / "emulator"
     common = [str(DEFAULT), "--duration", str(duration_s), "--fleet", "radio-run"]
+    if secured:
+        folder = tmp_path / "secure"
+        made = subprocess.run(
+            tidemark("secure", "init", str(folder), *common[:1], "--fleet", "radio-run"),
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert made.returncode == 0, made.stderr
+        common += ["--secure", str(folder)]
     launcher = processes.add(
         start_process(radio_run(common, relay.path("bridge"), zenoh_port, run_dir))
     )
@@ -304,6 +318,7 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["world"] == "radio" and manifest["outcome"] == "finished"
     assert manifest["scenario"]["clock"] == "realtime"
+    assert manifest["secured_by"] == (str(tmp_path / "secure") if secured else None)
     roles = {p["role"] for p in manifest["processes"]}
     assert roles == {"router", "station", "agent", "bridge", "recorder"}
     assert manifest["recording"] == "complete"  # run.rrd: docs/recording.md, "Radio runs"

@@ -85,8 +85,9 @@ def lying_payloads(valid: Message, n: int, seed: int, other_car: int) -> list[by
 
 
 class Flooder:
-    """A client session of its own that floods keys and follows the world's clock (its clock
-    ticks in lockstep, its true poses in both clocks)."""
+    """A client session of its own that floods keys and follows the fleet's sim time (the
+    world's clock ticks in lockstep, its true poses in both clocks, the station's camera
+    frames for a session that may hear only those)."""
 
     def __init__(self, config: zenoh.Config, fleet: str):
         self.session = zenoh.open(config)
@@ -95,7 +96,7 @@ class Flooder:
         self.sim_time_s = -1.0
         self._followed = [
             self.session.declare_subscriber(key, self._on_time)
-            for key in (keys.clock(fleet), keys.truth_poses(fleet))
+            for key in (keys.clock(fleet), keys.truth_poses(fleet), keys.camera_frame(fleet))
         ]
 
     def _on_time(self, sample: zenoh.Sample) -> None:
@@ -119,9 +120,17 @@ class Flooder:
             time.sleep(0.02)
         return True
 
-    def flood(self, payloads: dict[str, Sequence[bytes]], wait_s: float = 20.0) -> float:
+    def flood(
+        self,
+        payloads: dict[str, Sequence[bytes]],
+        wait_s: float = 20.0,
+        until_sim_s: float | None = None,
+        timeout_s: float = 120.0,
+    ) -> tuple[float, dict[str, int]]:
         """Every key's payloads, interleaved key by key, as fast as the bus takes them, once
-        each key has a subscriber (up to `wait_s`); the wall seconds the puts took."""
+        each key has a subscriber (up to `wait_s`), and over again until the fleet's sim time
+        reaches `until_sim_s` (at most `timeout_s` wall seconds); the wall seconds the puts
+        took and the puts per key."""
         publishers = {
             key: self.session.declare_publisher(
                 key, congestion_control=zenoh.CongestionControl.BLOCK
@@ -134,15 +143,22 @@ class Flooder:
                 raise TimeoutError("no subscriber for some flooded key")
             time.sleep(0.02)
         n = max(len(p) for p in payloads.values())
+        sent = dict.fromkeys(payloads, 0)
         start = time.perf_counter()
-        for i in range(n):
-            for key, items in payloads.items():
-                if i < len(items):
-                    publishers[key].put(items[i])
+        while True:
+            for i in range(n):
+                for key, items in payloads.items():
+                    if i < len(items):
+                        publishers[key].put(items[i])
+                        sent[key] += 1
+            if until_sim_s is None or self.now_s() >= until_sim_s:
+                break
+            if time.perf_counter() - start > timeout_s:
+                raise TimeoutError(f"the fleet did not reach {until_sim_s} s while flooded")
         took_s = time.perf_counter() - start
         for publisher in publishers.values():
             publisher.undeclare()
-        return took_s
+        return took_s, sent
 
     def close(self) -> None:
         for subscriber in self._followed:

@@ -1,0 +1,141 @@
+"""A fleet's security folder (`tidemark secure init DIR SCENARIO`) and its use by each part.
+
+Layout (the folder 0700, every secret 0600)::
+
+    DIR/fleet.json              fleet name, car ids, users (what the folder was made for)
+    DIR/router/passwords.txt    user:password per line (the router's usrpwd dictionary)
+    DIR/router/access.json5     the router's access_control section (deploy.secure_rules)
+    DIR/parts/<user>.password   one part's password, e.g. parts/car-1.password
+
+`secure_config(config, folder, user)` gives a client its user name and password, or a router its
+dictionary and access control. Every failure is a `SecureFolderError` naming the file and what
+was expected.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import zenoh
+
+from deploy.secure_rules import ROUTER_USER, access_control, fleet_users
+
+MANIFEST = "fleet.json"
+PASSWORDS = Path("router") / "passwords.txt"
+ACCESS = Path("router") / "access.json5"
+PARTS = "parts"
+PASSWORD_BYTES = 24
+"""Random bytes in each password (URL-safe base64 of them: no ``:`` and no newline)."""
+
+
+class SecureFolderError(ValueError):
+    """A security folder that cannot be made or used; the message names the file."""
+
+
+class FleetIdentity(NamedTuple):
+    """What a security folder was made for."""
+
+    fleet: str
+    car_ids: tuple[int, ...]
+    users: tuple[str, ...]
+
+
+def init_folder(folder: Path, fleet: str, car_ids: Sequence[int]) -> FleetIdentity:
+    """Write a new security folder for `fleet` with `car_ids`; refuses to overwrite one."""
+    if (folder / MANIFEST).exists():
+        raise SecureFolderError(f"{folder / MANIFEST}: a security folder is already here")
+    users = [*fleet_users(car_ids), ROUTER_USER]
+    passwords = {user: secrets.token_urlsafe(PASSWORD_BYTES) for user in users}
+    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    folder.chmod(0o700)
+    for sub in (folder / "router", folder / PARTS):
+        sub.mkdir(exist_ok=True, mode=0o700)
+    _write_secret(folder / PASSWORDS, "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    for user, password in passwords.items():
+        _write_secret(folder / PARTS / f"{user}.password", password + "\n")
+    rules = access_control(fleet, car_ids)
+    _write_secret(folder / ACCESS, json.dumps(rules, indent=1) + "\n")
+    identity = FleetIdentity(fleet, tuple(sorted(car_ids)), tuple(users))
+    manifest = {"fleet": fleet, "car_ids": list(identity.car_ids), "users": users}
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    return identity
+
+
+def _write_secret(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as file:
+        file.write(text)
+
+
+def read_identity(folder: Path) -> FleetIdentity:
+    """What `folder` was made for (its ``fleet.json``)."""
+    path = folder / MANIFEST
+    try:
+        data = json.loads(path.read_text())
+        return FleetIdentity(
+            str(data["fleet"]), tuple(int(c) for c in data["car_ids"]), tuple(data["users"])
+        )
+    except FileNotFoundError:
+        raise SecureFolderError(
+            f"{path}: no security folder here (make one with tidemark secure init)"
+        ) from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise SecureFolderError(f"{path}: expected fleet, car_ids and users ({exc})") from None
+
+
+def check_covers(folder: Path, fleet: str, car_ids: Sequence[int]) -> None:
+    """Raise `SecureFolderError` unless `folder` was made for `fleet` and every one of `car_ids`."""
+    identity = read_identity(folder)
+    path = folder / MANIFEST
+    if identity.fleet != fleet:
+        raise SecureFolderError(
+            f"{path}: fleet: made for {identity.fleet!r}, this run is fleet {fleet!r}"
+        )
+    missing = sorted(set(car_ids) - set(identity.car_ids))
+    if missing:
+        raise SecureFolderError(
+            f"{path}: car_ids: no identity for car {', '.join(map(str, missing))} "
+            f"(made for {list(identity.car_ids)}; run tidemark secure init for this fleet)"
+        )
+
+
+def password(folder: Path, user: str) -> str:
+    """The password of `user` in `folder`."""
+    path = folder / PARTS / f"{user}.password"
+    try:
+        text = path.read_text().strip()
+    except FileNotFoundError:
+        raise SecureFolderError(f"{path}: no password for part {user!r} in this folder") from None
+    if not text:
+        raise SecureFolderError(f"{path}: empty, expected the part's password")
+    return text
+
+
+def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config:
+    """`config` with the folder's security: a router's dictionary and access control, or the
+    user name and password of client `user`."""
+    mode = json.loads(config.get_json("mode"))
+    if mode == "router":
+        access = folder / ACCESS
+        if not (folder / PASSWORDS).is_file() or not access.is_file():
+            raise SecureFolderError(
+                f"{folder}: expected {PASSWORDS} and {ACCESS} (make them with tidemark secure init)"
+            )
+        config.insert_json5(
+            "transport/auth/usrpwd/dictionary_file", json.dumps(str(folder / PASSWORDS))
+        )
+        try:
+            config.insert_json5("access_control", access.read_text())
+        except zenoh.ZError as exc:
+            raise SecureFolderError(
+                f"{access}: not a Zenoh access_control section: {exc}"
+            ) from None
+        user = ROUTER_USER
+    config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+    config.insert_json5("transport/auth/usrpwd/password", json.dumps(password(folder, user)))
+    return config

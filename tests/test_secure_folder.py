@@ -1,0 +1,60 @@
+"""A secured fleet's folder (`tidemark secure init`) and its checks before a run (issue 19)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from deploy.cli import main
+from deploy.secure_dir import SecureFolderError, check_covers, init_folder, password, read_identity
+from deploy.secure_rules import access_control, grants
+
+CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
+
+
+def test_the_folder_names_what_it_was_made_for_and_refuses_another_fleet_or_car(tmp_path):
+    folder = tmp_path / "s"
+    identity = init_folder(folder, "convoy3", [3, 1, 2])
+    assert identity.car_ids == (1, 2, 3)
+    assert read_identity(folder) == identity
+    check_covers(folder, "convoy3", [1, 2, 3])
+    with pytest.raises(SecureFolderError, match=r"fleet.json: fleet: made for 'convoy3'"):
+        check_covers(folder, "other", [1])
+    with pytest.raises(SecureFolderError, match=r"fleet.json: car_ids: no identity for car 4"):
+        check_covers(folder, "convoy3", [1, 4])
+    passwords = {u: password(folder, u) for u in identity.users}
+    assert len(set(passwords.values())) == len(passwords)
+    lines = (folder / "router" / "passwords.txt").read_text().splitlines()
+    assert sorted(lines) == sorted(f"{u}:{p}" for u, p in passwords.items())
+
+
+def test_a_folder_that_is_not_one_is_named(tmp_path):
+    with pytest.raises(SecureFolderError, match=r"fleet.json: no security folder here"):
+        read_identity(tmp_path)
+    (tmp_path / "fleet.json").write_text("{}")
+    with pytest.raises(SecureFolderError, match=r"fleet.json: expected fleet, car_ids and users"):
+        read_identity(tmp_path)
+
+
+def test_run_refuses_a_folder_of_another_fleet_before_it_starts_anything(tmp_path, capsys):
+    folder = tmp_path / "s"
+    init_folder(folder, "someone-else", [1, 2, 3])
+    out = tmp_path / "run"
+    code = main(["run", str(CONVOY3), "--secure", str(folder), "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--secure:" in err and "fleet.json: fleet" in err and "'convoy3'" in err
+    assert not out.exists()
+
+
+def test_the_rules_deny_by_default_and_give_car_2_nothing_of_car_1():
+    rules = access_control("f", [1, 2])
+    assert rules["default_permission"] == "deny"
+    assert {r["permission"] for r in rules["rules"]} == {"allow"}
+    json.dumps(rules)  # what the router reads
+    car2_puts = [g.key for g in grants("car-2", "f", [1, 2]) if g.action == "publish"]
+    assert car2_puts and all(k.startswith("tidemark/f/car/2/") for k in car2_puts)
+    with pytest.raises(ValueError, match="no part of fleet 'f' is called 'car-3'"):
+        grants("car-3", "f", [1, 2])
