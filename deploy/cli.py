@@ -111,8 +111,14 @@ def _secure_problem(args: argparse.Namespace, scenario) -> str | None:
     from deploy.part_args import fleet_name
     from deploy.secure_dir import SecureFolderError, check_covers
 
+    users = ["router", "station"]
+    if args.world == "radio":
+        users += ["bridge"] + ([] if args.no_record else ["recorder"])
+    else:
+        users += ["world"]
+    cars = [c.id for c in scenario.cars]
     try:
-        check_covers(Path(args.secure), fleet_name(args, scenario), [c.id for c in scenario.cars])
+        check_covers(Path(args.secure), fleet_name(args, scenario), cars, users)
     except SecureFolderError as exc:
         return f"--secure: {exc}"
     return None

@@ -77,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
             msg = msg.model_copy(update={"seq": time.monotonic_ns() // 1000})
             publisher.put(encode(msg))
     except zenoh.ZError as exc:
-        print(f"tidemark: cannot reach the fleet's router: {exc}", file=sys.stderr)
+        hint = "" if args.secure else " (a secured fleet admits only --secure DIR)"
+        print(f"tidemark: cannot reach the fleet's router{hint}: {exc}", file=sys.stderr)
         return 1
     what = "engaged" if msg.engaged else "released"
     if not heard:

@@ -45,9 +45,14 @@ def run(args: argparse.Namespace) -> int:
     except (ScenarioError, SecureFolderError) as exc:
         print(f"tidemark: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE
+    same = []
+    if args.fleet:
+        same += ["--fleet", args.fleet]
+    if args.cars is not None:
+        same += ["--cars", str(args.cars)]
     print(
         f"tidemark: fleet {identity.fleet!r} secured in {args.folder}: "
         f"{len(identity.users)} identities ({', '.join(identity.users)}); "
-        f"run it with tidemark run {args.scenario} --secure {args.folder}"
+        f"run it with tidemark run {' '.join([args.scenario, *same])} --secure {args.folder}"
     )
     return EXIT_OK

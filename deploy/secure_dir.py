@@ -17,13 +17,16 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import shutil
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
 import zenoh
 
-from deploy.secure_rules import ROUTER_USER, access_control, fleet_users
+from deploy.secure_rules import ROUTER_USER, access_control, car_user, fleet_users
+from schemas.errors import SchemaError
 
 MANIFEST = "fleet.json"
 PASSWORDS = Path("router") / "passwords.txt"
@@ -46,50 +49,80 @@ class FleetIdentity(NamedTuple):
 
 
 def init_folder(folder: Path, fleet: str, car_ids: Sequence[int]) -> FleetIdentity:
-    """Write a new security folder for `fleet` with `car_ids`; refuses to overwrite one."""
-    if (folder / MANIFEST).exists():
-        raise SecureFolderError(f"{folder / MANIFEST}: a security folder is already here")
+    """Write a new security folder for `fleet` with `car_ids` at `folder`, which must not exist
+    or be empty. Everything is written in a new folder beside it first and moved into place at
+    once, so a failure leaves no secret behind."""
+    try:
+        rules = access_control(fleet, car_ids)  # checks the fleet name and the car ids
+    except (SchemaError, ValueError) as exc:
+        raise SecureFolderError(f"{folder}: {exc}") from None
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise SecureFolderError(f"{folder}: already here and not empty; give a new folder")
     users = [*fleet_users(car_ids), ROUTER_USER]
     passwords = {user: secrets.token_urlsafe(PASSWORD_BYTES) for user in users}
-    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
-    folder.chmod(0o700)
-    for sub in (folder / "router", folder / PARTS):
-        sub.mkdir(exist_ok=True, mode=0o700)
-    _write_secret(folder / PASSWORDS, "".join(f"{u}:{p}\n" for u, p in passwords.items()))
-    for user, password in passwords.items():
-        _write_secret(folder / PARTS / f"{user}.password", password + "\n")
-    rules = access_control(fleet, car_ids)
-    _write_secret(folder / ACCESS, json.dumps(rules, indent=1) + "\n")
     identity = FleetIdentity(fleet, tuple(sorted(car_ids)), tuple(users))
     manifest = {"fleet": fleet, "car_ids": list(identity.car_ids), "users": users}
-    (folder / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        draft = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))  # 0700
+        try:
+            for sub in ("router", PARTS):
+                (draft / sub).mkdir(mode=0o700)
+            _write_secret(draft / PASSWORDS, "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+            for user, password in passwords.items():
+                _write_secret(draft / PARTS / f"{user}.password", password + "\n")
+            _write_secret(draft / ACCESS, json.dumps(rules, indent=1) + "\n")
+            (draft / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+            if folder.exists():
+                folder.rmdir()  # empty, checked above
+            draft.rename(folder)
+        except BaseException:
+            shutil.rmtree(draft, ignore_errors=True)
+            raise
+    except OSError as exc:
+        raise SecureFolderError(f"{folder}: cannot write the security folder ({exc})") from None
     return identity
 
 
 def _write_secret(path: Path, text: str) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as file:
         file.write(text)
+
+
+def _read(path: Path, what: str) -> str:
+    """The text of `path`, a one-line `SecureFolderError` naming it if it cannot be read."""
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise SecureFolderError(f"{path}: missing, expected {what}") from None
+    except OSError as exc:
+        raise SecureFolderError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
 
 
 def read_identity(folder: Path) -> FleetIdentity:
     """What `folder` was made for (its ``fleet.json``)."""
     path = folder / MANIFEST
+    if not path.is_file():
+        raise SecureFolderError(
+            f"{path}: no security folder here (make one with tidemark secure init)"
+        )
+    text = _read(path, "the fleet's name, car ids and users")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(text)
         return FleetIdentity(
             str(data["fleet"]), tuple(int(c) for c in data["car_ids"]), tuple(data["users"])
         )
-    except FileNotFoundError:
-        raise SecureFolderError(
-            f"{path}: no security folder here (make one with tidemark secure init)"
-        ) from None
     except (ValueError, KeyError, TypeError) as exc:
         raise SecureFolderError(f"{path}: expected fleet, car_ids and users ({exc})") from None
 
 
-def check_covers(folder: Path, fleet: str, car_ids: Sequence[int]) -> None:
-    """Raise `SecureFolderError` unless `folder` was made for `fleet` and every one of `car_ids`."""
+def check_covers(
+    folder: Path, fleet: str, car_ids: Sequence[int], users_of_a_run: Sequence[str] = ()
+) -> None:
+    """Raise `SecureFolderError` unless `folder` was made for `fleet` and every one of
+    `car_ids`, and holds the router's files and the passwords of `users_of_a_run` and of the
+    cars' agents."""
     identity = read_identity(folder)
     path = folder / MANIFEST
     if identity.fleet != fleet:
@@ -102,15 +135,24 @@ def check_covers(folder: Path, fleet: str, car_ids: Sequence[int]) -> None:
             f"{path}: car_ids: no identity for car {', '.join(map(str, missing))} "
             f"(made for {list(identity.car_ids)}; run tidemark secure init for this fleet)"
         )
+    for needed in (PASSWORDS, ACCESS):
+        if not (folder / needed).is_file():
+            raise SecureFolderError(f"{folder / needed}: missing; the router of a run needs it")
+    for user in [*users_of_a_run, *(car_user(c) for c in car_ids)]:
+        password(folder, user)
 
 
 def password(folder: Path, user: str) -> str:
-    """The password of `user` in `folder`."""
+    """The password of `user` in `folder`; refused if others than its owner may read it."""
     path = folder / PARTS / f"{user}.password"
-    try:
-        text = path.read_text().strip()
-    except FileNotFoundError:
-        raise SecureFolderError(f"{path}: no password for part {user!r} in this folder") from None
+    if not path.is_file():
+        raise SecureFolderError(f"{path}: no password for part {user!r} in this folder")
+    if path.stat().st_mode & 0o077:
+        raise SecureFolderError(
+            f"{path}: others than its owner may read it; chmod 600 it (a copied secret is "
+            "no longer secret)"
+        )
+    text = _read(path, f"the password of {user!r}").strip()
     if not text:
         raise SecureFolderError(f"{path}: empty, expected the part's password")
     return text
@@ -130,7 +172,7 @@ def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config
             "transport/auth/usrpwd/dictionary_file", json.dumps(str(folder / PASSWORDS))
         )
         try:
-            config.insert_json5("access_control", access.read_text())
+            config.insert_json5("access_control", _read(access, "the access rules"))
         except zenoh.ZError as exc:
             raise SecureFolderError(
                 f"{access}: not a Zenoh access_control section: {exc}"

@@ -51,7 +51,8 @@ def test_an_outsider_with_car_2s_identity_delivers_nothing_and_the_run_is_unchan
     assert secured["exit_code"] == 0, secured["output"][-3000:]
     assert secured["manifest"]["outcome"] == "finished"
     assert secured["manifest"]["secured_by"] == str(folder)
-    assert secured["flood_ended_s"] - secured["flood_started_s"] >= FLOOD_S
+    assert secured["flood_started_s"] <= FLOOD_AT_S + 0.5
+    assert secured["flood_ended_s"] >= FLOOD_AT_S + FLOOD_S
     assert min(secured["sent"].values()) >= PER_KEY
     for part, health in secured["metrics"]["processes"].items():
         for counter in ("messages_invalid", "messages_dropped", "messages_shed"):

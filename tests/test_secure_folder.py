@@ -58,3 +58,36 @@ def test_the_rules_deny_by_default_and_give_car_2_nothing_of_car_1():
     assert car2_puts and all(k.startswith("tidemark/f/car/2/") for k in car2_puts)
     with pytest.raises(ValueError, match="no part of fleet 'f' is called 'car-3'"):
         grants("car-3", "f", [1, 2])
+
+
+def test_init_writes_nothing_on_a_bad_fleet_name_or_into_a_folder_in_use(tmp_path):
+    with pytest.raises(SecureFolderError, match="fleet"):
+        init_folder(tmp_path / "s", "bad/name", [1])
+    assert list(tmp_path.iterdir()) == []  # no half-made folder, no draft, no secret
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "notes.txt").write_text("mine")
+    with pytest.raises(SecureFolderError, match="already here and not empty"):
+        init_folder(used, "f", [1])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["used"]
+    assert (used / "notes.txt").read_text() == "mine"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    init_folder(empty, "f", [1])  # an empty folder is taken
+    assert password(empty, "car-1")
+
+
+def test_a_secret_others_may_read_or_one_missing_is_refused_before_a_run(tmp_path):
+    folder = tmp_path / "s"
+    init_folder(folder, "f", [1, 2])
+    check_covers(folder, "f", [1, 2], ["world", "station", "router"])
+    secret = folder / "parts" / "car-2.password"
+    secret.chmod(0o644)
+    with pytest.raises(SecureFolderError, match=r"car-2.password: others than its owner"):
+        password(folder, "car-2")
+    secret.unlink()
+    with pytest.raises(SecureFolderError, match=r"car-2.password: no password for part 'car-2'"):
+        check_covers(folder, "f", [1, 2], ["world"])
+    (folder / "router" / "access.json5").unlink()
+    with pytest.raises(SecureFolderError, match=r"access.json5: missing"):
+        check_covers(folder, "f", [1], ["world"])

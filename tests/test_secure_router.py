@@ -185,8 +185,9 @@ def test_the_true_poses_reach_only_the_recorder_and_the_station(secured_router):
         heard["recorder"].wait_for("truth")
         heard["station"].wait_for("truth")
         samples["car-1"].wait_for("samples")
-        # The router forwards one put to every subscriber it let declare in one pass: once
-        # the recorder and the station have it, no other session is still to get it.
+        # The others' subscriptions were refused at the router (declare_subscriber, ingress),
+        # but the operator's ``**``, whose puts are refused on the way out, as the router routes
+        # this one put to the recorder and the station: nothing is still on its way.
         assert {u for u, h in heard.items() if "truth" in h.payloads} == {"recorder", "station"}
         assert "samples" not in samples["car-2"].payloads
     finally:

@@ -81,7 +81,10 @@ def run_part(
         _fail(str(exc))
         code = EXIT_USAGE
     except zenoh.ZError as exc:
-        _fail(f"{role}: cannot reach the fleet's router: {exc}")
+        hint = (
+            "" if getattr(args, "secure", None) else " (a secured fleet admits only --secure DIR)"
+        )
+        _fail(f"{role}: cannot reach the fleet's router{hint}: {exc}")
         code = EXIT_FAILED
     except KeyboardInterrupt:
         code = EXIT_FAILED
