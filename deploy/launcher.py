@@ -38,6 +38,7 @@ from pathlib import Path
 from deploy import live_viewer, stop_request
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
+from deploy.rate_limits import limit_arguments, realtime_limits_hz
 from deploy.scenario import Scenario
 from deploy.warm_up import warm_compiled_code
 from tidemark.membership import EXIT_INJECTED
@@ -299,11 +300,14 @@ def _run_children(
         part_args += ["--clock", "realtime"]
     secure = ["--secure", str(args.secure)] if getattr(args, "secure", None) else []
     part_args += secure
+    router_args = list(secure)
+    if scenario.clock == "realtime":
+        router_args += limit_arguments(realtime_limits_hz(scenario, fleet_id))
     fleet = Fleet(out_dir)
     outcome = "failed"
     faults: list[dict] = []
     restart_agents = getattr(args, "restart", "none") == "agents"
-    replacements = Replacements(fleet, port, part_args, restart_agents, stop, secure)
+    replacements = Replacements(fleet, port, part_args, restart_agents, stop, router_args)
     try:
         replacements.start_router()
         fleet.start("station", "station", ["station", *part_args])
@@ -337,7 +341,8 @@ def _run_children(
             print(
                 f"tidemark: the bridge is on {args.port}; start the cars, or on the port's other "
                 f"end: tidemark emulate-cars {args.scenario} --port OTHER_END --fleet {fleet_id} "
-                f"--connect {endpoint} --clock realtime --out DIR",
+                f"--connect {endpoint} --clock realtime --out DIR"
+                + (f" --secure {args.secure}" if getattr(args, "secure", None) else ""),
                 file=sys.stderr,
                 flush=True,
             )

@@ -10,6 +10,7 @@ Exit codes: 0 stopped by a signal, 1 the session could not be opened (e.g. the p
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import signal
 import sys
@@ -18,6 +19,7 @@ from collections.abc import Sequence
 import zenoh
 
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
+from deploy.rate_limits import downsampling_section, parse_limit
 from deploy.zenoh_config import (
     ZenohConfigError,
     add_zenoh_arguments,
@@ -33,15 +35,27 @@ log = logging.getLogger(__name__)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the router's options (``--zenoh-config``, ``--listen``) to `parser`."""
+    """Add the router's options (``--zenoh-config``, ``--listen``, ``--rate-limit``) to
+    `parser`."""
     add_zenoh_arguments(parser, mode="router")
+    parser.add_argument(
+        "--rate-limit",
+        action="append",
+        default=[],
+        metavar="KEY=HZ",
+        help="drop a session's puts on KEY beyond HZ a second (repeatable; tidemark run sets "
+        "one per car key on a realtime run: deploy/rate_limits.py)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the router described by parsed `args` until SIGTERM/SIGINT; the exit code."""
     try:
         config = config_from_args(args)
-    except ZenohConfigError as exc:
+        limits = dict(parse_limit(text) for text in args.rate_limit)
+        if limits:
+            config.insert_json5("downsampling", json.dumps(downsampling_section(limits)))
+    except (ZenohConfigError, ValueError) as exc:
         _fail(str(exc))
         return EXIT_USAGE
     return serve(config)

@@ -20,8 +20,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.bus_flood import ALL_READERS, CONVOY3, READERS, flood_run
+from benchmarks.bus_flood import (
+    ALL_READERS,
+    CONVOY3,
+    FLEET,
+    READERS,
+    REALTIME_S,
+    counted,
+    flood_run,
+)
 from deploy import build
+from deploy.rate_limits import realtime_limits_hz
 from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
 from tidemark.trust import TELEMETRY_BEHIND_S
@@ -44,6 +53,7 @@ def test_a_flood_on_every_key_a_part_reads_is_counted_and_the_convoy_tracks_on(t
         topics=tuple(ALL_READERS),
     )
     assert_ended_cleanly(run)
+    assert "--rate-limit" not in _router_command(run)  # lockstep: faster than the wall clock
     assert len(run["sent"]) == len(ALL_READERS)
     parts = run["metrics"]["processes"]
     for topic, readers in ALL_READERS.items():
@@ -76,6 +86,36 @@ def test_a_flood_of_lies_on_every_key_of_a_car_is_refused_and_the_convoy_tracks_
     assert_tracking_after(run, tmp_path)
 
 
+@pytest.mark.process
+@pytest.mark.realtime
+def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tracks_on(tmp_path):
+    """On the wall clock a flood reaches the parts as fast as it is sent unless the router holds
+    it: `tidemark run` caps each session's puts on each car key (deploy/rate_limits.py). Before
+    the cap, 40,000 payloads in 0.4 s left every car 20-60 cm off the edge to the run's end."""
+    run = flood_run(
+        tmp_path, per_key=PER_KEY, flood_at_s=8.0, duration_s=REALTIME_S, clock="realtime"
+    )
+    assert_ended_cleanly(run)
+    assert "--rate-limit" in _router_command(run)
+    limits = realtime_limits_hz(load_scenario(CONVOY3, []), FLEET)
+    for part, n in counted(run).items():
+        # What got past the router: a cap's worth over the flood's wall time, per key read.
+        let_through = sum(
+            1 + limits[key] * run["flood_wall_s"] for key in run["sent"] if _reads(part, key)
+        )
+        assert n <= let_through + 5, (part, n, let_through, run["flood_wall_s"])
+    assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
+
+
+def _router_command(run: dict) -> list[str]:
+    (router,) = [p for p in run["manifest"]["processes"] if p["role"] == "router"]
+    return router["command"]
+
+
+def _reads(part: str, key: str) -> bool:
+    return part in ALL_READERS[key.rsplit("/", 1)[-1]]
+
+
 def assert_ended_cleanly(run: dict) -> None:
     assert run["exit_code"] == 0, run["output"][-3000:]
 
@@ -97,10 +137,10 @@ def assert_ended_cleanly(run: dict) -> None:
         assert health["handler_errors"] == 0, (name, health)
 
 
-def assert_tracking_after(run: dict, out: Path) -> None:
+def assert_tracking_after(run: dict, out: Path, duration_s: float = DURATION_S) -> None:
     # From SETTLE_S after the flood's end every car holds the edge (never more than OFF_EDGE_M
     # from it) and moves along it.
-    scenario = load_scenario(CONVOY3, seed=3, duration_s=DURATION_S)
+    scenario = load_scenario(CONVOY3, seed=3, duration_s=duration_s)
     surface = build.build_surface(scenario)
     table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     after = table["t"] >= run["flood_ended_s"] + SETTLE_S

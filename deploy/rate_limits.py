@@ -1,0 +1,94 @@
+"""The router's cap on how often each session may put on a car's key, in a realtime run.
+
+A flood on a car's keys, even of payloads that are all refused, reaches the part's Python callbacks
+and makes its answers late (issue 15: 40,000 junk payloads in 0.43 s on car 1's keys put every
+car of a realtime convoy 20–60 cm off the edge for the rest of the run). The router can drop them
+before any part sees them, using Zenoh's `downsampling` interceptor on the ingress flow. The
+interceptor keeps one state per rule and per session (Zenoh's transport face). So each key gets
+a rule of its own, capped at a multiple of the rate its publisher keeps. A flooding session is
+then held to that rate on each key, and every other session's puts pass as before.
+
+The interceptor has no burst allowance: a put within 1/cap of the last one let through is
+dropped. The keys whose every message counts (samples, commands, crossings, camera frames, the
+true poses) come in bursts when a part catches up after a stall. A realtime world behind the
+wall clock publishes each step once the last step's commands are in, about one a millisecond
+here. So those keys are capped at `EVERY_ONE_FACTOR` × their rate, 2.5 kHz for 50 Hz samples.
+The keys where only the newest matters (telemetry, batched; peer states) are capped at
+`NEWEST_FACTOR` ×.
+
+Realtime runs only: a lockstep run goes as fast as its ticks do, many times the wall rate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+from schemas import keys
+
+if TYPE_CHECKING:
+    from deploy.scenario import Scenario
+
+EVERY_ONE_FACTOR = 50.0
+"""Cap over the nominal rate of a key whose every message counts: two puts 0.4 ms apart on a
+50 Hz key pass, closer ones do not (a catch-up chain's step takes 1 ms or more)."""
+NEWEST_FACTOR = 4.0
+"""Cap over the nominal rate of a key where only the newest message matters: 5 ms apart on a
+50 Hz key, 8.3 ms on the 30 Hz peer states."""
+
+
+def realtime_limits_hz(scenario: Scenario, fleet: str) -> dict[str, float]:
+    """Per key, the most puts a second one session may make on it (the scenario's cars)."""
+    sample_hz, frame_hz = scenario.sensor.rate_hz, scenario.camera.rate_hz
+    every, newest = EVERY_ONE_FACTOR, NEWEST_FACTOR
+    per_car = {
+        keys.SENSOR: every * sample_hz,
+        keys.CMD: every * sample_hz,  # one a sample
+        keys.CROSSING: every * sample_hz,  # at most one a sample
+        keys.TELEMETRY: newest * sample_hz,  # rows batched: far below the samples' rate
+        keys.PEER: newest * frame_hz,  # one a camera frame
+    }
+    limits = {
+        keys.CAR_TEMPLATE.format(fleet=fleet, car_id=car.id, topic=topic): hz
+        for car in scenario.cars
+        for topic, hz in per_car.items()
+    }
+    limits[keys.camera_frame(fleet)] = every * frame_hz
+    limits[keys.truth_poses(fleet)] = every * sample_hz
+    return limits
+
+
+def downsampling_section(limits_hz: Mapping[str, float]) -> list[dict]:
+    """Zenoh's ``downsampling`` config for `limits_hz`: puts on ingress, a rule per key."""
+    return [
+        {
+            "id": "tidemark-rate-limits",
+            "flows": ["ingress"],
+            "messages": ["put"],
+            "rules": [{"key_expr": key, "freq": hz} for key, hz in limits_hz.items()],
+        }
+    ]
+
+
+def limit_arguments(limits_hz: Mapping[str, float]) -> list[str]:
+    """`limits_hz` as ``tidemark router`` options: ``--rate-limit KEY=HZ`` each."""
+    out: list[str] = []
+    for key, hz in limits_hz.items():
+        out += ["--rate-limit", f"{key}={hz:g}"]
+    return out
+
+
+def parse_limit(text: str) -> tuple[str, float]:
+    """``KEY=HZ`` → (key, hz); ValueError naming what was expected."""
+    key, equals, value = text.rpartition("=")
+    if not equals or not key:
+        raise ValueError(f"--rate-limit {text!r}: expected KEY=HZ, e.g. tidemark/f/car/1/peer=120")
+    try:
+        hz = float(value)
+    except ValueError:
+        raise ValueError(
+            f"--rate-limit {text!r}: {value!r} is not a number of puts a second"
+        ) from None
+    if not hz > 0:
+        raise ValueError(f"--rate-limit {text!r}: expected a rate > 0 [Hz]")
+    return key, hz
