@@ -384,7 +384,7 @@ def _run_children(
         "world": "radio" if radio else "sim",
         "clock": scenario.clock,
         "fleet": fleet_id,
-        "router_endpoint": endpoint,
+        "router_endpoint": endpoint.replace("tcp/", "tls/", 1) if secure else endpoint,
         "secured_by": str(args.secure) if getattr(args, "secure", None) else None,
         "outcome": outcome,
         "faults": faults,

@@ -6,14 +6,18 @@ Layout (the folder 0700, every secret 0600)::
     DIR/router/passwords.txt    user:password per line (the router's usrpwd dictionary)
     DIR/router/access.json5     the router's access_control section (deploy.secure_rules)
     DIR/parts/<user>.password   one part's password, e.g. parts/car-1.password
+    DIR/ca.pem                  the fleet's certificate authority (deploy.secure_certs)
+    DIR/parts/<user>.pem, .key  one part's certificate (common name: its user) and key
 
-`secure_config(config, folder, user)` gives a client its user name and password, or a router its
-dictionary and access control. Every failure is a `SecureFolderError` naming the file and what
-was expected.
+`secure_config(config, folder, user)` gives a client its user name, password and certificate,
+or a router its dictionary, access control and certificate; either then speaks mutual TLS on
+the host and port it was given (a ``tcp/`` endpoint becomes ``tls/``). Every failure is a
+`SecureFolderError` naming the file and what was expected.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import os
 import secrets
@@ -25,6 +29,7 @@ from typing import NamedTuple
 
 import zenoh
 
+from deploy.secure_certs import ROUTER_HOSTS, issue, make_authority
 from deploy.secure_rules import ROUTER_USER, access_control, car_user, fleet_users
 from schemas.errors import SchemaError
 
@@ -32,6 +37,7 @@ MANIFEST = "fleet.json"
 PASSWORDS = Path("router") / "passwords.txt"
 ACCESS = Path("router") / "access.json5"
 PARTS = "parts"
+AUTHORITY = "ca.pem"
 PASSWORD_BYTES = 24
 """Random bytes in each password (URL-safe base64 of them: no ``:`` and no newline)."""
 
@@ -69,8 +75,15 @@ def init_folder(folder: Path, fleet: str, car_ids: Sequence[int]) -> FleetIdenti
             for sub in ("router", PARTS):
                 (draft / sub).mkdir(mode=0o700)
             _write_secret(draft / PASSWORDS, "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+            now = datetime.datetime.now(datetime.UTC)
+            authority = make_authority(fleet, now)  # its key is dropped: a new fleet, a new CA
+            (draft / AUTHORITY).write_bytes(authority.certificate_pem)
             for user, password in passwords.items():
                 _write_secret(draft / PARTS / f"{user}.password", password + "\n")
+                hosts = ROUTER_HOSTS if user == ROUTER_USER else ()
+                issued = issue(authority, fleet, user, now, hosts)
+                (draft / PARTS / f"{user}.pem").write_bytes(issued.certificate_pem)
+                _write_secret(draft / PARTS / f"{user}.key", issued.key_pem.decode())
             _write_secret(draft / ACCESS, json.dumps(rules, indent=1) + "\n")
             (draft / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
             if folder.exists():
@@ -138,8 +151,13 @@ def check_covers(
     for needed in (PASSWORDS, ACCESS):
         if not (folder / needed).is_file():
             raise SecureFolderError(f"{folder / needed}: missing; the router of a run needs it")
+    if not (folder / AUTHORITY).is_file():
+        raise SecureFolderError(f"{folder / AUTHORITY}: missing; every part needs the fleet's CA")
     for user in [*users_of_a_run, *(car_user(c) for c in car_ids)]:
         password(folder, user)
+        if not (folder / PARTS / f"{user}.pem").is_file():
+            raise SecureFolderError(f"{folder / PARTS / user}.pem: missing, the part's certificate")
+        _check_private(folder / PARTS / f"{user}.key")
 
 
 def password(folder: Path, user: str) -> str:
@@ -147,20 +165,28 @@ def password(folder: Path, user: str) -> str:
     path = folder / PARTS / f"{user}.password"
     if not path.is_file():
         raise SecureFolderError(f"{path}: no password for part {user!r} in this folder")
-    if path.stat().st_mode & 0o077:
-        raise SecureFolderError(
-            f"{path}: others than its owner may read it; chmod 600 it (a copied secret is "
-            "no longer secret)"
-        )
+    _check_private(path)
     text = _read(path, f"the password of {user!r}").strip()
     if not text:
         raise SecureFolderError(f"{path}: empty, expected the part's password")
     return text
 
 
+def _check_private(path: Path) -> None:
+    """Raise `SecureFolderError` unless `path` is a file only its owner may read."""
+    if not path.is_file():
+        raise SecureFolderError(f"{path}: missing, expected a secret of this part")
+    if path.stat().st_mode & 0o077:
+        raise SecureFolderError(
+            f"{path}: others than its owner may read it; chmod 600 it (a copied secret is "
+            "no longer secret)"
+        )
+
+
 def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config:
-    """`config` with the folder's security: a router's dictionary and access control, or the
-    user name and password of client `user`."""
+    """`config` with the folder's security: a router's dictionary, access control and
+    certificate, or client `user`'s name, password and certificate; mutual TLS on its
+    endpoints."""
     mode = json.loads(config.get_json("mode"))
     if mode == "router":
         access = folder / ACCESS
@@ -180,4 +206,28 @@ def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config
         user = ROUTER_USER
     config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
     config.insert_json5("transport/auth/usrpwd/password", json.dumps(password(folder, user)))
+    end = "listen" if mode == "router" else "connect"
+    certificate, key = folder / PARTS / f"{user}.pem", folder / PARTS / f"{user}.key"
+    for path in (folder / AUTHORITY, certificate):
+        if not path.is_file():
+            raise SecureFolderError(f"{path}: missing, expected a certificate (PEM)")
+    _check_private(key)
+    tls = {
+        "root_ca_certificate": str(folder / AUTHORITY),
+        f"{end}_certificate": str(certificate),
+        f"{end}_private_key": str(key),
+        "enable_mtls": True,
+    }
+    config.insert_json5("transport/link/tls", json.dumps(tls))
+    for section in ("listen", "connect"):
+        endpoints = json.loads(config.get_json(f"{section}/endpoints"))
+        if isinstance(endpoints, list):
+            secured = [_over_tls(e) for e in endpoints]
+            config.insert_json5(f"{section}/endpoints", json.dumps(secured))
     return config
+
+
+def _over_tls(endpoint: str) -> str:
+    """``tcp/host:port`` → ``tls/host:port``; any other endpoint as it is."""
+    protocol, slash, rest = endpoint.partition("/")
+    return f"tls/{rest}" if slash and protocol == "tcp" else endpoint

@@ -160,7 +160,8 @@ def access_control(fleet: str, car_ids: Sequence[int]) -> dict:
     rules, subjects, policies = [], [], []
     for user in fleet_users(car_ids):
         subject = f"user-{user}"
-        subjects.append({"id": subject, "usernames": [user]})
+        # Both must name the part: its password's user and its certificate's common name.
+        subjects.append({"id": subject, "usernames": [user], "cert_common_names": [user]})
         ids = []
         for index, (action, key) in enumerate(_merged(grants(user, fleet, car_ids))):
             for message, flow in _ZENOH_MESSAGES[action]:

@@ -99,11 +99,15 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
     assert "--rate-limit" in _router_command(run)
     limits = realtime_limits_hz(load_scenario(CONVOY3, []), FLEET)
     for part, n in counted(run).items():
-        # What got past the router: a cap's worth over the flood's wall time, per key read.
-        let_through = sum(
-            1 + limits[key] * run["flood_wall_s"] for key in run["sent"] if _reads(part, key)
-        )
-        assert n <= let_through + 5, (part, n, let_through, run["flood_wall_s"])
+        # What got past the router: a cap's worth, per key read, over the time the flood took
+        # to arrive (the flooder's puts wait in its queue and the router's, so longer than
+        # the put loop: the part's first to last refusal, plus the link's jitter).
+        health = run["metrics"]["processes"][part]
+        window_s = health["last_rejected_unix_s"] - health["first_rejected_unix_s"]
+        window_s = max(window_s, run["flood_wall_s"]) + 0.02
+        let_through = sum(1 + limits[key] * window_s for key in run["sent"] if _reads(part, key))
+        assert n <= let_through, (part, n, let_through, window_s)
+        assert n < PER_KEY / 4, (part, n)  # before the cap: every one of them
     assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from deploy.cli import main
+from deploy.secure_certs import common_name
 from deploy.secure_dir import SecureFolderError, check_covers, init_folder, password, read_identity
 from deploy.secure_rules import access_control, grants
 
@@ -91,3 +92,22 @@ def test_a_secret_others_may_read_or_one_missing_is_refused_before_a_run(tmp_pat
     (folder / "router" / "access.json5").unlink()
     with pytest.raises(SecureFolderError, match=r"access.json5: missing"):
         check_covers(folder, "f", [1], ["world"])
+
+
+def test_each_part_holds_a_certificate_of_the_fleets_own_ca_in_its_name(tmp_path):
+    from cryptography import x509
+
+    folder = tmp_path / "s"
+    identity = init_folder(folder, "f", [1])
+    authority = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
+    for user in identity.users:
+        pem = (folder / "parts" / f"{user}.pem").read_bytes()
+        assert common_name(pem) == user
+        x509.load_pem_x509_certificate(pem).verify_directly_issued_by(authority)
+        assert (folder / "parts" / f"{user}.key").stat().st_mode & 0o077 == 0
+    router = x509.load_pem_x509_certificate((folder / "parts" / "router.pem").read_bytes())
+    names = router.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    assert "localhost" in names.get_values_for_type(x509.DNSName)
+    assert [str(a) for a in names.get_values_for_type(x509.IPAddress)] == ["127.0.0.1", "::1"]
+    keys_kept = {k.relative_to(folder).as_posix() for k in folder.rglob("*.key")}
+    assert keys_kept == {f"parts/{u}.key" for u in identity.users}  # not the CA's

@@ -12,6 +12,7 @@ credentials is not let in.
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import threading
@@ -20,7 +21,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from deploy.secure_dir import password
+from deploy.secure_dir import init_folder, password, secure_config
+from deploy.zenoh_config import client_config
 from schemas import EStop, keys
 from schemas.codec import decode
 from tests.zenoh_procs import LISTENING, endpoint, free_loopback_port, start_process, wait_until
@@ -89,17 +91,23 @@ def secured_router(tmp_path, processes):
     return folder, port
 
 
-def _session(port: int, user: str | None = None, secret: str | None = None) -> zenoh.Session:
-    config = zenoh.Config()
-    for path, value in [
-        ("mode", "client"),
-        ("connect/endpoints", [endpoint(port)]),
-        ("connect/timeout_ms", 2000),
-        ("scouting/multicast/enabled", False),
-    ]:
-        config.insert_json5(path, json.dumps(value))
-    if user is not None:
-        config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+def _session(
+    port: int,
+    folder: Path | None = None,
+    user: str | None = None,
+    *,
+    as_user: str | None = None,
+    secret: str | None = None,
+) -> zenoh.Session:
+    """A client as part `user` of the folder (its password, its certificate, TLS); with no
+    folder a plain client. `as_user` and `secret` replace the name and password it gives."""
+    config = client_config(connect=endpoint(port))
+    config.insert_json5("connect/timeout_ms", "2000")
+    if folder is not None:
+        secure_config(config, folder, user)
+    if as_user is not None:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(as_user))
+    if secret is not None:
         config.insert_json5("transport/auth/usrpwd/password", json.dumps(secret))
     return zenoh.open(config)
 
@@ -127,7 +135,7 @@ class Heard:
 
 def test_each_key_carries_only_the_puts_of_the_parts_that_may_publish_it(secured_router):
     folder, port = secured_router
-    sessions = {u: _session(port, u, password(folder, u)) for u in USERS}
+    sessions = {u: _session(port, folder, u) for u in USERS}
     try:
         # Listeners of their own: an operator's hears everything but the true poses, a
         # recorder's hears those.
@@ -136,7 +144,7 @@ def test_each_key_carries_only_the_puts_of_the_parts_that_may_publish_it(secured
             ("operator", keys.fleet_all(FLEET)),
             ("recorder", keys.truth_poses(FLEET)),
         ):
-            listener = _session(port, user, password(folder, user))
+            listener = _session(port, folder, user)
             sessions[f"{user} listening"] = listener
             kept.append(listener.declare_subscriber(key, heard))
         publishers = {
@@ -164,7 +172,7 @@ def test_each_key_carries_only_the_puts_of_the_parts_that_may_publish_it(secured
 
 def test_the_true_poses_reach_only_the_recorder_and_the_station(secured_router):
     folder, port = secured_router
-    sessions = {u: _session(port, u, password(folder, u)) for u in USERS}
+    sessions = {u: _session(port, folder, u) for u in USERS}
     try:
         heard = {u: Heard() for u in USERS if u != "world"}
         kept = [
@@ -195,13 +203,60 @@ def test_the_true_poses_reach_only_the_recorder_and_the_station(secured_router):
             session.close()
 
 
-@pytest.mark.parametrize("credentials", [None, ("car-1", "not-its-password"), ("intruder", "x")])
-def test_a_session_without_the_fleets_credentials_is_not_let_in(secured_router, credentials):
+@pytest.mark.parametrize(
+    "outsider",
+    [
+        {},  # no certificate, no password: plain TCP to a TLS port
+        {"user": "car-1", "secret": "not-its-password"},  # its certificate, a wrong password
+        {"user": "car-1", "as_user": "intruder", "secret": "x"},  # an unknown user
+    ],
+    ids=["nothing", "wrong-password", "unknown-user"],
+)
+def test_a_session_without_the_fleets_credentials_is_not_let_in(secured_router, outsider):
     folder, port = secured_router
-    user, secret = credentials or (None, None)
     with pytest.raises(zenoh.ZError):
-        _session(port, user, secret)
-    assert password(folder, "car-1") != "not-its-password"
+        _session(port, folder if outsider else None, **outsider)
+
+
+def test_a_certificate_of_another_fleet_is_not_let_in(secured_router, tmp_path):
+    folder, port = secured_router
+    other = tmp_path / "other"
+    init_folder(other, FLEET, list(CARS))  # the same names, another CA
+    config = client_config(connect=endpoint(port))
+    config.insert_json5("connect/timeout_ms", "2000")
+    secure_config(config, other, "car-1")
+    config.insert_json5("transport/auth/usrpwd/password", json.dumps(password(folder, "car-1")))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config)
+
+
+def test_a_password_with_another_parts_certificate_has_no_rights(secured_router, tmp_path):
+    """The access rules name both: the password's user and the certificate's common name."""
+    folder, port = secured_router
+    mixed = tmp_path / "mixed"
+    shutil.copytree(folder, mixed)
+    for suffix in (".pem", ".key"):  # car 2's password, car 1's certificate
+        shutil.copy2(mixed / "parts" / f"car-1{suffix}", mixed / "parts" / f"car-2{suffix}")
+    listener = _session(port, folder, "world")
+    heard = Heard()
+    kept = listener.declare_subscriber(keys.car_cmd(FLEET, 2), heard)
+    mixed_session = _session(port, mixed, "car-2")  # let in: CA, password and user are real
+    real = _session(port, folder, "car-2")
+    try:
+        mixed_pub = mixed_session.declare_publisher(keys.car_cmd(FLEET, 2))
+        real_pub = real.declare_publisher(keys.car_cmd(FLEET, 2))
+        wait_until(lambda: real_pub.matching_status.matching, WAIT_S)
+        mixed_pub.put("mixed")
+        real_pub.put("real car 2")
+        heard.wait_for("real car 2")
+        # Told of no subscription (a rule it lacks), so it sends nothing; and were it to, the
+        # router would drop it: the same rule.
+        assert not mixed_pub.matching_status.matching
+        assert "mixed" not in heard.payloads
+    finally:
+        kept.undeclare()
+        for session in (listener, mixed_session, real):
+            session.close()
 
 
 def test_secure_init_refuses_to_overwrite_a_folder(secured_router, tmp_path):
@@ -230,7 +285,7 @@ def test_secure_init_refuses_to_overwrite_a_folder(secured_router, tmp_path):
 
 def test_tidemark_estop_with_the_folder_stops_the_cars_as_the_operator(secured_router):
     folder, port = secured_router
-    car = _session(port, "car-1", password(folder, "car-1"))
+    car = _session(port, folder, "car-1")
     try:
         heard = Heard()
         kept = car.declare_subscriber(keys.estop(FLEET), heard)
