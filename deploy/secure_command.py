@@ -33,6 +33,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "password dictionary and its access control, from the scenario's fleet and cars.",
     )
     init.add_argument("folder", metavar="DIR", help="the folder to make (0700; secrets 0600)")
+    init.add_argument(
+        "--router-host",
+        action="append",
+        default=[],
+        metavar="ADDRESS",
+        help="an address or name another host's router dials this fleet's routers at "
+        "(repeatable; the routers' certificate names it beside loopback)",
+    )
     add_scenario_arguments(init)
     add_fleet_argument(init)
 
@@ -41,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
         fleet = fleet_name(args, scenario)
-        identity = init_folder(Path(args.folder), fleet, [c.id for c in scenario.cars])
+        cars = [c.id for c in scenario.cars]
+        identity = init_folder(Path(args.folder), fleet, cars, args.router_host)
     except (ScenarioError, SecureFolderError) as exc:
         print(f"tidemark: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE

@@ -54,17 +54,20 @@ class FleetIdentity(NamedTuple):
     users: tuple[str, ...]
 
 
-def init_folder(folder: Path, fleet: str, car_ids: Sequence[int]) -> FleetIdentity:
+def init_folder(
+    folder: Path, fleet: str, car_ids: Sequence[int], router_hosts: Sequence[str] = ()
+) -> FleetIdentity:
     """Write a new security folder for `fleet` with `car_ids` at `folder`, which must not exist
-    or be empty. Everything is written in a new folder beside it first and moved into place at
-    once, so a failure leaves no secret behind."""
+    or be empty; the routers' certificate names loopback and `router_hosts` (the addresses
+    other hosts' routers dial). Everything is written in a new folder beside it first and
+    moved into place at once, so a failure leaves no secret behind."""
     try:
         rules = access_control(fleet, car_ids)  # checks the fleet name and the car ids
     except (SchemaError, ValueError) as exc:
         raise SecureFolderError(f"{folder}: {exc}") from None
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
         raise SecureFolderError(f"{folder}: already here and not empty; give a new folder")
-    users = [*fleet_users(car_ids), ROUTER_USER]
+    users = fleet_users(car_ids)
     passwords = {user: secrets.token_urlsafe(PASSWORD_BYTES) for user in users}
     identity = FleetIdentity(fleet, tuple(sorted(car_ids)), tuple(users))
     manifest = {"fleet": fleet, "car_ids": list(identity.car_ids), "users": users}
@@ -80,7 +83,7 @@ def init_folder(folder: Path, fleet: str, car_ids: Sequence[int]) -> FleetIdenti
             (draft / AUTHORITY).write_bytes(authority.certificate_pem)
             for user, password in passwords.items():
                 _write_secret(draft / PARTS / f"{user}.password", password + "\n")
-                hosts = ROUTER_HOSTS if user == ROUTER_USER else ()
+                hosts = (*ROUTER_HOSTS, *router_hosts) if user == ROUTER_USER else ()
                 issued = issue(authority, fleet, user, now, hosts)
                 (draft / PARTS / f"{user}.pem").write_bytes(issued.certificate_pem)
                 _write_secret(draft / PARTS / f"{user}.key", issued.key_pem.decode())
@@ -206,18 +209,16 @@ def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config
         user = ROUTER_USER
     config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
     config.insert_json5("transport/auth/usrpwd/password", json.dumps(password(folder, user)))
-    end = "listen" if mode == "router" else "connect"
+    ends = ("listen", "connect") if mode == "router" else ("connect",)  # routers link too
     certificate, key = folder / PARTS / f"{user}.pem", folder / PARTS / f"{user}.key"
     for path in (folder / AUTHORITY, certificate):
         if not path.is_file():
             raise SecureFolderError(f"{path}: missing, expected a certificate (PEM)")
     _check_private(key)
-    tls = {
-        "root_ca_certificate": str(folder / AUTHORITY),
-        f"{end}_certificate": str(certificate),
-        f"{end}_private_key": str(key),
-        "enable_mtls": True,
-    }
+    tls: dict[str, object] = {"root_ca_certificate": str(folder / AUTHORITY), "enable_mtls": True}
+    for end in ends:
+        tls[f"{end}_certificate"] = str(certificate)
+        tls[f"{end}_private_key"] = str(key)
     config.insert_json5("transport/link/tls", json.dumps(tls))
     for section in ("listen", "connect"):
         endpoints = json.loads(config.get_json(f"{section}/endpoints"))

@@ -31,7 +31,7 @@ from typing import Literal, NamedTuple
 
 from schemas import keys
 
-Action = Literal["publish", "subscribe", "token", "watch", "see_subscriptions"]
+Action = Literal["publish", "subscribe", "token", "watch", "see_subscriptions", "route"]
 
 FLEET_ROLES = ("world", "recorder", "station", "bridge", "emulator", "operator")
 """The users of a fleet that are not a car's agent (one each)."""
@@ -51,6 +51,21 @@ _ZENOH_MESSAGES: dict[Action, tuple[tuple[str, str], ...]] = {
     # A publisher's session sends a put only once it knows of a subscription that matches,
     # an operator's ``tidemark/<fleet>/**`` included: every part may know of every one.
     "see_subscriptions": (("declare_subscriber", "egress"),),
+    # Another host's router of the fleet: it enforces the rules for its own parts, so the
+    # link between the routers carries the whole fleet both ways.
+    "route": tuple(
+        (message, flow)
+        for message in (
+            "put",
+            "delete",
+            "declare_subscriber",
+            "liveliness_token",
+            "declare_liveliness_subscriber",
+            "liveliness_query",
+            "reply",
+        )
+        for flow in ("ingress", "egress")
+    ),
 }
 """What each action lets through the router: (Zenoh message, flow seen from the router)."""
 
@@ -68,8 +83,8 @@ def car_user(car_id: int) -> str:
 
 
 def fleet_users(car_ids: Iterable[int]) -> list[str]:
-    """Every user of a fleet with these cars, in a fixed order."""
-    return [*FLEET_ROLES, *(car_user(c) for c in sorted(car_ids))]
+    """Every user of a fleet with these cars, in a fixed order (the router last)."""
+    return [*FLEET_ROLES, *(car_user(c) for c in sorted(car_ids)), ROUTER_USER]
 
 
 def grants(user: str, fleet: str, car_ids: Sequence[int]) -> list[Grant]:
@@ -78,6 +93,8 @@ def grants(user: str, fleet: str, car_ids: Sequence[int]) -> list[Grant]:
 
 
 def _own_grants(user: str, fleet: str, car_ids: Sequence[int]) -> list[Grant]:
+    if user == ROUTER_USER:
+        return [Grant("route", keys.fleet_all(fleet))]
     sensors = [keys.car_sensor(fleet, c) for c in car_ids]
     camera, estimate = keys.camera_frame(fleet), keys.boundary_estimate(fleet)
     truth, estop = keys.truth_poses(fleet), keys.estop(fleet)
@@ -160,8 +177,13 @@ def access_control(fleet: str, car_ids: Sequence[int]) -> dict:
     rules, subjects, policies = [], [], []
     for user in fleet_users(car_ids):
         subject = f"user-{user}"
-        # Both must name the part: its password's user and its certificate's common name.
-        subjects.append({"id": subject, "usernames": [user], "cert_common_names": [user]})
+        # Both must name the part: its password's user and its certificate's common name. A
+        # router that was dialled gave no password to the one that dialled it (usrpwd goes one
+        # way), so routers match by certificate, the dialled one checked against its address.
+        names = {"cert_common_names": [user]}
+        if user != ROUTER_USER:
+            names["usernames"] = [user]
+        subjects.append({"id": subject, **names})
         ids = []
         for index, (action, key) in enumerate(_merged(grants(user, fleet, car_ids))):
             for message, flow in _ZENOH_MESSAGES[action]:

@@ -120,9 +120,17 @@ def router_config(
     listen: str | Sequence[str] | None = None,
     *,
     allow_non_loopback: bool = False,
+    connect: str | Sequence[str] | None = None,
 ) -> zenoh.Config:
-    """The router's config from `path` (default: the packaged one), listening on `listen`."""
-    return _load("router", path, "listen", listen, allow_non_loopback=allow_non_loopback)
+    """The router's config from `path` (default: the packaged one), listening on `listen`,
+    linked to the routers at `connect` (the other hosts of a fleet across hosts)."""
+    config = _load("router", path, "listen", listen, allow_non_loopback=allow_non_loopback)
+    others = check_endpoints(
+        _as_list(connect), where="--connect", allow_non_loopback=allow_non_loopback
+    )
+    if others:
+        config.insert_json5("connect/endpoints", json.dumps(others))
+    return config
 
 
 def client_config(
@@ -216,6 +224,13 @@ def add_zenoh_arguments(
             metavar="ENDPOINT",
             help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; replaces the file's)",
         )
+        group.add_argument(
+            "--connect",
+            action="append",
+            metavar="ENDPOINT",
+            help="another host's router of the same fleet to link to, e.g. tcp/10.0.0.1:7447 "
+            "(repeatable; needs --allow-non-loopback beyond this host)",
+        )
     else:
         group.add_argument(
             "--connect",
@@ -241,7 +256,9 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     """The `zenoh.Config` for options added by `add_zenoh_arguments`."""
     allow = bool(getattr(args, "allow_non_loopback", False))
     if getattr(args, "zenoh_mode", "client") == "router":
-        config = router_config(args.zenoh_config, args.listen, allow_non_loopback=allow)
+        config = router_config(
+            args.zenoh_config, args.listen, allow_non_loopback=allow, connect=args.connect
+        )
     else:
         config = client_config(args.zenoh_config, args.connect, allow_non_loopback=allow)
     folder = getattr(args, "secure", None)

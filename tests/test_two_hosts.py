@@ -1,0 +1,93 @@
+"""A fleet across two hosts (issue 19): the world and the station on one, the agents on the
+other, a router on each, the routers linked over a veth pair between two network namespaces
+the test makes itself (tests/netns_hosts.py; traffic only between them).
+
+The launch is docs/security.md's recipe, "Across hosts", by hand. Under the lockstep clock the
+run's trajectories are those of the same run on one host (`tidemark run`), byte for byte,
+open and secured (mutual TLS between the routers too).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from netns_hosts import TwoHosts, available
+from zenoh_procs import LISTENING, start_process
+
+from benchmarks.bus_flood import CONVOY3
+
+pytestmark = pytest.mark.skipif(not available(), reason="needs root and ip netns")
+
+FLEET = "hosts"
+PORT = 7447  # each namespace has ports of its own
+DURATION_S = 8.0
+SEED = 5
+RUN_TIMEOUT_S = 180.0
+
+
+def tidemark(*args: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", *args]
+
+
+def scenario_args() -> list[str]:
+    return [str(CONVOY3), "--fleet", FLEET, "--duration", str(DURATION_S), "--seed", str(SEED)]
+
+
+def run_across(hosts: TwoHosts, processes, out: Path, secure: Path | None) -> Path:
+    """The fleet on `hosts`; the world's output folder once it has ended."""
+    local = f"tcp/127.0.0.1:{PORT}"
+    outward = f"tcp/{hosts.address['a']}:{PORT}"
+    extra = ["--secure", str(secure)] if secure is not None else []
+    loose = ["--allow-non-loopback"]
+    routers = {
+        "a": tidemark("router", "--listen", local, "--listen", outward, *loose, *extra),
+        "b": tidemark("router", "--listen", local, "--connect", outward, *loose, *extra),
+    }
+    for host, command in routers.items():
+        router = processes.add(start_process(hosts.command(host, command)))
+        router.wait_for_line(LISTENING, 30.0)
+    part = [*scenario_args(), "--connect", local, *extra]
+    processes.add(start_process(hosts.command("a", tidemark("station", *part))))
+    for car in (1, 2, 3):
+        agent = tidemark("agent", "--car", str(car), *part)
+        processes.add(start_process(hosts.command("b", agent)))
+    world = processes.add(
+        start_process(hosts.command("a", tidemark("sim", *part, "--out", str(out), "--no-record")))
+    )
+    assert world.wait(timeout=RUN_TIMEOUT_S) == 0, world.output
+    return out
+
+
+def one_host_trajectory(out: Path) -> bytes:
+    done = subprocess.run(
+        tidemark("run", *scenario_args(), "--out", str(out), "--no-record"),
+        capture_output=True,
+        text=True,
+        timeout=RUN_TIMEOUT_S,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return (out / "trajectory.csv").read_bytes()
+
+
+@pytest.mark.parametrize("secured", [False, True], ids=["open", "secured"])
+def test_a_lockstep_run_across_two_hosts_is_the_one_host_run(tmp_path, processes, secured):
+    with TwoHosts() as hosts:
+        secure = None
+        if secured:
+            secure = tmp_path / "secure"
+            made = subprocess.run(
+                tidemark("secure", "init", str(secure), *scenario_args()[:3])
+                + ["--router-host", hosts.address["a"]],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert made.returncode == 0, made.stderr
+        across = run_across(hosts, processes, tmp_path / "across", secure)
+        processes.stop_all()
+    trajectory = (across / "trajectory.csv").read_bytes()
+    assert len(trajectory.splitlines()) == 1 + 3 * round(DURATION_S * 50)
+    assert trajectory == one_host_trajectory(tmp_path / "one")
