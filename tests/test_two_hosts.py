@@ -9,10 +9,13 @@ open and secured (mutual TLS between the routers too).
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from netns_hosts import TwoHosts, available
 from zenoh_procs import LISTENING, start_process
@@ -26,6 +29,7 @@ PORT = 7447  # each namespace has ports of its own
 DURATION_S = 8.0
 SEED = 5
 RUN_TIMEOUT_S = 180.0
+CUT_RUN_S, CUT_AT_S, CUT_S = 20.0, 8.0, 2.0
 
 
 def tidemark(*args: str) -> list[str]:
@@ -38,6 +42,15 @@ def scenario_args() -> list[str]:
 
 def run_across(hosts: TwoHosts, processes, out: Path, secure: Path | None) -> Path:
     """The fleet on `hosts`; the world's output folder once it has ended."""
+    world = start_across(hosts, processes, out, secure)
+    assert world.wait(timeout=RUN_TIMEOUT_S) == 0, world.output
+    return out
+
+
+def start_across(
+    hosts: TwoHosts, processes, out: Path, secure: Path | None, realtime_s: float | None = None
+):
+    """The fleet on `hosts` (lockstep, or realtime for `realtime_s`), started; the world."""
     local = f"tcp/127.0.0.1:{PORT}"
     outward = f"tcp/{hosts.address['a']}:{PORT}"
     extra = ["--secure", str(secure)] if secure is not None else []
@@ -50,15 +63,15 @@ def run_across(hosts: TwoHosts, processes, out: Path, secure: Path | None) -> Pa
         router = processes.add(start_process(hosts.command(host, command)))
         router.wait_for_line(LISTENING, 30.0)
     part = [*scenario_args(), "--connect", local, *extra]
+    if realtime_s is not None:
+        part += ["--clock", "realtime", "--duration", str(realtime_s)]
     processes.add(start_process(hosts.command("a", tidemark("station", *part))))
     for car in (1, 2, 3):
         agent = tidemark("agent", "--car", str(car), *part)
         processes.add(start_process(hosts.command("b", agent)))
-    world = processes.add(
+    return processes.add(
         start_process(hosts.command("a", tidemark("sim", *part, "--out", str(out), "--no-record")))
     )
-    assert world.wait(timeout=RUN_TIMEOUT_S) == 0, world.output
-    return out
 
 
 def one_host_trajectory(out: Path) -> bytes:
@@ -91,3 +104,36 @@ def test_a_lockstep_run_across_two_hosts_is_the_one_host_run(tmp_path, processes
     trajectory = (across / "trajectory.csv").read_bytes()
     assert len(trajectory.splitlines()) == 1 + 3 * round(DURATION_S * 50)
     assert trajectory == one_host_trajectory(tmp_path / "one")
+
+
+def test_a_realtime_fleet_survives_the_link_between_its_hosts_cut_for_2_s(tmp_path, processes):
+    """The cable between the hosts out for 2 s: the routers' link goes after its 1 s lease,
+    the world sees every agent leave; the cars stop by their watchdog; the link back, the
+    agents rejoin at once and the cars drive on. (Whether a car finds the tape again after
+    its watchdog drove it off is issue 14's question, not this test's: docs/security.md.)"""
+    with TwoHosts() as hosts:
+        out = tmp_path / "cut"
+        world = start_across(hosts, processes, out, None, realtime_s=CUT_RUN_S)
+        world.wait_for_line("tidemark sim:", 90.0)  # its first step is out
+        time.sleep(CUT_AT_S)  # the realtime clock: wall seconds are simulated ones
+        hosts.cut(CUT_S)
+        assert world.wait(timeout=RUN_TIMEOUT_S) == 0, world.output
+        assert [p.args for p in processes.started if p.poll() is not None] == [world.args]
+        processes.stop_all()
+    metrics = json.loads((out / "metrics.json").read_text())
+    events = metrics["fleet"]["presence_events"]
+    table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    for car in (1, 2, 3):
+        (left,) = [
+            e["sim_time_s"] for e in events if e["part"] == f"car/{car}" and e["event"] == "left"
+        ]
+        (back,) = [
+            e["sim_time_s"] for e in events if e["part"] == f"car/{car}" and e["event"] == "joined"
+        ]
+        assert CUT_AT_S < left < back <= left + CUT_S + 1.0, events
+        rows = table[table["car"] == car]
+        assert np.any(rows["speed"][(rows["t"] > left) & (rows["t"] < back)] == 0.0), car
+        after = rows[rows["t"] > back + 1.0]
+        driven_m = np.sum(np.hypot(np.diff(after["x"]), np.diff(after["y"])))
+        window_s = after["t"][-1] - after["t"][0]
+        assert driven_m > 0.1 * window_s, (car, driven_m, window_s)  # a third of 0.3 m/s
