@@ -20,6 +20,7 @@ SUITES = {
     "outage": "benchmarks.outage",
     "estimate": "benchmarks.estimate",
     "come_back": "benchmarks.come_back",
+    "soak": "benchmarks.soak",
 }
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
 
