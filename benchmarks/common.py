@@ -144,3 +144,18 @@ def table(title: str, rows: list[Row]) -> str:
 
     rule = "  " + "  ".join("-" * w for w in widths).rstrip()
     return "\n".join([title, line(header), rule, *(line(b) for b in body)])
+
+
+def child_pids(parent_pid: int) -> list[int]:
+    """The PIDs whose parent is `parent_pid`, from /proc."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue  # gone meanwhile
+        if int(stat[stat.rindex(")") + 2 :].split()[1]) == parent_pid:
+            found.append(int(entry.name))
+    return found

@@ -25,25 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import DEFAULT_SCENARIO, machine_text
+from benchmarks.common import DEFAULT_SCENARIO, child_pids, machine_text
 
 WARM_UP_S = 60.0
 """Memory before this [s wall] is not fitted: compiled kernels, buffers and caches fill."""
-
-
-def child_pids(parent_pid: int) -> list[int]:
-    """The PIDs whose parent is `parent_pid`, from /proc."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue  # gone meanwhile
-        if int(stat[stat.rindex(")") + 2 :].split()[1]) == parent_pid:
-            found.append(int(entry.name))
-    return found
 
 
 def part_kind(pid: int) -> str | None:

@@ -21,7 +21,7 @@ import pytest
 from test_recording import load, scalars, temporal, ticks
 from zenoh_procs import REPO_ROOT, Processes, is_alive, start_process, wait_until
 
-from benchmarks.common import StealMeter
+from benchmarks.common import StealMeter, child_pids
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
@@ -297,21 +297,6 @@ def test_realtime_counts_a_held_up_agent_as_missing_but_not_a_held_up_world(proc
     # host adds a few misses of its own to every car.
     assert 10 <= misses["2"] <= 25, misses
     assert misses["1"] < 8 and misses["3"] < 8, misses
-
-
-def child_pids(parent_pid: int) -> list[int]:
-    """The PIDs whose parent is `parent_pid`, from /proc."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue  # gone meanwhile
-        if int(stat[stat.rindex(")") + 2 :].split()[1]) == parent_pid:
-            found.append(int(entry.name))
-    return found
 
 
 @pytest.mark.realtime
