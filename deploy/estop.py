@@ -78,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
             publisher.put(encode(msg))
     except zenoh.ZError as exc:
         hint = "" if args.secure else " (a secured fleet admits only --secure DIR)"
-        print(f"tidemark: cannot reach the fleet's router{hint}: {exc}", file=sys.stderr)
+        reason = " ".join(str(exc).split())
+        print(f"tidemark: cannot reach the fleet's router{hint}: {reason}", file=sys.stderr)
         return 1
     what = "engaged" if msg.engaged else "released"
     if not heard:

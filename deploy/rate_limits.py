@@ -9,12 +9,20 @@ a rule of its own, capped at a multiple of the rate its publisher keeps. A flood
 then held to that rate on each key, and every other session's puts pass as before.
 
 The interceptor has no burst allowance: a put within 1/cap of the last one let through is
-dropped. The keys whose every message counts (samples, commands, crossings, camera frames, the
-true poses) come in bursts when a part catches up after a stall. A realtime world behind the
+dropped, the first of a burst kept. Telemetry is not capped: an agent that catches up after a
+stall puts its batches back to back, faster than any cap that would hold a flood, and each
+batch holds rows of the run's record that no other does (a 0.3 s stall cost 15 rows under a
+2.5 kHz cap). The keys whose every message counts (samples, commands, crossings, camera
+frames, the true poses) come in bursts too when a part catches up. A realtime world behind the
 wall clock publishes each step once the last step's commands are in, about one a millisecond
-here. So those keys are capped at `EVERY_ONE_FACTOR` × their rate, 2.5 kHz for 50 Hz samples.
-The keys where only the newest matters (telemetry, batched; peer states) are capped at
-`NEWEST_FACTOR` ×.
+here. So those keys are capped at `EVERY_ONE_FACTOR` × their rate, 2.5 kHz for 50 Hz
+samples. Peer states, where a newer one replaces an older, are capped at `NEWEST_FACTOR` ×.
+
+What a cap can still cut: a burst closer than 0.4 ms on a 50 Hz key. That is an agent's
+commands answering a backlog of samples back to back after a stall (late answers already: the
+first passes), or a radio bridge publishing two of a car's frames from one serial read. The
+router logs the first drop of each rule at info level (Zenoh: "have been dropped"), the rest
+at trace.
 
 Realtime runs only: a lockstep run goes as fast as its ticks do, many times the wall rate.
 """
@@ -23,6 +31,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
+
+import zenoh
 
 from schemas import keys
 
@@ -45,7 +55,6 @@ def realtime_limits_hz(scenario: Scenario, fleet: str) -> dict[str, float]:
         keys.SENSOR: every * sample_hz,
         keys.CMD: every * sample_hz,  # one a sample
         keys.CROSSING: every * sample_hz,  # at most one a sample
-        keys.TELEMETRY: newest * sample_hz,  # rows batched: far below the samples' rate
         keys.PEER: newest * frame_hz,  # one a camera frame
     }
     limits = {
@@ -91,4 +100,8 @@ def parse_limit(text: str) -> tuple[str, float]:
         ) from None
     if not hz > 0:
         raise ValueError(f"--rate-limit {text!r}: expected a rate > 0 [Hz]")
+    try:
+        zenoh.KeyExpr(key)
+    except zenoh.ZError:
+        raise ValueError(f"--rate-limit {text!r}: {key!r} is not a key expression") from None
     return key, hz

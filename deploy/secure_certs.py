@@ -119,6 +119,24 @@ def issue(
     return Issued(certificate.public_bytes(serialization.Encoding.PEM), _key_pem(key))
 
 
+def check_host(host: str) -> str:
+    """`host` if it is an IP address or a DNS name; ValueError naming it otherwise."""
+    try:
+        ipaddress.ip_address(host)
+        return host
+    except ValueError:
+        pass
+    labels = host.split(".")
+    if host and all(
+        0 < len(label) <= 63 and label.isascii() and label.replace("-", "").isalnum()
+        for label in labels
+    ):
+        return host
+    raise ValueError(
+        f"--router-host {host!r}: expected an IP address or a host name (no port, no protocol)"
+    )
+
+
 def _alt_name(host: str) -> x509.GeneralName:
     try:
         return x509.IPAddress(ipaddress.ip_address(host))

@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import zenoh
 
-from deploy.secure_certs import ROUTER_HOSTS, issue, make_authority
+from deploy.secure_certs import ROUTER_HOSTS, check_host, issue, make_authority
 from deploy.secure_rules import ROUTER_USER, access_control, car_user, fleet_users
 from schemas.errors import SchemaError
 
@@ -62,7 +62,9 @@ def init_folder(
     other hosts' routers dial). Everything is written in a new folder beside it first and
     moved into place at once, so a failure leaves no secret behind."""
     try:
-        rules = access_control(fleet, car_ids)  # checks the fleet name and the car ids
+        hosts = [check_host(h) for h in router_hosts]
+        # Checks the fleet name and the car ids too.
+        rules = access_control(fleet, car_ids, across_hosts=bool(hosts))
     except (SchemaError, ValueError) as exc:
         raise SecureFolderError(f"{folder}: {exc}") from None
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
@@ -83,8 +85,8 @@ def init_folder(
             (draft / AUTHORITY).write_bytes(authority.certificate_pem)
             for user, password in passwords.items():
                 _write_secret(draft / PARTS / f"{user}.password", password + "\n")
-                hosts = (*ROUTER_HOSTS, *router_hosts) if user == ROUTER_USER else ()
-                issued = issue(authority, fleet, user, now, hosts)
+                names = (*ROUTER_HOSTS, *hosts) if user == ROUTER_USER else ()
+                issued = issue(authority, fleet, user, now, names)
                 (draft / PARTS / f"{user}.pem").write_bytes(issued.certificate_pem)
                 _write_secret(draft / PARTS / f"{user}.key", issued.key_pem.decode())
             _write_secret(draft / ACCESS, json.dumps(rules, indent=1) + "\n")
@@ -154,6 +156,7 @@ def check_covers(
     for needed in (PASSWORDS, ACCESS):
         if not (folder / needed).is_file():
             raise SecureFolderError(f"{folder / needed}: missing; the router of a run needs it")
+    _check_private(folder / PASSWORDS)
     if not (folder / AUTHORITY).is_file():
         raise SecureFolderError(f"{folder / AUTHORITY}: missing; every part needs the fleet's CA")
     for user in [*users_of_a_run, *(car_user(c) for c in car_ids)]:
@@ -197,6 +200,7 @@ def secure_config(config: zenoh.Config, folder: Path, user: str) -> zenoh.Config
             raise SecureFolderError(
                 f"{folder}: expected {PASSWORDS} and {ACCESS} (make them with tidemark secure init)"
             )
+        _check_private(folder / PASSWORDS)
         config.insert_json5(
             "transport/auth/usrpwd/dictionary_file", json.dumps(str(folder / PASSWORDS))
         )

@@ -57,7 +57,6 @@ _ZENOH_MESSAGES: dict[Action, tuple[tuple[str, str], ...]] = {
         (message, flow)
         for message in (
             "put",
-            "delete",
             "declare_subscriber",
             "liveliness_token",
             "declare_liveliness_subscriber",
@@ -172,14 +171,19 @@ def _everything_but_truth(fleet: str) -> list[str]:
     ]
 
 
-def access_control(fleet: str, car_ids: Sequence[int]) -> dict:
-    """The router's ``access_control`` section for the fleet: default deny, a rule per grant."""
+def access_control(fleet: str, car_ids: Sequence[int], across_hosts: bool = False) -> dict:
+    """The router's ``access_control`` section for the fleet: default deny, a rule per grant.
+    The routers' link (`across_hosts`) is granted only for a fleet on several hosts."""
     rules, subjects, policies = [], [], []
     for user in fleet_users(car_ids):
+        if user == ROUTER_USER and not across_hosts:
+            continue
         subject = f"user-{user}"
         # Both must name the part: its password's user and its certificate's common name. A
         # router that was dialled gave no password to the one that dialled it (usrpwd goes one
         # way), so routers match by certificate, the dialled one checked against its address.
+        # So the router's key with any password of the fleet is the whole fleet; the router's
+        # files hold every password anyway (docs/security.md).
         names = {"cert_common_names": [user]}
         if user != ROUTER_USER:
             names["usernames"] = [user]

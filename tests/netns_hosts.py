@@ -66,6 +66,10 @@ class TwoHosts:
     def __exit__(self, *_exc: object) -> None:
         for name in self.names.values():  # deleting a namespace deletes its end of the pair
             subprocess.run([IP, "netns", "delete", name], capture_output=True, timeout=TIMEOUT_S)
+        # A pair made but not yet moved into the namespaces is still here: gone with either end.
+        subprocess.run(
+            [IP, "link", "delete", self.links["a"]], capture_output=True, timeout=TIMEOUT_S
+        )
 
     def command(self, host: str, args: Sequence[str]) -> list[str]:
         """`args` run on `host`."""

@@ -305,3 +305,32 @@ def test_tidemark_estop_with_the_folder_stops_the_cars_as_the_operator(secured_r
         kept.undeclare()
     finally:
         car.close()
+
+
+def test_the_routers_certificate_with_a_parts_password_has_no_rights_on_one_host(
+    secured_router, tmp_path
+):
+    """A one-host folder grants the routers' link nothing: the router's key is no master key."""
+    folder, port = secured_router
+    stolen = tmp_path / "stolen"
+    shutil.copytree(folder, stolen)
+    for suffix in (".pem", ".key"):  # car 1's password, the router's certificate
+        shutil.copy2(stolen / "parts" / f"router{suffix}", stolen / "parts" / f"car-1{suffix}")
+    listener = _session(port, folder, "world")
+    heard = Heard()
+    kept = listener.declare_subscriber(keys.estop(FLEET), heard)
+    thief = _session(port, stolen, "car-1")
+    operator = _session(port, folder, "operator")
+    try:
+        stop = thief.declare_publisher(keys.estop(FLEET))
+        real = operator.declare_publisher(keys.estop(FLEET))
+        wait_until(lambda: real.matching_status.matching, WAIT_S)
+        stop.put("stolen stop")
+        real.put("operator's stop")
+        heard.wait_for("operator's stop")
+        assert not stop.matching_status.matching
+        assert "stolen stop" not in heard.payloads
+    finally:
+        kept.undeclare()
+        for session in (listener, thief, operator):
+            session.close()
