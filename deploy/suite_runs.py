@@ -4,7 +4,6 @@ with a progress bar (`run_all`)."""
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,6 +16,7 @@ from deploy.scenario import GENERATED_FAMILY_KEYS, Scenario, load_scenario
 from deploy.suite_figures import run_figures
 from deploy.suite_plan import EDGE, OFF_TAPE_BLIND, RunSpec
 from deploy.suite_starts import off_tape_start
+from deploy.worker_pool import worker_context
 from sim_world.boundary_families import generate
 
 BLIND_CAMERA = "camera.dropout_prob=1.0"
@@ -96,10 +96,7 @@ def run_all(
                 records.append(run_one(job))
                 bar.update()
         return records, time.perf_counter() - started
-    # Forked workers start with the simulator already imported (and compiled); the pool is
-    # made before the progress bar's thread exists. Elsewhere: fresh interpreters.
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    with multiprocessing.get_context(method).Pool(jobs) as pool:
+    with worker_context(["deploy.suite_runs"]).Pool(jobs) as pool:
         with _bar(len(work), progress) as bar:
             for record in pool.imap(run_one, work, chunksize=1):
                 records.append(record)

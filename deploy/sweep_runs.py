@@ -4,7 +4,6 @@ appended to the sweep's record (runs.jsonl) at once, so an interrupted sweep kee
 from __future__ import annotations
 
 import json
-import multiprocessing
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -16,6 +15,7 @@ from tqdm import tqdm
 from deploy.inprocess import InProcessRun
 from deploy.scenario import load_scenario
 from deploy.sweep_plan import SweepRun
+from deploy.worker_pool import worker_context
 
 CAR_METRICS = (
     "rms_cross_track_m",
@@ -86,10 +86,10 @@ def run_all(
     KeyboardInterrupt raised inside the simulator's compiled kernels comes out as a
     SystemError, so no run executes in this process.)"""
     started = time.perf_counter()
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    context = worker_context(["deploy.sweep_runs"])
     bar = tqdm(total=len(jobs_to_run), unit="run", desc="sweep", disable=not progress)
     try:
-        with multiprocessing.get_context(method).Pool(jobs, initializer=_ignore_sigint) as pool:
+        with context.Pool(jobs, initializer=_ignore_sigint) as pool:
             for record in pool.imap_unordered(run_one, jobs_to_run, chunksize=1):
                 on_record(record)
                 bar.update()

@@ -115,3 +115,26 @@ def test_an_interrupted_sweep_keeps_what_finished_and_the_same_command_goes_on(p
     lines = record.read_text().splitlines()
     assert lines[: len(kept)] == kept  # nothing finished was run again
     assert len(lines) == 8 and len({json.loads(line)["key"] for line in lines}) == 8
+
+
+def test_a_sweep_from_a_process_holding_a_zenoh_session_finishes(tmp_path):
+    """Its workers come from a fresh server process (deploy/worker_pool.py), not a fork of this
+    one: a fork copies the session's threads and locks mid-step, and a forked worker hung."""
+    import json as _json
+
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("listen/endpoints", _json.dumps(["tcp/127.0.0.1:0"]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(config)
+    try:
+        publisher = session.declare_publisher("tidemark/worker-pool/busy")
+        publisher.put(b"busy")  # the session's threads are running
+        out = tmp_path / "out"
+        grid = ["--grid", "agent.theta_ref_deg=10,15", "--jobs", "2", "--out", str(out)]
+        assert main(["sweep", str(DEFAULT), *grid, *SMALL]) == 0
+        assert len((out / "runs.jsonl").read_text().splitlines()) == 4
+    finally:
+        session.close()
