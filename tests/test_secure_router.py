@@ -230,48 +230,51 @@ def test_a_certificate_of_another_fleet_is_not_let_in(secured_router, tmp_path):
         zenoh.open(config)
 
 
+def _with_certificate_of(folder: Path, copy: Path, user: str, owner: str) -> Path:
+    """A copy of `folder` where `user`'s certificate and key are `owner`'s."""
+    shutil.copytree(folder, copy)
+    for suffix in (".pem", ".key"):
+        shutil.copy2(copy / "parts" / f"{owner}{suffix}", copy / "parts" / f"{user}{suffix}")
+    return copy
+
+
+def _assert_no_rights(port: int, folder: Path, impostor: Path, user: str, key: str, real: str):
+    """`user` from the `impostor` folder is let in, but is told of no subscription to `key`
+    and what it puts there is not heard, while the `real` part's put is."""
+    listener = _session(port, folder, "world")
+    heard = Heard()
+    kept = listener.declare_subscriber(key, heard)
+    impostor_session = _session(port, impostor, user)  # let in: CA, password and user are real
+    real_session = _session(port, folder, real)
+    try:
+        impostor_pub = impostor_session.declare_publisher(key)
+        real_pub = real_session.declare_publisher(key)
+        wait_until(lambda: real_pub.matching_status.matching, WAIT_S)
+        impostor_pub.put("impostor")
+        real_pub.put("real")
+        heard.wait_for("real")
+        # Told of no subscription (a rule it lacks), so it sends nothing; and were it to, the
+        # router would drop it: the same rule.
+        assert not impostor_pub.matching_status.matching
+        assert "impostor" not in heard.payloads
+    finally:
+        kept.undeclare()
+        for session in (listener, impostor_session, real_session):
+            session.close()
+
+
 def test_a_password_with_another_parts_certificate_has_no_rights(secured_router, tmp_path):
     """The access rules name both: the password's user and the certificate's common name."""
     folder, port = secured_router
-    mixed = tmp_path / "mixed"
-    shutil.copytree(folder, mixed)
-    for suffix in (".pem", ".key"):  # car 2's password, car 1's certificate
-        shutil.copy2(mixed / "parts" / f"car-1{suffix}", mixed / "parts" / f"car-2{suffix}")
-    listener = _session(port, folder, "world")
-    heard = Heard()
-    kept = listener.declare_subscriber(keys.car_cmd(FLEET, 2), heard)
-    mixed_session = _session(port, mixed, "car-2")  # let in: CA, password and user are real
-    real = _session(port, folder, "car-2")
-    try:
-        mixed_pub = mixed_session.declare_publisher(keys.car_cmd(FLEET, 2))
-        real_pub = real.declare_publisher(keys.car_cmd(FLEET, 2))
-        wait_until(lambda: real_pub.matching_status.matching, WAIT_S)
-        mixed_pub.put("mixed")
-        real_pub.put("real car 2")
-        heard.wait_for("real car 2")
-        # Told of no subscription (a rule it lacks), so it sends nothing; and were it to, the
-        # router would drop it: the same rule.
-        assert not mixed_pub.matching_status.matching
-        assert "mixed" not in heard.payloads
-    finally:
-        kept.undeclare()
-        for session in (listener, mixed_session, real):
-            session.close()
+    mixed = _with_certificate_of(folder, tmp_path / "mixed", "car-2", owner="car-1")
+    _assert_no_rights(port, folder, mixed, "car-2", keys.car_cmd(FLEET, 2), real="car-2")
 
 
 def test_secure_init_refuses_to_overwrite_a_folder(secured_router, tmp_path):
     folder, _ = secured_router
     before = (folder / "router" / "passwords.txt").read_text()
     again = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "deploy.cli",
-            "secure",
-            "init",
-            str(folder),
-            str(tmp_path / "two.toml"),
-        ],
+        [*SECURE_INIT, str(folder), str(tmp_path / "two.toml")],
         capture_output=True,
         text=True,
         timeout=60,
@@ -312,25 +315,5 @@ def test_the_routers_certificate_with_a_parts_password_has_no_rights_on_one_host
 ):
     """A one-host folder grants the routers' link nothing: the router's key is no master key."""
     folder, port = secured_router
-    stolen = tmp_path / "stolen"
-    shutil.copytree(folder, stolen)
-    for suffix in (".pem", ".key"):  # car 1's password, the router's certificate
-        shutil.copy2(stolen / "parts" / f"router{suffix}", stolen / "parts" / f"car-1{suffix}")
-    listener = _session(port, folder, "world")
-    heard = Heard()
-    kept = listener.declare_subscriber(keys.estop(FLEET), heard)
-    thief = _session(port, stolen, "car-1")
-    operator = _session(port, folder, "operator")
-    try:
-        stop = thief.declare_publisher(keys.estop(FLEET))
-        real = operator.declare_publisher(keys.estop(FLEET))
-        wait_until(lambda: real.matching_status.matching, WAIT_S)
-        stop.put("stolen stop")
-        real.put("operator's stop")
-        heard.wait_for("operator's stop")
-        assert not stop.matching_status.matching
-        assert "stolen stop" not in heard.payloads
-    finally:
-        kept.undeclare()
-        for session in (listener, thief, operator):
-            session.close()
+    stolen = _with_certificate_of(folder, tmp_path / "stolen", "car-1", owner="router")
+    _assert_no_rights(port, folder, stolen, "car-1", keys.estop(FLEET), real="operator")

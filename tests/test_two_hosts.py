@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from netns_hosts import TwoHosts, available
+from radio_cars import tidemark
 from zenoh_procs import LISTENING, start_process
 
 from benchmarks.bus_flood import CONVOY3
@@ -30,10 +30,6 @@ DURATION_S = 8.0
 SEED = 5
 RUN_TIMEOUT_S = 180.0
 CUT_RUN_S, CUT_AT_S, CUT_S = 20.0, 8.0, 2.0
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 def scenario_args() -> list[str]:
