@@ -4,7 +4,8 @@
 its own options; not among the benchmarks run by default: it takes minutes), and `python -m
 benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py), and
 `python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)
-and `... come_back` a lost car's return to it (benchmarks/come_back.py)."""
+and `... come_back` a lost car's return to it (benchmarks/come_back.py), and `... set_down` a
+car's taking of the edge when set down beside a tracking fleet (benchmarks/set_down.py)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ SUITES = {
     "outage": "benchmarks.outage",
     "estimate": "benchmarks.estimate",
     "come_back": "benchmarks.come_back",
+    "set_down": "benchmarks.set_down",
     "soak": "benchmarks.soak",
 }
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""

@@ -53,6 +53,8 @@ class InProcessRun:
         self.agent = AgentCore(
             self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
         )
+        self.agent.home_lost = scenario.estimate.home_lost
+        self.agent.home_set_down = scenario.estimate.home_set_down
         self.agent.inner_check = scenario.estimate.inner_check
         self.agent.curvature_ahead = scenario.estimate.curvature_ahead
         self.n_steps = build.n_steps(scenario)
@@ -183,6 +185,7 @@ class InProcessRun:
                 "circling_events": int(c.circling_events[i]),
                 "recoveries": int(c.recoveries[i]),
                 "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
+                "set_down_homed": int(self.agent.set_down_homed[i]),
                 "turned_back_by_estimate": int(self.agent.turned_back_by_estimate[i]),
                 "samples_rejected": int(c.samples_rejected[i]),
             }

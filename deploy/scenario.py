@@ -443,6 +443,10 @@ class EstimateConfig(BaseModel):
         True,
         description="A car that loses the boundary heads for the estimate's nearest point.",
     )
+    home_set_down: bool = Field(
+        True,
+        description="A car set down off the tape heads for the estimate instead of searching.",
+    )
     inner_check: bool = Field(
         True,
         description="A tracking car that reads black well inside the estimate turns back.",
@@ -455,9 +459,10 @@ class EstimateConfig(BaseModel):
 
     @property
     def agents_use(self) -> bool:
-        """Whether the agents hold the estimate (for `home_lost`, `inner_check` or
-        `curvature_ahead`)."""
-        return self.enabled and (self.home_lost or self.inner_check or self.curvature_ahead)
+        """Whether the agents hold the estimate (for `home_lost`, `home_set_down`,
+        `inner_check` or `curvature_ahead`)."""
+        uses = (self.home_lost, self.home_set_down, self.inner_check, self.curvature_ahead)
+        return self.enabled and any(uses)
 
     forget_s: float | None = Field(
         None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."

@@ -30,6 +30,7 @@ from vehicle_agent.fleet_boundary import (
     far_from,
     home_on,
     reject_recovery_crossing,
+    take_edge_from,
     turn_back_heading_rad,
 )
 from vehicle_agent.params import AgentParams
@@ -104,6 +105,10 @@ class AgentCounters:
         return self._states["circling_events"]
 
 
+COUNTERS = ("samples_rejected", "crossings", "lost_events", "circling_events", "recoveries")
+"""The state's counters: they run for the whole run, across a restart."""
+
+
 class AgentCore:
     """Boundary following for `n_cars` cars that share one set of parameters, and optionally
     each car's convoy law (`car_ids` name the cars in the convoy's order; default 1..n)."""
@@ -136,6 +141,13 @@ class AgentCore:
         """Fleet estimates dropped as unusable (fewer than two distinct samples)."""
         self._lost_seen = np.zeros(n_cars, dtype=np.int64)
         self._on_probation = np.zeros(n_cars, dtype=bool)
+        self.home_lost = True
+        """With an estimate: a car that loses the boundary heads for its nearest point."""
+        self.home_set_down = False
+        """With an estimate: a car set down off the tape heads for it instead of searching."""
+        self.set_down_homed = np.zeros(n_cars, dtype=np.int64)
+        """Cars set down off the tape that headed for the fleet's estimate."""
+        self._set_down_checked_s = np.full(n_cars, -np.inf)
         self.inner_check = False
         """With an estimate: a tracking car that believes black well inside it turns back."""
         self.turned_back_by_estimate = np.zeros(n_cars, dtype=np.int64)
@@ -158,6 +170,26 @@ class AgentCore:
             self._odometers = [Odometer(convoy.trail_spacing_m) for _ in self.car_ids]
             self._progress_m = np.zeros(n_cars)
             self._published_t_s = np.full(n_cars, -np.inf)
+
+    def restart(self, i: int) -> None:
+        """Car i's agent starts afresh, as its process does when the car has been picked up,
+        set down elsewhere and started again: a new state and dead-reckoned path. The fleet's
+        estimate stays (a restarted process has the next one within a period), and so do the
+        counters so far, so that a run's totals add up."""
+        kept = {name: self.states[i][name] for name in COUNTERS}
+        self.states[i] = initial_state(self.params, 1)[0]
+        for name, value in kept.items():
+            self.states[i][name] = value
+        self._rows[i] = 0.0
+        self._lost_seen[i] = self.states[i]["lost_events"]
+        self._on_probation[i] = False
+        for pose_t_s in (
+            self._set_down_checked_s,
+            self._homed_at_s,
+            self._checked_at_s,
+            self._bent_at_s,
+        ):
+            pose_t_s[i] = -np.inf
 
     def on_camera(self, capture_t_s: float, x_m, y_m, heading_rad):
         """A camera frame's poses of these cars (NaN where not seen), captured at capture_t_s."""
@@ -237,7 +269,7 @@ class AgentCore:
             np.ascontiguousarray(np.broadcast_to(np.maximum(n_standing, 0), n.shape)),
         )
         if self.fleet_boundary is not None:
-            self._home_the_newly_lost()
+            self._use_the_estimate()
 
     def on_estimate(self, x_m, y_m, closed: bool) -> None:
         """The fleet's boundary estimate (samples along it, world frame): from now on a car
@@ -256,14 +288,48 @@ class AgentCore:
             self._lost_seen[:] = self.states["lost_events"]  # only losses from now on
         self.fleet_boundary = boundary
 
+    def _use_the_estimate(self) -> None:
+        """After each sample, what the fleet's estimate is used for (`estimate.*` keys)."""
+        boundary = self.fleet_boundary
+        if self.home_set_down and boundary.closed:
+            self._home_the_set_down()
+        self._home_the_newly_lost()
+        if self.inner_check and boundary.closed:
+            self._turn_back_the_inner()
+        if self.curvature_ahead and boundary.closed:
+            self._bend_with_estimate()
+
+    def _home_the_set_down(self) -> None:
+        """At each new camera pose of a car set down off the tape that has not met it yet
+        (waiting out its first second, or searching with no boundary seen): farther than
+        `SUSPECT_M` from the estimate, it heads for the estimate's nearest point instead of
+        searching (`fleet_boundary.take_edge_from`)."""
+        states, boundary = self.states, self.fleet_boundary
+        phase = states["acq_phase"]
+        starting = (phase == acquisition.IDLE) | (
+            (phase == acquisition.SEARCH) & (states["seen_n"] == 0)
+        )
+        candidates = (
+            starting
+            & (states["mode"] == recovery.TRACKING)
+            & (states["camera_t_s"] > self._set_down_checked_s)
+        )
+        for i in np.flatnonzero(candidates):
+            self._set_down_checked_s[i] = states["camera_t_s"][i]
+            if take_edge_from(states[i], boundary, self.params.speed_mps):
+                self.set_down_homed[i] += 1
+                self._homed_at_s[i] = states["camera_t_s"][i]
+
     def _home_the_newly_lost(self) -> None:
-        """Cars lost since the last sample head for the estimate; a car put on probation by
-        a crossing far from it recovers on."""
+        """Cars lost since the last sample head for the estimate (`home_lost`); a homing car
+        aims anew at each camera pose; a car put on probation by a crossing far from the
+        estimate recovers on."""
         states, boundary = self.states, self.fleet_boundary
         lost = states["lost_events"]
         if not np.array_equal(lost, self._lost_seen):
             for i in np.flatnonzero(lost != self._lost_seen):
-                if states[i]["mode"] == recovery.RECOVERING and home_on(states[i], boundary):
+                is_recovering = states[i]["mode"] == recovery.RECOVERING
+                if self.home_lost and is_recovering and home_on(states[i], boundary):
                     self.homed_on_estimate[i] += 1
                     self._homed_at_s[i] = -np.inf
             self._lost_seen[:] = lost
@@ -280,10 +346,6 @@ class AgentCore:
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
         self._on_probation = np.isfinite(states["probation_until_s"])
-        if self.inner_check and boundary.closed:
-            self._turn_back_the_inner()
-        if self.curvature_ahead and boundary.closed:
-            self._bend_with_estimate()
 
     def _bend_with_estimate(self) -> None:
         """At each new camera pose of a tracking car near the estimate: the estimate's
@@ -348,7 +410,7 @@ class AgentCore:
         self._z_one[0] = z_raw
         agent_step(self._params, self.states, self._rows, float(t_s), self._z_one, self._out)
         if self.fleet_boundary is not None:
-            self._home_the_newly_lost()
+            self._use_the_estimate()
         return OneCarOutput(*self._out[0].item())
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
@@ -359,7 +421,7 @@ class AgentCore:
         z = z.reshape(self.n_cars)
         agent_step(self._params, self.states, self._rows, float(t_s), z, self._out)
         if self.fleet_boundary is not None:
-            self._home_the_newly_lost()
+            self._use_the_estimate()
         o = self._out
         return AgentOutput(
             turn_rate_cmd=o["turn_rate_cmd"].copy(),

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from vehicle_agent import acquisition, recovery
 from vehicle_agent.estimate_kernels import inside_closed, nearest_samples
 
 INNER_M = 0.12
@@ -143,6 +144,25 @@ def home_on(state, boundary: FleetBoundary) -> bool:
     state["home_direction_rad"] = direction
     state["homing"] = True
     return True
+
+
+def take_edge_from(state, boundary: FleetBoundary, speed_mps: float) -> bool:
+    """A car set down off the tape (state record) whose camera pose lies farther than
+    `SUSPECT_M` from the estimate: it takes the edge as a lost car comes back to it, heading
+    for the estimate's nearest point along the estimate's direction there (`home_on`), not by
+    searching for the tape round where it stands (`vehicle_agent.acquisition`); its first
+    crossing ends the recovery, unless the camera puts it far from the estimate. Not a lost
+    event. False, with nothing changed, near the estimate or without a camera pose."""
+    if not far_from(state, boundary, SUSPECT_M):
+        return False
+    state["speed_mps"] = min(float(state["speed_mps"]), speed_mps)  # the search's is faster
+    state["mode"] = recovery.RECOVERING
+    state["acq_phase"] = acquisition.OVER
+    state["acq_give_up_m"] = math.inf
+    state["search_turned_rad"] = 0.0
+    state["search_circles"] = 0.0
+    recovery.drop_steering(state)
+    return home_on(state, boundary)
 
 
 def far_from(state, boundary: FleetBoundary, suspect_m: float) -> bool:

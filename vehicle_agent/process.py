@@ -194,6 +194,8 @@ class AgentProcess:
                 PeerState,
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
+        self.core.home_lost = scenario.estimate.home_lost
+        self.core.home_set_down = scenario.estimate.home_set_down
         self.core.inner_check = scenario.estimate.inner_check
         self.core.curvature_ahead = scenario.estimate.curvature_ahead
         self.estimate_schedule: EstimateSchedule | None = None
@@ -684,6 +686,7 @@ class AgentProcess:
             **self.latency.summary(),
             "agent_deadline_misses": self.deadline_misses,
             "homed_on_estimate": int(self.core.homed_on_estimate[0]),
+            "set_down_homed": int(self.core.set_down_homed[0]),
             "estimates_unusable": self.core.estimates_unusable,
             "turned_back_by_estimate": int(self.core.turned_back_by_estimate[0]),
             "sample_sender_restarts": self.sender_restarts,
