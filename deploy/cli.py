@@ -390,6 +390,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         _configure_sweep,
         _sweep,
     ),
+    "analyze": Subcommand(
+        "the detector's performance analysis: false-crossing run lengths and delays, in "
+        "theory beside Monte Carlo, and the geometry they feed (docs/analysis.md)",
+        _configure("deploy.analyze_command"),
+        _part("deploy.analyze_command"),
+    ),
     "secure": Subcommand(
         "make a fleet's identities and access rules (tidemark secure init DIR SCENARIO)",
         _configure("deploy.secure_command"),
