@@ -91,6 +91,9 @@ def document(
         'the long-run spread of long sums of them ("long-run σ"), which is σ itself: the '
         "filter's gain at zero frequency is 1, and its correlation of 1 − G from one sample to "
         "the next gives back to a long sum what it took from each sample.",
+        "- **The inputs**: the levels and noise here are the scenario's; `tidemark calibrate` "
+        "measures them from a recorded run, per car, and proposes settings with this page's "
+        "chain (docs/calibration.md).",
         "- **Monte Carlo** (`analysis/monte_carlo.py`): independent streams of the sensor "
         "model's readings (`sim_world.sensor.sample_adc`) through the agent's own pre-filter "
         "and CUSUM pair (`vehicle_agent.prefilter.PreFilter`, `vehicle_agent.cusum.Cusum`), "

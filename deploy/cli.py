@@ -396,6 +396,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         _configure("deploy.analyze_command"),
         _part("deploy.analyze_command"),
     ),
+    "calibrate": Subcommand(
+        "each car's sensor levels, noise and spikes from a recorded run, and the CUSUM "
+        "settings they call for (docs/analysis.md)",
+        _configure("deploy.calibrate_command"),
+        _part("deploy.calibrate_command"),
+    ),
     "secure": Subcommand(
         "make a fleet's identities and access rules (tidemark secure init DIR SCENARIO)",
         _configure("deploy.secure_command"),
