@@ -5,7 +5,7 @@ its parser, and a handler ``(args) -> exit code``. Exit codes: 0 success, 1 a ru
 usage or a bad scenario (the message, one line prefixed ``tidemark: ``, goes to stderr), 3 a
 run that finished degraded (a part died on the way: `deploy.launcher.EXIT_DEGRADED`), 128 + N
 a run stopped early by signal N (143 for SIGTERM, 130 for SIGINT; its outputs cover the part
-run).
+run). A fleet part ends on a signal as its normal stop: exit 0.
 """
 
 from __future__ import annotations
@@ -142,6 +142,19 @@ def _outage_problem(args: argparse.Namespace, scenario) -> str | None:
     return None
 
 
+def _fleet_size_problem(args: argparse.Namespace, scenario) -> str | None:
+    """A fleet of processes larger than a camera frame can carry (in process there is no
+    frame on the wire, and no limit)."""
+    from schemas.camera import MAX_CARS
+
+    if args.in_process or len(scenario.cars) <= MAX_CARS:
+        return None
+    return (
+        f"cars: expected at most {MAX_CARS} cars for a fleet of processes (a camera frame "
+        f"carries {MAX_CARS} poses), got {len(scenario.cars)}; --in-process has no limit"
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
@@ -149,7 +162,11 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
-    problem = _outage_problem(args, scenario) or _secure_problem(args, scenario)
+    problem = (
+        _fleet_size_problem(args, scenario)
+        or _outage_problem(args, scenario)
+        or _secure_problem(args, scenario)
+    )
     if args.in_process and args.restart != "none":
         problem = "--restart agents starts agent processes again: it needs the fleet as processes"
     if problem:

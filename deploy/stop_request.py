@@ -9,7 +9,8 @@ PID, write what exists, and return the same exit code. A second signal while the
 is noted too and changes nothing: teardown is never cut short.
 
 Exit code rule (docs/processes.md): a command stopped by signal N exits 128 + N (130 for SIGINT,
-143 for SIGTERM), whichever phase it was in.
+143 for SIGTERM), whichever phase it was in. Fleet parts (`tidemark.stop_signals`) are not cut
+short by a signal but ended by it, and exit 0.
 """
 
 from __future__ import annotations

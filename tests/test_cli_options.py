@@ -113,3 +113,13 @@ def test_standalone_parsers_say_it_alike(capsys):
 def test_status_may_listen_for_no_time_at_all():
     args = cli.build_parser().parse_args(["status", "--fleet", "f", "--listen", "0"])
     assert args.listen_s == 0.0
+
+
+def test_a_fleet_of_processes_larger_than_a_camera_frame_is_refused(capsys, tmp_path):
+    """300 cars as processes: one line naming `cars` and the limit, exit 2, nothing started."""
+    code = cli.main(["run", SCENARIO, "--cars", "300", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert "cars: expected at most 256 cars" in err and "got 300" in err
+    assert not (tmp_path / "run").exists()

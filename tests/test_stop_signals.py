@@ -1,6 +1,7 @@
-"""Ctrl-C and SIGTERM to `tidemark run`, in each phase of a run (docs/processes.md).
+"""Ctrl-C and SIGTERM to `tidemark run`, in each phase of a run, and to a fleet part
+(docs/processes.md).
 
-Every phase ends the same way: exit 128 + N, no traceback, every child the launcher started
+Every phase of a run ends the same way: exit 128 + N, no traceback, every child the launcher started
 ended by PID, and what exists written. Each test waits for the launcher's own log line of the
 phase, freezes the launcher (SIGSTOP) so that the signal is pending before it takes another
 step, sends the signal and lets it go on: the signal lands in that phase, not near it.
@@ -15,7 +16,15 @@ import subprocess
 import sys
 
 import pytest
-from zenoh_procs import REPO_ROOT, OutputProcess, Processes, is_alive, start_process
+from zenoh_procs import (
+    REPO_ROOT,
+    OutputProcess,
+    Processes,
+    free_loopback_port,
+    is_alive,
+    start_process,
+    start_router,
+)
 
 from deploy import warm_up
 from tidemark import jit_cache
@@ -154,3 +163,12 @@ def test_a_forked_worker_of_a_command_dies_of_sigterm_without_a_traceback(tmp_pa
     assert done.returncode == 0, done.stderr
     assert f"child exit {-signal.SIGTERM}" in done.stdout
     assert "Traceback" not in done.stderr and "Stopped" not in done.stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+def test_a_fleet_part_stopped_by_a_signal_ends_cleanly_with_exit_0(processes, signum):
+    """A part's normal end is a signal (the launcher's, or an operator's): it exits 0, not
+    128 + N, as the run it belongs to does when cut short (docs/processes.md)."""
+    router = processes.add(start_router(free_loopback_port()))
+    os.kill(router.pid, signum)
+    assert _ended(router) == 0, router.output
