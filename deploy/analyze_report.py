@@ -220,36 +220,38 @@ def _plots(curves: list[Curve], tradeoff, base: Detector, inputs: Inputs, out: P
         ax.semilogy(curve.h, curve.siegmund, "--", color=colour, label="  Siegmund")
         if curve.label != "raw samples":
             ax.semilogy(curve.h, curve.siegmund_long_run, ":", color=colour, label="  long-run σ")
-    ax.set(xlabel="flip threshold h [counts]", ylabel="samples to a false teal on grey")
     ax.axvline(base.flip_threshold, color="grey", lw=0.8)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / names["arl"], dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, "samples to a false teal on grey", out / names["arl"], legend_size=7)
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for curve, colour in zip(curves, ("tab:blue", "tab:orange"), strict=False):
         ax.plot(curve.h, curve.delay_theory, "-", color=colour, label=f"{curve.label}: chain")
         ax.plot(curve.h, curve.delay_measured, "o", color=colour, label="  Monte Carlo")
-    ax.set(xlabel="flip threshold h [counts]", ylabel="delay black → teal [samples]")
     ax.axvline(base.flip_threshold, color="grey", lw=0.8)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / names["delay"], dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, "delay black → teal [samples]", out / names["delay"])
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for label, (delays, arls) in tradeoff.items():
         ax.semilogy(delays, arls, "-o", ms=3, label=label)
-    ax.set(xlabel="delay black → teal [samples]", ylabel="samples to a false teal on grey")
-    ax.legend(fontsize=8)
+    _finish(
+        plt,
+        fig,
+        ax,
+        "samples to a false teal on grey",
+        out / names["tradeoff"],
+        xlabel="delay black → teal [samples]",
+    )
+    return {k: out / v for k, v in names.items()}
+
+
+def _finish(plt, fig, ax, ylabel: str, path: Path, *, xlabel=None, legend_size=8) -> None:
+    """Label, legend and grid a plot, save it and close it."""
+    ax.set(xlabel=xlabel or "flip threshold h [counts]", ylabel=ylabel)
+    ax.legend(fontsize=legend_size)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / names["tradeoff"], dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    return {k: out / v for k, v in names.items()}
 
 
 def _number(value: float) -> str:

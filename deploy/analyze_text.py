@@ -198,6 +198,10 @@ def document(
             "the same delay."
         ),
         "",
+        "Two sweeps of the settings in closed loop are in docs/sweeps.md: the tracking error "
+        "against θ_ref and the speed, and the false crossings against the pre-filter's gain "
+        "and the sensor's noise, beside this page's chain.",
+        "",
         "## Geometry: from the delay to the cross-track error",
         "",
         "A car that crosses the edge at an angle θ runs v·τ·sin θ past it before the crossing "

@@ -13,6 +13,11 @@ nor the 0x00 before it was changed (a changed 0x00 merges two frames into one ba
 
 `unplug(end)` closes an end's pty and removes its symlink (the process on it sees its port
 fail, then cannot reopen it); `plug(end)` makes a new pty behind the same symlink.
+
+With ``baud`` the relay is a line of that rate (8N1: 10 bits a byte), each direction on its own
+(full duplex): bytes wait in a buffer of `LINE_BUFFER` bytes and leave it no faster than
+baud / 10 a second; what does not fit in the buffer is dropped, as a radio modem's buffer
+drops what its air rate cannot carry.
 """
 
 from __future__ import annotations
@@ -33,6 +38,9 @@ from pathlib import Path
 ENDS = ("cars", "bridge")
 SETTLE_S = 0.05
 """How long the queues toward an end must stay empty for its process to have read all [s]."""
+LINE_BUFFER = 4096
+"""Bytes a paced line holds on their way, each direction [bytes]."""
+PACED_POLL_S = 0.001
 
 
 @dataclass
@@ -71,9 +79,18 @@ class Direction:
 class PtyRelay:
     """Two ptys joined by a relay thread; `start` it, `close` it at the end."""
 
-    def __init__(self, folder: Path, byte_error_rate: float = 0.0, seed: int = 0) -> None:
+    def __init__(
+        self, folder: Path, byte_error_rate: float = 0.0, seed: int = 0, baud: float | None = None
+    ) -> None:
         self.folder = Path(folder)
         self.byte_error_rate = byte_error_rate
+        self.baud = baud
+        self._queued: dict[str, tuple[bytearray, bytearray]] = {
+            end: (bytearray(), bytearray()) for end in ENDS
+        }
+        """Per target end, the paced line's bytes on their way: as sent, and as they arrive."""
+        self._credit = dict.fromkeys(ENDS, 0.0)
+        self._last_t = time.monotonic()
         self._rng = random.Random(seed)
         self._lock = threading.Lock()
         self._fds: dict[str, tuple[int, int] | None] = dict.fromkeys(ENDS)
@@ -117,7 +134,9 @@ class PtyRelay:
             fds = {end: self._fds[end] for end in ENDS}
         master_of_source = fds[source][0] if fds[source] is not None else None
         slave_of_target = fds[target][1] if fds[target] is not None else None
-        return sum(_unread(fd) for fd in (master_of_source, slave_of_target) if fd is not None)
+        on_the_line = len(self._queued[target][0])
+        ends = (master_of_source, slave_of_target)
+        return on_the_line + sum(_unread(fd) for fd in ends if fd is not None)
 
     def wait_until_read(self, target: str, timeout_s: float = 5.0) -> None:
         """Until the process on ``target`` has read every byte sent toward it (it is still
@@ -162,8 +181,10 @@ class PtyRelay:
         while not self._stop.is_set():
             with self._lock:
                 masters = {end: fds[0] for end, fds in self._fds.items() if fds is not None}
+            waiting = any(clean for clean, _ in self._queued.values())
             try:
-                ready, _, _ = select.select(list(masters.values()), [], [], 0.05)
+                timeout_s = PACED_POLL_S if waiting else 0.05
+                ready, _, _ = select.select(list(masters.values()), [], [], timeout_s)
             except (OSError, ValueError):  # an end was unplugged meanwhile
                 continue
             for source, target, direction in routes:
@@ -175,18 +196,48 @@ class PtyRelay:
                 except OSError:
                     continue
                 sent = self._noisy(data, direction)
-                written = 0
-                with self._lock:
-                    out = self._fds[target]
-                    if out is not None:
-                        try:
-                            written = os.write(out[0], sent)
-                        except OSError:
-                            written = 0
-                direction.bytes_relayed += written
-                direction.bytes_dropped += len(sent) - written
-                if written:
-                    direction.account(data[:written], sent[:written])
+                if self.baud is None:
+                    self._deliver(target, direction, data, sent)
+                    continue
+                clean, noisy = self._queued[target]
+                room = max(LINE_BUFFER - len(clean), 0)
+                clean += data[:room]
+                noisy += sent[:room]
+                direction.bytes_dropped += len(data) - min(len(data), room)
+            if self.baud is not None:
+                self._pace(routes)
+
+    def _pace(self, routes) -> None:
+        """Let each direction's queue out at the line's rate."""
+        now = time.monotonic()
+        elapsed, self._last_t = now - self._last_t, now
+        for _, target, direction in routes:
+            clean, noisy = self._queued[target]
+            if not clean:
+                self._credit[target] = 0.0  # an idle line saves no time for later
+                continue
+            self._credit[target] += elapsed * self.baud / 10.0
+            n = min(int(self._credit[target]), len(clean))
+            if n == 0:
+                continue
+            self._credit[target] -= n
+            data, sent = bytes(clean[:n]), bytes(noisy[:n])
+            del clean[:n], noisy[:n]
+            self._deliver(target, direction, data, sent)
+
+    def _deliver(self, target: str, direction: Direction, data: bytes, sent: bytes) -> None:
+        written = 0
+        with self._lock:
+            out = self._fds[target]
+            if out is not None:
+                try:
+                    written = os.write(out[0], sent)
+                except OSError:
+                    written = 0
+        direction.bytes_relayed += written
+        direction.bytes_dropped += len(sent) - written
+        if written:
+            direction.account(data[:written], sent[:written])
 
 
 def _unread(fd: int) -> int:

@@ -54,11 +54,12 @@ def radio_run(common: list[str], bridge_port: str, zenoh_port: int, out: Path, *
 
 
 @contextmanager
-def started_relay(tmp_path: Path, seed: int) -> Iterator[PtyRelay]:
-    """A running pty relay with its two ends in ``tmp_path/ports``, closed afterwards."""
+def started_relay(tmp_path: Path, seed: int, baud: float | None = None) -> Iterator[PtyRelay]:
+    """A running pty relay with its two ends in ``tmp_path/ports`` (a line of `baud` if given),
+    closed afterwards."""
     folder = tmp_path / "ports"
     folder.mkdir()
-    cable = PtyRelay(folder, seed=seed).start()
+    cable = PtyRelay(folder, seed=seed, baud=baud).start()
     try:
         yield cable
     finally:

@@ -444,6 +444,48 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
     assert again["port"]["losses"] == 1 and again["port"]["opens"] == 2
 
 
+REAL_BAUD = 115200
+FIVE_CARS = 5
+"""docs/radio.md's budget: at 115200 baud a full-duplex line carries 10 cars with POSE."""
+
+
+def test_five_cars_over_a_line_of_the_real_baud_track(tmp_path, processes):
+    """The cable paced at the radio's 115200 baud (tests/pty_relay.py: 11,520 bytes a second
+    each way, a 4 KB buffer), five cars: no byte dropped, no frame missed, every car tracks."""
+    duration_s = 20.0
+    zenoh_port = free_loopback_port()
+    run_dir, emulator_dir = tmp_path / "run", tmp_path / "emulator"
+    common = [str(DEFAULT), "--duration", str(duration_s), "--fleet", "radio-five"]
+    common += ["--cars", str(FIVE_CARS)]
+    baud = ["--baud", str(REAL_BAUD)]
+    with started_relay(tmp_path, seed=5, baud=REAL_BAUD) as line:
+        launcher = processes.add(
+            start_process(radio_run(common, line.path("bridge"), zenoh_port, run_dir, *baud))
+        )
+        emulator = processes.add(
+            start_process(
+                [*emulate_cars(common, line.path("cars"), zenoh_port, emulator_dir), *baud]
+            )
+        )
+        assert emulator.wait(timeout=duration_s + 60) == 0, emulator.output
+        assert launcher.wait(timeout=30) == 0, launcher.output
+        up_b_s, down_b_s = line.up.bytes_relayed / duration_s, line.down.bytes_relayed / duration_s
+        assert line.up.bytes_dropped == line.down.bytes_dropped == 0
+    print(f"line load: up {up_b_s:.0f} B/s, down {down_b_s:.0f} B/s of {REAL_BAUD / 10:.0f}")
+    metrics = json.loads((emulator_dir / "metrics.json").read_text())
+    fleet = json.loads((run_dir / "metrics.json").read_text())
+    assert fleet["radio"]["frames_rejected"] == 0
+    short = []
+    for car in map(str, range(1, FIVE_CARS + 1)):
+        m, link = metrics["cars"][car], fleet["cars"][car]["link"]
+        assert link["frames_missed"] == 0 and link["lost_events"] == 0, (car, link)
+        assert m["lost_events"] == 0 and m["watchdog_stops"] == 0, (car, m)
+        assert m["telemetry_rows"] >= round(duration_s * 50) - 5, (car, m)
+        if m["on_tape_fraction"] < ON_TAPE_CAR_AT_LEAST:
+            short.append((car, m["on_tape_fraction"]))
+    assert len(short) <= 1, short  # one swing past a strip a run is excused (as above)
+
+
 def test_line_noise_is_counted_and_tracking_holds(tmp_path, processes, relay):
     """Bytes changed at a rate of 1e-3 both ways once the cars are tracking: every frame that
     was hit is counted as rejected (and missing from its car's sequence), the agents drive
