@@ -22,6 +22,7 @@ SUITES = {
     "estimate": "benchmarks.estimate",
     "come_back": "benchmarks.come_back",
     "set_down": "benchmarks.set_down",
+    "prior_map": "benchmarks.prior_map",
     "soak": "benchmarks.soak",
 }
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""

@@ -10,6 +10,21 @@ from vehicle_agent.convoy import ConvoyParams, gap_band_m
 from vehicle_agent.params import AgentParams
 
 
+def use_estimate(core, scenario: Scenario) -> None:
+    """What the agents' core (`vehicle_agent.agent.AgentCore`) does with the fleet's estimate,
+    from the scenario's `[estimate]` keys, and the prior it holds from the start."""
+    e = scenario.estimate
+    core.home_lost = e.home_lost
+    core.home_set_down = e.home_set_down
+    core.inner_check = e.inner_check
+    core.curvature_ahead = e.curvature_ahead
+    if e.prior is not None and (e.home_lost or e.home_set_down):
+        from sim_world.boundary import polyline_file
+
+        curve = polyline_file(e.prior)
+        core.on_prior(curve.points_m[:, 0], curve.points_m[:, 1])
+
+
 def build_agent(scenario: Scenario) -> AgentParams:
     a = scenario.agent
     return AgentParams(

@@ -10,6 +10,7 @@ from deploy.agent_build import build_agent as build_agent
 from deploy.agent_build import build_convoy as build_convoy
 from deploy.agent_build import build_estimate_schedule as build_estimate_schedule
 from deploy.agent_build import gap_band as gap_band
+from deploy.agent_build import use_estimate as use_estimate
 from deploy.curve import build_curve
 from deploy.scenario import Scenario, convoy_order
 from sim_world import boundary as shapes

@@ -53,10 +53,7 @@ class InProcessRun:
         self.agent = AgentCore(
             self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
         )
-        self.agent.home_lost = scenario.estimate.home_lost
-        self.agent.home_set_down = scenario.estimate.home_set_down
-        self.agent.inner_check = scenario.estimate.inner_check
-        self.agent.curvature_ahead = scenario.estimate.curvature_ahead
+        build.use_estimate(self.agent, scenario)
         self.n_steps = build.n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()

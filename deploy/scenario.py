@@ -147,13 +147,19 @@ class PolylineBoundary(_BoundaryPlacement):
     @field_validator("path")
     @classmethod
     def _resolve(cls, path: str, info: ValidationInfo) -> str:
-        base_dir = (info.context or {}).get("base_dir")
-        if base_dir is None:  # not loaded from a file: keep as given
-            return path
-        resolved = (Path(base_dir) / Path(path).expanduser()).resolve()
-        if not resolved.is_file():
-            raise ValueError(f"expected an existing file, got {path!r} (looked at {resolved})")
-        return str(resolved)
+        return _resolved_file(path, info)
+
+
+def _resolved_file(path: str, info: ValidationInfo) -> str:
+    """A file named in a scenario, resolved against the scenario file's folder (absolute);
+    as given when the scenario was not loaded from a file."""
+    base_dir = (info.context or {}).get("base_dir")
+    if base_dir is None:  # not loaded from a file: keep as given
+        return path
+    resolved = (Path(base_dir) / Path(path).expanduser()).resolve()
+    if not resolved.is_file():
+        raise ValueError(f"expected an existing file, got {path!r} (looked at {resolved})")
+    return str(resolved)
 
 
 class StraightBoundary(_BoundaryPlacement):
@@ -447,6 +453,24 @@ class EstimateConfig(BaseModel):
         True,
         description="A car set down off the tape heads for the estimate instead of searching.",
     )
+    prior: str | None = Field(
+        None,
+        min_length=1,
+        description="A closed boundary_estimate.csv of an earlier run: set-down and lost cars "
+        "head for it until the fleet's own estimate closes (relative to the scenario's folder).",
+    )
+
+    @field_validator("prior")
+    @classmethod
+    def _resolve_prior(cls, path: str | None, info: ValidationInfo) -> str | None:
+        if path is None:
+            return None
+        resolved = _resolved_file(path, info)
+        from sim_world.boundary import polyline_file  # lazy: only a scenario with a prior
+
+        polyline_file(resolved)  # a closed estimate, or ValueError saying why not
+        return resolved
+
     inner_check: bool = Field(
         True,
         description="A tracking car that reads black well inside the estimate turns back.",

@@ -4,6 +4,7 @@ searching (`vehicle_agent.fleet_boundary.take_edge_from`, `AgentCore.restart`)."
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from vehicle_agent import acquisition, recovery
 from vehicle_agent.agent import AgentCore
 from vehicle_agent.params import AgentParams
 
+DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 GREY_COUNTS = 400.0
 """What the sensor reads on the asphalt (noise-free)."""
 
@@ -104,3 +106,85 @@ def test_a_lost_car_is_counted_as_homing_on_the_estimate_once():
             agent.on_sample(t_s, [GREY_COUNTS])
         assert agent.states[0]["lost_events"] == loss
         assert agent.homed_on_estimate[0] == loss and agent.set_down_homed[0] == 0
+
+
+# ----------------------------------------------------------------- a map from an earlier run
+
+ROUND = "world.boundary={a_m = 0.9, b_m = 0.8}"
+OUTSIDE = (1.6, 0.0)
+"""0.7 m outside ROUND's edge (its nearest point (0.9, 0))."""
+HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
+
+
+@pytest.fixture(scope="module")
+def round_prior(tmp_path_factory) -> Path:
+    """The closed estimate of an earlier run of ROUND: three cars on the edge, 60 s."""
+    from deploy.inprocess import run_in_process
+    from deploy.scenario import load_scenario
+
+    out = tmp_path_factory.mktemp("prior")
+    run_in_process(load_scenario(DEFAULT, [ROUND], seed=500, duration_s=60.0), out, record=False)
+    prior = out / "boundary_estimate.csv"
+    assert prior.read_text().startswith("# tidemark boundary estimate: closed")
+    return prior
+
+
+def _alone_outside(prior: Path, duration_s: float):
+    """One car per heading set down 0.7 m outside ROUND, the convoy off, holding `prior`: each
+    car's time to the edge, and the run."""
+    from benchmarks.acquisition import time_to_edge_s
+    from deploy.inprocess import InProcessRun
+    from deploy.scenario import load_scenario
+
+    cars = ", ".join(
+        f"{{id = {i + 1}, start = {{x_m = {OUTSIDE[0]}, y_m = {OUTSIDE[1]}, heading_deg = {h}}}}}"
+        for i, h in enumerate(HEADINGS_DEG)
+    )
+    overrides = [ROUND, "convoy.enabled=false", f"cars=[{cars}]", f"estimate.prior={prior}"]
+    run = InProcessRun(load_scenario(DEFAULT, overrides, seed=14, duration_s=duration_s))
+    run.run()
+    n = run.log.n_steps
+    x, y = run.log.column("x")[:n], run.log.column("y")[:n]
+    times = [
+        time_to_edge_s(
+            run.log.t[:n], run.surface.signed_distance_m(np.stack([x[:, i], y[:, i]], -1))
+        )
+        for i in range(len(HEADINGS_DEG))
+    ]
+    return times, run
+
+
+def test_a_car_set_down_alone_with_an_earlier_runs_map_holds_the_edge_within_15_s(round_prior):
+    """The case tests/test_acquisition.py marks as issue 14's unmet floor (0.7 m outside, no
+    fleet), with the map an earlier run left."""
+    times, run = _alone_outside(round_prior, duration_s=20.0)
+    assert all(t <= 15.0 for t in times), times
+    assert list(run.agent.set_down_homed) == [1, 1, 1, 1]
+
+
+def test_a_map_that_no_longer_fits_costs_a_search_not_the_edge(tmp_path, round_prior):
+    """The same map moved 0.4 m (the boundary has drifted since): every car still takes the
+    edge, and the map vetoes at most `PRIOR_VETOES` crossings of a car."""
+    from vehicle_agent.agent import PRIOR_VETOES
+
+    lines = round_prior.read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("x_m"))
+    moved = lines[: header + 1]
+    for line in lines[header + 1 :]:
+        x, y, *rest = line.split(",")
+        moved.append(",".join([f"{float(x) + 0.4:.6f}", y, *rest]))
+    stale = tmp_path / "moved.csv"
+    stale.write_text("\n".join(moved) + "\n")
+    times, run = _alone_outside(stale, duration_s=50.0)
+    assert all(t <= 45.0 for t in times), times
+    assert all(v <= PRIOR_VETOES for v in run.agent.vetoed_by_estimate)
+
+
+def test_an_open_estimate_is_no_prior(tmp_path):
+    from deploy.scenario import load_scenario
+    from deploy.scenario_error import ScenarioError
+
+    open_estimate = tmp_path / "open.csv"
+    open_estimate.write_text("# tidemark boundary estimate: open\nx_m,y_m\n0,0\n1,0\n1,1\n")
+    with pytest.raises(ScenarioError, match="estimate.prior"):
+        load_scenario(DEFAULT, [f"estimate.prior={open_estimate}"])

@@ -105,6 +105,9 @@ class AgentCounters:
         return self._states["circling_events"]
 
 
+PRIOR_VETOES = 3
+"""Crossings a car's prior (an earlier run's estimate) may veto, at most: past them the prior
+may no longer fit the boundary, and the sensor is believed."""
 COUNTERS = ("samples_rejected", "crossings", "lost_events", "circling_events", "recoveries")
 """The state's counters: they run for the whole run, across a restart."""
 
@@ -133,6 +136,8 @@ class AgentCore:
         self.counters = AgentCounters(self.states)
         self.fleet_boundary: FleetBoundary | None = None
         """The fleet's boundary estimate, when cars home on it (`on_estimate`)."""
+        self.prior_boundary: FleetBoundary | None = None
+        """An estimate from an earlier run (`on_prior`), homed on until the fleet's closes."""
         self.homed_on_estimate = np.zeros(n_cars, dtype=np.int64)
         """Recoveries that headed for the fleet's estimate rather than the car's own points."""
         self.vetoed_by_estimate = np.zeros(n_cars, dtype=np.int64)
@@ -268,7 +273,7 @@ class AgentCore:
             np.ascontiguousarray(np.maximum(stood, 0.0)),
             np.ascontiguousarray(np.broadcast_to(np.maximum(n_standing, 0), n.shape)),
         )
-        if self.fleet_boundary is not None:
+        if self.fleet_boundary is not None or self.prior_boundary is not None:
             self._use_the_estimate()
 
     def on_estimate(self, x_m, y_m, closed: bool) -> None:
@@ -288,14 +293,33 @@ class AgentCore:
             self._lost_seen[:] = self.states["lost_events"]  # only losses from now on
         self.fleet_boundary = boundary
 
+    def on_prior(self, x_m, y_m) -> None:
+        """A closed estimate from an earlier run of the same boundary (samples along it, the
+        way the cars drive, world frame): until the fleet's own estimate closes, a car set down
+        off the tape or lost heads for it. Nothing else trusts it — no crossing is vetoed and no
+        car turned back or bent by it — so a map that no longer fits costs a search, not a car
+        held off the tape."""
+        self.prior_boundary = FleetBoundary(x_m, y_m, closed=True)
+
+    def _homing_boundary(self) -> FleetBoundary:
+        """What set-down and lost cars head for: the fleet's estimate, else the prior."""
+        return self.fleet_boundary if self.fleet_boundary is not None else self.prior_boundary
+
     def _use_the_estimate(self) -> None:
-        """After each sample, what the fleet's estimate is used for (`estimate.*` keys)."""
-        boundary = self.fleet_boundary
-        if self.home_set_down and boundary.closed:
+        """After each sample, what the fleet's estimate (or the prior) is used for
+        (`estimate.*` keys)."""
+        if self.home_set_down:
             self._home_the_set_down()
         self._home_the_newly_lost()
+        boundary = self.fleet_boundary
+        if boundary is None:
+            self._veto_far_crossings(self.prior_boundary, PRIOR_VETOES)
+            if self.inner_check:
+                self._turn_back_the_inner(self.prior_boundary, PRIOR_VETOES)
+            return
+        self._veto_far_crossings(boundary)
         if self.inner_check and boundary.closed:
-            self._turn_back_the_inner()
+            self._turn_back_the_inner(boundary)
         if self.curvature_ahead and boundary.closed:
             self._bend_with_estimate()
 
@@ -304,7 +328,7 @@ class AgentCore:
         (waiting out its first second, or searching with no boundary seen): farther than
         `SUSPECT_M` from the estimate, it heads for the estimate's nearest point instead of
         searching (`fleet_boundary.take_edge_from`)."""
-        states, boundary = self.states, self.fleet_boundary
+        states, boundary = self.states, self._homing_boundary()
         phase = states["acq_phase"]
         starting = (phase == acquisition.IDLE) | (
             (phase == acquisition.SEARCH) & (states["seen_n"] == 0)
@@ -322,9 +346,8 @@ class AgentCore:
 
     def _home_the_newly_lost(self) -> None:
         """Cars lost since the last sample head for the estimate (`home_lost`); a homing car
-        aims anew at each camera pose; a car put on probation by a crossing far from the
-        estimate recovers on."""
-        states, boundary = self.states, self.fleet_boundary
+        aims anew at each camera pose."""
+        states, boundary = self.states, self._homing_boundary()
         lost = states["lost_events"]
         if not np.array_equal(lost, self._lost_seen):
             for i in np.flatnonzero(lost != self._lost_seen):
@@ -335,13 +358,22 @@ class AgentCore:
             self._lost_seen[:] = lost
         # Each new camera pose of a recovering car far from the estimate picks the nearest
         # point anew (the car may have drifted, or have been lost on a pose it left since).
+        # A prior only while the car is on its way: where it has arrived, the search decides
+        # (a map that no longer fits must not call the car back to it).
+        trusted = self.fleet_boundary is not None
         recovering = states["mode"] == recovery.RECOVERING
         for i in np.flatnonzero(recovering & (states["camera_t_s"] > self._homed_at_s)):
             self._homed_at_s[i] = states[i]["camera_t_s"]
-            if states[i]["homing"] or far_from(states[i], boundary, SUSPECT_M):
+            far = trusted and far_from(states[i], boundary, SUSPECT_M)
+            if states[i]["homing"] or far:
                 home_on(states[i], boundary)
+
+    def _veto_far_crossings(self, boundary: FleetBoundary, at_most: float = np.inf) -> None:
+        """A car put on probation by a crossing far from the estimate recovers on, up to
+        `at_most` times a car."""
+        states = self.states
         probation = np.isfinite(states["probation_until_s"]) & ~self._on_probation
-        for i in np.flatnonzero(probation):
+        for i in np.flatnonzero(probation & (self.vetoed_by_estimate < at_most)):
             if far_from(states[i], boundary, SUSPECT_M):
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
@@ -362,18 +394,19 @@ class AgentCore:
         curvature = boundary.curvature_at(j, MAP_LEAD_M, MAP_HALF_M)
         states["map_curvature_1_m"][cars] = np.where(distance_m > SUSPECT_M, np.nan, curvature)
 
-    def _turn_back_the_inner(self) -> None:
+    def _turn_back_the_inner(self, boundary: FleetBoundary, at_most: float = np.inf) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies
         more than `INNER_M` inside the estimate, the car is on the inner asphalt; it turns
         back toward the estimate as from an overrun (`acquisition.take_back`), once per
         crossing."""
-        states, boundary = self.states, self.fleet_boundary
+        states = self.states
         candidates = (
             (states["mode"] == recovery.TRACKING)
             & (states["side"] == BLACK)
             & (states["acq_phase"] == acquisition.OVER)
             & ~states["acq_turned"]
             & (states["camera_t_s"] > self._checked_at_s)
+            & (self.turned_back_by_estimate < at_most)
         )
         cars = np.flatnonzero(candidates)
         if not len(cars):
@@ -409,7 +442,7 @@ class AgentCore:
             raise ValueError(f"on_one_sample is for one car, this core has {self.n_cars}")
         self._z_one[0] = z_raw
         agent_step(self._params, self.states, self._rows, float(t_s), self._z_one, self._out)
-        if self.fleet_boundary is not None:
+        if self.fleet_boundary is not None or self.prior_boundary is not None:
             self._use_the_estimate()
         return OneCarOutput(*self._out[0].item())
 
@@ -420,7 +453,7 @@ class AgentCore:
             raise ValueError(f"expected {self.n_cars} samples, got {z.size}")
         z = z.reshape(self.n_cars)
         agent_step(self._params, self.states, self._rows, float(t_s), z, self._out)
-        if self.fleet_boundary is not None:
+        if self.fleet_boundary is not None or self.prior_boundary is not None:
             self._use_the_estimate()
         o = self._out
         return AgentOutput(

@@ -194,10 +194,7 @@ class AgentProcess:
                 PeerState,
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
-        self.core.home_lost = scenario.estimate.home_lost
-        self.core.home_set_down = scenario.estimate.home_set_down
-        self.core.inner_check = scenario.estimate.inner_check
-        self.core.curvature_ahead = scenario.estimate.curvature_ahead
+        agent_build.use_estimate(self.core, scenario)
         self.estimate_schedule: EstimateSchedule | None = None
         """Lockstep, with the cars using the fleet's estimate: which one each tick takes."""
         self.estimates: dict[int, BoundaryEstimate] = {}  # lockstep: by index, not yet taken
