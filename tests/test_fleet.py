@@ -382,3 +382,45 @@ def test_a_killed_world_leaves_a_repaired_recording_and_no_children(processes, t
     assert_all_ended(manifest)
     tables = temporal(load(out / "run.rrd"))
     assert len(tables["/world/cars/1"]) > 50  # the rows flushed before the kill
+
+
+SET_DOWN_OFF_THE_TAPE = (
+    "convoy.enabled=false",
+    "cars=[{id = 1, start = {x_m = 1.4, y_m = 0.0, heading_deg = 90.0}}, "
+    "{id = 2, start = {x_m = -1.4, y_m = 0.1, heading_deg = 0.0}}, "
+    "{id = 3, start = {x_m = 0.0, y_m = 1.2, heading_deg = 180.0}}]",
+)
+"""Three cars set down 0.6–0.65 m outside the default ellipse."""
+
+
+def test_lockstep_agents_hold_an_earlier_runs_map_as_in_process(processes, tmp_path):
+    """Each agent process reads `estimate.prior` itself: cars set down off the tape head for
+    it as in process, bit for bit, and not as without it."""
+    earlier = tmp_path / "earlier"
+    run_to_end(
+        processes,
+        "run",
+        str(DEFAULT),
+        "--duration",
+        "60",
+        "--seed",
+        "500",
+        "--in-process",
+        "--no-record",
+        "--out",
+        str(earlier),
+    )
+    prior = f"estimate.prior={earlier / 'boundary_estimate.csv'}"
+    common = [str(DEFAULT), "--duration", "10", "--seed", "12", "--no-record"]
+    sets = [w for flag in (*SET_DOWN_OFF_THE_TAPE, prior) for w in ("--set", flag)]
+    run_to_end(processes, "run", *common, *sets, "--out", str(tmp_path / "procs"))
+    run_to_end(processes, "run", *common, *sets, "--in-process", "--out", str(tmp_path / "in"))
+    alone = [w for flag in SET_DOWN_OFF_THE_TAPE for w in ("--set", flag)]
+    run_to_end(processes, "run", *common, *alone, "--in-process", "--out", str(tmp_path / "none"))
+    separate = (tmp_path / "procs" / "trajectory.csv").read_bytes()
+    assert separate.count(b"\n") == 1 + 3 * 500
+    assert separate == (tmp_path / "in" / "trajectory.csv").read_bytes()
+    assert separate != (tmp_path / "none" / "trajectory.csv").read_bytes()
+    for car in (1, 2, 3):  # each agent's own report
+        report = read(tmp_path / "procs" / "parts" / f"agent-{car}.json")
+        assert report["set_down_homed"] == 1, report
