@@ -2,10 +2,12 @@
 and spike rate from a recorded run, and the CUSUM settings they call for (docs/analysis.md,
 "Calibration from data").
 
-SAMPLES.csv is a run's trajectory.csv, or any CSV with the columns `car`, `z_raw`, `x` and
-`y`: each raw sample with the car's position when it was taken (the true one in a simulated
-run; the overhead camera's, interpolated, on a real testbed — then widen `--margin` by three
-times the camera's noise). The scenario gives the tape's geometry (its boundary, strip widths),
+SAMPLES is a run's trajectory.csv, or any CSV with the columns `car`, `z_raw`, `x` and `y`:
+each raw sample with the car's position when it was taken (the true one in a simulated run);
+or a run's `run.rrd` — a radio run of real cars included — whose agents' raw samples are placed
+by the overhead camera's poses of the car, interpolated (`deploy.calibrate_inputs`); the default
+margin then adds three times the camera's position noise. The scenario gives the tape's
+geometry (its boundary, strip widths),
 the nominal levels and the detector to start from. Prints a table per car, then the proposal
 as a scenario fragment with each car's expected run lengths; `--json FILE` writes all of it.
 A bad option, file or column is one line on stderr and exit code 2."""
@@ -13,7 +15,6 @@ A bad option, file or column is one line on stderr and exit code 2."""
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from pathlib import Path
@@ -21,21 +22,23 @@ from pathlib import Path
 import numpy as np
 
 from deploy.batch_options import UsageError, positive, usage_failure
+from deploy.calibrate_inputs import read_samples
 
 EXIT_OK = 0
 PROG = "tidemark calibrate"
-COLUMNS = ("car", "z_raw", "x", "y")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("samples", metavar="SAMPLES.csv", help="raw samples with positions")
+    parser.add_argument(
+        "samples", metavar="SAMPLES", help="trajectory.csv (or a CSV in its columns), or run.rrd"
+    )
     parser.add_argument("--scenario", metavar="FILE", help="the run's scenario (default.toml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument(
         "--margin",
         metavar="M",
         help="leave out samples this close to a strip's border [m] (default: the footprint's "
-        "radius + 1.5 mm)",
+        "radius + 1.5 mm, and three times the camera's noise for a run.rrd)",
     )
     parser.add_argument(
         "--false-per-min",
@@ -44,36 +47,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="false crossings a car may make a minute on either strip (default %(default)s)",
     )
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
-
-
-def read_samples(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """Each car's columns (in the file's order); UsageError naming the file and what is wrong."""
-    try:
-        with path.open(newline="") as f:
-            reader = csv.DictReader(f)
-            missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
-            if missing:
-                raise UsageError(
-                    f"{path}: expected the columns {', '.join(COLUMNS)}; "
-                    f"missing {', '.join(missing)}"
-                )
-            rows: dict[int, list[tuple[float, float, float]]] = {}
-            for line, row in enumerate(reader, start=2):
-                try:
-                    car = int(row["car"])
-                    values = tuple(float(row[c]) for c in COLUMNS[1:])
-                except (TypeError, ValueError):
-                    raise UsageError(
-                        f"{path}: line {line}: expected numbers in {', '.join(COLUMNS)}"
-                    ) from None
-                rows.setdefault(car, []).append(values)
-    except OSError as error:
-        raise UsageError(f"{path}: {error.strerror or error}") from None
-    if not rows:
-        raise UsageError(f"{path}: no samples")
-    return {
-        car: dict(zip(COLUMNS[1:], np.array(values).T, strict=True)) for car, values in rows.items()
-    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,13 +60,13 @@ def run(args: argparse.Namespace) -> int:
         path = args.scenario or str(Path(__file__).parent / "scenarios" / "default.toml")
         scenario = load_scenario(path, args.set)
         inputs = detector_inputs(scenario, path)
-        footprint_m = 0.5 * scenario.sensor.footprint_diameter_m
+        samples_path = Path(args.samples)
         margin_m = (
-            footprint_m + 0.0015
+            default_margin_m(scenario, camera=samples_path.suffix == ".rrd")
             if args.margin is None
             else positive("--margin", args.margin, zero=True)
         )
-        samples = read_samples(Path(args.samples))
+        samples = read_samples(samples_path)
     except (UsageError, ScenarioError) as error:
         return usage_failure(PROG, str(error))
     surface = build.build_surface(scenario)
@@ -102,6 +75,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2, default=_plain) + "\n")
     return EXIT_OK
+
+
+def default_margin_m(scenario, camera: bool) -> float:
+    """The footprint's radius and 1.5 mm, and three times the camera's position noise when the
+    positions are the camera's [m]."""
+    margin_m = 0.5 * scenario.sensor.footprint_diameter_m + 0.0015
+    return margin_m + (3.0 * scenario.camera.noise_std_m if camera else 0.0)
 
 
 def calibrate(samples, surface, inputs, margin_m: float, per_min: float, sensor) -> dict:

@@ -69,6 +69,11 @@ def calibrated(tmp_path_factory) -> dict:
     assert done.returncode == 0, done.stderr
     result = json.loads(out.read_text())
     result["stdout"] = done.stdout
+    out = folder / "from_the_recording.json"
+    recording = folder / "run" / "run.rrd"
+    done = tidemark("calibrate", str(recording), "--scenario", str(scenario), "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    result["from_the_recording"] = json.loads(out.read_text())
     return result
 
 
@@ -89,6 +94,24 @@ def test_each_cars_levels_are_recovered_within_2_percent(calibrated):
         assert c["adc_gain"] == pytest.approx(CALIBRATIONS[car][0], rel=0.03)
         assert c["noise_std"] == pytest.approx(150.0, rel=0.05)
         assert c["spike_prob"] == pytest.approx(0.03, abs=0.01)
+
+
+@pytest.mark.process
+@pytest.mark.slow
+def test_the_recordings_samples_placed_by_the_camera_give_the_levels_within_their_noise(
+    calibrated,
+):
+    """From run.rrd, as a radio run of real cars leaves it: the agents' raw samples placed by the
+    camera's poses, 13 mm from any border. Fewer samples than from the true positions, so the
+    bound is the fit's own standard error (4 of them), and 5 %."""
+    result = calibrated["from_the_recording"]
+    assert result["margin_m"] == pytest.approx(0.0025 + 0.0015 + 3 * 0.003)
+    for car in CALIBRATIONS:
+        c = result["cars"][str(car)]
+        for surface in SURFACES:
+            error = c["levels"][surface] - truth(car, surface)
+            assert abs(error) <= 4.0 * c["std_error"][surface], (car, surface, error)
+            assert abs(error) <= 0.05 * truth(car, surface), (car, surface, error)
 
 
 @pytest.mark.process
@@ -150,3 +173,12 @@ def test_bad_samples_are_one_line_and_exit_2(tmp_path, text, message):
     done = tidemark("calibrate", str(samples), timeout_s=60.0)
     assert done.returncode == 2
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.process
+def test_a_file_that_is_no_recording_is_one_line_and_exit_2(tmp_path):
+    samples = tmp_path / "run.rrd"
+    samples.write_bytes(b"not a recording")
+    done = tidemark("calibrate", str(samples), timeout_s=60.0)
+    assert done.returncode == 2
+    assert "run.rrd" in done.stderr and len(done.stderr.strip().splitlines()) == 1
