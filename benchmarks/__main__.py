@@ -23,6 +23,7 @@ SUITES = {
     "come_back": "benchmarks.come_back",
     "set_down": "benchmarks.set_down",
     "prior_map": "benchmarks.prior_map",
+    "bang_bang": "benchmarks.bang_bang",
     "soak": "benchmarks.soak",
 }
 """Benchmarks with options of their own, run alone: `python -m benchmarks NAME [OPTIONS]`."""
