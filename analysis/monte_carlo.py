@@ -57,15 +57,14 @@ class _Streams:
         )
         return z if self.filter is None else self.filter.step(z)
 
-    def settle(self, side: int, level: float, samples: int) -> np.ndarray:
-        """Read `level` for `samples` with the sums held at 0 and `side` declared; returns
-        the streams whose sums would have stayed below h (fed but not reset)."""
+    def settle(self, side: int, level: float, samples: int) -> None:
+        """Read `level` for `samples` through the pre-filter only (the sums not fed), then
+        declare `side` with both sums at 0: a fresh start on a settled filter."""
         self.cusum.side[:] = side
         for _ in range(samples):
             self.read(level)
         self.cusum.upper[:] = 0.0
         self.cusum.lower[:] = 0.0
-        return np.ones(self.n, dtype=bool)
 
     def run_until_flip(self, level: float, max_samples: int) -> np.ndarray:
         """Samples read at `level` until each stream's declared side changes (max_samples + 1

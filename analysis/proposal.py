@@ -66,6 +66,13 @@ def propose(
         drift_low=round(base.drift_low * scale, 1),
     )
     lo, hi = 0.0, 8.0 * base.flip_threshold
+    reached = min(_strip_arls(replace(shaped, flip_threshold=hi), fits).values())
+    if reached < target_samples:
+        raise ValueError(
+            f"no flip threshold up to {hi:g} counts makes a false crossing on a strip as rare "
+            f"as one in {target_samples:.0f} samples (at {hi:g}: one in {reached:.0f}); the "
+            "cars' strips read too close to B for these noise levels"
+        )
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         worst = min(_strip_arls(replace(shaped, flip_threshold=mid), fits).values())

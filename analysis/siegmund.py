@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 BARRIER_CORRECTION = 1.166
-"""ρ = −ζ(1/2)/√(2π): the overshoot of a Gaussian random walk over its barrier [σ]."""
+"""2ρ, ρ = −ζ(1/2)/√(2π) = 0.583 the mean overshoot of a Gaussian random walk over a barrier:
+the barrier is moved out by the overshoot at both of its ends [σ]."""
 
 
 def cusum_arl(mean: float, std: float, h: float) -> float:

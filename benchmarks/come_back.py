@@ -36,10 +36,21 @@ FLOOR_S = 10.0
 """Issue 16: held again within 10 s, median and worst over 20 seeds."""
 
 
+NOTHING_BUT = (
+    "estimate.home_lost=false",
+    "estimate.home_set_down=false",
+    "estimate.inner_check=false",
+    "estimate.curvature_ahead=false",
+)
+"""Every use of the estimate off (the agents do not hold it); each arm turns its own on."""
 ARMS = {
-    "its own last crossings": (),
-    "the fleet's estimate": ("estimate.home_lost=true",),
-    "the estimate, inner check on": ("estimate.home_lost=true", "estimate.inner_check=true"),
+    "its own last crossings": NOTHING_BUT,
+    "the fleet's estimate": (*NOTHING_BUT, "estimate.home_lost=true"),
+    "the estimate, inner check on": (
+        *NOTHING_BUT,
+        "estimate.home_lost=true",
+        "estimate.inner_check=true",
+    ),
 }
 """What the lost car heads for, and the scenario keys that say so."""
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from deploy.batch_options import UsageError, positive, usage_failure
 from deploy.calibrate_inputs import read_samples
 
 EXIT_OK = 0
+EXIT_FAILED = 1
 PROG = "tidemark calibrate"
 
 
@@ -70,7 +72,11 @@ def run(args: argparse.Namespace) -> int:
     except (UsageError, ScenarioError) as error:
         return usage_failure(PROG, str(error))
     surface = build.build_surface(scenario)
-    result = calibrate(samples, surface, inputs, margin_m, per_min, scenario.sensor)
+    try:
+        result = calibrate(samples, surface, inputs, margin_m, per_min, scenario.sensor)
+    except ValueError as error:  # the samples say what no setting can meet
+        print(f"{PROG}: {' '.join(str(error).split())}", file=sys.stderr)
+        return EXIT_FAILED
     print(report_text(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2, default=_plain) + "\n")

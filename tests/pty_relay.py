@@ -90,7 +90,9 @@ class PtyRelay:
         }
         """Per target end, the paced line's bytes on their way: as sent, and as they arrive."""
         self._credit = dict.fromkeys(ENDS, 0.0)
-        self._last_t = time.monotonic()
+        self._clock = dict.fromkeys(ENDS, 0.0)
+        """Per target end, when its line's credit was last counted: from the first byte queued
+        on an idle line, so that no byte is sent on time that passed before it came."""
         self._rng = random.Random(seed)
         self._lock = threading.Lock()
         self._fds: dict[str, tuple[int, int] | None] = dict.fromkeys(ENDS)
@@ -200,6 +202,8 @@ class PtyRelay:
                     self._deliver(target, direction, data, sent)
                     continue
                 clean, noisy = self._queued[target]
+                if not clean:  # an idle line starts counting now
+                    self._credit[target], self._clock[target] = 0.0, time.monotonic()
                 room = max(LINE_BUFFER - len(clean), 0)
                 clean += data[:room]
                 noisy += sent[:room]
@@ -210,13 +214,12 @@ class PtyRelay:
     def _pace(self, routes) -> None:
         """Let each direction's queue out at the line's rate."""
         now = time.monotonic()
-        elapsed, self._last_t = now - self._last_t, now
         for _, target, direction in routes:
             clean, noisy = self._queued[target]
             if not clean:
-                self._credit[target] = 0.0  # an idle line saves no time for later
                 continue
-            self._credit[target] += elapsed * self.baud / 10.0
+            self._credit[target] += (now - self._clock[target]) * self.baud / 10.0
+            self._clock[target] = now
             n = min(int(self._credit[target]), len(clean))
             if n == 0:
                 continue

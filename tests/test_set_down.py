@@ -188,3 +188,22 @@ def test_an_open_estimate_is_no_prior(tmp_path):
     open_estimate.write_text("# tidemark boundary estimate: open\nx_m,y_m\n0,0\n1,0\n1,1\n")
     with pytest.raises(ScenarioError, match="estimate.prior"):
         load_scenario(DEFAULT, [f"estimate.prior={open_estimate}"])
+
+
+def test_with_home_lost_off_a_lost_car_does_not_head_for_the_estimate():
+    """`estimate.home_lost = false`: a car lost far from the estimate recovers as without it
+    (it has seen no boundary point: it searches), at every camera pose."""
+    agent = fleet_with_circle()
+    agent.home_lost = False
+    agent.on_sample(0.0, [GREY_COUNTS])
+    c = agent.states[0]
+    c["acq_phase"], c["last_cross_t_s"] = acquisition.OVER, -10.0
+    for k in range(100):
+        t_s = 0.02 * (k + 1)
+        if k % 2 == 0:
+            agent.on_camera(t_s - 0.01, [0.0], [-1.2], [0.0])
+        agent.on_sample(t_s, [GREY_COUNTS])
+    c = agent.states[0]
+    assert c["lost_events"] == 1 and c["mode"] == recovery.RECOVERING
+    assert not c["homing"] and math.isnan(c["boundary_x_m"])
+    assert agent.homed_on_estimate[0] == 0

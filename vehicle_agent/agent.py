@@ -106,8 +106,8 @@ class AgentCounters:
 
 
 PRIOR_VETOES = 3
-"""Crossings a car's prior (an earlier run's estimate) may veto, at most: past them the prior
-may no longer fit the boundary, and the sensor is believed."""
+"""Crossings a car's prior (an earlier run's estimate) may veto, and times it may turn the car
+back, at most: past them the prior may no longer fit the boundary, and the sensor is believed."""
 COUNTERS = ("samples_rejected", "crossings", "lost_events", "circling_events", "recoveries")
 """The state's counters: they run for the whole run, across a restart."""
 
@@ -153,6 +153,11 @@ class AgentCore:
         self.set_down_homed = np.zeros(n_cars, dtype=np.int64)
         """Cars set down off the tape that headed for the fleet's estimate."""
         self._set_down_checked_s = np.full(n_cars, -np.inf)
+        self._on_estimate = np.zeros(n_cars, dtype=bool)
+        """Recovering cars sent to the estimate (or the prior), re-aimed at each camera pose."""
+        self._prior_vetoes = np.zeros(n_cars, dtype=np.int64)
+        self._prior_turn_backs = np.zeros(n_cars, dtype=np.int64)
+        """Crossings vetoed and cars turned back by the prior, each against `PRIOR_VETOES`."""
         self.inner_check = False
         """With an estimate: a tracking car that believes black well inside it turns back."""
         self.turned_back_by_estimate = np.zeros(n_cars, dtype=np.int64)
@@ -188,6 +193,11 @@ class AgentCore:
         self._rows[i] = 0.0
         self._lost_seen[i] = self.states[i]["lost_events"]
         self._on_probation[i] = False
+        self._on_estimate[i] = False
+        self._prior_vetoes[i] = self._prior_turn_backs[i] = 0
+        if self.convoy is not None:  # a restarted process counts its progress from 0
+            self._odometers[i] = Odometer(self.convoy.trail_spacing_m)
+            self._progress_m[i] = 0.0
         for pose_t_s in (
             self._set_down_checked_s,
             self._homed_at_s,
@@ -296,9 +306,10 @@ class AgentCore:
     def on_prior(self, x_m, y_m) -> None:
         """A closed estimate from an earlier run of the same boundary (samples along it, the
         way the cars drive, world frame): until the fleet's own estimate closes, a car set down
-        off the tape or lost heads for it. Nothing else trusts it — no crossing is vetoed and no
-        car turned back or bent by it — so a map that no longer fits costs a search, not a car
-        held off the tape."""
+        off the tape or lost heads for it, and it vetoes a recovery's crossing far from it and
+        turns back a car reading black well inside it, at most `PRIOR_VETOES` times a car
+        each; it bends no car. So a map that no longer fits costs a search, not a car held off
+        the tape."""
         self.prior_boundary = FleetBoundary(x_m, y_m, closed=True)
 
     def _homing_boundary(self) -> FleetBoundary:
@@ -343,6 +354,7 @@ class AgentCore:
             if take_edge_from(states[i], boundary, self.params.speed_mps):
                 self.set_down_homed[i] += 1
                 self._homed_at_s[i] = states["camera_t_s"][i]
+                self._on_estimate[i] = True
 
     def _home_the_newly_lost(self) -> None:
         """Cars lost since the last sample head for the estimate (`home_lost`); a homing car
@@ -352,9 +364,11 @@ class AgentCore:
         if not np.array_equal(lost, self._lost_seen):
             for i in np.flatnonzero(lost != self._lost_seen):
                 is_recovering = states[i]["mode"] == recovery.RECOVERING
+                self._on_estimate[i] = False  # a new loss: its own points, unless sent below
                 if self.home_lost and is_recovering and home_on(states[i], boundary):
                     self.homed_on_estimate[i] += 1
                     self._homed_at_s[i] = -np.inf
+                    self._on_estimate[i] = True
             self._lost_seen[:] = lost
         # Each new camera pose of a recovering car far from the estimate picks the nearest
         # point anew (the car may have drifted, or have been lost on a pose it left since).
@@ -362,7 +376,8 @@ class AgentCore:
         # (a map that no longer fits must not call the car back to it).
         trusted = self.fleet_boundary is not None
         recovering = states["mode"] == recovery.RECOVERING
-        for i in np.flatnonzero(recovering & (states["camera_t_s"] > self._homed_at_s)):
+        sent = self._on_estimate | self.home_lost  # with home_lost off, only set-down cars
+        for i in np.flatnonzero(sent & recovering & (states["camera_t_s"] > self._homed_at_s)):
             self._homed_at_s[i] = states[i]["camera_t_s"]
             far = trusted and far_from(states[i], boundary, SUSPECT_M)
             if states[i]["homing"] or far:
@@ -373,10 +388,11 @@ class AgentCore:
         `at_most` times a car."""
         states = self.states
         probation = np.isfinite(states["probation_until_s"]) & ~self._on_probation
-        for i in np.flatnonzero(probation & (self.vetoed_by_estimate < at_most)):
+        for i in np.flatnonzero(probation & (self._prior_vetoes < at_most)):
             if far_from(states[i], boundary, SUSPECT_M):
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
+                self._prior_vetoes[i] += np.isfinite(at_most)
         self._on_probation = np.isfinite(states["probation_until_s"])
 
     def _bend_with_estimate(self) -> None:
@@ -406,7 +422,7 @@ class AgentCore:
             & (states["acq_phase"] == acquisition.OVER)
             & ~states["acq_turned"]
             & (states["camera_t_s"] > self._checked_at_s)
-            & (self.turned_back_by_estimate < at_most)
+            & (self._prior_turn_backs < at_most)
         )
         cars = np.flatnonzero(candidates)
         if not len(cars):
@@ -420,6 +436,7 @@ class AgentCore:
             c["acq_heading_rad"] = turn_back_heading_rad(c, boundary, float(now[2]))
             c["acq_turned"] = True
             self.turned_back_by_estimate[i] += 1
+            self._prior_turn_backs[i] += np.isfinite(at_most)
 
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at
