@@ -27,6 +27,8 @@ from analysis.detector_table import (
 from analysis.geometry import overshoot_m, zigzag_rms_m
 from analysis.monte_carlo import Noise
 from analysis.reading_pmf import reading_pmf
+from deploy import analyze_text
+from deploy.analyze_text import number
 from vehicle_agent.params import AgentParams
 
 H_FACTORS = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
@@ -254,20 +256,12 @@ def _finish(plt, fig, ax, ylabel: str, path: Path, *, xlabel=None, legend_size=8
     plt.close(fig)
 
 
-def _number(value: float) -> str:
-    if not math.isfinite(value):
-        return "∞"
-    if value >= 1e5:
-        return f"{value:.2e}"
-    return f"{value:,.0f}" if value >= 100 else f"{value:.1f}"
-
-
 def _measured_text(row: ArlRow) -> str:
     m = row.measured
     if m is None:
         return "not measured"
     bound = "≥ " if m.censored else ""
-    return f"{bound}{_number(m.mean)} ± {_number(2 * m.std_error)}"
+    return f"{bound}{number(m.mean)} ± {number(2 * m.std_error)}"
 
 
 def arl_table(rows: list[ArlRow]) -> str:
@@ -279,9 +273,9 @@ def arl_table(rows: list[ArlRow]) -> str:
     for r in rows:
         ratio = agreement(r)
         lines.append(
-            f"| {r.setting} | {r.case} | {_number(r.theory)} | {_measured_text(r)} | "
-            f"{'—' if math.isnan(ratio) else f'{ratio:.2f}'} | {_number(r.siegmund)} | "
-            f"{_number(r.siegmund_long_run)} |"
+            f"| {r.setting} | {r.case} | {number(r.theory)} | {_measured_text(r)} | "
+            f"{'—' if math.isnan(ratio) else f'{ratio:.2f}'} | {number(r.siegmund)} | "
+            f"{number(r.siegmund_long_run)} |"
         )
     return "\n".join(lines)
 
@@ -339,12 +333,10 @@ def geometry_table(inputs: Inputs, delay_rows: list[DelayRow], run_figures: dict
     return "\n".join(lines)
 
 
-def markdown(  # noqa: PLR0913
+def markdown(
     scenario, inputs, arl_rows, delay_rows, curves, run_figures, plots, doc, equal_delay
 ) -> str:
-    from deploy.analyze_text import document
-
-    return document(
+    return analyze_text.document(
         scenario=scenario,
         inputs=inputs,
         arl_table=arl_table(arl_rows),

@@ -41,7 +41,6 @@ def document(
     ratios = [agreement(r) for r in measured]
     rate_hz = 1.0 / p.sample_period_s
     grey_default = next(r for r in arl_rows if r.setting == "default")
-    is_raw = _is_raw_row
     lines = [
         "# The detector's performance: theory beside Monte Carlo",
         "",
@@ -166,8 +165,8 @@ def document(
         "",
         "What it says of the defaults:",
         "",
-        f"- On the grey asphalt a false teal comes every {_grey_arl(grey_default):.0f} "
-        f"samples ({_grey_arl(grey_default) / rate_hz:.1f} s) on average, which is why a car "
+        f"- On the grey asphalt a false teal comes every {grey_default.theory:.0f} "
+        f"samples ({grey_default.theory / rate_hz:.1f} s) on average, which is why a car "
         "off the tape confirms its first teal only after 4 samples above halfway between grey "
         "and teal (docs/acquisition.md), and why the recovery waits for a crossing to hold "
         f"0.12 s. The asphalt reads {d.threshold_b + d.drift_up - lv.grey:g} counts below "
@@ -190,9 +189,9 @@ def document(
             + "; ".join(
                 f"{r.case}, ARL {r.theory:.0f} samples"
                 for r in arl_rows
-                if is_raw(r) and r.case.endswith("asphalt")
+                if r.setting == "raw samples" and r.case.endswith("asphalt")
             )
-            + f" against {_grey_arl(grey_default):.0f} with the pre-filter."
+            + f" against {grey_default.theory:.0f} with the pre-filter."
             if d.gain is not None and raw
             else "The pre-filter's curves lie above the raw samples': longer run lengths for "
             "the same delay."
@@ -231,7 +230,7 @@ def _equal_delay_lines(equal_delay, arl_rows, d) -> list[str]:
         return []
     default = {r.case: r.theory for r in arl_rows if r.setting == "default"}
     pairs = "; ".join(
-        f"{case}: {_number(default[case])} with the pre-filter, {_number(raw)} raw"
+        f"{case}: {number(default[case])} with the pre-filter, {number(raw)} raw"
         for case, raw in equal_delay.arl.items()
     )
     ahead = [c for c, raw in equal_delay.arl.items() if default[c] > raw]
@@ -254,18 +253,13 @@ def _equal_delay_lines(equal_delay, arl_rows, d) -> list[str]:
     ]
 
 
-def _number(value: float) -> str:
+def number(value: float) -> str:
+    """A count of samples as the page writes it: ∞, 2.52e+05, 7,087 or 26.3."""
     if not math.isfinite(value):
         return "∞"
+    if value >= 1e5:
+        return f"{value:.2e}"
     return f"{value:,.0f}" if value >= 100 else f"{value:.1f}"
-
-
-def _is_raw_row(row) -> bool:
-    return row.setting == "raw samples"
-
-
-def _grey_arl(row) -> float:
-    return row.theory
 
 
 def _number_s(value: float) -> str:

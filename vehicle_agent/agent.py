@@ -324,9 +324,9 @@ class AgentCore:
         self._home_the_newly_lost()
         boundary = self.fleet_boundary
         if boundary is None:
-            self._veto_far_crossings(self.prior_boundary, PRIOR_VETOES)
+            self._veto_far_crossings(self.prior_boundary, self._prior_vetoes)
             if self.inner_check:
-                self._turn_back_the_inner(self.prior_boundary, PRIOR_VETOES)
+                self._turn_back_the_inner(self.prior_boundary, self._prior_turn_backs)
             return
         self._veto_far_crossings(boundary)
         if self.inner_check and boundary.closed:
@@ -383,16 +383,19 @@ class AgentCore:
             if states[i]["homing"] or far:
                 home_on(states[i], boundary)
 
-    def _veto_far_crossings(self, boundary: FleetBoundary, at_most: float = np.inf) -> None:
-        """A car put on probation by a crossing far from the estimate recovers on, up to
-        `at_most` times a car."""
+    def _veto_far_crossings(self, boundary: FleetBoundary, budget=None) -> None:
+        """A car put on probation by a crossing far from the estimate recovers on; with a
+        `budget` (uses so far, per car), `PRIOR_VETOES` times a car at most."""
         states = self.states
         probation = np.isfinite(states["probation_until_s"]) & ~self._on_probation
-        for i in np.flatnonzero(probation & (self._prior_vetoes < at_most)):
+        if budget is not None:
+            probation &= budget < PRIOR_VETOES
+        for i in np.flatnonzero(probation):
             if far_from(states[i], boundary, SUSPECT_M):
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
-                self._prior_vetoes[i] += np.isfinite(at_most)
+                if budget is not None:
+                    budget[i] += 1
         self._on_probation = np.isfinite(states["probation_until_s"])
 
     def _bend_with_estimate(self) -> None:
@@ -410,11 +413,11 @@ class AgentCore:
         curvature = boundary.curvature_at(j, MAP_LEAD_M, MAP_HALF_M)
         states["map_curvature_1_m"][cars] = np.where(distance_m > SUSPECT_M, np.nan, curvature)
 
-    def _turn_back_the_inner(self, boundary: FleetBoundary, at_most: float = np.inf) -> None:
+    def _turn_back_the_inner(self, boundary: FleetBoundary, budget=None) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies
         more than `INNER_M` inside the estimate, the car is on the inner asphalt; it turns
         back toward the estimate as from an overrun (`acquisition.take_back`), once per
-        crossing."""
+        crossing; with a `budget`, `PRIOR_VETOES` times a car at most."""
         states = self.states
         candidates = (
             (states["mode"] == recovery.TRACKING)
@@ -422,7 +425,7 @@ class AgentCore:
             & (states["acq_phase"] == acquisition.OVER)
             & ~states["acq_turned"]
             & (states["camera_t_s"] > self._checked_at_s)
-            & (self._prior_turn_backs < at_most)
+            & (True if budget is None else budget < PRIOR_VETOES)
         )
         cars = np.flatnonzero(candidates)
         if not len(cars):
@@ -436,7 +439,8 @@ class AgentCore:
             c["acq_heading_rad"] = turn_back_heading_rad(c, boundary, float(now[2]))
             c["acq_turned"] = True
             self.turned_back_by_estimate[i] += 1
-            self._prior_turn_backs[i] += np.isfinite(at_most)
+            if budget is not None:
+                budget[i] += 1
 
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at
