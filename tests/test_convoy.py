@@ -20,7 +20,6 @@ from vehicle_agent.agent import AgentCore
 from vehicle_agent.convoy import (
     FOLLOWER,
     LEAD,
-    REJECT_REASONS,
     ConvoyLaw,
     ConvoyMember,
     ConvoyParams,
@@ -29,6 +28,7 @@ from vehicle_agent.convoy import (
     hysteresis_below,
 )
 from vehicle_agent.params import AgentParams
+from vehicle_agent.peer_board import REJECT_REASONS, PeerBoard
 from vehicle_agent.trail import Odometer, Trail
 
 CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
@@ -273,6 +273,78 @@ def test_a_car_that_has_passed_its_car_ahead_does_not_wait_for_it():
     assert out[1][-1].clearance_m == pytest.approx(0.10, abs=0.01)
     assert out[1][-1].speed_mps == 0.0  # car 1 keeps off car 2
     assert second.stops == 0
+
+
+def _circle_fleet_reports(seed: int, n_cars: int, seconds: float):
+    """Reports of `n_cars` cars on a circle of radius 1 m, each frame, with speeds drawn anew
+    each second (so cars bunch up and pass one another), spells of silence and of not
+    tracking, and bad reports among them."""
+    rng = np.random.default_rng(seed)
+    arc_m = rng.uniform(0.0, 2.0 * math.pi, n_cars)
+    speed = rng.uniform(0.1, 0.45, n_cars)
+    silent = np.zeros(n_cars, bool)
+    dead = np.zeros(n_cars, bool)
+    for k in range(round(seconds / FRAME_S)):
+        t = k * FRAME_S
+        if k % 30 == 0:
+            speed = rng.uniform(0.1, 0.45, n_cars)
+            silent = rng.random(n_cars) < 0.1
+            dead = rng.random(n_cars) < 0.1
+        arc_m += speed * FRAME_S
+        reports = [
+            PeerReport(
+                i + 1, t, math.cos(arc_m[i]), math.sin(arc_m[i]), arc_m[i], speed[i], not dead[i]
+            )
+            for i in range(n_cars)
+        ]
+        heard = [r for r in reports if not silent[r.car_id - 1]]
+        if k % 7 == 0:
+            heard += [
+                PeerReport(1, t + 0.5, 0.0, 0.0, 0.0),  # from the future
+                PeerReport(n_cars + 5, t, 0.0, 0.0, 0.0),  # not in the convoy
+                PeerReport(2, t, math.nan, 0.0, 0.0),  # not finite
+                *heard[:2],  # twice: out of order
+            ]
+        yield t, reports, heard
+
+
+def test_cars_sharing_one_board_act_as_cars_with_boards_of_their_own():
+    n_cars = 9
+    params = replace(PARAMS, order=tuple(range(1, n_cars + 1)))
+    own_boards = members(params)
+    board = PeerBoard(params, params.order, params.slow_gap_m + params.hysteresis_m)
+    shared = [ConvoyMember(i, params, board) for i in params.order]
+    stops = guarded = 0
+    for t, reports, heard in _circle_fleet_reports(3, n_cars, 40.0):
+        for report in heard:
+            board.receive(report, t)
+        for m, s, own in zip(own_boards, shared, reports, strict=True):
+            alone, together = m.update(t, own, heard), s.update(t, own)
+            assert repr(alone) == repr(together), (t, m.car_id)
+            guarded += math.isfinite(alone.clearance_m)
+    for m, s in zip(own_boards, shared, strict=True):
+        assert m.rejected == s.rejected and m.stops == s.stops
+        stops += m.stops
+    assert guarded > 100 and stops > 0  # the guard's near cars were really looked at
+    assert min(m.rejected_total for m in own_boards) > 0
+
+
+def test_the_board_finds_every_car_near_a_point():
+    near_m = 0.27
+    params = replace(PARAMS, order=tuple(range(1, 201)))
+    board = PeerBoard(params, params.order, near_m)
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(-2.0, 2.0, (200, 2))
+    xy[:20] = np.round(xy[:20] / near_m) * near_m  # on the grid's lines
+    for i, (x, y) in enumerate(xy):
+        assert board.receive(PeerReport(i + 1, 0.0, x, y, 0.0), 0.0)
+    for qx, qy in [*rng.uniform(-2.2, 2.2, (300, 2)), *xy[:20]]:
+        within = {i + 1 for i, (x, y) in enumerate(xy) if math.hypot(x - qx, y - qy) < near_m}
+        found = set(board.near(qx, qy))
+        assert within <= found, (qx, qy)
+        assert len(found) < 60  # a few cells, not the whole board
+    board.receive(PeerReport(1, 0.1, 9.0, 9.0, 0.0), 0.1)  # a car moves: the grid follows
+    assert 1 in set(board.near(9.1, 9.1)) and 1 not in set(board.near(*xy[0]))
 
 
 def test_parameters_are_checked():

@@ -34,6 +34,7 @@ from vehicle_agent.fleet_boundary import (
     turn_back_heading_rad,
 )
 from vehicle_agent.params import AgentParams
+from vehicle_agent.peer_board import PeerBoard
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
 from vehicle_agent.step import agent_coast, agent_step, camera_update
 from vehicle_agent.trail import Odometer
@@ -176,7 +177,11 @@ class AgentCore:
                     f"convoy's nominal speed {convoy.speed_nominal_mps:g} m/s is not the "
                     f"agent's {params.speed_mps:g} m/s"
                 )
-            self.members = [ConvoyMember(i, convoy) for i in self.car_ids]
+            near_m = convoy.slow_gap_m + convoy.hysteresis_m
+            self.peer_board = PeerBoard(convoy, convoy.order, near_m)
+            """What these cars have heard of the convoy: every car hears every report, so the
+            members share one board."""
+            self.members = [ConvoyMember(i, convoy, self.peer_board) for i in self.car_ids]
             self._odometers = [Odometer(convoy.trail_spacing_m) for _ in self.car_ids]
             self._progress_m = np.zeros(n_cars)
             self._published_t_s = np.full(n_cars, -np.inf)
@@ -222,24 +227,32 @@ class AgentCore:
     def own_report(self, i: int) -> PeerReport:
         """Car i's PeerState content: its last camera position and its progress (NaN before
         its first camera pose); alive while it is tracking."""
-        c = self.states[i]
-        return PeerReport(
-            car_id=self.car_ids[i],
-            t_s=float(c["camera_t_s"]),
-            x_m=float(c["camera_x_m"]),
-            y_m=float(c["camera_y_m"]),
-            progress_m=float(self._progress_m[i]),
-            speed_mps=float(c["speed_mps"]),
-            alive=bool(c["mode"] == recovery.TRACKING),
-        )
+        return self.own_reports()[i]
+
+    def own_reports(self) -> list[PeerReport]:
+        """Every car's `own_report`, read from the state's columns at once."""
+        c = self.states
+        alive = (c["mode"] == recovery.TRACKING).tolist()
+        return [
+            PeerReport(car_id, t, x, y, progress, speed, live)
+            for car_id, t, x, y, progress, speed, live in zip(
+                self.car_ids,
+                c["camera_t_s"].tolist(),
+                c["camera_x_m"].tolist(),
+                c["camera_y_m"].tolist(),
+                self._progress_m.tolist(),
+                c["speed_mps"].tolist(),
+                alive,
+                strict=True,
+            )
+        ]
 
     def peer_states(self) -> list[PeerReport]:
         """The reports these cars publish: each car whose camera pose is new since the last
         call (a car not seen has nothing new to say)."""
         reports = []
-        for i in range(self.n_cars):
-            report = self.own_report(i)
-            if np.isfinite(report.t_s) and report.t_s > self._published_t_s[i]:
+        for i, report in enumerate(self.own_reports()):
+            if math.isfinite(report.t_s) and report.t_s > self._published_t_s[i]:
                 self._published_t_s[i] = report.t_s
                 reports.append(report)
         return reports
@@ -249,10 +262,12 @@ class AgentCore:
         (a car's own report among them is ignored); sets each car's speed setpoint."""
         if self.convoy is None:
             raise RuntimeError("update_convoy() without a convoy: AgentCore(..., convoy=...)")
-        peers = list(peers)
+        t_s = float(t_s)
+        for report in peers:
+            self.peer_board.receive(report, t_s)
         outputs = []
-        for i, member in enumerate(self.members):
-            out = member.update(float(t_s), self.own_report(i), peers)
+        for i, (member, own) in enumerate(zip(self.members, self.own_reports(), strict=True)):
+            out = member.update(t_s, own)
             self.states["speed_mps"][i] = out.speed_mps
             outputs.append(out)
         return outputs

@@ -31,14 +31,11 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from vehicle_agent.peer_board import PeerBoard, finite
 from vehicle_agent.trail import Trail
 
 LEAD = "lead"
 FOLLOWER = "follower"
-REJECT_REASONS = ("unknown_car", "invalid", "future", "too_old", "out_of_order")
-"""Why a peer report is dropped: a car not in the order; a value that is not finite; a time
-stamp ahead of the receiver's clock (by more than `max_future_s`) or older than
-`stale_after_s`; not newer than the last report of the same car."""
 
 
 @dataclass(frozen=True)
@@ -264,23 +261,19 @@ class ConvoyMember:
     Bad reports are dropped and counted in `rejected` without touching the state.
     """
 
-    def __init__(self, car_id: int, params: ConvoyParams):
+    def __init__(self, car_id: int, params: ConvoyParams, board: PeerBoard | None = None):
         if car_id not in params.order:
             raise ValueError(f"car {car_id} is not in the convoy order {list(params.order)}")
         self.car_id = car_id
         self.params = params
         self.law = ConvoyLaw(params)
         self._index = params.order.index(car_id)
-        self.peers: dict[int, PeerReport] = {}
-        """The latest accepted report of each other car."""
-        self.trails = {
-            i: Trail(params.trail_spacing_m, params.trail_length_m)
-            for i in params.order
-            if i != car_id
-        }
+        near_m = params.slow_gap_m + params.hysteresis_m
+        self.board = board or PeerBoard(params, (i for i in params.order if i != car_id), near_m)
+        """What it has heard of the others: its own, or one shared by cars that all hear the
+        same reports (it then ignores its own entry)."""
         self.own_trail = Trail(params.trail_spacing_m, params.trail_length_m)
         self.own: PeerReport | None = None
-        self.rejected = dict.fromkeys(REJECT_REASONS, 0)
         self.stops = 0
         """Times the guard stopped the car."""
         self.next_law_t_s = -math.inf
@@ -291,37 +284,22 @@ class ConvoyMember:
         self.gap_behind_m = math.nan
         """D to the car behind at eq. 7's last run [m]."""
 
+    @property
+    def peers(self) -> dict[int, PeerReport]:
+        """The latest accepted report of each car heard (its own, on a shared board)."""
+        return self.board.peers
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """Reports of other cars dropped, by reason."""
+        return self.board.rejected_by(self.car_id)
+
     def receive(self, report: PeerReport, t_s: float) -> bool:
         """Take one report of another car at time t_s; False (and counted) if rejected. The
         car's own id is ignored (not counted)."""
         if report.car_id == self.car_id:
             return False
-        reason = self._problem(report, t_s)
-        if reason is not None:
-            self.rejected[reason] += 1
-            return False
-        self.peers[report.car_id] = report
-        trail = self.trails[report.car_id]
-        if report.alive:
-            trail.add(report.x_m, report.y_m, report.progress_m)
-        else:
-            trail.clear()  # its path while searching says nothing of the boundary
-        return True
-
-    def _problem(self, report: PeerReport, t_s: float) -> str | None:
-        if report.car_id not in self.trails:
-            return "unknown_car"
-        if not _finite(report) or math.isinf(report.speed_mps):
-            return "invalid"
-        p = self.params
-        if report.t_s > t_s + p.max_future_s:
-            return "future"
-        if report.t_s < t_s - p.stale_after_s:
-            return "too_old"
-        last = self.peers.get(report.car_id)
-        if last is not None and report.t_s <= last.t_s:
-            return "out_of_order"
-        return None
+        return self.board.receive(report, t_s)
 
     def update(
         self, t_s: float, own: PeerReport | None, peers: Iterable[PeerReport] = ()
@@ -361,11 +339,13 @@ class ConvoyMember:
                 self.gap_ahead_m = self.gap_behind_m = math.nan
                 if ahead is not None:
                     front = self.peers[ahead]
-                    self.gap_ahead_m = self._gap(t_s, front, self.trails[ahead], me, self.own_trail)
+                    self.gap_ahead_m = self._gap(
+                        t_s, front, self.board.trails[ahead], me, self.own_trail
+                    )
                 if behind is not None:
                     back = self.peers[behind]
                     self.gap_behind_m = self._gap(
-                        t_s, me, self.own_trail, back, self.trails[behind]
+                        t_s, me, self.own_trail, back, self.board.trails[behind]
                     )
                 self.law.law_step(self.gap_ahead_m, self.gap_behind_m)
                 self._schedule(t_s)
@@ -402,13 +382,15 @@ class ConvoyMember:
         closer than slow_gap + h in a straight line are looked at (NaN: none) [m]."""
         p = self.params
         near_m = p.slow_gap_m + p.hysteresis_m
+        board = self.board
         clearance = math.nan
-        for car_id, report in self.peers.items():
-            if not self._is_live(report, t_s):
+        for car_id in board.near(me.x_m, me.y_m):
+            report = board.peers[car_id]
+            if car_id == self.car_id or not self._is_live(report, t_s):
                 continue
             if math.hypot(report.x_m - me.x_m, report.y_m - me.y_m) >= near_m:
                 continue
-            gap = self._gap(t_s, report, self.trails[car_id], me, self.own_trail)
+            gap = self._gap(t_s, report, board.trails[car_id], me, self.own_trail)
             if math.isfinite(gap) and (math.isnan(clearance) or gap < clearance):
                 clearance = gap
         return clearance
@@ -416,7 +398,7 @@ class ConvoyMember:
     def _take_own(self, own: PeerReport | None):
         if own is None or own.car_id != self.car_id:
             return
-        if not _finite(own):
+        if not finite(own):
             return
         if self.own is not None and own.t_s <= self.own.t_s:
             return
@@ -430,8 +412,9 @@ class ConvoyMember:
         return report.alive and t_s - report.t_s <= self.params.stale_after_s
 
     def _nearest_live(self, ids: Iterable[int], t_s: float) -> int | None:
+        peers = self.board.peers
         for car_id in ids:
-            report = self.peers.get(car_id)
+            report = peers.get(car_id)
             if report is not None and self._is_live(report, t_s):
                 return car_id
         return None
@@ -444,16 +427,6 @@ class ConvoyMember:
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())
-
-
-def _finite(report: PeerReport) -> bool:
-    isfinite = math.isfinite
-    return (
-        isfinite(report.t_s)
-        and isfinite(report.x_m)
-        and isfinite(report.y_m)
-        and isfinite(report.progress_m)
-    )
 
 
 def _moved(report: PeerReport, t_s: float) -> float:
