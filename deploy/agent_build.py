@@ -18,6 +18,8 @@ def use_estimate(core, scenario: Scenario) -> None:
     core.home_set_down = e.home_set_down
     core.inner_check = e.inner_check
     core.curvature_ahead = e.curvature_ahead
+    if e.agents_use:  # otherwise no map ever comes
+        core.unmapped_speed_factor = e.unmapped_speed_factor
     if e.prior is not None and (e.home_lost or e.home_set_down or e.inner_check):
         from sim_world.boundary import polyline_file
 

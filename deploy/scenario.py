@@ -481,6 +481,15 @@ class EstimateConfig(BaseModel):
         description="A tracking car bends with the estimate's curvature where it is.",
     )
 
+    unmapped_speed_factor: float = Field(
+        0.67,
+        gt=0,
+        le=1,
+        description="A car the camera sees drives at this fraction of its nominal speed until "
+        "the agents hold a closed estimate (or a prior); 1: the nominal speed throughout "
+        "(not with the convoy, whose law sets the speed).",
+    )
+
     @property
     def agents_use(self) -> bool:
         """Whether the agents hold the estimate (for `home_lost`, `home_set_down`,

@@ -79,8 +79,11 @@ def _steep_start(monkeypatch, seed: int, turn_back_after_s: float, run_out: list
         lambda s: dataclasses.replace(plain(s), turn_back_after_s=turn_back_after_s),
     )
     cars = "cars=[{id = 1, start = {x_m = 0.8, y_m = 0.0, heading_deg = 135.0}}]"
+    # At the nominal speed from the start: at the slower first lap's speed (the default,
+    # estimate.unmapped_speed_factor) seeds 2 and 4 no longer overrun the strip.
+    nominal = "estimate.unmapped_speed_factor=1.0"
     run = InProcessRun(
-        load_scenario(DEFAULT, ["convoy.enabled=false", cars], seed=seed, duration_s=20)
+        load_scenario(DEFAULT, ["convoy.enabled=false", cars, nominal], seed=seed, duration_s=20)
     )
     lost_t = turned_t = None
     phase = acquisition.IDLE

@@ -419,7 +419,8 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
             still = [r["speed"] for r in rows[car] if during[0] < r["t"] < during[1]]
             assert still and max(still) == 0.0
             going = [r for r in rows[car] if resume["t_s"] + 1.0 < r["t"] < resume["t_s"] + 2.5]
-            assert going and min(r["speed"] for r in going) > 0.2  # driving again
+            assert going and min(r["speed"] for r in going) > 0.1  # driving again (at 2/3 speed
+            # until the fleet holds a map: estimate.unmapped_speed_factor)
             # ... on its agent's commands: the agent's columns come from its telemetry
             acted = sum(r["z_filt"] == r["z_filt"] for r in going)  # not NaN
             assert acted >= 0.9 * len(going)

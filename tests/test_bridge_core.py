@@ -477,7 +477,12 @@ def closed_loop(duration_s: float, seed: int | None = None, **options) -> dict:
 def in_process_reference():
     from deploy.inprocess import InProcessRun
 
-    run = InProcessRun(scenario(20.0))
+    # The loop's agents hold no estimate, so they keep the nominal speed from the start: the
+    # reference does too (estimate.unmapped_speed_factor).
+    reference = load_scenario(
+        DEFAULT, ["estimate.unmapped_speed_factor=1.0"], duration_s=20.0, clock="realtime"
+    )
+    run = InProcessRun(reference)
     run.run()
     return run.metrics()
 

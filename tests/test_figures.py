@@ -227,7 +227,7 @@ FULL_SCALE_VERDICTS = {
     "4": "agrees",
     "5": "agrees",
     "6": "differs",
-    "7": "partly agrees",
+    "7": "agrees",
     "8": "partly agrees",
     "9": "agrees",
     "10–11": "agrees",
@@ -236,8 +236,9 @@ FULL_SCALE_VERDICTS = {
 a change of the project's agreement with the paper and has to be made here, on purpose, with
 docs/results.md. Fig. 8 (eq. 1 at 0.48 m/s) does not yet follow as the paper says; Fig. 9
 (eq. 2 on raw samples at 0.48 m/s) does since the cars bend with the fleet's estimate; Fig. 6
-(raw samples at 0.30 m/s) now follows cleanly where the paper's veered off, so the pre-filter
-is no longer clearly the most reliable case of Fig. 7 (docs/results.md)."""
+(raw samples at 0.30 m/s) now follows cleanly where the paper's veered off; Fig. 7 (the
+pre-filter at 0.30 m/s) is again the most reliable of the four single-car cases since a car's
+first lap is slower until the fleet's estimate closes (docs/results.md)."""
 
 
 @pytest.mark.slow

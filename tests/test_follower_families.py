@@ -46,15 +46,21 @@ def _scenario(family: str, duration_s: float):
     )
 
 
+def _laps_s(scenario, length_m: float) -> float:
+    """Time for LAPS laps of `length_m` at the floor's efficiency: the first at the speed of a
+    car that holds no map yet (`estimate.unmapped_speed_factor`), the rest at the nominal."""
+    first_s = 1.0 / scenario.estimate.unmapped_speed_factor
+    return (first_s + LAPS - 1) * length_m / (scenario.agent.speed * EFFICIENCY_FLOOR)
+
+
 def _two_laps_s(family: str) -> float:
-    """Time for two laps (or the straight's drive) at the nominal speed and the floor's
-    efficiency."""
+    """Time for two laps (or the straight's drive)."""
     scenario = _scenario(family, 1.0)
     if family == "straight":
         length_m = STRAIGHT_DRIVE_M
     else:
         length_m = InProcessRun(scenario).surface.curve.length_m
-    return LAPS * length_m / (scenario.agent.speed * EFFICIENCY_FLOOR)
+    return _laps_s(scenario, length_m)
 
 
 KNOWN_LOSSES: dict[str, str] = {}
@@ -87,8 +93,10 @@ def test_the_edge_model_hold_tracks_the_default_ellipse_tighter():
     without a lost event and a smaller rms cross-track than the curvature hold's, same seed."""
     rms_m = {}
     for hold in ("curvature", "edge-model"):
+        plain = load_scenario(SCENARIO, [f"agent.hold={hold}"], seed=NOISE_SEED)
+        duration_s = _laps_s(plain, InProcessRun(plain).surface.curve.length_m)
         scenario = load_scenario(
-            SCENARIO, [f"agent.hold={hold}"], seed=NOISE_SEED, duration_s=2 * 4.28 / 0.3 / 0.9
+            SCENARIO, [f"agent.hold={hold}"], seed=NOISE_SEED, duration_s=duration_s
         )
         run = InProcessRun(scenario)
         run.run()

@@ -218,7 +218,7 @@ def test_lost_and_recovered_events_follow_the_agents_counters(tmp_path):
     half a minute and recovers."""
     scenario = load_scenario(
         REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml",
-        ["agent.prefilter=true"],
+        ["agent.prefilter=true", "estimate.unmapped_speed_factor=1.0"],  # the paper's 0.48 m/s
         duration_s=30,
     )
     run = InProcessRun(scenario)

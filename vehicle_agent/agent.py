@@ -163,6 +163,11 @@ class AgentCore:
         """With an estimate: a tracking car that believes black well inside it turns back."""
         self.turned_back_by_estimate = np.zeros(n_cars, dtype=np.int64)
         self.curvature_ahead = False
+        self.unmapped_speed_factor = 1.0
+        """Speed setpoint of a car the camera sees before the map closes, as a fraction of
+        the nominal speed (`estimate.unmapped_speed_factor`)."""
+        self._mapped = False
+        self._searched = np.zeros(n_cars, bool)
         """With a closed estimate: a tracking car bends with the estimate's curvature where
         it is, instead of the curvature of its last chords."""
         self._bent_at_s = np.full(n_cars, -np.inf)
@@ -197,6 +202,7 @@ class AgentCore:
             self.states[i][name] = value
         self._rows[i] = 0.0
         self._lost_seen[i] = self.states[i]["lost_events"]
+        self._searched[i] = False
         self._on_probation[i] = False
         self._on_estimate[i] = False
         self._prior_vetoes[i] = self._prior_turn_backs[i] = 0
@@ -477,10 +483,41 @@ class AgentCore:
         if self.n_cars != 1:
             raise ValueError(f"on_one_sample is for one car, this core has {self.n_cars}")
         self._z_one[0] = z_raw
+        self._set_unmapped_speed()
         agent_step(self._params, self.states, self._rows, float(t_s), self._z_one, self._out)
         if self.fleet_boundary is not None or self.prior_boundary is not None:
             self._use_the_estimate()
         return OneCarOutput(*self._out[0].item())
+
+    def _set_unmapped_speed(self) -> None:
+        """Before each sample, until the fleet holds a closed map of the boundary (its
+        estimate, or a prior): a car that took the edge where it was set down (it never had to
+        search for it, `_searched`), tracks it and has been seen by the camera drives at
+        `unmapped_speed_factor` of the nominal speed. Once the map is closed every car so
+        slowed is back at the nominal speed. Without the camera no map can come, and the car
+        keeps its speed; a car that searched keeps the speeds its acquisition sets (slowed
+        after the hand-over to the follower, such cars took the edge later: docs/estimation.md).
+        Not with the convoy, whose law sets the speed."""
+        if self.unmapped_speed_factor == 1.0 or self.convoy is not None or self._mapped:
+            return
+        states = self.states
+        nominal = self.params.speed_mps
+        slow_mps = nominal * self.unmapped_speed_factor
+        boundary = self._homing_boundary()
+        if boundary is not None and boundary.closed:
+            self._mapped = True
+            speeds = states["speed_mps"]
+            speeds[speeds == slow_mps] = nominal
+            return
+        phase = states["acq_phase"]
+        self._searched |= (phase != acquisition.IDLE) & (phase != acquisition.OVER)
+        slow = (
+            (phase == acquisition.OVER)
+            & (states["mode"] == recovery.TRACKING)
+            & np.isfinite(states["camera_t_s"])
+            & ~self._searched
+        )
+        states["speed_mps"][slow] = slow_mps
 
     def on_sample(self, t_s: float, z_raw) -> AgentOutput:
         """One IR sample per car at time t_s; returns the commands to send."""
@@ -488,6 +525,7 @@ class AgentCore:
         if z.size != self.n_cars:
             raise ValueError(f"expected {self.n_cars} samples, got {z.size}")
         z = z.reshape(self.n_cars)
+        self._set_unmapped_speed()
         agent_step(self._params, self.states, self._rows, float(t_s), z, self._out)
         if self.fleet_boundary is not None or self.prior_boundary is not None:
             self._use_the_estimate()

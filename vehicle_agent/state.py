@@ -30,7 +30,7 @@ CAR_STATE = np.dtype(
         ("side", np.int64),  # +1 teal, −1 black, 0 unknown
         ("mode", np.int64),  # TRACKING or RECOVERING
         ("last_cross_t_s", np.float64),
-        ("still_s", np.float64),  # time stood still (speed setpoint 0) since the last crossing
+        ("still_s", np.float64),  # time not driven since the last crossing (slower: in part)
         ("next_control_t_s", np.float64),  # next tick of the slow loop
         ("speed_mps", np.float64),
         ("turn_cmd_rad_s", np.float64),

@@ -144,11 +144,15 @@ def _stand(p, c, rows, t_s):
 @njit(cache=True)
 def _slow_loop(p, c, rows, t_s):
     """The slow loop (the paper's 2 Hz): is the car lost? Runs on rejected samples too, so a
-    car whose sensor has failed is declared lost rather than driving on blind. Time spent
-    standing still (speed setpoint 0) does not count toward lost. A tracking car that circles
-    on the spot is lost too, however often it crosses (vehicle_agent/circling.py)."""
-    if c.speed_mps <= 0.0:
-        c.still_s += p.sample_period_s
+    car whose sensor has failed is declared lost rather than driving on blind. Time counts
+    toward lost for the path it covers: standing still (speed setpoint 0) not at all, slower
+    than the nominal speed in part (the convoy's speed_low, a car not yet on a map). A
+    tracking car that circles on the spot is lost too, however often it crosses
+    (vehicle_agent/circling.py)."""
+    if c.speed_mps < p.speed_mps:
+        # Driven slower than nominal, a period counts for the path it covers: the lost check
+        # waits for as much path as at the nominal speed (all of it standing still).
+        c.still_s += p.sample_period_s * (1.0 - max(c.speed_mps, 0.0) / p.speed_mps)
     if t_s >= c.next_control_t_s:
         c.next_control_t_s += p.control_period_s
         driving_t_s = t_s - c.still_s
