@@ -13,6 +13,7 @@ BENCHMARKS = (
     "world_speed",
     "codec",
     "convoy",
+    "convoy_speed",
     "recording",
     "fleet",
     "convoy_fleet",
