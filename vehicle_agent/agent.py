@@ -233,20 +233,21 @@ class AgentCore:
     def own_report(self, i: int) -> PeerReport:
         """Car i's PeerState content: its last camera position and its progress (NaN before
         its first camera pose); alive while it is tracking."""
-        return self.own_reports()[i]
+        return self.own_reports(slice(i, i + 1))[0]
 
-    def own_reports(self) -> list[PeerReport]:
-        """Every car's `own_report`, read from the state's columns at once."""
-        c = self.states
+    def own_reports(self, cars: slice = slice(None)) -> list[PeerReport]:
+        """The `own_report` of each car in `cars` (default: all), read from the state's
+        columns at once."""
+        c = self.states[cars]
         alive = (c["mode"] == recovery.TRACKING).tolist()
         return [
             PeerReport(car_id, t, x, y, progress, speed, live)
             for car_id, t, x, y, progress, speed, live in zip(
-                self.car_ids,
+                self.car_ids[cars],
                 c["camera_t_s"].tolist(),
                 c["camera_x_m"].tolist(),
                 c["camera_y_m"].tolist(),
-                self._progress_m.tolist(),
+                self._progress_m[cars].tolist(),
                 c["speed_mps"].tolist(),
                 alive,
                 strict=True,
