@@ -9,6 +9,7 @@ value is checked here, so that a bad one is one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from deploy.batch_options import (
@@ -133,6 +134,31 @@ def options(args: argparse.Namespace) -> dict:
     }
 
 
+def skipped_shapes(skipped_records: list[dict]) -> list[dict]:
+    """The shapes whose runs could not start, once each, with a line saying so."""
+    shapes: dict[tuple, dict] = {}
+    for r in skipped_records:
+        case = r["case"]
+        key = (case["family"], case["parameter"], r["shape_seed"])
+        shape = shapes.setdefault(
+            key,
+            {
+                "family": case["family"],
+                "parameter": case["parameter"],
+                "shape_seed": r["shape_seed"],
+                "reason": r["skipped"],
+                "runs": 0,
+            },
+        )
+        shape["runs"] += 1
+    for shape in shapes.values():
+        shape["note"] = (
+            f"{shape['family']}:{shape['parameter']:g}, shape seed {shape['shape_seed']}: "
+            f"{shape['reason'].split(': ')[-1]}; its {shape['runs']} runs left out"
+        )
+    return list(shapes.values())
+
+
 def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     """Run the suite; 0 when it ran, 2 on a bad option or scenario."""
 
@@ -162,13 +188,21 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     try:
         scenario_of(specs[-1], base, args.set)  # a bad base or --set: before any run
     except ScenarioError as exc:
-        return fail(str(exc))
-    records, wall_s = run_all(specs, base, args.set, o["jobs"], progress=not args.no_progress)
+        if exc.key != "world.boundary":  # a shape that does not fit: that shape's runs skip it
+            return fail(str(exc))
+    done, wall_s = run_all(specs, base, args.set, o["jobs"], progress=not args.no_progress)
+    records = [r for r in done if "skipped" not in r]
+    skipped = skipped_shapes([r for r in done if "skipped" in r])
+    for shape in skipped:
+        print(f"{prog}: {shape['note']}", file=sys.stderr)
+    if not records:
+        return fail("no run could start: no shape of the families asked for fits the arena")
     header = {
         "command": command_line(prog),
         "split": args.split,
         "seeds_per_row": o["seeds"],
         "runs": len(records),
+        "skipped": skipped,
         "jobs": o["jobs"],
         "wall_time_s": wall_s,
         "machine": machine(),

@@ -178,6 +178,8 @@ def document(rows: list[dict], header: dict) -> str:
         f"{header['machine']['cores']} cores). Definitions: docs/boundary-suite.md. "
         "⚠: a bend tighter than 2 v/ω (not feasible).",
         "",
+        *[f"Left out: {shape['note']}." for shape in header.get("skipped", [])],
+        *([""] if header.get("skipped") else []),
         "## Set down on the edge",
         "",
         edge_table(rows),

@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import GENERATED_FAMILY_KEYS, Scenario, load_scenario
+from deploy.scenario import GENERATED_FAMILY_KEYS, Scenario, ScenarioError, load_scenario
 from deploy.suite_figures import run_figures
 from deploy.suite_plan import EDGE, OFF_TAPE_BLIND, RunSpec
 from deploy.suite_starts import off_tape_start
@@ -55,7 +55,10 @@ def scenario_of(
 def run_one(job: tuple[RunSpec, Path, tuple[str, ...]]) -> dict:
     """One run's record: what it ran and its figures (`deploy.suite_figures.run_figures`)."""
     spec, base, overrides = job
-    scenario, start = scenario_of(spec, base, overrides)
+    try:
+        scenario, start = scenario_of(spec, base, overrides)
+    except (ScenarioError, ValueError) as exc:  # this shape seed's boundary does not fit
+        return skipped_record(spec, str(exc))
     run = InProcessRun(scenario)
     run.run()
     car_id = str(int(run.cars.car_ids[0]))
@@ -75,6 +78,20 @@ def run_one(job: tuple[RunSpec, Path, tuple[str, ...]]) -> dict:
         "arc_radius_m": scenario.agent.speed / scenario.agent.turn_rate_rad_s,
         "start": start,
         **figures,
+    }
+
+
+def skipped_record(spec: RunSpec, reason: str) -> dict:
+    """The record of a run that could not start: a family's parameter that fits the arena for
+    some shape seeds and not for this one (`--families` checks the first seed only, since
+    finding that a shape does not fit can take minutes)."""
+    return {
+        "row": spec.case.key,
+        "case": dataclasses.asdict(spec.case),
+        "index": spec.index,
+        "shape_seed": spec.shape_seed,
+        "noise_seed": spec.noise_seed,
+        "skipped": reason,
     }
 
 

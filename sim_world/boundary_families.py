@@ -199,8 +199,20 @@ def generate(
 def _centred(family: str, seed: int, parameter: float) -> ClosedCurve:
     """The family's curve, centred and unrotated; kept, since a scenario's curve is built more
     than once (its check, then its world) and a suite runs each shape several times (the
-    curve's arrays are read-only)."""
-    return FAMILIES[family].make(parameter, seed)
+    curve's arrays are read-only). A shape that does not fit is remembered too: finding that
+    out can take every one of the maker's draws (minutes for a smooth curve)."""
+    key = (family, seed, parameter)
+    if key in _DOES_NOT_FIT:
+        raise ValueError(_DOES_NOT_FIT[key])
+    try:
+        return FAMILIES[family].make(parameter, seed)
+    except ValueError as exc:
+        _DOES_NOT_FIT[key] = str(exc)
+        raise
+
+
+_DOES_NOT_FIT: dict[tuple[str, int, float], str] = {}
+"""(family, seed, parameter) -> why no such shape fits; see `_centred`."""
 
 
 def signed_curvature_per_m(curve: ClosedCurve) -> np.ndarray:

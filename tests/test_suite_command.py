@@ -150,6 +150,32 @@ def test_a_bad_scenario_key_is_one_line_and_exit_2(capsys, tmp_path):
     assert err.count("\n") == 1 and "agent.gain: expected <= 1" in err
 
 
+def test_a_shape_seed_that_does_not_fit_is_left_out_and_said(capsys, tmp_path):
+    # corners of 0.4 m: the tune split's non-convex polygons 0-2 fit the arena, 3 does not
+    argv = ["suite", "--split", "tune", "--families", "polygon-concave:0.4", "--speeds", "0.3"]
+    argv += ["--seeds", "4", "--duration", "6", "--off-tape-duration", "0", "--jobs", "1"]
+    assert main([*argv, "--no-progress", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("tidemark suite: polygon-concave:0.4, ")
+    assert "shape seed 3: no non-convex polygon with corners of 0.4 m fits" in err
+    assert "its 2 runs left out" in err  # on the edge, with the pre-filter and raw
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert {r["shape_seed"] for r in results["records"]} == {0, 1, 2}
+    assert [(s["shape_seed"], s["runs"]) for s in results["skipped"]] == [(3, 2)]
+    assert "Left out: polygon-concave:0.4, shape seed 3" in (tmp_path / "table.md").read_text()
+
+
+def test_a_suite_none_of_whose_shapes_fit_is_exit_2(capsys, tmp_path):
+    argv = ["suite", "--families", "polygon-concave:0.4", "--speeds", "0.3", "--seeds", "1"]
+    argv += ["--duration", "6", "--off-tape-duration", "0", "--jobs", "1", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2  # the report split's shape 1000
+    err = capsys.readouterr().err.splitlines()
+    assert "shape seed 1000" in err[0]
+    assert err[-1] == (
+        "tidemark suite: no run could start: no shape of the families asked for fits the arena"
+    )
+
+
 def test_the_benchmark_runs_the_same_command():
     done = subprocess.run(
         [sys.executable, "-m", "benchmarks", "tracking", "--jobs", "two"],
