@@ -63,17 +63,33 @@ def calibrated(tmp_path_factory) -> dict:
     scenario.write_text(SCENARIO)
     done = tidemark("run", str(scenario), "--in-process", "--out", str(folder / "run"))
     assert done.returncode == 0, done.stderr
-    trajectory = folder / "run" / "trajectory.csv"
-    out = folder / "calibration.json"
-    done = tidemark("calibrate", str(trajectory), "--scenario", str(scenario), "--json", str(out))
-    assert done.returncode == 0, done.stderr
-    result = json.loads(out.read_text())
-    result["stdout"] = done.stdout
-    out = folder / "from_the_recording.json"
-    recording = folder / "run" / "run.rrd"
-    done = tidemark("calibrate", str(recording), "--scenario", str(scenario), "--json", str(out))
-    assert done.returncode == 0, done.stderr
-    result["from_the_recording"] = json.loads(out.read_text())
+    # the two calibrations side by side: each spends most of its half minute in the proposal
+    sources = {"calibration": "trajectory.csv", "from_the_recording": "run.rrd"}
+    running = {
+        name: subprocess.Popen(
+            [sys.executable, "-m", "deploy.cli", "calibrate", str(folder / "run" / source)]
+            + ["--scenario", str(scenario), "--json", str(folder / f"{name}.json")],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name, source in sources.items()
+    }
+    outputs = {}
+    try:
+        for name, process in running.items():
+            stdout, stderr = process.communicate(timeout=240.0)
+            assert process.returncode == 0, stderr
+            outputs[name] = stdout
+    finally:
+        for process in running.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait(timeout=10.0)
+    result = json.loads((folder / "calibration.json").read_text())
+    result["stdout"] = outputs["calibration"]
+    result["from_the_recording"] = json.loads((folder / "from_the_recording.json").read_text())
     return result
 
 
