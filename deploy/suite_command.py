@@ -22,11 +22,13 @@ from deploy.batch_options import (
 from deploy.suite_figures import HOLD_S
 from deploy.suite_plan import (
     DEFAULT_DURATION_S,
+    DEFAULT_OFF_TAPE_BAND_M,
     DEFAULT_OFF_TAPE_DURATION_S,
     DEFAULT_SEEDS,
     DEFAULT_SPEEDS_M_S,
     MAX_SEEDS,
     SPLIT_BASES,
+    parse_band,
     parse_families,
     plan,
 )
@@ -85,6 +87,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "rows (default %(default)s)",
     )
     parser.add_argument(
+        "--off-tape-band",
+        default="{:g}-{:g}".format(*DEFAULT_OFF_TAPE_BAND_M),
+        metavar="LO-HI",
+        help="distances from the edge [m] that off-tape starts are drawn from, 0 for on the "
+        "tape (default %(default)s)",
+    )
+    parser.add_argument(
         "--scenario",
         metavar="PATH",
         help="scenario every run starts from (default: all defaults, one car)",
@@ -111,6 +120,10 @@ def options(args: argparse.Namespace) -> dict:
             f"--off-tape-duration: expected 0 or more than {HOLD_S:g} s (a car takes the edge "
             f"by holding it {HOLD_S:g} s), got {args.off_tape_duration!r}"
         )
+    try:
+        band = parse_band(args.off_tape_band)
+    except ValueError as exc:
+        raise UsageError(f"--off-tape-band: {exc}") from None
     jobs = int(positive("--jobs", args.jobs, integer=True))
     for text in args.set:
         key = text.split("=", 1)[0].strip()
@@ -130,6 +143,7 @@ def options(args: argparse.Namespace) -> dict:
         "seeds": seeds,
         "duration": duration,
         "off_tape": off_tape or None,
+        "band": band,
         "jobs": jobs,
     }
 
@@ -175,7 +189,9 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     from deploy.suite_runs import run_all, scenario_of
 
     out_dir = Path(args.out) if args.out else Path("runs") / f"suite-{args.split}"
-    specs = plan(o["families"], o["speeds"], args.split, o["seeds"], o["duration"], o["off_tape"])
+    specs = plan(
+        o["families"], o["speeds"], args.split, o["seeds"], o["duration"], o["off_tape"], o["band"]
+    )
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         if args.scenario:
@@ -203,6 +219,7 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
         "seeds_per_row": o["seeds"],
         "runs": len(records),
         "skipped": skipped,
+        "off_tape_band_m": list(o["band"]),
         "jobs": o["jobs"],
         "wall_time_s": wall_s,
         "machine": machine(),

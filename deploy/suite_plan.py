@@ -29,6 +29,10 @@ DEFAULT_SEEDS = 20
 DEFAULT_DURATION_S = 180.0
 DEFAULT_OFF_TAPE_DURATION_S = 60.0
 """Off-tape runs are shorter: what they measure is how soon the car takes the edge."""
+DEFAULT_OFF_TAPE_BAND_M = (0.5, 1.0)
+"""Distances from the edge that off-tape starts are drawn from [m]."""
+MAX_OFF_TAPE_M = 1.5
+"""The farthest an off-tape start may be asked for [m]: the simulated sheet's margin."""
 
 SUITE_STRAIGHT_M = 6.0
 """The suite's `straight` is 6 m long (20 s at 0.30 m/s between its 1 m half circles): the
@@ -67,6 +71,8 @@ class RunSpec:
     shape_seed: int
     noise_seed: int
     duration_s: float
+    band_m: tuple[float, float] = DEFAULT_OFF_TAPE_BAND_M
+    """Off the tape: the distances from the edge its start is drawn from [m]."""
 
 
 def parse_families(text: str) -> list[tuple[str, float]]:
@@ -107,9 +113,10 @@ def plan(
     n_seeds: int,
     duration_s: float,
     off_tape_duration_s: float | None,
+    band_m: tuple[float, float] = DEFAULT_OFF_TAPE_BAND_M,
 ) -> list[RunSpec]:
     """Every run: families × speeds × (pre-filter on × starts, raw × on the edge) × seeds; no
-    off-tape rows when `off_tape_duration_s` is None."""
+    off-tape rows when `off_tape_duration_s` is None; off-tape starts `band_m` from the edge."""
     starts = STARTS if off_tape_duration_s is not None else (EDGE,)
     seeds = seeds_of(split, n_seeds)
     specs = []
@@ -120,6 +127,21 @@ def plan(
                     case = Case(family, parameter, speed, prefilter, start)
                     length = duration_s if start == EDGE else off_tape_duration_s
                     specs += [
-                        RunSpec(case, i, seed, seed, float(length)) for i, seed in enumerate(seeds)
+                        RunSpec(case, i, seed, seed, float(length), band_m)
+                        for i, seed in enumerate(seeds)
                     ]
     return specs
+
+
+def parse_band(text: str) -> tuple[float, float]:
+    """``"0.05-0.5"`` -> (0.05, 0.5) [m]; ValueError saying what was expected."""
+    lo_text, sep, hi_text = text.partition("-")
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        lo = hi = float("nan")
+    if not sep or not (0.0 <= lo < hi <= MAX_OFF_TAPE_M):
+        raise ValueError(
+            f"expected LO-HI in metres with 0 <= LO < HI <= {MAX_OFF_TAPE_M:g}, got {text!r}"
+        )
+    return lo, hi

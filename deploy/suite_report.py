@@ -185,7 +185,9 @@ def document(rows: list[dict], header: dict) -> str:
         edge_table(rows),
     ]
     if any(r["start"] != EDGE for r in rows):
-        lines += ["", "## Set down off the tape", "", off_tape_table(rows)]
+        band = header.get("off_tape_band_m")
+        where = [f"Starts {band[0]:g}–{band[1]:g} m from the edge.", ""] if band else []
+        lines += ["", "## Set down off the tape", "", *where, off_tape_table(rows)]
     return "\n".join(lines) + "\n"
 
 

@@ -39,7 +39,7 @@ def scenario_of(
     start = None
     if case.start != EDGE:
         curve = generate(case.family, spec.shape_seed, case.parameter)
-        start = off_tape_start(curve, spec.index % 2 == 0, spec.noise_seed)
+        start = off_tape_start(curve, spec.index % 2 == 0, spec.noise_seed, spec.band_m)
         own.append(
             f"cars[0].start={{x_m = {start['x_m']!r}, y_m = {start['y_m']!r}, "
             f"heading_deg = {start['heading_deg']!r}}}"

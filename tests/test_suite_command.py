@@ -134,6 +134,9 @@ def test_the_records_are_what_the_run_gives(tiny_suite):
         (["--duration", "nan"], "--duration: expected a value > 0"),
         (["--off-tape-duration", "4"], "--off-tape-duration: expected 0 or more than 5 s"),
         (["--set", "agent.speed=0.4"], "agent.speed is set by the suite"),
+        (["--off-tape-band", "0.5"], "--off-tape-band: expected LO-HI in metres"),
+        (["--off-tape-band", "1-0.5"], "with 0 <= LO < HI <= 1.5, got '1-0.5'"),
+        (["--off-tape-band", "0-2"], "--off-tape-band: expected LO-HI"),
     ],
 )
 def test_bad_option_values_are_one_line_and_exit_2(argv, fragment, capsys, tmp_path):
@@ -174,6 +177,20 @@ def test_a_suite_none_of_whose_shapes_fit_is_exit_2(capsys, tmp_path):
     assert err[-1] == (
         "tidemark suite: no run could start: no shape of the families asked for fits the arena"
     )
+
+
+def test_off_tape_starts_come_from_the_band_asked_for(tmp_path):
+    argv = ["suite", "--families", "ellipse,stadium", "--speeds", "0.3", "--seeds", "4"]
+    argv += ["--duration", "6", "--off-tape-duration", "6", "--off-tape-band", "0-0.05"]
+    assert main([*argv, "--jobs", "1", "--no-progress", "--out", str(tmp_path)]) == 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["off_tape_band_m"] == [0.0, 0.05]
+    starts = [r["start"] for r in results["records"] if r["start"] is not None]
+    assert len(starts) == 2 * 2 * 4  # two families, camera on and off, four seeds
+    distances = np.array([s["distance_m"] for s in starts])
+    assert np.all(np.abs(distances) <= 0.05)
+    assert np.sum(distances > 0) == np.sum(distances < 0) == 8  # even runs inside, odd out
+    assert "Starts 0–0.05 m from the edge." in (tmp_path / "table.md").read_text()
 
 
 def test_the_benchmark_runs_the_same_command():
