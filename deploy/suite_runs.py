@@ -68,11 +68,7 @@ def run_one(job: tuple[RunSpec, Path, tuple[str, ...]]) -> dict:
     curve = run.surface.curve
     figures = run_figures(cross_track_m, 1.0 / scenario.sensor.rate_hz, car)
     return {
-        "row": spec.case.key,
-        "case": dataclasses.asdict(spec.case),
-        "index": spec.index,
-        "shape_seed": spec.shape_seed,
-        "noise_seed": spec.noise_seed,
+        **_identity(spec),
         "duration_s": spec.duration_s,
         "tightest_radius_m": curve.min_radius_of_curvature_m(),
         "arc_radius_m": scenario.agent.speed / scenario.agent.turn_rate_rad_s,
@@ -85,13 +81,17 @@ def skipped_record(spec: RunSpec, reason: str) -> dict:
     """The record of a run that could not start: a family's parameter that fits the arena for
     some shape seeds and not for this one (`--families` checks the first seed only, since
     finding that a shape does not fit can take minutes)."""
+    return {**_identity(spec), "skipped": reason}
+
+
+def _identity(spec: RunSpec) -> dict:
+    """What names a run in its record: its row, case, place in the row and seeds."""
     return {
         "row": spec.case.key,
         "case": dataclasses.asdict(spec.case),
         "index": spec.index,
         "shape_seed": spec.shape_seed,
         "noise_seed": spec.noise_seed,
-        "skipped": reason,
     }
 
 
