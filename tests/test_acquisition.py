@@ -179,3 +179,42 @@ def test_a_flip_of_noise_before_the_asphalt_test_is_not_a_boundary_seen():
     assert seen_before_search > 0  # the flip was taken for a crossing, and its point kept
     assert c["seen_n"] == 0 and not np.isfinite(c["fix_t_s"])
     assert c["acq_give_up_m"] == np.inf
+
+
+ON_THE_EDGE = (0.8, 0.0)
+"""A point of the default ellipse's edge, where the tracking sense (counter-clockwise) heads
++y (90°)."""
+ON_TAPE_SEEDS = range(1, 11)
+
+
+def _on_tape_times_s(heading_deg: float) -> list[float]:
+    """Seconds to the edge of a car set down on it at `heading_deg`, one run per seed."""
+    start = f"cars=[{{id = 1, start = {{x_m = {ON_THE_EDGE[0]}, y_m = {ON_THE_EDGE[1]}, "
+    start += f"heading_deg = {heading_deg}}}}}]"
+    times = []
+    for seed in ON_TAPE_SEEDS:
+        scenario = load_scenario(
+            DEFAULT, ["convoy.enabled=false", start], seed=seed, duration_s=20.0
+        )
+        run = InProcessRun(scenario)
+        run.run()
+        n = run.log.n_steps
+        xy = np.stack([run.log.column("x")[:n, 0], run.log.column("y")[:n, 0]], axis=-1)
+        times.append(time_to_edge_s(run.log.t[:n], run.surface.signed_distance_m(xy)))
+    return times
+
+
+def test_set_down_on_the_tape_facing_its_way_holds_it_at_once():
+    times = _on_tape_times_s(90.0)
+    assert all(time <= 1.0 for time in times), f"times to the edge: {times}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14: eq. 1 has a sense; a car facing against it loops away from the edge "
+    "and comes back still facing against it (docs/acquisition.md, 'Set down on the tape or "
+    "near it, at any heading')",
+)
+def test_set_down_on_the_tape_facing_against_its_way_holds_it_within_15_s():
+    times = _on_tape_times_s(270.0)
+    assert sum(time <= 15.0 for time in times) >= 9, f"times to the edge: {times}"
