@@ -168,7 +168,7 @@ def skipped_shapes(skipped_records: list[dict]) -> list[dict]:
     for shape in shapes.values():
         shape["note"] = (
             f"{shape['family']}:{shape['parameter']:g}, shape seed {shape['shape_seed']}: "
-            f"{shape['reason'].split(': ')[-1]}; its {shape['runs']} runs left out"
+            f"{shape['reason']}; its {shape['runs']} runs left out"
         )
     return list(shapes.values())
 

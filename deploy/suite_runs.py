@@ -57,7 +57,9 @@ def run_one(job: tuple[RunSpec, Path, tuple[str, ...]]) -> dict:
     spec, base, overrides = job
     try:
         scenario, start = scenario_of(spec, base, overrides)
-    except (ScenarioError, ValueError) as exc:  # this shape seed's boundary does not fit
+    except ScenarioError as exc:  # this shape seed's boundary does not fit the arena
+        return skipped_record(spec, exc.problem)
+    except ValueError as exc:  # ... found as the off-tape start is placed on it
         return skipped_record(spec, str(exc))
     run = InProcessRun(scenario)
     run.run()

@@ -1,7 +1,7 @@
 """Where the boundary suite sets a car down off the tape (docs/boundary-suite.md).
 
 An off-tape start is a point drawn uniformly among the points whose distance to the edge lies in
-a band (`OFF_TAPE_RANGE_M` unless the suite's `--off-tape-band` says otherwise), inside or
+a band (the suite's `--off-tape-band`, 0.5–1.0 m by default), inside or
 outside the edge, with a heading drawn uniformly; both from the run's noise seed (the first of
 `N_CANDIDATES` points drawn uniformly over the shape's bounding box grown by the band's far
 end that falls in the band). Inside a shape too thin for the band [lo, hi] (its deepest point,
@@ -13,17 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from deploy.suite_plan import DEFAULT_OFF_TAPE_BAND_M
 from sim_world.boundary import ClosedCurve
 from sim_world.surface import TapeSurface
 
-OFF_TAPE_RANGE_M = DEFAULT_OFF_TAPE_BAND_M
 N_CANDIDATES = 4000
 _STREAM = 0x5A7E
 """Mixed into the noise seed: the start's draws are not the world's."""
 
 
-def inside_band_m(depth_m: float, band_m=OFF_TAPE_RANGE_M) -> tuple[float, float]:
+def inside_band_m(depth_m: float, band_m: tuple[float, float]) -> tuple[float, float]:
     """The band of distances inside the edge that starts are drawn from, for a shape whose
     deepest point is depth_m from the edge [m]."""
     lo, hi = band_m
@@ -31,7 +29,7 @@ def inside_band_m(depth_m: float, band_m=OFF_TAPE_RANGE_M) -> tuple[float, float
 
 
 def off_tape_start(
-    curve: ClosedCurve, inside: bool, noise_seed: int, band_m=OFF_TAPE_RANGE_M
+    curve: ClosedCurve, inside: bool, noise_seed: int, band_m: tuple[float, float]
 ) -> dict:
     """{x_m, y_m, heading_deg, distance_m} of an off-tape start `band_m` from the edge
     (distance_m: from the edge, positive inside)."""
