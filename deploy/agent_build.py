@@ -53,6 +53,7 @@ def build_agent(scenario: Scenario) -> AgentParams:
         circling_share=a.circling_share,
         circling_window_turns=a.circling_window_turns,
         acquire_speed_mps=a.acquire_speed,
+        either_sense=a.either_sense,
         **_turn_limits(scenario),
     )
 

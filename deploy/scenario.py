@@ -427,6 +427,11 @@ class AgentConfig(BaseModel):
         description="Speed of the search for the edge off the tape, when above the car's "
         "setpoint [m/s].",
     )
+    either_sense: bool = Field(
+        _AGENT.either_sense,
+        description="A car that meets the edge going clockwise off the tape tracks it "
+        "clockwise instead of turning round; not in a convoy, whose cars share one sense.",
+    )
 
 
 # --------------------------------------------------------------------------------- [convoy]

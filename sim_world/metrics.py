@@ -4,8 +4,9 @@ Definitions (docs/metrics.md repeats them):
 - cross-track error: the signed distance of the sensor from the black/teal edge;
 - on_tape_fraction: share of samples with the sensor over either strip;
 - progress: arc length advanced along the boundary, counted over the steps that begin and end
-  within `PROGRESS_BAND_M` of the edge (farther out the nearest point of the edge jumps
-  across the shape, and would count laps the car never drove);
+  within `PROGRESS_BAND_M` of the edge (farther out the nearest point of the edge jumps across
+  the shape, and would count laps the car never drove): the net advance over each stretch of
+  such steps, in whichever sense the car went round, summed;
 - progress_efficiency: that progress ÷ the whole distance driven;
 - laps: whole turns of that progress;
 - false_crossings: detected crossings that no true crossing explains (see `match_crossings`);
@@ -69,8 +70,7 @@ def car_metrics(
     driven = float(np.sum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))))
     length = surface.curve.length_m
     d_arc = (np.diff(arc) + 0.5 * length) % length - 0.5 * length
-    near = np.abs(signed) <= PROGRESS_BAND_M
-    progress = float(np.sum(d_arc[near[1:] & near[:-1]]))
+    progress = _progress_m(d_arc, np.abs(signed) <= PROGRESS_BAND_M)
     level = footprint_level(
         signed, footprint_radius_m, surface.black_width_m, surface.teal_width_m, levels
     )
@@ -93,6 +93,17 @@ def car_metrics(
         "true_crossings": int(np.count_nonzero(np.diff(truth))),
     }
     return (metrics, arc) if with_arc else metrics
+
+
+def _progress_m(d_arc_m: np.ndarray, near: np.ndarray) -> float:
+    """Arc length advanced over the steps that begin and end near the edge: over each
+    stretch of such steps the net advance, in whichever sense the car went round, summed. A
+    car may track clockwise, and may change its sense off the edge (vehicle_agent/sense.py)
+    [m]."""
+    counted = near[1:] & near[:-1]
+    stretch = np.cumsum(~counted)
+    per_stretch = np.bincount(stretch[counted], weights=d_arc_m[counted])
+    return float(np.sum(np.abs(per_stretch)))
 
 
 def convoy_gaps(arc_m, length_m: float) -> np.ndarray:

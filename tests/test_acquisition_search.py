@@ -63,37 +63,69 @@ def test_the_turn_round_approaches_the_edge_its_way_from_outside(beta_deg):
     assert wrapped == pytest.approx(acquisition.REVERSE_APPROACH_RAD)
 
 
-def _round_run(headings_deg, duration_s=25.0):
+def _round_run(headings_deg, duration_s=25.0, extra=()):
     cars = ", ".join(
         f"{{id = {i + 1}, start = {{x_m = {OUTSIDE[0]}, y_m = {OUTSIDE[1]}, heading_deg = {h}}}}}"
         for i, h in enumerate(headings_deg)
     )
     scenario = load_scenario(
-        DEFAULT, [ROUND, "convoy.enabled=false", f"cars=[{cars}]"], seed=14, duration_s=duration_s
+        DEFAULT,
+        [ROUND, "convoy.enabled=false", f"cars=[{cars}]", *extra],
+        seed=14,
+        duration_s=duration_s,
     )
     run = InProcessRun(scenario)
-    phases, speeds = [], []
+    phases, speeds, senses = [], [], []
     while not run.done:
         run.step()
         phases.append(run.agent.states["acq_phase"].copy())
         speeds.append(run.agent.states["speed_mps"].copy())
+        senses.append(run.agent.states["sense"].copy())
+    run.senses = np.array(senses)
     return run, np.array(phases), np.array(speeds)
 
 
-def test_a_car_met_from_outside_on_the_circle_turns_round_and_tracks_its_way():
-    """Set down 0.7 m outside heading 90° or 270°, the car meets the edge on its search's
-    circle, turns round and holds the edge within 15 s, going counter-clockwise."""
-    run, phases, _ = _round_run(HEADINGS_DEG)
+def _winding_rad(run, i, last_s=8.0):
+    """How far car i went round the origin over the run's last `last_s` (counter-clockwise
+    positive) [rad]."""
     n = run.log.n_steps
     t = run.log.t[:n]
-    x, y = run.log.column("x")[:n], run.log.column("y")[:n]
+    x, y = run.log.column("x")[:n, i], run.log.column("y")[:n, i]
+    last = t >= t[-1] - last_s
+    winding = np.unwrap(np.arctan2(y[last], x[last]))
+    return winding[-1] - winding[0]
+
+
+def _held_within_s(run, i):
+    n = run.log.n_steps
+    x, y = run.log.column("x")[:n, i], run.log.column("y")[:n, i]
+    signed = run.surface.signed_distance_m(np.stack([x, y], axis=-1))
+    return time_to_edge_s(run.log.t[:n], signed)
+
+
+def test_a_car_met_from_outside_on_the_circle_tracks_clockwise():
+    """Set down 0.7 m outside heading 90° or 270°, the car meets the edge on its search's
+    circle going clockwise, tracks it that way (its sense −1, vehicle_agent/sense.py) and
+    holds the edge within 15 s; the car set down facing the edge meets it on its straight
+    leg and keeps the counter-clockwise sense."""
+    run, phases, _ = _round_run(HEADINGS_DEG)
+    for i in (1, 3):
+        assert not np.any(phases[:, i] == acquisition.REVERSE)
+        assert run.senses[-1, i] == -1.0
+        assert _held_within_s(run, i) <= 15.0
+        assert _winding_rad(run, i) < -1.0  # clockwise round the boundary
+    assert np.all(run.senses[:, 2] == 1.0)
+
+
+def test_with_one_sense_a_car_met_from_outside_turns_round_and_tracks_its_way():
+    """`agent.either_sense = false` (as in a convoy): the same cars turn round instead
+    (`REVERSE`), hold the edge within 15 s, and go counter-clockwise."""
+    run, phases, _ = _round_run(HEADINGS_DEG, extra=["agent.either_sense=false"])
     for i in (1, 3):
         assert np.any(phases[:, i] == acquisition.REVERSE)
-        signed = run.surface.signed_distance_m(np.stack([x[:, i], y[:, i]], axis=-1))
-        assert time_to_edge_s(t, signed) <= 15.0
-        last = t >= t[-1] - 8.0
-        winding = np.unwrap(np.arctan2(y[last, i], x[last, i]))
-        assert winding[-1] - winding[0] > 1.0  # counter-clockwise round the boundary
+        assert _held_within_s(run, i) <= 15.0
+        assert _winding_rad(run, i) > 1.0  # counter-clockwise round the boundary
+    assert np.all(run.senses == 1.0)
 
 
 def test_the_search_drives_at_its_speed_and_the_edge_at_the_setpoint():

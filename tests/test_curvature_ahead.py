@@ -23,11 +23,16 @@ def curvature_near(boundary: FleetBoundary, x_m: float, y_m: float) -> float:
 
 
 def test_the_curvature_of_a_circle_is_its_inverse_radius_signed_by_the_way_it_runs():
+    """An open arc keeps the way it runs; a closed curve is taken counter-clockwise, teal (its
+    inside) on the left, whichever way its samples ran (vehicle_agent/fleet_boundary.py)."""
     a = np.linspace(0.0, 2.0 * math.pi, 600, endpoint=False)
     counter = FleetBoundary(0.5 * np.cos(a), 0.5 * np.sin(a), closed=True)
     clockwise = FleetBoundary(0.5 * np.cos(-a), 0.5 * np.sin(-a), closed=True)
     assert curvature_near(counter, 0.6, 0.0) == pytest.approx(2.0, rel=1e-3)
-    assert curvature_near(clockwise, 0.0, -0.4) == pytest.approx(-2.0, rel=1e-3)
+    assert curvature_near(clockwise, 0.0, -0.4) == pytest.approx(2.0, rel=1e-3)
+    half = a[:300]
+    arc_clockwise = FleetBoundary(0.5 * np.cos(-half), 0.5 * np.sin(-half), closed=False)
+    assert curvature_near(arc_clockwise, 0.0, -0.4) == pytest.approx(-2.0, rel=1e-3)
 
 
 def test_a_straight_has_no_curvature_and_an_open_end_is_not_run_past():

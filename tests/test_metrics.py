@@ -61,6 +61,23 @@ def test_only_the_time_near_the_edge_counts(surface):
     assert m["progress_m"] == pytest.approx(arc[-1], rel=0.01)
 
 
+def test_progress_counts_in_the_sense_the_car_went_round(surface):
+    """A car that goes round clockwise progresses as far as one going counter-clockwise; one
+    that turns round off the edge counts both stretches; going back and forth over the same
+    stretch of edge without leaving it counts only the net."""
+    curve = surface.curve
+    arc = np.linspace(0.0, 0.5 * curve.length_m, 1000)
+    xy, heading = curve.point_at(arc)
+    inward = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    clockwise = _metrics(surface, *xy[::-1].T)
+    assert clockwise["progress_m"] == pytest.approx(arc[-1], rel=0.01)
+    off_and_back = xy[-1] + np.linspace(0.0, 2 * PROGRESS_BAND_M, 50)[:, None] * inward[-1]
+    turned_round = np.concatenate([xy, off_and_back, off_and_back[::-1], xy[::-1]])
+    assert _metrics(surface, *turned_round.T)["progress_m"] == pytest.approx(2 * arc[-1], rel=0.01)
+    back_and_forth = np.concatenate([xy, xy[::-1]])
+    assert _metrics(surface, *back_and_forth.T)["progress_m"] == pytest.approx(0.0, abs=0.01)
+
+
 def test_a_car_is_without_an_agent_from_its_leaving_until_it_joins_again():
     from sim_world.metrics import without_agent
 

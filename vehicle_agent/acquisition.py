@@ -29,10 +29,13 @@ teal with what it reads beyond it, over as many samples as the strip took (`TEST
 **The search's sense.** Round a point outside the boundary, a car circling counter-clockwise
 meets the edge going clockwise, against the tracking sense; round a point inside, going with
 it. So a first teal met on the search's circle (past its straight leg) and crossed from
-outside is met at the strip's angle β going the wrong way round: the car turns round
-counter-clockwise (`REVERSE`), out over the strip (those crossings do not count), to the
-edge's direction plus `REVERSE_APPROACH_RAD`, and meets the edge from outside on a gentle arc
-toward it, its way round; the teal there, once it holds, is the first crossing. Steeper than
+outside is met at the strip's angle β going clockwise. The car takes that sense
+(`agent.either_sense`, vehicle_agent/sense.py): in its mirrored frame it entered teal at β
+going its way and overran onto the inner asphalt, and eq. 2's turn for the teal side brings
+it back over the strip. With one sense (a convoy) it turns round counter-clockwise instead
+(`REVERSE`), out over the strip (those crossings do not count), to the edge's direction plus
+`REVERSE_APPROACH_RAD`, and meets the edge from outside on a gentle arc toward it, its way
+round; the teal there, once it holds, is the first crossing. Steeper than
 `REVERSE_BELOW_RAD` the sense does not matter: eq. 2's turn for the teal side (β + θ,
 clockwise) takes the car out the right way round either way. On the circle, teal again before
 the level test has decided is taken for the second case too, unless the samples beyond say
@@ -56,6 +59,7 @@ from vehicle_agent import (
     recovery,
     search_path,
     seen_boundary,
+    sense,
     tangent,
 )
 from vehicle_agent.cusum import BLACK, TEAL
@@ -209,7 +213,7 @@ def counts_crossing(p, c, rows):
         # the strip brings it back over the strip only in the second case, unless the samples
         # beyond so far say black strip.
         if c.level_samples < TEST_MIN_SAMPLES or not _darker_beyond(p, c):
-            _crossed_from_outside(p, c, dead_reckoning.pose_now(rows, c.k))
+            _crossed_from_outside(p, c, rows)
             return False
     if phase == TEST:
         c.acq_phase = OVER  # back on teal before a decision: the car is at the edge
@@ -334,7 +338,7 @@ def update(p, c, rows, t_s, z, z_filt):
             if _darker_beyond(p, c):
                 c.acq_phase = OVER
             else:
-                _crossed_from_outside(p, c, now)
+                _crossed_from_outside(p, c, rows)
 
 
 @njit(cache=True)
@@ -345,18 +349,22 @@ def _darker_beyond(p, c):
 
 
 @njit(cache=True)
-def _crossed_from_outside(p, c, now):
+def _crossed_from_outside(p, c, rows):
     """The car crossed the teal strip from outside onto the inner asphalt. Met on the search's
     circle at the strip's angle β, it came against the tracking sense: below
-    `REVERSE_BELOW_RAD` it turns round counter-clockwise (`reverse`), steeper it takes eq. 2's
-    turn for the teal side, β + θ clockwise, which brings it out the right way round whichever
-    way it came. Met otherwise, it turns back as before (`take_back`)."""
+    `REVERSE_BELOW_RAD` it takes the other sense (`sense.mirror`, with `either_sense`) or
+    turns round counter-clockwise (`reverse`); then, or steeper, eq. 2's turn for the teal
+    side, β + θ clockwise in its frame, brings it out the right way round. Met otherwise, it
+    turns back as before (`take_back`)."""
     beta = strip_angle_rad(p, c.acq_teal_samples)
+    now = dead_reckoning.pose_now(rows, c.k)
     if not c.acq_on_circle:
         take_back(p, c, now)
-    elif beta < REVERSE_BELOW_RAD:
+    elif beta < REVERSE_BELOW_RAD and not p.either_sense:
         reverse(p, c, now)
     else:
+        if beta < REVERSE_BELOW_RAD:
+            sense.mirror(c, rows)
         flip_heading_rad = c.acq_heading_rad
         take_back(p, c, now)
         c.acq_heading_rad = flip_heading_rad - beta - p.acquire_out_rad

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vehicle_agent import acquisition, dead_reckoning, recovery
+from vehicle_agent import acquisition, dead_reckoning, recovery, sense
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.crossing_point import CrossingPoint, crossing_point
 from vehicle_agent.cusum import BLACK
@@ -124,6 +124,8 @@ class AgentCore:
         convoy: ConvoyParams | None = None,
         car_ids: Sequence[int] | None = None,
     ):
+        if convoy is not None and params.either_sense:
+            params = replace(params, either_sense=False)  # a convoy goes round one way
         self.params = params
         self.n_cars = n_cars
         self.car_ids = tuple(range(1, n_cars + 1) if car_ids is None else map(int, car_ids))
@@ -217,6 +219,11 @@ class AgentCore:
         ):
             pose_t_s[i] = -np.inf
 
+    def mirror(self, i: int) -> None:
+        """Car i takes the other sense round the boundary (`vehicle_agent.sense`): what it
+        publishes in the world frame stays as it was."""
+        sense.mirror(self.states[i], self._rows[i])
+
     def on_camera(self, capture_t_s: float, x_m, y_m, heading_rad):
         """A camera frame's poses of these cars (NaN where not seen), captured at capture_t_s."""
         poses = [np.ascontiguousarray(v, dtype=np.float64) for v in (x_m, y_m, heading_rad)]
@@ -246,7 +253,7 @@ class AgentCore:
                 self.car_ids[cars],
                 c["camera_t_s"].tolist(),
                 c["camera_x_m"].tolist(),
-                c["camera_y_m"].tolist(),
+                (c["sense"] * c["camera_y_m"]).tolist(),  # the world's frame (sense.py)
                 self._progress_m[cars].tolist(),
                 c["speed_mps"].tolist(),
                 alive,
@@ -334,6 +341,20 @@ class AgentCore:
         the tape."""
         self.prior_boundary = FleetBoundary(x_m, y_m, closed=True)
 
+    def _in_frame(self, boundary: FleetBoundary, i: int) -> FleetBoundary:
+        """`boundary` in car i's own frame: mirrored for a car that tracks clockwise
+        (`vehicle_agent.sense`)."""
+        if self.states["sense"][i] > 0.0:
+            return boundary
+        return boundary.mirrored()
+
+    def _by_frame(self, cars: np.ndarray, boundary: FleetBoundary):
+        """`cars` split by the sense they track in, each group with `boundary` in its frame."""
+        clockwise = self.states["sense"][cars] < 0.0
+        for group in (cars[~clockwise], cars[clockwise]):
+            if len(group):
+                yield group, self._in_frame(boundary, int(group[0]))
+
     def _homing_boundary(self) -> FleetBoundary:
         """What set-down and lost cars head for: the fleet's estimate, else the prior."""
         return self.fleet_boundary if self.fleet_boundary is not None else self.prior_boundary
@@ -373,7 +394,7 @@ class AgentCore:
         )
         for i in np.flatnonzero(candidates):
             self._set_down_checked_s[i] = states["camera_t_s"][i]
-            if take_edge_from(states[i], boundary, self.params.speed_mps):
+            if take_edge_from(states[i], self._in_frame(boundary, i), self.params.speed_mps):
                 self.set_down_homed[i] += 1
                 self._homed_at_s[i] = states["camera_t_s"][i]
                 self._on_estimate[i] = True
@@ -387,7 +408,8 @@ class AgentCore:
             for i in np.flatnonzero(lost != self._lost_seen):
                 is_recovering = states[i]["mode"] == recovery.RECOVERING
                 self._on_estimate[i] = False  # a new loss: its own points, unless sent below
-                if self.home_lost and is_recovering and home_on(states[i], boundary):
+                here = self._in_frame(boundary, i)
+                if self.home_lost and is_recovering and home_on(states[i], here):
                     self.homed_on_estimate[i] += 1
                     self._homed_at_s[i] = -np.inf
                     self._on_estimate[i] = True
@@ -401,9 +423,10 @@ class AgentCore:
         sent = self._on_estimate | self.home_lost  # with home_lost off, only set-down cars
         for i in np.flatnonzero(sent & recovering & (states["camera_t_s"] > self._homed_at_s)):
             self._homed_at_s[i] = states[i]["camera_t_s"]
-            far = trusted and far_from(states[i], boundary, SUSPECT_M)
+            here = self._in_frame(boundary, i)
+            far = trusted and far_from(states[i], here, SUSPECT_M)
             if states[i]["homing"] or far:
-                home_on(states[i], boundary)
+                home_on(states[i], here)
 
     def _veto_far_crossings(self, boundary: FleetBoundary, budget=None) -> None:
         """A car put on probation by a crossing far from the estimate recovers on; with a
@@ -413,7 +436,7 @@ class AgentCore:
         if budget is not None:
             probation &= budget < PRIOR_VETOES
         for i in np.flatnonzero(probation):
-            if far_from(states[i], boundary, SUSPECT_M):
+            if far_from(states[i], self._in_frame(boundary, i), SUSPECT_M):
                 reject_recovery_crossing(states[i])
                 self.vetoed_by_estimate[i] += 1
                 if budget is not None:
@@ -429,11 +452,12 @@ class AgentCore:
         cars = np.flatnonzero(tracking & (states["camera_t_s"] > self._bent_at_s))
         if not len(cars):
             return
-        c = states[cars]
-        self._bent_at_s[cars] = c["camera_t_s"]
-        j, distance_m = boundary.nearest_of(c["camera_x_m"], c["camera_y_m"])
-        curvature = boundary.curvature_at(j, MAP_LEAD_M, MAP_HALF_M)
-        states["map_curvature_1_m"][cars] = np.where(distance_m > SUSPECT_M, np.nan, curvature)
+        self._bent_at_s[cars] = states["camera_t_s"][cars]
+        for group, here in self._by_frame(cars, boundary):
+            c = states[group]
+            j, distance_m = here.nearest_of(c["camera_x_m"], c["camera_y_m"])
+            curvature = here.curvature_at(j, MAP_LEAD_M, MAP_HALF_M)
+            states["map_curvature_1_m"][group] = np.where(distance_m > SUSPECT_M, np.nan, curvature)
 
     def _turn_back_the_inner(self, boundary: FleetBoundary, budget=None) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies
@@ -453,16 +477,17 @@ class AgentCore:
         if not len(cars):
             return
         self._checked_at_s[cars] = states["camera_t_s"][cars]
-        inside_m = boundary.inside_of(states["camera_x_m"][cars], states["camera_y_m"][cars])
-        for i in cars[inside_m > INNER_M]:
-            c = states[i]
-            now = dead_reckoning.pose_now(self._rows[i], int(c["k"])).copy()
-            acquisition.take_back(self._params, c, now)
-            c["acq_heading_rad"] = turn_back_heading_rad(c, boundary, float(now[2]))
-            c["acq_turned"] = True
-            self.turned_back_by_estimate[i] += 1
-            if budget is not None:
-                budget[i] += 1
+        for group, here in self._by_frame(cars, boundary):
+            inside_m = here.inside_of(states["camera_x_m"][group], states["camera_y_m"][group])
+            for i in group[inside_m > INNER_M]:
+                c = states[i]
+                now = dead_reckoning.pose_now(self._rows[i], int(c["k"])).copy()
+                acquisition.take_back(self._params, c, now)
+                c["acq_heading_rad"] = turn_back_heading_rad(c, here, float(now[2]))
+                c["acq_turned"] = True
+                self.turned_back_by_estimate[i] += 1
+                if budget is not None:
+                    budget[i] += 1
 
     def crossing_point(self, i: int, detected_t_s: float) -> CrossingPoint:
         """Where car i crossed, for a crossing detected at the sample just taken at

@@ -61,7 +61,8 @@ def crossing_point(p: AgentParams, c, rows: np.ndarray, detected_t_s: float) -> 
     dy = at_cross[dead_reckoning.Y] - at_camera[dead_reckoning.Y]
     cos_t, sin_t = math.cos(turn), math.sin(turn)
     x_m = float(c["camera_x_m"]) + cos_t * dx - sin_t * dy
-    y_m = float(c["camera_y_m"]) + sin_t * dx + cos_t * dy
+    # The car's frame is the world's mirror image when it tracks clockwise (sense.py).
+    y_m = float(c["sense"]) * (float(c["camera_y_m"]) + sin_t * dx + cos_t * dy)
     driven_m = abs(at_cross[dead_reckoning.DISTANCE] - at_camera[dead_reckoning.DISTANCE])
     sigma_m = math.hypot(CAMERA_SIGMA_M, PATH_DRIFT_PER_M * driven_m, 0.5 * c["speed_mps"] * dt)
     return CrossingPoint(t_s, x_m, y_m, sigma_m, side, margin)

@@ -9,9 +9,10 @@ fleet's estimate covers the whole boundary: once the car is lost, the estimate's
 nearest the car's camera pose becomes the point it homes on, with the estimate's direction
 there. And a crossing that would end the recovery where the camera puts the car far from the
 estimate (grey asphalt reads close to B, and noise flips it) is taken for none: the search
-goes on. The estimate's samples run the way the car whose crossings seeded it drove, and every
-car of a fleet drives the same way round (teal on the same hand), so that direction is the
-car's too.
+goes on. A closed estimate is taken counter-clockwise, teal (its inside) on the left: the
+sense eqs. 1–6 track in. A car tracking clockwise runs in the mirror image of the world
+(`vehicle_agent.sense`) and takes the estimate mirrored (`mirrored`), counter-clockwise there
+too.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ class FleetBoundary:
         xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
         if len(xy) < 2 or not np.all(np.isfinite(xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
+        if closed and _signed_area_m2(xy) < 0.0:
+            xy = xy[::-1]  # counter-clockwise: teal, the inside, on the left
         # Samples heaped at one place say nothing of the curve's direction, and a median step
         # of (nearly) zero would make every window (nearly) infinitely long.
         step = np.hypot(*np.diff(xy, axis=0).T)
@@ -68,6 +71,7 @@ class FleetBoundary:
         # Prefix sums of the curvature, three periods of a closed curve, for window means.
         tiled = np.tile(self.curvature_1_m, 3) if self.closed else self.curvature_1_m
         self._curvature_sums = np.concatenate([[0.0], np.cumsum(tiled)])
+        self._mirror: FleetBoundary | None = None
 
     def nearest_of(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: the nearest sample's index and its distance [m]. Point by point,
@@ -87,6 +91,14 @@ class FleetBoundary:
         else:
             lo, hi = np.clip(lo, 0, self._n - 1), np.clip(hi, 0, self._n - 1)
         return (self._curvature_sums[hi + 1] - self._curvature_sums[lo]) / (hi - lo + 1)
+
+    def mirrored(self) -> FleetBoundary:
+        """The estimate reflected in the x axis, as a car tracking clockwise sees the world
+        (`vehicle_agent.sense`), its samples' order reversed so that it keeps teal on the
+        left (made once)."""
+        if self._mirror is None:
+            self._mirror = FleetBoundary(self.xy[::-1, 0], -self.xy[::-1, 1], self.closed)
+        return self._mirror
 
     def inside_of(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """How far each point lies inside the closed estimate (negative outside; NaN for an
@@ -111,6 +123,12 @@ class FleetBoundary:
             ahead, behind = self.xy[min(j + 1, n - 1)], self.xy[max(j - 1, 0)]
         direction = math.atan2(ahead[1] - behind[1], ahead[0] - behind[0])
         return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, distance
+
+
+def _signed_area_m2(xy: np.ndarray) -> float:
+    """The area a closed polyline encloses, positive when it runs counter-clockwise [m²]."""
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 def _curvature_1_m(xy: np.ndarray, closed: bool) -> np.ndarray:

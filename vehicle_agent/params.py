@@ -94,6 +94,10 @@ class AgentParams:
     """... after the turn at that first crossing the car holds straight on this far [m]."""
     acquire_out_rad: float = np.deg2rad(30.0)
     """... and the turn there leaves it heading back at this angle to the edge [rad]."""
+    either_sense: bool = True
+    """A car set down off the tape that meets the edge going clockwise on its search tracks it
+    clockwise (vehicle_agent/sense.py), instead of turning round; off for a convoy, whose cars
+    share one sense."""
     level_black: float = 250.0
     """The black strip's reading, for the asphalt test (vehicle_agent/asphalt_level.py) [counts]."""
     level_grey: float = 400.0

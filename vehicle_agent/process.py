@@ -463,7 +463,7 @@ class AgentProcess:
         own = self.core.own_report(0)
         seen = math.isfinite(own.t_s) and math.isfinite(own.x_m) and math.isfinite(own.y_m)
         state = self.core.states[0]
-        heading = float(state["camera_heading_rad"])
+        heading = float(state["sense"] * state["camera_heading_rad"])  # world frame (sense.py)
         self.peer_out.put(
             PeerState(
                 sim_time_s=t_s,

@@ -23,6 +23,7 @@ HISTORY = 32
 CAR_STATE = np.dtype(
     [
         ("started", np.bool_),
+        ("sense", np.float64),  # +1: tracks counter-clockwise; −1: clockwise, in a mirrored frame
         ("z_hat", np.float64),  # pre-filter state ẑ [counts]
         ("upper", np.float64),  # U (eq. 3) [counts]
         ("lower", np.float64),  # L (eq. 4) [counts]
@@ -173,6 +174,7 @@ PARAMS = np.dtype(
         ("tape_width_m", np.float64),
         ("acquire_hold_m", np.float64),
         ("acquire_out_rad", np.float64),
+        ("either_sense", np.bool_),
         ("level_black", np.float64),
         ("level_grey", np.float64),
         ("level_teal", np.float64),
@@ -242,4 +244,5 @@ def initial_state(p: AgentParams, n_cars: int) -> np.ndarray:
     st["hold_until_m"] = -np.inf
     st["acq_give_up_m"] = np.inf
     st["speed_mps"] = p.speed_mps
+    st["sense"] = 1.0
     return st

@@ -50,7 +50,7 @@ def agent_step(p, states, rows, t_s, z_raw, out):
             c.samples_rejected += 1
             if c.started:
                 _slow_loop(p, c, rows[i], t_s)
-        o.turn_rate_cmd = c.turn_cmd_rad_s
+        o.turn_rate_cmd = c.sense * c.turn_cmd_rad_s  # the mirrored frame's (sense.py)
         o.speed_cmd = 0.0 if c.resync else c.speed_mps  # standing for the look after a gap
         o.z_filt = c.z_hat if p.prefilter else (z if o.valid else np.nan)
         o.upper = c.upper
@@ -345,12 +345,13 @@ def camera_update(states, capture_t_s, x_m, y_m, heading_rad):
         c = states[i]
         if not (np.isfinite(x_m[i]) and np.isfinite(y_m[i]) and np.isfinite(heading_rad[i])):
             continue
+        y = c.sense * y_m[i]  # in the car's own frame (sense.py)
         c.camera_x_m = x_m[i]
-        c.camera_y_m = y_m[i]
-        c.camera_heading_rad = heading_rad[i]
+        c.camera_y_m = y
+        c.camera_heading_rad = c.sense * heading_rad[i]
         c.camera_t_s = capture_t_s
         if capture_t_s >= c.fix_t_s:
             c.boundary_x_m = x_m[i]
-            c.boundary_y_m = y_m[i]
+            c.boundary_y_m = y
             c.fix_t_s = np.nan
-            seen_boundary.remember(c, x_m[i], y_m[i])
+            seen_boundary.remember(c, x_m[i], y)
