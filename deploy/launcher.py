@@ -117,8 +117,7 @@ class Fleet:
 
     def start(self, name: str, role: str, args: list[str], car_id: int | None = None) -> Child:
         command = [sys.executable, "-m", "deploy.cli", *args]
-        if role != "router":
-            command += ["--report", str(self.out_dir / "parts" / f"{name}.json")]
+        command += ["--report", str(self.out_dir / "parts" / f"{name}.json")]
         with open(self.out_dir / "logs" / f"{name}.log", "w") as log_file:
             proc = subprocess.Popen(
                 command,
@@ -547,14 +546,22 @@ def _read_reports(parts_dir: Path) -> dict[str, dict]:
 
 
 def add_part_health(metrics: dict, reports: dict[str, dict]) -> None:
-    """Every part's health under ``metrics["processes"]``, the fleet's totals in ``fleet``."""
+    """Every part's health under ``metrics["processes"]``, each router's (the puts its caps
+    dropped) under ``routers``, the fleet's totals in ``fleet``."""
+    routers = {name: r for name, r in reports.items() if r.get("role") == "router"}
+    parts = {name: r for name, r in reports.items() if name not in routers}
     metrics["processes"] = {
         name: {"pid": r.get("pid"), "exit_code": r.get("exit_code"), **r.get("health", {})}
         | {k: v for k, v in r.items() if k.startswith("latency_")}
-        for name, r in reports.items()
+        for name, r in parts.items()
+    }
+    metrics["routers"] = {
+        name: {"pid": r.get("pid"), "exit_code": r.get("exit_code"), **r.get("health", {})}
+        for name, r in routers.items()
     }
     fleet = metrics.setdefault("fleet", {})
-    health = [r.get("health", {}) for r in reports.values()]
+    fleet["messages_capped"] = sum(r.get("messages_capped", 0) for r in metrics["routers"].values())
+    health = [r.get("health", {}) for r in parts.values()]
     fleet["messages_invalid"] = sum(h.get("messages_invalid", 0) for h in health)
     fleet["messages_dropped"] = sum(h.get("messages_dropped", 0) for h in health)
     fleet["messages_shed"] = sum(h.get("messages_shed", 0) for h in health)

@@ -4,7 +4,8 @@ Every other part of the fleet is a Zenoh client of this router. It listens on lo
 (`deploy/zenoh/router.json5`), prints one line ``tidemark router listening on <endpoint>`` once it
 accepts connections, and runs until SIGTERM or SIGINT, on which it closes its session and exits 0.
 Exit codes: 0 stopped by a signal, 1 the session could not be opened (e.g. the port is taken),
-2 a bad config or endpoint.
+2 a bad config or endpoint. With ``--rate-limit`` it counts the puts its caps drop, per key
+(`deploy.router_drops`), into its ``--report``.
 """
 
 from __future__ import annotations
@@ -12,14 +13,18 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import signal
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import zenoh
 
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.rate_limits import downsampling_section, parse_limit
+from deploy.router_drops import DropCounter, OutputTap, log_filter
 from deploy.zenoh_config import (
     ZenohConfigError,
     add_zenoh_arguments,
@@ -29,6 +34,7 @@ from deploy.zenoh_config import (
 
 EXIT_OK = 0
 EXIT_FAILED = 1
+STARTED_UNIX_S = time.time()
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 log = logging.getLogger(__name__)
@@ -46,6 +52,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="drop a session's puts on KEY beyond HZ a second (repeatable; tidemark run sets "
         "one per car key on a realtime run: deploy/rate_limits.py)",
     )
+    parser.add_argument(
+        "--report",
+        metavar="FILE",
+        help="write the router's report (JSON: the puts its caps dropped, per key) here when "
+        "it ends",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,7 +70,39 @@ def run(args: argparse.Namespace) -> int:
     except (ZenohConfigError, ValueError) as exc:
         _fail(str(exc))
         return EXIT_USAGE
-    return serve(config)
+    if not limits:
+        code = serve(config)
+        drops = None
+    else:
+        os.environ["RUST_LOG"] = log_filter(os.environ.get("RUST_LOG"))
+        drops = DropCounter()
+        tap = OutputTap(drops)
+        try:
+            code = serve(config)
+        finally:
+            tap.close()
+    if args.report:
+        _write_report(Path(args.report), code, drops)
+    return code
+
+
+def _write_report(path: Path, code: int, drops: DropCounter | None) -> None:
+    """The router's part report: as every part's, with the puts its caps dropped as its
+    health (`messages_capped`, and per key)."""
+    by_key = {} if drops is None else dict(sorted(drops.by_key.items()))
+    health = {"messages_capped": sum(by_key.values()), "capped_by_key": by_key}
+    report = {  # as `tidemark.parts.PartReport` writes, whose imports would slow the start
+        "role": "router",
+        "car_id": None,
+        "pid": os.getpid(),
+        "exit_code": code,
+        "started_unix_s": STARTED_UNIX_S,
+        "ended_unix_s": time.time(),
+        "cpu_s": time.process_time(),
+        "health": health,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
 
 
 def serve(config: zenoh.Config) -> int:

@@ -113,6 +113,17 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
         assert n <= let_through, (part, n, let_through, window_s)
     # Car 1's agent reads its samples and the peer states, both capped: before, all 20,000.
     assert counted(run)["agent-1"] < PER_KEY / 4
+    # Every payload counted: by each part that reads its key, or by the router that held it
+    # back (a real message the cap held back, after a stall, counts there too: the slack).
+    capped = run["metrics"]["routers"]["router"]["capped_by_key"]
+    assert run["metrics"]["fleet"]["messages_capped"] >= sum(capped.values()) > 0
+    for key in run["sent"]:
+        topic = key.rsplit("/", 1)[-1]
+        for part, kind in ALL_READERS[topic].items():
+            health = run["metrics"]["processes"][part]
+            got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
+            total = got + capped.get(key, 0)
+            assert PER_KEY <= total <= PER_KEY + PER_KEY // 100, (key, part, got, capped)
     assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
 
 
