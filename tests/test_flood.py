@@ -127,6 +127,39 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
     assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
 
 
+@pytest.mark.process
+@pytest.mark.realtime
+def test_a_realtime_flood_of_lies_is_refused_or_held_at_the_router_and_the_convoy_tracks_on(
+    tmp_path,
+):
+    """The lies of the lockstep test on the wall clock: each is refused or shed by every part
+    that reads its key, or held back by the router's cap (and counted there), and the convoy
+    tracks on from 2 s after the flood (before the cap: 6 % deadline misses, one lost event a
+    car)."""
+    run = flood_run(
+        tmp_path,
+        per_key=PER_KEY,
+        flood_at_s=8.0,
+        duration_s=REALTIME_S,
+        clock="realtime",
+        lies=True,
+    )
+    assert_ended_cleanly(run)
+    capped = run["metrics"]["routers"]["router"]["capped_by_key"]
+    parts = run["metrics"]["processes"]
+    expected: dict[str, int] = {}
+    for key in run["sent"]:
+        for part in READERS[key.rsplit("/", 1)[-1]]:
+            expected[part] = expected.get(part, 0) + PER_KEY - capped.get(key, 0)
+    for part, n in expected.items():
+        health = parts[part]
+        assert health["messages_invalid"] == 0, (part, health)
+        refused = health["messages_dropped"] + health["messages_shed"]
+        assert n <= refused <= n + 2 * PER_KEY // 100, (part, n, health)
+    assert parts["world"]["messages_clamped"] == 0
+    assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
+
+
 def _router_command(run: dict) -> list[str]:
     (router,) = [p for p in run["manifest"]["processes"] if p["role"] == "router"]
     return router["command"]
