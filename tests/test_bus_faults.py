@@ -87,6 +87,7 @@ def test_a_part_killed_mid_run_makes_the_run_end_degraded(processes, tmp_path):
     [fault] = manifest["faults"]
     assert fault["part"] == "agent-2" and fault["exit_code"] == -signal.SIGKILL
     assert fault["after_s"] > 0
+    assert_no_child_alive(manifest)
     # Its car stood on the track from then on: an obstacle in the metrics, and out of the
     # convoy's gaps from its leaving on.
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -144,6 +145,12 @@ def assert_none_alive(parts: list[int]) -> None:
     assert not alive, f"parts outlived their run: {alive}"
 
 
+def assert_no_child_alive(manifest: dict) -> None:
+    """No process the launcher started (a replacement too, by the manifest's PIDs) outlived
+    the run."""
+    assert_none_alive([child["pid"] for child in manifest["processes"]])
+
+
 def test_a_killed_station_ends_a_realtime_run_degraded_with_the_cars_driving_on(
     processes, tmp_path
 ):
@@ -157,6 +164,22 @@ def test_a_killed_station_ends_a_realtime_run_degraded_with_the_cars_driving_on(
     # Without camera frames and the fleet's estimate the agents steer on their sensors alone.
     driving = driving_at_the_end(tmp_path / "trajectory.csv")
     assert all(share >= 0.9 for share in driving.values()), driving
+
+
+def test_a_killed_agent_ends_a_realtime_run_degraded_and_leaves_no_part_behind(processes, tmp_path):
+    code, output, manifest, parts = kill_in_a_realtime_run(processes, tmp_path, "agent", 10.0)
+    assert code == EXIT_DEGRADED, output
+    [fault] = manifest["faults"]
+    assert fault["part"].startswith("agent-") and fault["exit_code"] == -signal.SIGKILL
+    assert f"ended degraded: {fault['part']}" in output
+    assert_none_alive(parts)
+    assert_no_child_alive(manifest)
+    # Its car stands where it was, an obstacle in the metrics; the others drive on.
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    dead = fault["part"].removeprefix("agent-")
+    assert metrics["cars"][dead]["obstacle"], metrics["cars"][dead]
+    driving = driving_at_the_end(tmp_path / "trajectory.csv")
+    assert all(share >= 0.9 for car, share in driving.items() if str(car) != dead), driving
 
 
 def test_a_killed_world_fails_a_realtime_run_and_leaves_no_part_behind(processes, tmp_path):
@@ -183,6 +206,7 @@ def test_a_killed_router_is_started_again_and_the_cars_drive_on(processes, tmp_p
     assert fault["part"] == "router" and fault["exit_code"] == -signal.SIGKILL
     assert fault["replaced_by"] == "router-2"
     assert (tmp_path / "logs" / "router-2.log").exists()
+    assert_no_child_alive(manifest)  # the new router too
     # Every part reconnected and declared itself anew, and every car drives on its agent's
     # commands again (a car without them stands: its firmware's command timeout).
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -202,6 +226,7 @@ def test_a_killed_agent_is_started_again_with_restart_agents(processes, tmp_path
     assert manifest["outcome"] == "degraded"
     [fault] = manifest["faults"]
     assert fault["part"] == "agent-2" and fault["replaced_by"] == "agent-2-restart-1"
+    assert_no_child_alive(manifest)
     report = json.loads((tmp_path / "parts" / "agent-2-restart-1.json").read_text())
     assert report["health"]["handler_errors"] == 0, report
     # The new agent took car 2 up again (it stood while none drove it): it drove on its
