@@ -545,20 +545,22 @@ def _read_reports(parts_dir: Path) -> dict[str, dict]:
     return reports
 
 
+def _health(report: dict) -> dict:
+    """A part's (or router's) PID, exit code and health counters, from its report."""
+    health = report.get("health", {})
+    return {"pid": report.get("pid"), "exit_code": report.get("exit_code"), **health}
+
+
 def add_part_health(metrics: dict, reports: dict[str, dict]) -> None:
     """Every part's health under ``metrics["processes"]``, each router's (the puts its caps
     dropped) under ``routers``, the fleet's totals in ``fleet``."""
     routers = {name: r for name, r in reports.items() if r.get("role") == "router"}
     parts = {name: r for name, r in reports.items() if name not in routers}
     metrics["processes"] = {
-        name: {"pid": r.get("pid"), "exit_code": r.get("exit_code"), **r.get("health", {})}
-        | {k: v for k, v in r.items() if k.startswith("latency_")}
+        name: _health(r) | {k: v for k, v in r.items() if k.startswith("latency_")}
         for name, r in parts.items()
     }
-    metrics["routers"] = {
-        name: {"pid": r.get("pid"), "exit_code": r.get("exit_code"), **r.get("health", {})}
-        for name, r in routers.items()
-    }
+    metrics["routers"] = {name: _health(r) for name, r in routers.items()}
     fleet = metrics.setdefault("fleet", {})
     fleet["messages_capped"] = sum(r.get("messages_capped", 0) for r in metrics["routers"].values())
     health = [r.get("health", {}) for r in parts.values()]

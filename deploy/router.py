@@ -90,7 +90,7 @@ def _write_report(path: Path, code: int, drops: DropCounter | None) -> None:
     """The router's part report: as every part's, with the puts its caps dropped as its
     health (`messages_capped`, and per key)."""
     by_key = {} if drops is None else dict(sorted(drops.by_key.items()))
-    health = {"messages_capped": sum(by_key.values()), "capped_by_key": by_key}
+    health = {"messages_capped": 0 if drops is None else drops.total, "capped_by_key": by_key}
     report = {  # as `tidemark.parts.PartReport` writes, whose imports would slow the start
         "role": "router",
         "car_id": None,

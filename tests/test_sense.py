@@ -3,7 +3,6 @@ sense −1 drives the mirror image of what a counter-clockwise car drives, and w
 in the world frame does not depend on the frame it runs in."""
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -112,4 +111,4 @@ def test_a_convoy_goes_round_one_way():
         d_critical_m=0.35,
     )
     assert not AgentCore(params, 2, convoy=convoy).params.either_sense
-    assert AgentCore(replace(params), 2).params.either_sense
+    assert AgentCore(params, 2).params.either_sense
