@@ -9,7 +9,9 @@ lie instead (`tidemark.flood.lying_payloads`) — and waits for the run to end.
 The test (tests/test_flood.py) checks the outcome; this benchmark reports, per part, the rate
 at which it rejected (or shed) the flood: the payloads it counted over the wall time between
 its first and its last (each part's report has both times), and how long after the flooder's
-last put it counted its last. The flooder publishes with congestion control BLOCK, so its puts
+last put it counted its last. The flooder is a process of its own
+(`benchmarks/flooder_process.py`; on the wall clock at nice 19, a sender on another machine,
+whose own CPU is not the fleet's). It publishes with congestion control BLOCK, so its puts
 wait when the router's queue to a receiver is full: the flood's own rate is the rate the fleet
 absorbed. Also the flooded run's deadline misses. Then the same flood on realtime runs (once
 on every key, once on all but car 1's samples): deadline-miss rate, lost events, and how long
@@ -24,17 +26,18 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
+import msgpack
 import numpy as np
 
 from benchmarks.common import Row, StealMeter, table
 from deploy import build
 from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
-from deploy.secure_dir import init_folder, secure_config
-from deploy.zenoh_config import client_config
+from deploy.secure_dir import init_folder
 from schemas import (
     BoundaryEstimate,
     CameraFrame,
@@ -48,9 +51,10 @@ from schemas import (
     TruthPoses,
     keys,
 )
-from tidemark.flood import Flooder, junk_payloads, lying_payloads
+from tidemark.flood import junk_payloads, lying_payloads
 
-CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
+REPO = Path(__file__).resolve().parents[1]
+CONVOY3 = REPO / "deploy" / "scenarios" / "convoy3.toml"
 FLEET = "flood"
 FLOODED_CAR = 1
 PER_KEY = 10_000
@@ -200,39 +204,50 @@ def flood_run(
         for i, topic in enumerate(ALL_READERS)
         if topic in topics
     }
-    config = client_config(connect=endpoint)
-    if secure is not None:
-        secure_config(config, secure, flooder)
+    spec = {
+        "endpoint": endpoint,
+        "fleet": FLEET,
+        "payloads": str(out_dir / "flood-payloads.msgpack"),
+        "flood_at_s": flood_at_s,
+        "flood_until_s": flood_until_s,
+        "timeout_s": RUN_TIMEOUT_S,
+        "secure": None if secure is None else str(secure),
+        "identity": flooder,
+        "nice": clock == "realtime",
+    }
+    Path(spec["payloads"]).write_bytes(msgpack.packb(payloads))
+    spec_path = out_dir / "flood-spec.json"
+    spec_path.write_text(json.dumps(spec))
+    flood_command = [sys.executable, "-m", "benchmarks.flooder_process", str(spec_path)]
     with open(log_path, "w") as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
-        session = None
+        flood = subprocess.Popen(
+            flood_command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=REPO
+        )
+        watchdog = threading.Timer(2 * RUN_TIMEOUT_S, flood.kill)
+        watchdog.start()
         try:
-            session = Flooder(config, FLEET)
-            if not session.wait_for_sim_time(flood_at_s, RUN_TIMEOUT_S):
-                raise TimeoutError(f"the run did not reach {flood_at_s} s")
-            started_s = session.now_s()
-            started_unix_s = time.time()
-            took_s, sent = session.flood(payloads, until_sim_s=flood_until_s)
-            ended_unix_s = time.time()
-            ended_s = session.now_s()
+            # The flooder keeps its session open until the run has ended: what it closed would
+            # take its queued puts with it.
+            line = flood.stdout.readline()
+            if not line:
+                raise RuntimeError(f"the flooder failed ({flood.wait(timeout=10)})")
             code = proc.wait(timeout=RUN_TIMEOUT_S)
+            flood.stdin.close()
+            flood.wait(timeout=30)
         finally:
-            if session is not None:
-                session.close()
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            watchdog.cancel()
+            for child in (flood, proc):
+                if child.poll() is None:
+                    child.kill()
+                    child.wait()
+    result = json.loads(line)
     return {
         "exit_code": code,
         "output": log_path.read_text(),
         "metrics": json.loads((out_dir / "metrics.json").read_text()),
         "manifest": json.loads((out_dir / "manifest.json").read_text()),
-        "sent": sent,
-        "flood_started_s": started_s,
-        "flood_ended_s": ended_s,
-        "flood_wall_s": took_s,
-        "flood_started_unix_s": started_unix_s,
-        "flood_ended_unix_s": ended_unix_s,
+        **result,
     }
 
 

@@ -201,7 +201,9 @@ def assert_tracking_after(run: dict, out: Path, duration_s: float = DURATION_S) 
     for car in (1, 2, 3):
         rows = table[after & (table["car"] == car)]
         signed, arc = surface.locate(np.stack([rows["x"], rows["y"]], axis=-1))
-        assert np.all(np.abs(signed) < OFF_EDGE_M), (car, np.abs(signed).max())
+        fleet = run["metrics"]["fleet"]
+        why = (car, np.abs(signed).max(), run["metrics"]["cars"][str(car)], fleet["world_stalls"])
+        assert np.all(np.abs(signed) < OFF_EDGE_M), why
         length = surface.curve.length_m
         moved_m = np.sum((np.diff(arc) + 0.5 * length) % length - 0.5 * length)
         window_s = rows["t"][-1] - rows["t"][0]
