@@ -79,6 +79,18 @@ OTHER_READERS = {
 """The station's key of car 1 and the fleet's shared keys (each named by its key's last
 part): who reads them (convoy3 as `flood_run` starts it: no recording, the estimate used)."""
 ALL_READERS = {**READERS, **OTHER_READERS}
+CAR_TOPICS = (*READERS, keys.CROSSING)
+"""The keys of a car (`KEY_OF`, with the car's id)."""
+
+
+def readers_of(topic: str, car: int) -> dict[str, str]:
+    """Who reads car `car`'s key `topic` (one of `CAR_TOPICS`), under which kind of its bus:
+    as `ALL_READERS` says for car 1, with the sensor samples read by the car's own agent."""
+    if topic == keys.SENSOR:
+        return {f"agent-{car}": "sensor"}
+    return ALL_READERS[topic]
+
+
 NOT_SENSOR = (keys.CMD, keys.TELEMETRY, keys.PEER)
 KEY_OF = {
     keys.SENSOR: keys.car_sensor,
@@ -174,7 +186,7 @@ def flood_run(
     secure: Path | None = None,
     flooder: str = "car-2",
     flood_until_s: float | None = None,
-    flooded_car: int = FLOODED_CAR,
+    flooded_cars: tuple[int, ...] = (FLOODED_CAR,),
 ) -> dict:
     """One convoy run with a flood (module docstring). Returns the run's exit code and output,
     metrics.json, manifest.json, the payloads sent per flooded key, the world's sim time when
@@ -193,17 +205,18 @@ def flood_run(
         *extra_args,
         *(("--secure", str(secure)) if secure is not None else ()),
     ]
-    examples = _examples(flooded_car)
-    make = (
-        (lambda msg, n, s: lying_payloads(msg, n, s, other_car=flooded_car + 1))
-        if lies
-        else junk_payloads
-    )
-    payloads = {
-        KEY_OF[topic](FLEET, flooded_car): make(examples[topic], per_key, seed + i)
-        for i, topic in enumerate(ALL_READERS)
-        if topic in topics
-    }
+    payloads = {}
+    for car in flooded_cars:
+        examples = _examples(car)
+        for i, topic in enumerate(ALL_READERS):
+            key = KEY_OF[topic](FLEET, car)
+            if topic in topics and key not in payloads:
+                example, key_seed = examples[topic], seed + i + 100 * (car - FLOODED_CAR)
+                payloads[key] = (
+                    lying_payloads(example, per_key, key_seed, other_car=car + 1)
+                    if lies
+                    else junk_payloads(example, per_key, key_seed)
+                )
     spec = {
         "endpoint": endpoint,
         "fleet": FLEET,
@@ -313,7 +326,7 @@ def realtime_run(
             seed=seed,
             topics=topics,
             secure=secure,
-            flooded_car=flooded_car,
+            flooded_cars=(flooded_car,),
         )
         if run["exit_code"] != 0:
             raise RuntimeError(f"the flooded run failed:\n{run['output'][-2000:]}")

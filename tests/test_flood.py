@@ -4,7 +4,7 @@
 and its peer states, which every agent reads — in about a second of a lockstep convoy3 run:
 invalid ones (`tidemark.flood.junk_payloads`; on the station's keys — car 1's crossings, the
 true poses — and the fleet's shared ones — camera frames, e-stop, boundary estimate — too),
-or valid ones that lie
+or valid ones that lie; and the same junk on every key of cars 2 and 3
 (`tidemark.flood.lying_payloads`: stamped far ahead, numbered near 2⁵³, in another car's name;
 before receivers held reports to their clocks, such peer states evicted the real ones and
 stopped the convoy for good). Afterwards every part has lived to the end and left on its own
@@ -15,6 +15,7 @@ flood's end.
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +23,14 @@ import pytest
 
 from benchmarks.bus_flood import (
     ALL_READERS,
+    CAR_TOPICS,
     CONVOY3,
     FLEET,
     READERS,
     REALTIME_S,
     counted,
     flood_run,
+    readers_of,
 )
 from deploy import build
 from deploy.rate_limits import realtime_limits_hz
@@ -61,6 +64,34 @@ def test_a_flood_on_every_key_a_part_reads_is_counted_and_the_convoy_tracks_on(t
             health = parts[part]
             got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
             assert got == PER_KEY, (topic, part, health)
+    assert_tracking_after(run, tmp_path)
+
+
+@pytest.mark.process
+def test_a_flood_on_every_key_of_the_other_cars_is_counted_and_the_convoy_tracks_on(tmp_path):
+    """Cars 2 and 3 as car 1 above: car 2 follows car 1 and leads car 3, car 3 leads no one,
+    so each agent reads a peer key in another role."""
+    run = flood_run(
+        tmp_path,
+        per_key=PER_KEY,
+        flood_at_s=FLOOD_AT_S,
+        duration_s=DURATION_S,
+        topics=CAR_TOPICS,
+        flooded_cars=(2, 3),
+    )
+    assert_ended_cleanly(run)
+    assert len(run["sent"]) == 2 * len(CAR_TOPICS)
+    assert set(run["sent"].values()) == {PER_KEY}
+    expected: Counter[tuple[str, str]] = Counter()
+    for car in (2, 3):
+        for topic in CAR_TOPICS:
+            for part, kind in readers_of(topic, car).items():
+                expected[(part, kind)] += PER_KEY
+    parts = run["metrics"]["processes"]
+    for (part, kind), n in expected.items():
+        health = parts[part]
+        got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
+        assert got == n, (part, kind, got, n)
     assert_tracking_after(run, tmp_path)
 
 
