@@ -4,7 +4,7 @@
 and its peer states, which every agent reads — in about a second of a lockstep convoy3 run:
 invalid ones (`tidemark.flood.junk_payloads`; on the station's keys — car 1's crossings, the
 true poses — and the fleet's shared ones — camera frames, e-stop, boundary estimate — too),
-or valid ones that lie; and the same junk on every key of cars 2 and 3
+or valid ones that lie; and both on every key of cars 2 and 3
 (`tidemark.flood.lying_payloads`: stamped far ahead, numbered near 2⁵³, in another car's name;
 before receivers held reports to their clocks, such peer states evicted the real ones and
 stopped the convoy for good). Afterwards every part has lived to the end and left on its own
@@ -96,16 +96,24 @@ def test_a_flood_on_every_key_of_the_other_cars_is_counted_and_the_convoy_tracks
 
 
 @pytest.mark.process
-def test_a_flood_of_lies_on_every_key_of_a_car_is_refused_and_the_convoy_tracks_on(tmp_path):
+@pytest.mark.parametrize("cars", [(1,), (2, 3)], ids=["car 1", "cars 2 and 3"])
+def test_a_flood_of_lies_on_every_key_of_a_car_is_refused_and_the_convoy_tracks_on(tmp_path, cars):
     run = flood_run(
-        tmp_path, per_key=PER_KEY, flood_at_s=FLOOD_AT_S, duration_s=DURATION_S, lies=True
+        tmp_path,
+        per_key=PER_KEY,
+        flood_at_s=FLOOD_AT_S,
+        duration_s=DURATION_S,
+        lies=True,
+        flooded_cars=cars,
     )
     assert_ended_cleanly(run)
+    assert len(run["sent"]) == len(READERS) * len(cars)
     parts = run["metrics"]["processes"]
-    expected: dict[str, int] = {}
-    for readers in READERS.values():
-        for part in readers:
-            expected[part] = expected.get(part, 0) + PER_KEY
+    expected: Counter[str] = Counter()
+    for car in cars:
+        for topic in READERS:
+            for part in readers_of(topic, car):
+                expected[part] += PER_KEY
     for part, n in expected.items():
         health = parts[part]
         assert health["messages_invalid"] == 0, (part, health)
