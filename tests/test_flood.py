@@ -4,10 +4,10 @@
 and its peer states, which every agent reads — in about a second of a lockstep convoy3 run:
 invalid ones (`tidemark.flood.junk_payloads`; on the station's keys — car 1's crossings, the
 true poses — and the fleet's shared ones — camera frames, e-stop, boundary estimate — too),
-or valid ones that lie; and both on every key of cars 2 and 3
-(`tidemark.flood.lying_payloads`: stamped far ahead, numbered near 2⁵³, in another car's name;
-before receivers held reports to their clocks, such peer states evicted the real ones and
-stopped the convoy for good). Afterwards every part has lived to the end and left on its own
+or valid ones that lie (`tidemark.flood.lying_payloads`: stamped far ahead, numbered near
+2⁵³, in another car's name; before receivers held reports to their clocks, such peer states
+evicted the real ones and stopped the convoy for good); both on every key of cars 2 and 3 as
+well. Afterwards every part has lived to the end and left on its own
 (no SIGKILL), every payload is counted by every part that reads its key — as invalid, shed or
 refused, none believed — and the cars are on the tape and driving along it from 2 s after the
 flood's end.
