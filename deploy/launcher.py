@@ -551,13 +551,19 @@ def _health(report: dict) -> dict:
     return {"pid": report.get("pid"), "exit_code": report.get("exit_code"), **health}
 
 
+PART_FIGURES = ("stalls", "stall_count")
+"""A part's own figures that `metrics.json` repeats under ``processes`` (with its latency's):
+a realtime agent's stalls (tidemark/stall_watch.py)."""
+
+
 def add_part_health(metrics: dict, reports: dict[str, dict]) -> None:
     """Every part's health under ``metrics["processes"]``, each router's (the puts its caps
     dropped) under ``routers``, the fleet's totals in ``fleet``."""
     routers = {name: r for name, r in reports.items() if r.get("role") == "router"}
     parts = {name: r for name, r in reports.items() if name not in routers}
     metrics["processes"] = {
-        name: _health(r) | {k: v for k, v in r.items() if k.startswith("latency_")}
+        name: _health(r)
+        | {k: v for k, v in r.items() if k.startswith("latency_") or k in PART_FIGURES}
         for name, r in parts.items()
     }
     metrics["routers"] = {name: _health(r) for name, r in routers.items()}

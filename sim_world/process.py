@@ -59,12 +59,12 @@ from schemas import (
 from sim_world.estimate_error import estimate_error
 from sim_world.fleet_recording import FleetRecording
 from sim_world.metrics import without_agent
-from sim_world.stall_watch import STALL_S, StallWatch
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch
 from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
+from tidemark.stall_watch import STALL_S, StallWatch
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import (
     COMMAND_AHEAD_S,
@@ -131,7 +131,11 @@ class SimProcess:
         self.ticks_by_car = np.zeros(n, dtype=int)
         self.overruns = 0
         self.slipped_s = 0.0  # realtime: wall time the world's clock fell behind and let go
-        self.stall_watch = StallWatch(lambda: self.tick * self.dt_s)
+        self.stall_watch = StallWatch(
+            lambda: self.tick * self.dt_s,
+            warning="the world stood %.1f s at t = %.2f s (its process stopped, or the machine); "
+            "parts whose tokens go now were cut off from it, not gone",
+        )
         self.cut_off: dict[str, tuple[float, float]] = {}
         """Parts whose token went with a stall of the world's own: (sim time, wall time)."""
         self.recording: FleetRecording | None = None

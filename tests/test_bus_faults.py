@@ -279,3 +279,33 @@ def test_a_world_that_stood_two_seconds_slips_its_clock_and_counts_no_part_gone(
         assert fleet["cars"][car]["lost_events"] == 0, fleet["cars"][car]
     driving = driving_at_the_end(tmp_path / "trajectory.csv")
     assert all(share >= 0.9 for share in driving.values()), driving
+
+
+def test_an_agent_that_stood_says_so_in_the_runs_metrics(processes, tmp_path):
+    """SIGSTOP of car 2's agent for 0.3 s in a realtime run: longer than its car's turn timeout,
+    so its car drove on its firmware's rules meanwhile (docs/processes.md, "An agent that
+    stands"); the agent's stall watch notes it, and metrics.json lists it under the agent."""
+    launcher = ticking_realtime_run(processes, tmp_path, 8.0)
+    time.sleep(3.0)  # the cars on the edge
+    agent = agent_of_car(launcher.pid, 2)
+    os.kill(agent, signal.SIGSTOP)
+    try:
+        time.sleep(0.3)
+    finally:
+        os.kill(agent, signal.SIGCONT)
+    assert launcher.wait(timeout=60) == 0, launcher.output
+    launcher.close_output()
+    part = json.loads((tmp_path / "metrics.json").read_text())["processes"]["agent-2"]
+    stood = [s for s in part["stalls"] if s["wall_s"] >= 0.3]
+    assert stood and part["stall_count"] >= len(stood), part["stalls"]
+    assert all(0.0 < s["sim_time_s"] < 8.0 for s in stood), stood
+
+
+def agent_of_car(launcher_pid: int, car: int) -> int:
+    """The PID of the launcher's child that runs car `car`'s agent."""
+    for pid in children_of(launcher_pid):
+        with suppress(OSError):
+            args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            if b"agent" in args and args[args.index(b"--car") + 1] == str(car).encode():
+                return pid
+    raise AssertionError(f"no agent of car {car} among the children of {launcher_pid}")

@@ -67,6 +67,7 @@ from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
 from tidemark.membership import EXIT_INJECTED, Admission, Appearance
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
+from tidemark.stall_watch import StallWatch
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import AHEAD_S, SampleClock, report_refusal
 from vehicle_agent import estimate_kernels
@@ -157,6 +158,13 @@ class AgentProcess:
         self.samples_missed = 0
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
         self.max_turn_samples = round(scenario.car.turn_timeout_s * scenario.sensor.rate_hz)
+        self.stall_watch = StallWatch(
+            self._acting_since_t_s,
+            stall_s=scenario.car.turn_timeout_s,
+            period_s=1.0 / scenario.sensor.rate_hz,
+            warning=f"car {car_id}: its agent stood %.2f s at t = %.2f s (its process stopped, "
+            "or the machine): its car drove on its firmware's rules meanwhile",
+        )
         self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
         # The first batch is shorter by a share that depends on the car, so the cars' batches
         # reach the world spread over the ticks instead of all at the same one.
@@ -669,13 +677,23 @@ class AgentProcess:
 
     def serve(self) -> None:
         self.bus.dispatch_to(self.handle)
-        while not stop_requested():
-            time.sleep(IDLE_POLL_S)
-            with self.bus.lock:
-                self.on_idle()
+        if not self.lockstep:  # under lockstep the world waits for the car's answers
+            self.stall_watch.start()
+        try:
+            while not stop_requested():
+                time.sleep(IDLE_POLL_S)
+                with self.bus.lock:
+                    self.on_idle()
+        finally:
+            self.stall_watch.stop()
         with self.bus.lock:
             if self.telemetry:
                 self._flush_telemetry()
+
+    def _acting_since_t_s(self) -> float | None:
+        """The time of the last sample acted on; None before the first (a stall then, while
+        the car still stands, is not one of its car's)."""
+        return self.last_acted_t_s if math.isfinite(self.last_acted_t_s) else None
 
     def figures(self) -> dict:
         state = self.core.states[0]
@@ -688,6 +706,8 @@ class AgentProcess:
             "turned_back_by_estimate": int(self.core.turned_back_by_estimate[0]),
             "sample_sender_restarts": self.sender_restarts,
             "samples_missed": self.samples_missed,
+            "stalls": self.stall_watch.stalls,
+            "stall_count": self.stall_watch.count,
             "samples_rejected": int(state["samples_rejected"]),
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),

@@ -5,7 +5,9 @@ whole process (SIGSTOP, a debugger, a suspended VM) or starved by the machine; a
 of the same process, which hands the interpreter over every half millisecond
 (`tidemark.bus.SWITCH_INTERVAL_S`), does not delay it. The world uses it to tell its own
 outage from its parts': liveliness tokens that go while it stands, or just after, went with
-its own link to the router (docs/processes.md, "A world that stands").
+its own link to the router (docs/processes.md, "A world that stands"). A realtime agent
+watches for stalls as long as its car's turn timeout: while it stands its car drives blind
+on its firmware's rules, and the run's report says so ("An agent that stands").
 """
 
 from __future__ import annotations
@@ -17,9 +19,12 @@ import time
 from collections.abc import Callable
 
 PERIOD_S = 0.05
-"""How long the watching thread sleeps at a time [s wall]."""
+"""How long the watching thread sleeps at a time [s wall] (the default)."""
 STALL_S = 0.5
-"""A wake this much later than the last is a stall of the process's own [s wall]."""
+"""A wake this much later than the last is a stall of the process's own [s wall] (the
+default)."""
+LISTED = 100
+"""Stalls listed at most (all are counted)."""
 AFTER_S = 1.0
 """How long after a stall ended a token that goes is still taken for the stall's [s wall]."""
 
@@ -28,11 +33,24 @@ log = logging.getLogger(__name__)
 
 class StallWatch:
     """Watches, from a thread of its own between `start` and `stop`, for stalls of the whole
-    process; `stalls` lists them (the sim time `now_s` gave when each was seen, and how long
-    it lasted on the wall clock)."""
+    process: a wake more than `stall_s` after the last, sleeping `period_s` at a time.
+    `stalls` lists the first `LISTED` (the sim time `now_s` gave when each was seen, and how
+    long it lasted on the wall clock), `count` counts them all; a stall seen while `now_s`
+    gives None is not noted. Each is logged as `warning` says, given how long it stood and the
+    sim time."""
 
-    def __init__(self, now_s: Callable[[], float]):
+    def __init__(
+        self,
+        now_s: Callable[[], float | None],
+        stall_s: float = STALL_S,
+        period_s: float = PERIOD_S,
+        warning: str = "the process stood %.2f s at t = %.2f s",
+    ):
         self._now_s = now_s
+        self.stall_s = stall_s
+        self.period_s = period_s
+        self._warning = warning
+        self.count = 0
         self._woke = time.monotonic()
         self._ended = -math.inf
         self._stop = threading.Event()
@@ -56,20 +74,19 @@ class StallWatch:
         if self._thread is None:
             return False
         now = time.monotonic()
-        return now - self._woke > STALL_S or now - self._ended < AFTER_S
+        return now - self._woke > self.stall_s or now - self._ended < AFTER_S
 
     def _watch(self) -> None:
-        while not self._stop.wait(PERIOD_S):
+        while not self._stop.wait(self.period_s):
             now = time.monotonic()
             stood_s = now - self._woke
             self._woke = now
-            if stood_s > STALL_S:
+            if stood_s > self.stall_s:
                 self._ended = now
                 t_s = self._now_s()
-                self.stalls.append({"sim_time_s": round(t_s, 6), "wall_s": round(stood_s, 3)})
-                log.warning(
-                    "the world stood %.1f s at t = %.2f s (its process stopped, or the "
-                    "machine); parts whose tokens go now were cut off from it, not gone",
-                    stood_s,
-                    t_s,
-                )
+                if t_s is None:  # not on duty yet
+                    continue
+                self.count += 1
+                if len(self.stalls) < LISTED:
+                    self.stalls.append({"sim_time_s": round(t_s, 6), "wall_s": round(stood_s, 3)})
+                log.warning(self._warning, stood_s, t_s)
