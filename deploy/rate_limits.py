@@ -9,10 +9,14 @@ a rule of its own, capped at a multiple of the rate its publisher keeps. A flood
 then held to that rate on each key, and every other session's puts pass as before.
 
 The interceptor has no burst allowance: a put within 1/cap of the last one let through is
-dropped, the first of a burst kept. Telemetry is not capped: an agent that catches up after a
-stall puts its batches back to back, faster than any cap that would hold a flood, and each
-batch holds rows of the run's record that no other does (a 0.3 s stall cost 15 rows under a
-2.5 kHz cap). The keys whose every message counts (samples, commands, crossings, camera
+dropped, the first of a burst kept. Each telemetry batch holds rows of the run's record that no
+other does, and an agent that caught up after a stall used to put its batches back to back
+(a 0.3 s stall cost 15 rows under a 2.5 kHz cap). An agent now puts them at least
+`TELEMETRY_GAP_S` apart (20 ms; a batch due sooner waits and grows), so telemetry is capped at
+`TELEMETRY_MARGIN` times that rate, 500 Hz: two of a car's puts are cut only if the link brings
+them ten times closer than they were sent. Uncapped, a flood of junk telemetry took the world's
+interpreter from its steps (13-17 deadline misses a car from 10,000 payloads, cars 20-80 cm
+off the edge after). The keys whose every message counts (samples, commands, crossings, camera
 frames, the true poses) come in bursts too when a part catches up. A realtime world behind the
 wall clock publishes each step once the last step's commands are in, about one a millisecond
 here. So those keys are capped at `EVERY_ONE_FACTOR` × their rate, 2.5 kHz for 50 Hz
@@ -35,6 +39,7 @@ from typing import TYPE_CHECKING
 import zenoh
 
 from schemas import keys
+from schemas.car import TELEMETRY_GAP_S
 
 if TYPE_CHECKING:
     from deploy.scenario import Scenario
@@ -42,6 +47,8 @@ if TYPE_CHECKING:
 EVERY_ONE_FACTOR = 50.0
 """Cap over the nominal rate of a key whose every message counts: two puts 0.4 ms apart on a
 50 Hz key pass, closer ones do not (a catch-up chain's step takes 1 ms or more)."""
+TELEMETRY_MARGIN = 10.0
+"""Cap over the most telemetry puts a second an agent makes (one each `TELEMETRY_GAP_S`)."""
 NEWEST_FACTOR = 4.0
 """Cap over the nominal rate of a key where only the newest message matters: 5 ms apart on a
 50 Hz key, 8.3 ms on the 30 Hz peer states."""
@@ -56,6 +63,7 @@ def realtime_limits_hz(scenario: Scenario, fleet: str) -> dict[str, float]:
         keys.CMD: every * sample_hz,  # one a sample
         keys.CROSSING: every * sample_hz,  # at most one a sample
         keys.PEER: newest * frame_hz,  # one a camera frame
+        keys.TELEMETRY: TELEMETRY_MARGIN / TELEMETRY_GAP_S,
     }
     limits = {
         keys.CAR_TEMPLATE.format(fleet=fleet, car_id=car.id, topic=topic): hz

@@ -23,7 +23,12 @@ from schemas.base import (
 )
 
 MAX_SAMPLES = 64
-"""Most samples in one `SensorSamples` (the radio sends several per frame)."""
+"""Most samples in one `SensorSamples` (the radio sends several per frame), and rows in one
+`Telemetry`."""
+TELEMETRY_GAP_S = 0.02
+"""Realtime: the least wall time between two of an agent's `Telemetry` puts [s] (but for a
+batch of `MAX_SAMPLES` // 2 rows or more). The router's cap on the key (deploy/rate_limits.py)
+is set well above the rate this allows."""
 
 
 class SensorSamples(Message):

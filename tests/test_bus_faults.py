@@ -284,7 +284,8 @@ def test_a_world_that_stood_two_seconds_slips_its_clock_and_counts_no_part_gone(
 def test_an_agent_that_stood_says_so_in_the_runs_metrics(processes, tmp_path):
     """SIGSTOP of car 2's agent for 0.3 s in a realtime run: longer than its car's turn timeout,
     so its car drove on its firmware's rules meanwhile (docs/processes.md, "An agent that
-    stands"); the agent's stall watch notes it, and metrics.json lists it under the agent."""
+    stands"); the agent's stall watch notes it, metrics.json lists it under the agent, and its
+    catch-up loses no telemetry row at the router."""
     launcher = ticking_realtime_run(processes, tmp_path, 8.0)
     time.sleep(3.0)  # the cars on the edge
     agent = agent_of_car(launcher.pid, 2)
@@ -295,10 +296,16 @@ def test_an_agent_that_stood_says_so_in_the_runs_metrics(processes, tmp_path):
         os.kill(agent, signal.SIGCONT)
     assert launcher.wait(timeout=60) == 0, launcher.output
     launcher.close_output()
-    part = json.loads((tmp_path / "metrics.json").read_text())["processes"]["agent-2"]
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    part = metrics["processes"]["agent-2"]
     stood = [s for s in part["stalls"] if s["wall_s"] >= 0.3]
     assert stood and part["stall_count"] >= len(stood), part["stalls"]
     assert all(0.0 < s["sim_time_s"] < 8.0 for s in stood), stood
+    # Its catch-up's telemetry passed the router's cap whole (the batches 20 ms apart at least).
+    rows = {car: m["telemetry_rows"] for car, m in metrics["cars"].items()}
+    assert rows["2"] >= rows["1"] - 5, rows
+    capped = metrics["routers"]["router"]["capped_by_key"]  # its late commands may be
+    assert not [key for key in capped if key.endswith("/telemetry")], capped
 
 
 def agent_of_car(launcher_pid: int, car: int) -> int:

@@ -144,11 +144,7 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
         health = run["metrics"]["processes"][part]
         window_s = health["last_rejected_unix_s"] - health["first_rejected_unix_s"]
         window_s = max(window_s, run["flood_wall_s"]) + 0.02
-        let_through = sum(
-            1 + limits[key] * window_s if key in limits else PER_KEY  # telemetry: not capped
-            for key in run["sent"]
-            if _reads(part, key)
-        )
+        let_through = sum(1 + limits[key] * window_s for key in run["sent"] if _reads(part, key))
         assert n <= let_through, (part, n, let_through, window_s)
     # Car 1's agent reads its samples and the peer states, both capped: before, all 20,000.
     assert counted(run)["agent-1"] < PER_KEY / 4

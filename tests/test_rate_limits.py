@@ -10,22 +10,25 @@ import pytest
 from deploy.rate_limits import (
     EVERY_ONE_FACTOR,
     NEWEST_FACTOR,
+    TELEMETRY_MARGIN,
     downsampling_section,
     limit_arguments,
     parse_limit,
     realtime_limits_hz,
 )
 from deploy.scenario import load_scenario
+from schemas.car import TELEMETRY_GAP_S
 from tests.test_secure_folder import CONVOY3
 
 
 def test_each_car_key_is_capped_at_a_multiple_of_its_publishers_rate():
     scenario = load_scenario(CONVOY3, [])
     limits = realtime_limits_hz(scenario, "f")
-    assert len(limits) == 4 * len(scenario.cars) + 2
+    assert len(limits) == 5 * len(scenario.cars) + 2
     assert limits["tidemark/f/car/2/sensor"] == EVERY_ONE_FACTOR * scenario.sensor.rate_hz
     assert limits["tidemark/f/car/3/peer"] == NEWEST_FACTOR * scenario.camera.rate_hz
-    assert "tidemark/f/car/1/telemetry" not in limits  # a catching-up agent's rows all pass
+    # Ten times the most an agent puts (its batches at least TELEMETRY_GAP_S apart).
+    assert limits["tidemark/f/car/1/telemetry"] == TELEMETRY_MARGIN / TELEMETRY_GAP_S
     assert "tidemark/f/estop" not in limits  # an operator's stop is never held back
     (section,) = downsampling_section(limits)
     assert section["flows"] == ["ingress"] and section["messages"] == ["put"]

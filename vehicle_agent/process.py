@@ -61,6 +61,7 @@ from schemas import (
     Telemetry,
     keys,
 )
+from schemas.car import MAX_SAMPLES, TELEMETRY_GAP_S
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estimate_schedule import EstimateSchedule
 from tidemark.estop_latch import EStopLatch
@@ -170,6 +171,8 @@ class AgentProcess:
         # reach the world spread over the ticks instead of all at the same one.
         self.telemetry_due = 1 + car_id % self.telemetry_batch
         self.telemetry: list[dict] = []  # TelemetrySample fields
+        self.telemetry_gap_s = 0.0 if self.lockstep else TELEMETRY_GAP_S
+        self.telemetry_put_at = -math.inf  # [s monotonic]
         self.last_act = time.monotonic()
         self.frames_done = False  # lockstep: the pending sample's frames are applied
         self.applied_now = False  # ... and there were some (a convoy tick)
@@ -561,8 +564,7 @@ class AgentProcess:
                 self._record(msg.sim_time_s - (n - 1 - j) * msg.sample_period_s, z, held)
         self.latency.add(time.perf_counter_ns() - arrived_ns)
         self.last_act = time.monotonic()
-        if len(self.telemetry) >= self.telemetry_due:
-            self._flush_telemetry()
+        self._flush_telemetry_if_due()
 
     def _resume(self) -> None:
         """After an e-stop: the car stood still through the held samples (the lost check's
@@ -614,8 +616,7 @@ class AgentProcess:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
         self.last_act = time.monotonic()
-        if len(self.telemetry) >= self.telemetry_due:
-            self._flush_telemetry()
+        self._flush_telemetry_if_due()
 
     def _record(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
         mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
@@ -635,11 +636,26 @@ class AgentProcess:
             }
         )
 
+    def _flush_telemetry_if_due(self) -> None:
+        """A full batch goes out, unless the last one went less than `telemetry_gap_s` ago: an
+        agent answering a backlog of samples then sends one longer batch, not many at once."""
+        n = len(self.telemetry)
+        if n >= self.telemetry_due and (
+            n >= MAX_SAMPLES // 2
+            or time.monotonic() - self.telemetry_put_at >= self.telemetry_gap_s
+        ):
+            self._flush_telemetry()
+
     def _flush_telemetry(self) -> None:
+        rows, self.telemetry = self.telemetry, []
+        self.telemetry_due = self.telemetry_batch
+        self.telemetry_put_at = time.monotonic()
+        for first in range(0, len(rows), MAX_SAMPLES):
+            self._put_telemetry(rows[first : first + MAX_SAMPLES])
+
+    def _put_telemetry(self, samples: list[dict]) -> None:
         state = self.core.states[0]
         health = self.bus.health
-        samples, self.telemetry = self.telemetry, []
-        self.telemetry_due = self.telemetry_batch
         self.telemetry_out.put(
             Telemetry(
                 sim_time_s=samples[-1]["sim_time_s"],
