@@ -15,7 +15,7 @@ from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
-from zenoh_procs import REPO_ROOT, is_alive, start_process, wait_until
+from zenoh_procs import REPO_ROOT, hold_up, is_alive, start_process, wait_until
 
 from deploy.launcher import EXIT_DEGRADED
 
@@ -256,7 +256,7 @@ def test_a_world_that_stood_two_seconds_slips_its_clock_and_counts_no_part_gone(
     tokens that went as "out of reach", not as parts gone — no car an obstacle."""
     launcher = ticking_realtime_run(processes, tmp_path, 12.0)
     time.sleep(3.0)
-    stop_for(child_running(launcher.pid, "sim"), 2.0)
+    hold_up(child_running(launcher.pid, "sim"), 2.0)
     assert launcher.wait(timeout=90) == 0, launcher.output
     launcher.close_output()
     manifest = json.loads((tmp_path / "manifest.json").read_text())
@@ -283,7 +283,7 @@ def test_an_agent_that_stood_says_so_in_the_runs_metrics(processes, tmp_path):
     catch-up loses no telemetry row at the router."""
     launcher = ticking_realtime_run(processes, tmp_path, 8.0)
     time.sleep(3.0)  # the cars on the edge
-    stop_for(agent_of_car(launcher.pid, 2), 0.3)
+    hold_up(agent_of_car(launcher.pid, 2), 0.3)
     assert launcher.wait(timeout=60) == 0, launcher.output
     launcher.close_output()
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -296,15 +296,6 @@ def test_an_agent_that_stood_says_so_in_the_runs_metrics(processes, tmp_path):
     assert rows["2"] >= rows["1"] - 5, rows
     capped = metrics["routers"]["router"]["capped_by_key"]  # its late commands may be
     assert not [key for key in capped if key.endswith("/telemetry")], capped
-
-
-def stop_for(pid: int, seconds: float) -> None:
-    """SIGSTOP `pid`, and SIGCONT it `seconds` later."""
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(seconds)
-    finally:
-        os.kill(pid, signal.SIGCONT)
 
 
 def agent_of_car(launcher_pid: int, car: int) -> int:

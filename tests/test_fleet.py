@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_recording import load, scalars, temporal, ticks
-from zenoh_procs import REPO_ROOT, Processes, is_alive, start_process, wait_until
+from zenoh_procs import REPO_ROOT, Processes, hold_up, is_alive, start_process, wait_until
 
 from benchmarks.common import StealMeter, child_pids
 
@@ -265,15 +265,6 @@ def pid_in_log(path: Path) -> int:
         message=f"a pid in {path}",
     )
     return int(found.group(1))
-
-
-def hold_up(pid: int, for_s: float) -> None:
-    """Stop a process for `for_s` wall seconds, as a busy machine would, then let it go on."""
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(for_s)
-    finally:
-        os.kill(pid, signal.SIGCONT)
 
 
 @pytest.mark.realtime

@@ -168,6 +168,15 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> int | None:
     return proc.returncode
 
 
+def hold_up(pid: int, for_s: float) -> None:
+    """Stop a process for `for_s` wall seconds, as a busy machine would, then let it go on."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(for_s)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
 def is_alive(pid: int) -> bool:
     """Whether a process with this PID exists (zombies included)."""
     try:
