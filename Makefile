@@ -35,9 +35,15 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# Every test that does not run on the wall clock, over TEST_WORKERS processes (pytest-xdist;
+# a worker takes a whole file, so a module's shared runs are made once); then the realtime
+# tests one at a time, on a host nothing else of the suite loads (docs/testing.md).
+TEST_WORKERS ?= 2
+
 test: lint
 	$(PY) -m compileall -q $(PACKAGES)
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not realtime" -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -m realtime
 
 # The in-process tier for the edit-test loop; `make test` (what CI runs) runs every tier.
 test-fast: lint

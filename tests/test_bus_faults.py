@@ -15,9 +15,12 @@ from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
+import pytest
 from zenoh_procs import REPO_ROOT, hold_up, is_alive, start_process, wait_until
 
 from deploy.launcher import EXIT_DEGRADED
+
+pytestmark = pytest.mark.realtime  # realtime fleets: their figures depend on the host's load
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 START_S = 90.0
