@@ -54,6 +54,7 @@ def build_agent(scenario: Scenario) -> AgentParams:
         circling_window_turns=a.circling_window_turns,
         acquire_speed_mps=a.acquire_speed,
         either_sense=a.either_sense,
+        grey_dwell_arcs=a.grey_dwell_arcs if a.grey_dwell_arcs > 0 else np.inf,
         **_turn_limits(scenario),
     )
 

@@ -180,6 +180,7 @@ class InProcessRun:
             int(car_id): {
                 "lost_events": int(c.lost_events[i]),
                 "circling_events": int(c.circling_events[i]),
+                "off_strip_events": int(c.off_strip_events[i]),
                 "recoveries": int(c.recoveries[i]),
                 "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
                 "set_down_homed": int(self.agent.set_down_homed[i]),

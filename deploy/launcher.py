@@ -460,6 +460,7 @@ def radio_metrics(scenario: Scenario, reports: dict[str, dict]) -> dict:
             "crossings_detected",
             "lost_events",
             "circling_events",
+            "off_strip_events",
             "recoveries",
             "samples_rejected",
         )

@@ -427,6 +427,13 @@ class AgentConfig(BaseModel):
         description="Speed of the search for the edge off the tape, when above the car's "
         "setpoint [m/s].",
     )
+    grey_dwell_arcs: float = Field(
+        _AGENT.grey_dwell_arcs,
+        ge=0,
+        description="A tracking car that has read grey asphalt over this many radii of eq. "
+        "1's arc since its last flip to black is off the tape and searches for the edge; "
+        "0: never [count].",
+    )
     either_sense: bool = Field(
         _AGENT.either_sense,
         description="A car that meets the edge going clockwise off the tape tracks it "

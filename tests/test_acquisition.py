@@ -68,7 +68,13 @@ def test_set_down_0p7_m_outside_holds_the_edge_within_15_s(camera):
     assert all(time <= 15.0 for time in times), f"times to the edge: {times}"
 
 
-def _steep_start(monkeypatch, seed: int, turn_back_after_s: float, run_out: list | None = None):
+def _steep_start(
+    monkeypatch,
+    seed: int,
+    turn_back_after_s: float,
+    run_out: list | None = None,
+    grey_dwell_arcs: float = AgentParams().grey_dwell_arcs,
+):
     """A car on the default ellipse's edge at (0.8, 0) heading 45° into it (135°): it runs over
     the teal strip onto the inner asphalt. Returns (time of the first lost event or None, time
     it first turned back while tracking or None); the run is appended to `run_out`."""
@@ -76,7 +82,9 @@ def _steep_start(monkeypatch, seed: int, turn_back_after_s: float, run_out: list
     monkeypatch.setattr(
         build,
         "build_agent",
-        lambda s: dataclasses.replace(plain(s), turn_back_after_s=turn_back_after_s),
+        lambda s: dataclasses.replace(
+            plain(s), turn_back_after_s=turn_back_after_s, grey_dwell_arcs=grey_dwell_arcs
+        ),
     )
     cars = "cars=[{id = 1, start = {x_m = 0.8, y_m = 0.0, heading_deg = 135.0}}]"
     # At the nominal speed from the start: at the slower first lap's speed (the default,
@@ -126,19 +134,17 @@ def test_a_steep_start_into_the_teal_is_held_without_the_no_crossing_rule(monkey
 def test_the_loop_a_steep_start_can_fall_into_is_declared_by_the_circling_check(monkeypatch):
     """Seed 2 overruns the strip and loops across the tape at the same place, crossing every
     second or so, so the lost check never fires. The circling check declares it lost (before
-    it, the loop passed for tracking: no lost event in 20 s, 9.8 s of them off the edge)."""
+    it, the loop passed for tracking: no lost event in 20 s, 9.8 s of them off the edge). The
+    off-strip check, which takes this loop first, is off here."""
     runs = []
-    lost_s, _ = _steep_start(monkeypatch, 2, float("inf"), runs)
+    lost_s, _ = _steep_start(monkeypatch, 2, float("inf"), runs, grey_dwell_arcs=np.inf)
     assert lost_s is not None and lost_s < 12.0
     assert runs[0].agent.states["circling_events"][0] >= 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14: after the circling check's search seed 2 takes the edge and loops again "
-    "(docs/algorithm.md §4, docs/boundary-suite.md)",
-)
 def test_a_steep_start_that_looped_holds_the_edge_by_the_end(monkeypatch):
+    """After the circling check's search alone seed 2 took the edge and looped again; the
+    off-strip check takes it off the inner asphalt sooner, and it holds the edge."""
     runs = []
     _steep_start(monkeypatch, 2, float("inf"), runs)
     assert _off_edge_s(runs[0], 5.0) == 0.0
@@ -147,11 +153,13 @@ def test_a_steep_start_that_looped_holds_the_edge_by_the_end(monkeypatch):
 def test_no_crossing_rule_turns_back_before_the_car_would_be_lost(monkeypatch):
     """Seed 4 runs over the strip and is lost without the rule; with it (1.4 s) the car turns
     back before the lost check would have fired (whether it then finds the teal is the lost
-    check's to decide: docs/acquisition.md)."""
-    lost_without_s, turned_without_s = _steep_start(monkeypatch, 4, float("inf"))
+    check's to decide: docs/acquisition.md). The off-strip check, which would take the car off
+    the inner asphalt first, is off here."""
+    off = np.inf
+    lost_without_s, turned_without_s = _steep_start(monkeypatch, 4, np.inf, grey_dwell_arcs=off)
     assert lost_without_s is not None, "the case is not lost without the rule"
     assert turned_without_s is None
-    _, turned_with_s = _steep_start(monkeypatch, 4, 1.4)
+    _, turned_with_s = _steep_start(monkeypatch, 4, 1.4, grey_dwell_arcs=off)
     assert turned_with_s is not None and turned_with_s < lost_without_s
 
 
@@ -209,12 +217,9 @@ def test_set_down_on_the_tape_facing_its_way_holds_it_at_once():
     assert all(time <= 1.0 for time in times), f"times to the edge: {times}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14: eq. 1 has a sense; a car facing against it loops away from the edge "
-    "and comes back still facing against it (docs/acquisition.md, 'Set down on the tape or "
-    "near it, at any heading')",
-)
 def test_set_down_on_the_tape_facing_against_its_way_holds_it_within_15_s():
+    """Eq. 1 has a sense: a car facing against it runs off the tape, inside or outside, and
+    loops there; reading grey asphalt for longer than the edge allows, it searches for the edge
+    (docs/acquisition.md, "Off the strip while tracking")."""
     times = _on_tape_times_s(270.0)
     assert sum(time <= 15.0 for time in times) >= 9, f"times to the edge: {times}"

@@ -32,6 +32,11 @@ duration_s = 300.0
 
 [convoy]
 enabled = false
+
+# Off: with it car 1 is declared off the strip three times and searches, at 0.48 m/s, and the
+# fit reads its spike rate 0.051 instead of 0.03 (its levels still within 2 %; docs/calibration.md).
+[agent]
+grey_dwell_arcs = 0
 """ + "".join(
     f"""
 [[cars]]

@@ -215,11 +215,15 @@ def test_camera_trail_gap_and_events_rows(recorded):
 
 def test_lost_and_recovered_events_follow_the_agents_counters(tmp_path):
     """The bang-bang law (Fig. 8's case, with the pre-filter's delay) runs off the tape within
-    half a minute and recovers."""
+    half a minute and recovers (the off-strip check, whose lost events end in a search rather
+    than a recovery, is off: it would take the car first)."""
+    overrides = [
+        "agent.prefilter=true",
+        "estimate.unmapped_speed_factor=1.0",  # the paper's 0.48 m/s
+        "agent.grey_dwell_arcs=0",
+    ]
     scenario = load_scenario(
-        REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml",
-        ["agent.prefilter=true", "estimate.unmapped_speed_factor=1.0"],  # the paper's 0.48 m/s
-        duration_s=30,
+        REPO / "deploy/scenarios/fig8_bangbang_raw_048.toml", overrides, duration_s=30
     )
     run = InProcessRun(scenario)
     run.record_to(tmp_path / RECORDING_NAME)

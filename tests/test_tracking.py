@@ -30,13 +30,15 @@ RECOVERY_DURATION_S = 150.0
 TRACKING_WINDOW_S = 20.0
 TAKEN_WITHIN_S = 30.0
 """Issue 14's floor for a car set down within 1 m of the edge: every start tracks within 30 s."""
-LATE_SEEDS = {"centre": set(), "outside": {5}}
+LATE_SEEDS: dict[str, set[int]] = {"centre": set(), "outside": set()}
 """The seeds that do not yet track within `TAKEN_WITHIN_S` (docs/acquisition.md, what limits
 it). The runs are deterministic, so the set is pinned: a seed that joins or leaves it is a
 change of behaviour, to be made here on purpose. With the search's sense, spiral and speed
 (docs/acquisition.md, "The search's sense"): outside seeds 1 and 2 left the set (28.8 s and
 12.0 s), outside seed 5 joined it (43.4 s) and centre seed 6 (31.1 s). Tracking in either
-sense (docs/acquisition.md, "Tracking in either sense"): centre seed 6 left it (24.7 s)."""
+sense (docs/acquisition.md, "Tracking in either sense"): centre seed 6 left it (24.7 s). The
+off-strip check (docs/acquisition.md, "Off the strip while tracking"): outside seed 5 left it
+(9.0 s)."""
 RECOVERY_STARTS = {
     # name: (x_m, y_m, heading_deg, signed distance from the edge [m])
     "centre": (0.0, 0.0, 0.0, 0.55),  # the ellipse's centre: grey asphalt, 0.5 m inside the teal

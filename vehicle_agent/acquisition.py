@@ -43,7 +43,10 @@ black strip.
 
 While tracking, a car on the black side with no crossing for `turn_back_after_s` (longer than
 the geometry allows) is taken for one on the inner asphalt and turned back in the same way,
-once per crossing; if it finds no teal, the lost check decides as before. Eqs. 1–6 are
+once per crossing; if it finds no teal, the lost check decides as before. A tracking car on
+the black side that reads grey asphalt over `grey_dwell_arcs` radii of eq. 1's arc since its
+last flip to black is off the tape, inside or outside it (`off_the_strip`): it is lost, and
+searches round where it is, unless its fleet holds a closed map of the boundary. Eqs. 1–6 are
 untouched: this module only chooses, off the edge, which side the car is on and where it
 steers.
 """
@@ -227,7 +230,14 @@ def update(p, c, rows, t_s, z, z_filt):
     move between the phases (module docstring)."""
     c.z_ring[c.k % RING] = z
     phase = c.acq_phase
+    if phase != OVER:
+        c.grey_walk_m = 0.0
     if phase == OVER:
+        if off_the_strip(p, c, z):
+            c.off_strip_events += 1
+            c.lost_events += 1
+            search_again(p, c, rows)
+            return
         # Only once the car has an edge estimate: before it, eq. 1's arc brings it back.
         tracking = c.side == BLACK and c.mode == recovery.TRACKING and np.isfinite(c.chord_rad)
         if tracking and overdue(p, c, t_s) and not c.acq_turned:
@@ -339,6 +349,28 @@ def update(p, c, rows, t_s, z, z_filt):
                 c.acq_phase = OVER
             else:
                 _crossed_from_outside(p, c, rows)
+
+
+@njit(cache=True)
+def off_the_strip(p, c, z):
+    """Whether a tracking car on the black side has read grey asphalt, by the asphalt test's
+    walk weighed by path, over `grey_dwell_arcs` radii of eq. 1's arc since its last flip to
+    black. Not for a car whose fleet holds a closed map of the boundary, which the map's
+    homing and inner check bring back (vehicle_agent/agent.py)."""
+    if (
+        c.side != BLACK
+        or c.mode != recovery.TRACKING
+        or c.mapped  # the map's homing and inner check bring it back
+        or np.isfinite(c.probation_until_s)  # a recovery's first crossing, on trial
+        or np.isfinite(c.approach_until_m)  # heading for the edge after a gap
+        or c.resync
+    ):
+        c.grey_walk_m = 0.0
+        return False
+    half_gap = 0.5 * (p.level_grey - p.level_black)
+    term = asphalt_level.walk_step(0.0, z, p.level_black, p.level_grey, p.level_clip)
+    c.grey_walk_m += term * c.speed_mps * p.sample_period_s / half_gap
+    return c.grey_walk_m >= p.grey_dwell_arcs * p.speed_mps / p.turn_rate_rad_s
 
 
 @njit(cache=True)

@@ -105,11 +105,23 @@ class AgentCounters:
         """Lost events the circling check declared (vehicle_agent/circling.py)."""
         return self._states["circling_events"]
 
+    @property
+    def off_strip_events(self) -> np.ndarray:
+        """Lost events declared for grey asphalt read while tracking (`grey_dwell_arcs`)."""
+        return self._states["off_strip_events"]
+
 
 PRIOR_VETOES = 3
 """Crossings a car's prior (an earlier run's estimate) may veto, and times it may turn the car
 back, at most: past them the prior may no longer fit the boundary, and the sensor is believed."""
-COUNTERS = ("samples_rejected", "crossings", "lost_events", "circling_events", "recoveries")
+COUNTERS = (
+    "samples_rejected",
+    "crossings",
+    "lost_events",
+    "circling_events",
+    "off_strip_events",
+    "recoveries",
+)
 """The state's counters: they run for the whole run, across a restart."""
 
 
@@ -362,6 +374,8 @@ class AgentCore:
     def _use_the_estimate(self) -> None:
         """After each sample, what the fleet's estimate (or the prior) is used for
         (`estimate.*` keys)."""
+        # A car off the strip is the map's to bring back (vehicle_agent/acquisition.py).
+        self.states["mapped"] = self._homing_boundary().closed
         if self.home_set_down:
             self._home_the_set_down()
         self._home_the_newly_lost()

@@ -115,6 +115,13 @@ class AgentParams:
     """... beyond the first teal the car takes the surface for grey unless it reads this much
     darker than what it came from (a car taken back needlessly costs a turn; one left on the
     inner asphalt is lost) [counts]."""
+    grey_dwell_arcs: float = 1.6
+    """A tracking car on the black side that has read grey asphalt, by the asphalt test's
+    walk weighed by path, over this many radii of eq. 1's arc (v/ω) since its last flip to
+    black is off the tape, on the asphalt inside or outside it, and searches for the edge as
+    from a start off the tape (vehicle_agent/acquisition.py); inf turns the check off. A car
+    that holds the edge reads at most about 1.1 radii of grey between two crossings
+    (docs/acquisition.md, "Off the strip while tracking") [count]."""
     turn_back_after_s: float = np.inf
     """No crossing for this long on the black side while tracking: taken for the inner asphalt,
     the car turns back as from an overrun, once per crossing (vehicle_agent/acquisition.py);

@@ -728,6 +728,7 @@ class AgentProcess:
             "crossings_detected": int(state["crossings"]),
             "lost_events": int(state["lost_events"]),
             "circling_events": int(state["circling_events"]),
+            "off_strip_events": int(state["off_strip_events"]),
             "recoveries": int(state["recoveries"]),
         }
 

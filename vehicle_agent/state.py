@@ -96,6 +96,8 @@ CAR_STATE = np.dtype(
         ("acq_give_up_m", np.float64),  # a search after circling ends here (path distance)
         ("acq_on_circle", np.bool_),  # the first teal was met on the search's circle
         ("acq_turn_done", np.bool_),  # the reversal's turn is done: straight on to the edge
+        ("grey_walk_m", np.float64),  # grey read since the last flip to black, as path [m]
+        ("mapped", np.bool_),  # the cars hold a closed map of the boundary (estimate, prior)
         # the boundary seen by the camera at the last crossings (vehicle_agent/seen_boundary.py)
         ("seen_x_m", np.float64, (16,)),
         ("seen_y_m", np.float64, (16,)),
@@ -110,6 +112,7 @@ CAR_STATE = np.dtype(
         ("crossings", np.int64),
         ("lost_events", np.int64),
         ("circling_events", np.int64),  # lost events declared by the circling check
+        ("off_strip_events", np.int64),  # ... and by the grey asphalt read while tracking
         ("recoveries", np.int64),
     ]
 )
@@ -183,6 +186,7 @@ PARAMS = np.dtype(
         ("level_max_samples", np.int64),
         ("level_margin", np.float64),
         ("turn_back_after_s", np.float64),
+        ("grey_dwell_arcs", np.float64),
         ("recovery_lead_m", np.float64),
         ("circling_window_turns", np.float64),
         ("circling_share", np.float64),
