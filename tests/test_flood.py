@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_fleet import host_stall
 
 from benchmarks.bus_flood import (
     ALL_READERS,
@@ -32,6 +33,7 @@ from benchmarks.bus_flood import (
     flood_run,
     readers_of,
 )
+from benchmarks.common import StealMeter
 from deploy import build
 from deploy.rate_limits import realtime_limits_hz
 from deploy.scenario import load_scenario
@@ -131,9 +133,17 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
     """On the wall clock a flood reaches the parts as fast as it is sent unless the router holds
     it: `tidemark run` caps each session's puts on each car key (deploy/rate_limits.py). Before
     the cap, 40,000 payloads in 0.4 s left every car 20-60 cm off the edge to the run's end."""
-    run = flood_run(
-        tmp_path, per_key=PER_KEY, flood_at_s=8.0, duration_s=REALTIME_S, clock="realtime"
+    realtime_flood_that_tracks(
+        tmp_path,
+        _held_at_the_router,
+        per_key=PER_KEY,
+        flood_at_s=8.0,
+        duration_s=REALTIME_S,
+        clock="realtime",
     )
+
+
+def _held_at_the_router(run: dict) -> None:
     assert_ended_cleanly(run)
     assert "--rate-limit" in _router_command(run)
     limits = realtime_limits_hz(load_scenario(CONVOY3, []), FLEET)
@@ -159,7 +169,6 @@ def test_a_realtime_flood_on_a_cars_keys_is_held_at_the_router_and_the_convoy_tr
             got = health["invalid_by_kind"].get(kind, 0) + health["shed_by_kind"].get(kind, 0)
             total = got + capped.get(key, 0)
             assert PER_KEY <= total <= PER_KEY + PER_KEY // 100, (key, part, got, capped)
-    assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
 
 
 @pytest.mark.process
@@ -171,14 +180,18 @@ def test_a_realtime_flood_of_lies_is_refused_or_held_at_the_router_and_the_convo
     that reads its key, or held back by the router's cap (and counted there), and the convoy
     tracks on from 2 s after the flood (before the cap: 6 % deadline misses, one lost event a
     car)."""
-    run = flood_run(
+    realtime_flood_that_tracks(
         tmp_path,
+        _lies_refused_or_held,
         per_key=PER_KEY,
         flood_at_s=8.0,
         duration_s=REALTIME_S,
         clock="realtime",
         lies=True,
     )
+
+
+def _lies_refused_or_held(run: dict) -> None:
     assert_ended_cleanly(run)
     capped = run["metrics"]["routers"]["router"]["capped_by_key"]
     parts = run["metrics"]["processes"]
@@ -192,7 +205,33 @@ def test_a_realtime_flood_of_lies_is_refused_or_held_at_the_router_and_the_convo
         refused = health["messages_dropped"] + health["messages_shed"]
         assert n <= refused <= n + 2 * PER_KEY // 100, (part, n, health)
     assert parts["world"]["messages_clamped"] == 0
-    assert_tracking_after(run, tmp_path, duration_s=REALTIME_S)
+
+
+REALTIME_TRIES = 2
+
+
+def realtime_flood_that_tracks(tmp_path: Path, check, **flood) -> None:
+    """A realtime flood run, `check(run)` of what its parts counted, then the convoy on the edge
+    after it. Run once more only when a measured host stall explains a car off the edge
+    (`host_stall`, the rule of tests/test_fleet.py's realtime run): a stall of the virtual
+    machine's host makes the cars miss their deadlines, and says nothing of the router's cap."""
+    for attempt in range(1, REALTIME_TRIES + 1):
+        out = tmp_path / f"try-{attempt}"
+        out.mkdir()
+        steal = StealMeter()
+        run = flood_run(out, **flood)
+        stolen = steal.percent()
+        check(run)
+        try:
+            assert_tracking_after(run, out, duration_s=REALTIME_S)
+            return
+        except AssertionError:
+            cars = run["metrics"]["cars"]
+            misses = {c: car.get("deadline_misses") or 0 for c, car in cars.items()}
+            stall = host_stall(stolen, misses)
+            if stall is None or attempt == REALTIME_TRIES:
+                raise
+            print(f"realtime flood run {attempt} is run once more: {stall}")
 
 
 def _router_command(run: dict) -> list[str]:
