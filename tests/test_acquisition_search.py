@@ -29,17 +29,17 @@ def fresh():
     return params_record(P)[0], initial_state(P, 1)[0]
 
 
-def test_the_spiral_widens_by_its_pitch_each_turn():
+@pytest.mark.parametrize("leg", [P.acquire_radius_m, P.acquire_again_radius_m])
+def test_the_spiral_widens_by_its_pitch_each_turn(leg):
     p, _ = fresh()
-    leg = P.acquire_radius_m
-    assert search_path.radius_m(p, 0.0) == pytest.approx(leg)
-    assert search_path.radius_m(p, leg) == pytest.approx(leg)
+    assert search_path.radius_m(p, leg, 0.0) == pytest.approx(leg)
+    assert search_path.radius_m(p, leg, leg) == pytest.approx(leg)
     # Archimedes' spiral: one turn from r₀ is 2π·(r₀ + pitch/2) of path, and ends at r₀ + pitch.
     first_turn_m = 2.0 * math.pi * (leg + 0.5 * P.acquire_pitch_m)
-    r1 = search_path.radius_m(p, leg + first_turn_m)
+    r1 = search_path.radius_m(p, leg, leg + first_turn_m)
     assert r1 == pytest.approx(leg + P.acquire_pitch_m)
     second_turn_m = 2.0 * math.pi * (r1 + 0.5 * P.acquire_pitch_m)
-    r2 = search_path.radius_m(p, leg + first_turn_m + second_turn_m)
+    r2 = search_path.radius_m(p, leg, leg + first_turn_m + second_turn_m)
     assert r2 == pytest.approx(leg + 2.0 * P.acquire_pitch_m)
 
 

@@ -78,6 +78,21 @@ def test_a_car_set_down_against_its_way_that_loops_on_the_asphalt_searches_and_t
     assert counts["lost_events"] >= counts["off_strip_events"]
 
 
+def test_a_car_off_the_strip_searches_round_where_it_is_on_the_tighter_first_circle():
+    """The edge is a short path behind a car found off the strip: its search starts from its
+    pose at `acquire_again_radius_m`, not at a set-down start's `acquire_radius_m`."""
+    assert P.acquire_again_radius_m < P.acquire_radius_m
+    overrides = ["convoy.enabled=false", ON_THE_EDGE]
+    run = InProcessRun(load_scenario(DEFAULT, overrides, seed=3, duration_s=20.0))
+    while not run.done and run.agent.states[0]["off_strip_events"] == 0:
+        run.step()
+    c = run.agent.states[0]
+    assert c["off_strip_events"] == 1
+    assert c["acq_phase"] == acquisition.SEARCH
+    assert c["acq_radius_m"] == P.acquire_again_radius_m
+    assert c["acq_from_m"] > 0.0  # from where it was found, not from where it was set down
+
+
 @pytest.mark.parametrize("prefilter", [True, False], ids=["pre-filter", "raw"])
 @pytest.mark.parametrize(
     "boundary",

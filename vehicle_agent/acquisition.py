@@ -46,9 +46,11 @@ the geometry allows) is taken for one on the inner asphalt and turned back in th
 once per crossing; if it finds no teal, the lost check decides as before. A tracking car on
 the black side that reads grey asphalt over `grey_dwell_arcs` radii of eq. 1's arc since its
 last flip to black is off the tape, inside or outside it (`off_the_strip`): it is lost, and
-searches round where it is, unless its fleet holds a closed map of the boundary. Eqs. 1–6 are
-untouched: this module only chooses, off the edge, which side the car is on and where it
-steers.
+searches round where it is, unless its fleet holds a closed map of the boundary. Every search
+that starts near the tape (off the strip, a turn back or a reversal that met no teal) starts on
+the tighter first circle `acquire_again_radius_m`; a start's search and the circling check's
+keep `acquire_radius_m`. Eqs. 1–6 are untouched: this module only chooses, off the edge,
+which side the car is on and where it steers.
 """
 
 import math
@@ -109,20 +111,22 @@ def holds_lost_check(c):
 
 
 @njit(cache=True)
-def _start_search(p, c, centre):
-    """Search round the pose `centre` (x, y, heading, distance): out along its heading, then
-    round it. A car that has seen the boundary (camera fixes at its crossings) knows the edge
-    is near: its search gives up after the first turn (`give_up`)."""
+def _start_search(p, c, centre, radius_m):
+    """Search round the pose `centre` (x, y, heading, distance): out along its heading for
+    `radius_m`, then round it on the spiral from that radius. A car that has seen the boundary
+    (camera fixes at its crossings) knows the edge is near: its search gives up after the
+    first turn (`give_up`)."""
     c.acq_phase = SEARCH
     tangent.forget(c)  # crossings before it were blips of noise
     c.acq_x_m = centre[0]
     c.acq_y_m = centre[1]
     c.acq_leg_rad = centre[2]
     c.acq_from_m = centre[3]
+    c.acq_radius_m = radius_m
     c.acq_give_up_m = np.inf
     if c.seen_n > 0:
-        first_turn_m = 2.0 * math.pi * (p.acquire_radius_m + 0.5 * p.acquire_pitch_m)
-        c.acq_give_up_m = centre[3] + p.acquire_radius_m + first_turn_m
+        first_turn_m = 2.0 * math.pi * (radius_m + 0.5 * p.acquire_pitch_m)
+        c.acq_give_up_m = centre[3] + radius_m + first_turn_m
 
 
 @njit(cache=True)
@@ -133,12 +137,13 @@ def _search_speed_off(p, c):
 
 
 @njit(cache=True)
-def search_again(p, c, rows):
+def search_again(p, c, rows, radius_m):
     """A tracking car that has lost the edge without knowing which side it is on (the
-    circling check, vehicle_agent/circling.py): search round where it is, as from a start off
-    the tape, and take the edge by the first teal and the asphalt test."""
+    circling check, vehicle_agent/circling.py; off the strip): search round where it is, from
+    the first radius `radius_m`, as from a start off the tape, and take the edge by the first
+    teal and the asphalt test."""
     recovery.drop_steering(c)
-    _start_search(p, c, dead_reckoning.pose_now(rows, c.k))
+    _start_search(p, c, dead_reckoning.pose_now(rows, c.k), radius_m)
 
 
 @njit(cache=True)
@@ -195,7 +200,7 @@ def counts_crossing(p, c, rows):
         if c.side == TEAL:
             _search_speed_off(p, c)
             now = dead_reckoning.pose_now(rows, c.k)
-            c.acq_on_circle = phase == SEARCH and now[3] - c.acq_from_m >= p.acquire_radius_m
+            c.acq_on_circle = phase == SEARCH and now[3] - c.acq_from_m >= c.acq_radius_m
             c.acq_phase = CROSS_TEAL
             c.level_samples = 0
             c.acq_teal_samples = 0
@@ -236,7 +241,7 @@ def update(p, c, rows, t_s, z, z_filt):
         if off_the_strip(p, c, z):
             c.off_strip_events += 1
             c.lost_events += 1
-            search_again(p, c, rows)
+            search_again(p, c, rows, p.acquire_again_radius_m)
             return
         # Only once the car has an edge estimate: before it, eq. 1's arc brings it back.
         tracking = c.side == BLACK and c.mode == recovery.TRACKING and np.isfinite(c.chord_rad)
@@ -281,7 +286,7 @@ def update(p, c, rows, t_s, z, z_filt):
                 # On the asphalt: the flips before were noise, and it has seen no boundary
                 # (its search is not cut short as one near a seen boundary is).
                 seen_boundary.forget(c)
-                _start_search(p, c, now)
+                _start_search(p, c, now, p.acquire_radius_m)
             elif level == asphalt_level.STRIP:
                 c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
     elif phase == CROSS_TEAL:
@@ -304,7 +309,7 @@ def update(p, c, rows, t_s, z, z_filt):
             c.side = BLACK
             if np.isfinite(c.acq_x_m):
                 # The tape is near: search round here, not round where the car was set down.
-                _start_search(p, c, now)
+                _start_search(p, c, now, p.acquire_again_radius_m)
             else:
                 c.acq_phase = OVER
     elif phase == REVERSE:
@@ -329,7 +334,8 @@ def update(p, c, rows, t_s, z, z_filt):
                 c.upper = p.flip_threshold
                 c.lower = 0.0
             elif now[3] > c.acq_back_m + REVERSE_REACH_M:
-                _start_search(p, c, now)  # no edge where it should be: search round here
+                # No edge where it should be: search round here.
+                _start_search(p, c, now, p.acquire_again_radius_m)
     elif phase == TEST:
         now = dead_reckoning.pose_now(rows, c.k)
         if c.level_samples == 0:

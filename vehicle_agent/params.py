@@ -76,6 +76,11 @@ class AgentParams:
     acquire_pitch_m: float = 0.55
     """... the search radius grows this much each turn: a boundary within 1.05 m is met in
     the first turn [m]."""
+    acquire_again_radius_m: float = 0.3
+    """A search that starts near the tape - a tracking car found off the strip
+    (`grey_dwell_arcs`), a car turned back that met no teal, a reversal that met no edge - has
+    this leg and first radius instead, the spiral growing as above; at the search's speed the
+    tightest circle is 0.24 m (docs/acquisition.md) [m]."""
     acquire_speed_mps: float = 0.48
     """... at this speed (the paper's faster one) when it is above the car's setpoint: a
     boundary 1 m away in an unknown direction is 5-6 m of search path (docs/acquisition.md)

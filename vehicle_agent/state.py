@@ -85,6 +85,7 @@ CAR_STATE = np.dtype(
         ("acq_y_m", np.float64),
         ("acq_from_m", np.float64),  # path distance where the search began
         ("acq_leg_rad", np.float64),  # the search's first leg's heading (path frame)
+        ("acq_radius_m", np.float64),  # the search's first radius r0 and leg [m]
         ("acq_heading_rad", np.float64),  # heading to turn round to (path frame)
         ("acq_back_m", np.float64),  # path distance where it turned round
         ("acq_teal_samples", np.int64),  # samples on the first teal
@@ -170,6 +171,7 @@ PARAMS = np.dtype(
         ("resume_look_samples", np.int64),
         ("acquire_radius_m", np.float64),
         ("acquire_pitch_m", np.float64),
+        ("acquire_again_radius_m", np.float64),
         ("acquire_speed_mps", np.float64),
         ("acquire_gain_1_s", np.float64),
         ("acquire_min_teal_samples", np.int64),

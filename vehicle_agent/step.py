@@ -166,7 +166,7 @@ def _slow_loop(p, c, rows, t_s):
         elif _checks_circling(c) and circling.is_circling(p, c, rows):
             c.circling_events += 1
             c.lost_events += 1
-            acquisition.search_again(p, c, rows)
+            acquisition.search_again(p, c, rows, p.acquire_radius_m)
             circling.forget(c)
 
 
