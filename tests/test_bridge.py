@@ -26,6 +26,7 @@ emulator and the agents were (`load`) beside what was wrong.
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import time
@@ -74,10 +75,27 @@ before them, seeds 0–39: 0–3, mean 0.2)."""
 BACK_WITHIN_S = 2.5
 """After an outage a car counts as back if it tracks again this long after its firmware drives
 again [s]."""
-BACK_SHARE = 0.5
-"""... and at least this share of the car-outages must be back (on the virtual clock, 1.7 s
-outages, 180 car-outages over seeds 60–119: 84–89 % back within 2.5 s; here 76 % over thirteen
-runs, never fewer than 3 of 6: docs/radio.md, "Looking before moving")."""
+BACK_P = 59 / 78
+"""... and a car-outage is back so with this probability: 59 of 78 over thirteen realtime runs
+of this test (docs/radio.md, "Looking before moving"; 84–89 % on the virtual clock)."""
+FALSE_FAILURE = 0.01
+"""The test's share of failing runs when the bridge comes back as well as measured."""
+
+
+def fewest_back(outages: int, p: float = BACK_P, false_failure: float = FALSE_FAILURE) -> int:
+    """The most car-outages of `outages` that can be required back, each back with probability
+    `p`, so that fewer are back in at most `false_failure` of runs: the largest k with
+    P(X < k) ≤ false_failure, X ~ Binomial(outages, p). Six at p = 0.76: 2 (fewer than 2 in
+    0.4 % of runs; the former bound, 3, failed 3.4 % of them)."""
+    k, below = 0, 0.0
+    while k < outages:
+        below += math.comb(outages, k) * p**k * (1.0 - p) ** (outages - k)  # P(X < k + 1)
+        if below > false_failure:
+            break
+        k += 1
+    return k
+
+
 JUDGED_FOR_S = 2.0
 """... judged over this long: on the tape, crossing it at half its rate before the outage [s]."""
 
@@ -364,7 +382,7 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
 
     "Back" is: every car commanded and driving again, its agent acting on its samples again.
     How soon each car tracks again — on the tape ≥ 90 % of `JUDGED_FOR_S`, crossing it at half
-    its rate before the outage or more — is measured and printed; at least `BACK_SHARE` of the
+    its rate before the outage or more — is measured and printed; at least `fewest_back` of the
     car-outages are back within `BACK_WITHIN_S`. That every car is, is not yet true
     (docs/radio.md, "Not done yet")."""
     fleet = Fleet(processes, relay, tmp_path, duration_s=22.0)
@@ -439,7 +457,9 @@ def test_the_cars_stop_when_the_bridge_dies_and_track_again_when_it_is_back(
     # Not every car: about one car-outage in seven is not back (docs/radio.md, "Not done yet").
     back = [b for got in figures.values() for b in got["back_after_s"]]
     in_time = sum(b is not None and b <= BACK_WITHIN_S for b in back)
-    assert in_time >= BACK_SHARE * len(back), figures
+    need = fewest_back(len(back))
+    assert need >= 1  # six car-outages: 2
+    assert in_time >= need, (need, figures)
 
     again = fleet.report("bridge-again")["bridge"]
     assert again["port"]["losses"] == 1 and again["port"]["opens"] == 2
