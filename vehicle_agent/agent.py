@@ -371,11 +371,16 @@ class AgentCore:
         """What set-down and lost cars head for: the fleet's estimate, else the prior."""
         return self.fleet_boundary if self.fleet_boundary is not None else self.prior_boundary
 
+    def _holds_closed_map(self) -> bool:
+        """Whether the cars hold a closed map of the boundary: that estimate or prior, closed."""
+        boundary = self._homing_boundary()
+        return boundary is not None and boundary.closed
+
     def _use_the_estimate(self) -> None:
         """After each sample, what the fleet's estimate (or the prior) is used for
         (`estimate.*` keys)."""
         # A car off the strip is the map's to bring back (vehicle_agent/acquisition.py).
-        self.states["mapped"] = self._homing_boundary().closed
+        self.states["mapped"] = self._holds_closed_map()
         if self.home_set_down:
             self._home_the_set_down()
         self._home_the_newly_lost()
@@ -543,8 +548,7 @@ class AgentCore:
         states = self.states
         nominal = self.params.speed_mps
         slow_mps = nominal * self.unmapped_speed_factor
-        boundary = self._homing_boundary()
-        if boundary is not None and boundary.closed:
+        if self._holds_closed_map():
             self._mapped = True
             speeds = states["speed_mps"]
             speeds[speeds == slow_mps] = nominal
