@@ -43,6 +43,9 @@ class LevelFit:
     samples: dict[str, int]
     noise_std: float
     spike_prob: float
+    spike_prob_std_error: float
+    """From the observed information of the whole fit (`_spike_prob_std_error`): a spike of
+    ±A = 2σ is hard to tell from a wider σ, so it is several times the binomial √(p(1 − p)/n)."""
     spike_amplitude: float
     iterations: int
 
@@ -100,13 +103,7 @@ def fit_levels(
     last, iteration = -np.inf, 0
     for iteration in range(1, ITERATIONS + 1):  # noqa: B007 (reported)
         means = mu[k_of][:, None] + SHIFTS[None, :] * a  # (sample, shift)
-        weights = np.array([1.0 - p, 0.5 * p, 0.5 * p])[None, :]
-        u = (z[:, None] - means) / sigma
-        upper, lower = (ADC_MAX - 0.5 - means) / sigma, (0.5 - means) / sigma
-        tail_high = np.maximum(1.0 - normal_cdf(upper), 1e-300)
-        tail_low = np.maximum(normal_cdf(lower), 1e-300)
-        like = np.where(high, tail_high, np.where(low, tail_low, _normal_pdf(u) / sigma))
-        joint = weights * like
+        joint, upper, lower, tail_high, tail_low = _joint_likelihood(z, means, sigma, p, high, low)
         total = np.maximum(joint.sum(axis=1), 1e-300)
         loglik = float(np.mean(np.log(total)))
         r = joint / total[:, None]
@@ -129,4 +126,51 @@ def fit_levels(
             break
         last = loglik
     levels = {s: (float(mu[k]) if k in seen else math.nan) for k, s in enumerate(SURFACES)}
-    return LevelFit(levels, counts, sigma, p, a, iteration)
+    p_error = _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a)
+    return LevelFit(levels, counts, sigma, p, p_error, a, iteration)
+
+
+def _joint_likelihood(z, means, sigma, p, high, low):
+    """Each sample's likelihood under each shift times the shift's weight, (sample, shift), and
+    the standardised clipping bounds and tail probabilities the M-step uses."""
+    weights = np.array([1.0 - p, 0.5 * p, 0.5 * p])[None, :]
+    u = (z[:, None] - means) / sigma
+    upper, lower = (ADC_MAX - 0.5 - means) / sigma, (0.5 - means) / sigma
+    tail_high = np.maximum(1.0 - normal_cdf(upper), 1e-300)
+    tail_low = np.maximum(normal_cdf(lower), 1e-300)
+    like = np.where(high, tail_high, np.where(low, tail_low, _normal_pdf(u) / sigma))
+    return weights * like, upper, lower, tail_high, tail_low
+
+
+def _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a) -> float:
+    """The standard error of the spike rate: √ of its entry in the inverse of the observed
+    information (minus the log-likelihood's Hessian, by central differences) over the seen
+    levels, σ and p together; NaN where that matrix is not positive definite."""
+    high, low = (z >= ADC_MAX)[:, None], (z <= 0.0)[:, None]
+
+    def log_likelihood(theta: np.ndarray) -> float:
+        levels = mu.copy()
+        levels[seen] = theta[: len(seen)]
+        means = levels[k_of][:, None] + SHIFTS[None, :] * a
+        joint = _joint_likelihood(z, means, theta[-2], theta[-1], high, low)[0]
+        return float(np.sum(np.log(np.maximum(joint.sum(axis=1), 1e-300))))
+
+    theta = np.array([*mu[seen], sigma, p])
+    steps = np.array([1.0] * len(seen) + [1.0, min(1e-3, 0.25 * p)])
+    n = len(theta)
+    hessian = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            total = 0.0
+            for si, sj, sign in ((1, 1, 1.0), (1, -1, -1.0), (-1, 1, -1.0), (-1, -1, 1.0)):
+                shifted = theta.copy()
+                shifted[i] += si * steps[i]
+                shifted[j] += sj * steps[j]
+                total += sign * log_likelihood(shifted)
+            hessian[i, j] = hessian[j, i] = total / (4.0 * steps[i] * steps[j])
+    try:
+        covariance = np.linalg.inv(-hessian)
+    except np.linalg.LinAlgError:
+        return math.nan
+    variance = covariance[-1, -1]
+    return math.sqrt(variance) if variance > 0.0 else math.nan

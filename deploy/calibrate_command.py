@@ -117,6 +117,7 @@ def calibrate(samples, surface, inputs, margin_m: float, per_min: float, sensor)
             "samples": fit.samples,
             "noise_std": fit.noise_std,
             "spike_prob": fit.spike_prob,
+            "spike_prob_std_error": fit.spike_prob_std_error,
             "spike_amplitude": fit.spike_amplitude,
             "adc_gain": gain,
             "adc_offset": offset,
@@ -145,7 +146,7 @@ def _plain(value):
 def report_text(result: dict) -> str:
     lines = [f"samples kept {1000 * result['margin_m']:.1f} mm or more from a strip's border"]
     lines.append(
-        f"{'car':>4}  {'black':>14}  {'grey':>14}  {'teal':>14}  {'noise':>6}  {'spikes':>6}"
+        f"{'car':>4}  {'black':>14}  {'grey':>14}  {'teal':>14}  {'noise':>6}  {'spikes':>13}"
         f"  {'gain':>6}  {'offset':>7}"
     )
     for car, c in result["cars"].items():
@@ -154,7 +155,8 @@ def report_text(result: dict) -> str:
             v, e = c["levels"][s], c["std_error"][s]
             cells.append(f"{'not seen':>14}" if math.isnan(v) else f"{v:8.1f} ± {e:4.1f}")
         lines.append(
-            f"{car:>4}  {'  '.join(cells)}  {c['noise_std']:6.1f}  {c['spike_prob']:6.3f}  "
+            f"{car:>4}  {'  '.join(cells)}  {c['noise_std']:6.1f}  "
+            f"{c['spike_prob']:5.3f} ± {c['spike_prob_std_error']:5.3f}  "
             f"{c['adc_gain']:6.3f}  {c['adc_offset']:7.1f}"
         )
     a = result["agent"]

@@ -5,6 +5,7 @@ fit on its own, and bad input."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -25,18 +26,14 @@ CALIBRATIONS = {1: (1.0, 0.0), 2: (1.1, 20.0), 3: (0.9, -15.0)}
 """Each car's adc_gain and adc_offset."""
 SCENARIO = """\
 # Three cars whose sensors read differently, set down inside the default ellipse: each reads
-# the asphalt until it takes the edge, then both strips, for five minutes.
+# the asphalt until it takes the edge, then both strips, for five minutes. The agent's
+# defaults: car 1 is found off the strip once and searches again at 0.48 m/s.
 name = "calibration"
 seed = 11
 duration_s = 300.0
 
 [convoy]
 enabled = false
-
-# Off: with it car 1 is declared off the strip three times and searches, at 0.48 m/s, and the
-# fit reads its spike rate 0.051 instead of 0.03 (its levels still within 2 %; docs/calibration.md).
-[agent]
-grey_dwell_arcs = 0
 """ + "".join(
     f"""
 [[cars]]
@@ -114,7 +111,8 @@ def test_each_cars_levels_are_recovered_within_2_percent(calibrated):
             assert abs(error) <= 4.0 * c["std_error"][surface], (car, surface, error)
         assert c["adc_gain"] == pytest.approx(CALIBRATIONS[car][0], rel=0.03)
         assert c["noise_std"] == pytest.approx(150.0, rel=0.05)
-        assert c["spike_prob"] == pytest.approx(0.03, abs=0.01)
+        assert abs(c["spike_prob"] - 0.03) <= 3.0 * c["spike_prob_std_error"], (car, c)
+        assert 0.002 < c["spike_prob_std_error"] < 0.02  # a few samples in a thousand, not 0
 
 
 @pytest.mark.process
@@ -161,6 +159,25 @@ def test_the_fit_is_unbiased_on_labelled_samples():
     for surface, level in zip(SURFACES, (260.0, 420.0, 830.0), strict=True):
         assert abs(fit.levels[surface] - level) <= 4.0 * fit.std_error(surface)
     assert fit.noise_std == pytest.approx(150.0, rel=0.05)
+
+
+@pytest.mark.slow
+def test_the_spike_rates_standard_error_is_its_spread_over_draws():
+    """Over 20 draws of the sensor model on labelled samples, the spread of the fitted spike
+    rate against the standard error each fit gives: √(χ²₁₉/19) lies in [0.35, 1.9] but with
+    probability below 1e-6; the observed information the error comes from is the fit's own."""
+    draws = 20
+    rates, errors = [], []
+    for seed in range(draws):
+        rng = np.random.default_rng(300 + seed)
+        levels = np.repeat([250.0, 400.0, 800.0], 2000)
+        labels = np.repeat([0, 1, 2], 2000)
+        fit = fit_levels(sample_adc(levels, rng, 150.0, 0.03, 300.0, 1.0, 0.0), labels)
+        rates.append(fit.spike_prob)
+        errors.append(fit.spike_prob_std_error)
+    ratio = np.std(rates, ddof=1) / np.mean(errors)
+    assert 0.35 <= ratio <= 1.9, (ratio, rates, errors)
+    assert abs(np.mean(rates) - 0.03) <= 5.0 * np.mean(errors) / math.sqrt(draws)
 
 
 def test_a_surface_with_too_few_samples_is_not_seen():
