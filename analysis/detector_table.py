@@ -76,19 +76,30 @@ class DelayRow:
     measured: Measured
 
 
-def neighbourhood(base: Detector) -> list[tuple[str, Detector]]:
-    """The settings one step from `base` in each of h, c_u, c_l and G (and raw samples)."""
-    h, cu, cl = base.flip_threshold, base.drift_up, base.drift_low
-    settings = [("default", base)]
-    settings += [(f"h = {v:g}", replace(base, flip_threshold=v)) for v in (0.5 * h, 1.5 * h)]
-    settings += [(f"c_u = {v:g}", replace(base, drift_up=v)) for v in (cu - 20.0, cu + 40.0)]
-    settings += [(f"c_l = {v:g}", replace(base, drift_low=v)) for v in (cl - 40.0, cl + 40.0)]
+def neighbourhood(base: Detector, noise: Noise) -> list[tuple[str, Detector, Noise]]:
+    """The settings one step from `base` in each of h, c_u, c_l, B and G (and raw samples),
+    and the sensor's noise one step from `noise` in σ and in the spike rate, each with the
+    noise it is read under."""
+    h, cu, cl, b = base.flip_threshold, base.drift_up, base.drift_low, base.threshold_b
+    detectors = [("default", base)]
+    detectors += [(f"h = {v:g}", replace(base, flip_threshold=v)) for v in (0.5 * h, 1.5 * h)]
+    detectors += [(f"c_u = {v:g}", replace(base, drift_up=v)) for v in (cu - 20.0, cu + 40.0)]
+    detectors += [(f"c_l = {v:g}", replace(base, drift_low=v)) for v in (cl - 40.0, cl + 40.0)]
+    detectors += [(f"B = {v:g}", replace(base, threshold_b=v)) for v in (b - 50.0, b + 50.0)]
     if base.gain is None:
-        settings += [(f"G = {g:g}", replace(base, gain=g)) for g in (0.5, 0.7, 0.9)]
+        detectors += [(f"G = {g:g}", replace(base, gain=g)) for g in (0.5, 0.7, 0.9)]
     else:
         g = base.gain
-        settings += [(f"G = {v:g}", replace(base, gain=v)) for v in (g - 0.2, min(g + 0.2, 1.0))]
-        settings += [("raw samples", replace(base, gain=None))]
+        detectors += [(f"G = {v:g}", replace(base, gain=v)) for v in (g - 0.2, min(g + 0.2, 1.0))]
+        detectors += [("raw samples", replace(base, gain=None))]
+    settings = [(label, detector, noise) for label, detector in detectors]
+    sigma, p = noise.noise_std, noise.spike_prob
+    settings += [
+        (f"σ = {v:g}", base, replace(noise, noise_std=v)) for v in (2 / 3 * sigma, 4 / 3 * sigma)
+    ]
+    settings += [
+        (f"spike rate {v:g}", base, replace(noise, spike_prob=v)) for v in (0.0, min(2 * p, 1.0))
+    ]
     return settings
 
 

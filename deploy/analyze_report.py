@@ -75,16 +75,14 @@ def write_analysis(
     progress: Callable[[str], None] = lambda text: None,
 ) -> None:
     base = inputs.detector
-    settings = neighbourhood(base) if around else [("default", base)]
+    settings = neighbourhood(base, inputs.noise) if around else [("default", base, inputs.noise)]
     arl_rows: list[ArlRow] = []
     delay_rows: list[DelayRow] = []
-    for label, detector in settings:
+    for label, detector, noise in settings:
         for case in FALSE_CROSSINGS:
-            arl_rows.append(
-                arl_row(label, detector, case, inputs.levels, inputs.noise, seed, mc_samples)
-            )
+            arl_rows.append(arl_row(label, detector, case, inputs.levels, noise, seed, mc_samples))
         for case in CROSSINGS:
-            delay_rows.append(delay_row(label, detector, case, inputs.levels, inputs.noise, seed))
+            delay_rows.append(delay_row(label, detector, case, inputs.levels, noise, seed))
         progress(f"{PROG_NAME}: {label} done")
     gains = [base.gain, None] if base.gain is not None else [None, 0.7]
     curves = [curve_of(replace(base, gain=g), inputs, seed, mc_samples, h_factors) for g in gains]

@@ -14,6 +14,7 @@ import pytest
 
 from analysis import cusum_chain, monte_carlo
 from analysis.cusum_chain import BLACK_SUM, TEAL_SUM, Detector
+from analysis.detector_table import neighbourhood
 from analysis.geometry import overshoot_m, zigzag_rms_m
 from analysis.monte_carlo import Noise
 from analysis.reading_pmf import pmf_mean_std, reading_pmf
@@ -62,14 +63,20 @@ def test_a_noise_free_delay_is_the_agents_own(prefilter):
 
 
 @pytest.mark.parametrize(
-    ("gain", "which", "level"),
-    [(None, TEAL_SUM, 400.0), (0.7, TEAL_SUM, 400.0), (None, BLACK_SUM, 800.0)],
-    ids=["raw, grey", "pre-filter, grey", "raw, teal"],
+    ("gain", "which", "level", "threshold_b", "noise"),
+    [
+        (None, TEAL_SUM, 400.0, 525.0, NOISE),
+        (0.7, TEAL_SUM, 400.0, 525.0, NOISE),
+        (None, BLACK_SUM, 800.0, 525.0, NOISE),
+        (0.7, TEAL_SUM, 400.0, 575.0, NOISE),
+        (0.7, TEAL_SUM, 250.0, 525.0, Noise(noise_std=200.0)),
+    ],
+    ids=["raw, grey", "pre-filter, grey", "raw, teal", "B = 575, grey", "σ = 200, black"],
 )
-def test_the_chain_agrees_with_the_agents_own_filter_code(gain, which, level):
-    detector = Detector(gain=gain)
-    theory = cusum_chain.false_crossing_arl(detector, which, level, pmf(level))
-    measured = monte_carlo.false_crossing_arl(detector, which, level, NOISE, 3000, 4000, seed=3)
+def test_the_chain_agrees_with_the_agents_own_filter_code(gain, which, level, threshold_b, noise):
+    detector = Detector(threshold_b=threshold_b, gain=gain)
+    theory = cusum_chain.false_crossing_arl(detector, which, level, pmf(level, noise))
+    measured = monte_carlo.false_crossing_arl(detector, which, level, noise, 3000, 4000, seed=3)
     assert measured.censored == 0
     assert abs(measured.mean - theory) < 4.0 * measured.std_error
     assert measured.mean / theory == pytest.approx(1.0, abs=0.1)
@@ -81,6 +88,20 @@ def test_the_chains_delay_agrees_with_the_agents_own_filter_code(gain):
     theory = cusum_chain.detection_delay(detector, TEAL_SUM, 250.0, pmf(250), pmf(800))
     measured = monte_carlo.detection_delay(detector, TEAL_SUM, 250.0, 800.0, NOISE, 3000, 4)
     assert abs(measured.mean - theory) < max(4.0 * measured.std_error, 0.05)
+
+
+def test_the_neighbourhood_steps_each_setting_and_the_noise_one_at_a_time():
+    base = Detector()
+    settings = neighbourhood(base, NOISE)
+    labels = [label for label, _, _ in settings]
+    for name in ("h = ", "c_u = ", "c_l = ", "B = ", "G = ", "σ = ", "spike rate "):
+        assert sum(label.startswith(name) for label in labels) == 2, (name, labels)
+    for label, detector, noise in settings:
+        moved = [k for k, v in vars(detector).items() if v != vars(base)[k]]
+        moved += [k for k, v in vars(noise).items() if v != vars(NOISE)[k]]
+        assert len(moved) == (0 if label == "default" else 1), (label, moved)
+    assert {n.noise_std for _, _, n in settings} == {100.0, 150.0, 200.0}
+    assert {d.threshold_b for _, d, _ in settings} == {475.0, 525.0, 575.0}
 
 
 def test_false_crossings_grow_rarer_with_h_and_the_delay_longer():
