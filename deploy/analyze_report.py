@@ -231,8 +231,19 @@ def _plots(curves: list[Curve], tradeoff, base: Detector, inputs: Inputs, out: P
     _finish(plt, fig, ax, "delay black → teal [samples]", out / names["delay"])
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colours = {}
     for label, (delays, arls) in tradeoff.items():
-        ax.semilogy(delays, arls, "-o", ms=3, label=label)
+        (line,) = ax.semilogy(delays, arls, "-o", ms=3, label=f"{label}: chain")
+        colours[label] = line.get_color()
+    for curve in curves:  # the curves' Monte Carlo points, the same h
+        ax.semilogy(
+            curve.delay_measured,
+            curve.arl_measured,
+            "x",
+            ms=6,
+            color=colours.get(curve.label, "k"),
+            label=f"{curve.label}: Monte Carlo",
+        )
     _finish(
         plt,
         fig,

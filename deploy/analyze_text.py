@@ -159,7 +159,9 @@ def document(
         "",
         "Each curve runs h from "
         f"{min(curves[0].h):g} to {max(curves[0].h):g} counts (theory); its points are the "
-        "delay at a true black → teal crossing and the ARL of a false teal on the grey asphalt.",
+        "delay at a true black → teal crossing and the ARL of a false teal on the grey asphalt. "
+        "The crosses are the Monte Carlo figures at the same h for "
+        f"{' and '.join(c.label for c in curves)} (those of the plots above).",
         "",
         f"![trade-off]({plots['tradeoff'].as_posix()})",
         "",

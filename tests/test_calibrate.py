@@ -8,6 +8,7 @@ import json
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,8 @@ def test_each_cars_levels_are_recovered_within_2_percent(calibrated):
             assert abs(error) <= 0.02 * truth(car, surface), (car, surface, error)
             assert abs(error) <= 4.0 * c["std_error"][surface], (car, surface, error)
         assert c["adc_gain"] == pytest.approx(CALIBRATIONS[car][0], rel=0.03)
+        # the offset carries the levels' 2 % at the top of the range (teal)
+        assert abs(c["adc_offset"] - CALIBRATIONS[car][1]) <= 0.02 * truth(car, "teal"), c
         assert c["noise_std"] == pytest.approx(150.0, rel=0.05)
         assert abs(c["spike_prob"] - 0.03) <= 3.0 * c["spike_prob_std_error"], (car, c)
         assert 0.002 < c["spike_prob_std_error"] < 0.02  # a few samples in a thousand, not 0
@@ -147,7 +150,12 @@ def test_the_proposal_makes_the_false_crossings_it_was_asked_for(calibrated):
         detector, case.which, truth(car, case.surface), Noise(), 800, max_samples, seed=9
     )
     assert 0.5 <= measured.mean / calibrated["target_arl_samples"] <= 2.0
-    assert "[agent]" in calibrated["stdout"] and "flip_threshold = " in calibrated["stdout"]
+    fragment = calibrated["stdout"][calibrated["stdout"].index("# tidemark calibrate") :]
+    printed = tomllib.loads(fragment)  # a scenario fragment, as the user pastes it
+    assert printed["agent"] == pytest.approx(a, abs=0.06)  # printed to 3-4 digits
+    assert [c["id"] for c in printed["cars"]] == [1, 2, 3]
+    for c in printed["cars"]:
+        assert c["adc_gain"] == pytest.approx(calibrated["cars"][str(c["id"])]["adc_gain"], 1e-4)
 
 
 def test_the_fit_is_unbiased_on_labelled_samples():
