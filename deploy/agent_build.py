@@ -81,6 +81,7 @@ def build_convoy(scenario: Scenario) -> ConvoyParams | None:
         min_gap_m=c.min_gap_m,
         rate_hz=c.rate_hz,
         stale_after_s=c.stale_after_s,
+        coast_s=scenario.car.cmd_timeout_s,
     )
 
 

@@ -219,6 +219,45 @@ def test_a_car_behind_a_missing_car_closes_up_on_the_one_before_it():
     assert out[1][-1].speed_mps == PARAMS.speed_low_mps
 
 
+def test_the_car_behind_a_car_whose_agent_left_stops_behind_where_it_stands():
+    """Car 2's reports stop at 3 s (its agent left); its firmware drives on for coast_s, then
+    stops. Car 3, driving at its setpoint, stops behind it - not through it - and drives on
+    when car 2's agent is back and car 2 moves off."""
+    road = Road({1: 0.70, 2: 0.35, 3: 0.0})
+    cars = {m.car_id: m for m in members()}
+    drive(list(cars.values()), road, 3.0)
+    left_s = 3.0
+    stands_m = road.x(2, left_s) + road.speed[2] * PARAMS.coast_s
+    x3, speed3, back_s = road.x(3, left_s), road.speed[3], 12.0
+    x2, closest_m, outputs = stands_m, math.inf, []
+    for k in range(round(left_s / FRAME_S) + 1, round(20.0 / FRAME_S)):
+        t = k * FRAME_S
+        x3 += speed3 * FRAME_S
+        peers = [road.report(1, t)]
+        if t >= back_s:  # a new agent for car 2: it reports again, and drives off
+            x2 += 0.30 * FRAME_S
+            peers.append(PeerReport(2, t, x2, 0.0, x2, 0.30, True))
+        out = cars[3].update(t, PeerReport(3, t, x3, 0.0, x3, speed3, True), peers)
+        speed3 = out.speed_mps
+        closest_m = min(closest_m, x2 - x3)
+        outputs.append((t, out))
+    stopped = [t for t, out in outputs if out.speed_mps == 0.0]
+    assert stopped and min(stopped) < back_s, "car 3 never stopped behind car 2"
+    assert closest_m >= PARAMS.min_gap_m, closest_m
+    assert all(out.speed_mps == 0.0 for t, out in outputs if min(stopped) <= t < back_s)
+    assert outputs[-1][1].speed_mps > 0.0  # car 2 moved off: car 3 drives on
+
+
+def test_a_car_last_heard_searching_is_not_kept_off_when_it_goes_quiet():
+    """Only a car last heard tracking stands on the track: a searching car is off it (the
+    guard does not watch searching cars, docs/convoy.md)."""
+    road = Road({1: 0.70, 2: 0.25, 3: 0.0})
+    cars = members()
+    drive(cars, road, 1.0, dead={2})
+    out = drive(cars, road, 4.0, silent={2}, from_s=1.1)
+    assert all(o.speed_mps > 0.0 and math.isnan(o.clearance_m) for o in out[3])
+
+
 def test_eq7_runs_at_rate_hz_the_guard_at_every_update():
     params = replace(PARAMS, order=(1, 2), rate_hz=2.0)
     out = drive(members(params), Road({1: 0.25, 2: 0.0}), 5.0)[2]

@@ -23,8 +23,9 @@ from deploy.scenario import load_scenario
 from sim_world.metrics import convoy_gaps
 
 CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
-FOLLOW_WITHIN_S = 40.0
-"""A follower whose car ahead dropped out closes up on the next one within this [s sim]."""
+STOP_WITHIN_S = 5.0
+"""A car stops behind a car that stands this soon after that car's agent left (it slows at
+slow_gap_m and stops at stop_gap_m, about a second from the band) [s]."""
 
 
 def tidemark(*args: str) -> list[str]:
@@ -129,8 +130,15 @@ def same_but_the_last_telemetry(a: Path, b: Path, car_id: int, left_s: float) ->
     return True
 
 
+def closest_to(columns: np.ndarray, car: int, others: tuple[int, ...]) -> np.ndarray:
+    """Each step's straight-line distance from `car` to the nearest of `others` [m]."""
+    xy = {c: np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]) for c in others}
+    mine = np.column_stack([by_car(columns, "x", car), by_car(columns, "y", car)])
+    return np.min([np.hypot(*(xy[c] - mine).T) for c in others], axis=0)
+
+
 @pytest.mark.timeout(600)
-def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_time(
+def test_a_car_that_drops_out_is_stopped_waited_behind_and_rejoins_the_same_every_time(
     processes, tmp_path
 ):
     runs = [tmp_path / "first", tmp_path / "second"]
@@ -146,25 +154,29 @@ def test_a_car_that_drops_out_is_stopped_passed_on_and_rejoins_the_same_every_ti
 
     columns = read_columns(out / "trajectory.csv")
     t = by_car(columns, "t", 1)
-    speed_2 = by_car(columns, "speed", 2)
+    speed_1, speed_2 = by_car(columns, "speed", 1), by_car(columns, "speed", 2)
     scenario = load_scenario(CONVOY3)
     timeout_s = scenario.car.cmd_timeout_s
     gone = (t > left_s + timeout_s + 0.5) & (t < joined_s)
     assert gone.any() and np.all(speed_2[gone] == 0.0)  # the world's watchdog stopped it
     assert speed_2[t > joined_s + 10.0].max() > 0.2  # and it drives again once rejoined
 
-    # Car 1 follows car 3 while car 2 is gone: their gap closes into the band.
-    gap = true_gap(columns, scenario, ahead=3, behind=1)
-    low, high = build.gap_band(scenario)
-    following = (t > left_s + FOLLOW_WITHIN_S) & (t < joined_s)
-    assert following.sum() > 250  # over 5 s of it
-    assert np.all((gap[following] > low) & (gap[following] < high)), gap[following]
+    # Car 2 stands on the one lane: car 1 stops behind it, and no car drives through it
+    # (closer than the convoy's min_gap_m); car 1 drives on once car 2 does.
+    assert np.all(closest_to(columns, 2, (1, 3))[gone] >= scenario.convoy.min_gap_m)
+    waits = (t > left_s + STOP_WITHIN_S) & (t < joined_s)
+    assert np.all(speed_1[waits] == 0.0)
+    assert speed_1[t > joined_s + 10.0].max() > 0.2
     before = t < left_s
+    gap = true_gap(columns, scenario, ahead=3, behind=1)
+    low, _ = build.gap_band(scenario)
     assert np.all(gap[before] > 2 * low)  # two cars' gaps apart while car 2 drove between
 
 
 @pytest.mark.timeout(600)
-def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(processes, tmp_path):
+def test_when_the_lead_drops_out_the_next_car_leads_up_to_it_and_the_convoy_stops_behind(
+    processes, tmp_path
+):
     out = tmp_path / "run"
     metrics = run_with_an_outage(processes, out, 45, "3:10", record=True)
     assert presence(metrics) == [("car/3", "left", 10.0)]
@@ -175,10 +187,15 @@ def test_when_the_lead_drops_out_the_next_car_leads_and_the_convoy_holds(process
     scenario = load_scenario(CONVOY3)
     gap = true_gap(columns, scenario, ahead=2, behind=1)
     low, high = build.gap_band(scenario)
-    after = t > left["sim_time_s"] + 5.0
-    assert after.sum() > 1000  # over 20 s of it
-    assert np.all((gap[after] > low) & (gap[after] < high)), gap[after]
-    assert by_car(columns, "speed", 2)[after].max() > 0.25  # the new lead drives on
+    after = t > left["sim_time_s"]
+    # Car 2 leads on to where car 3 stands and stops behind it, car 1 behind car 2: no car
+    # drives through another, and the pair keeps off each other as a convoy.
+    assert np.all(closest_to(columns, 3, (1, 2))[after] >= scenario.convoy.min_gap_m)
+    assert np.all(gap[after] > scenario.convoy.min_gap_m) and np.all(gap[after] < high)
+    waits = t > left["sim_time_s"] + STOP_WITHIN_S
+    assert waits.sum() > 1000  # over 20 s of it
+    for car in (1, 2):
+        assert np.all(by_car(columns, "speed", car)[waits] == 0.0), car
 
     # The recording shows car 3 as an obstacle from its agent's leaving to the end, where the
     # car stands.

@@ -17,6 +17,12 @@ on, such as a car back from a recovery out of its place in the order):
 A car that is not on its car ahead's trail (it has passed it, or is off to the side) counts
 its gap as open: in the order that car is almost a lap ahead.
 
+A car whose reports stopped while it was tracking (its agent left: killed, crashed, an
+outage) stands on the track where its firmware's watchdog stopped it. It is out of the order,
+but not out of the way: the guard keeps off it as off a live car, at its last report moved on
+at its speed for at most `coast_s` (`PeerBoard.stand`, once the report is stale). On one lane
+the cars behind it stop behind it, until its agent is back.
+
 The car ahead of a car is its nearest live predecessor in the order; the lead is the first
 live car. A car is live while its latest report is fresh (at most `stale_after_s` old) and says
 it is tracking. Eq. 7 runs at `rate_hz`, below boundary following's rate as in the paper; the
@@ -62,6 +68,9 @@ class ConvoyParams:
     """Rate of eq. 7 (the guard runs at every update) [Hz]."""
     stale_after_s: float = 1.0
     """A car whose latest report is older is absent [s]."""
+    coast_s: float = 0.5
+    """A car drives on for at most this after its latest report: then its commands are too
+    stale for its firmware (the scenario's car.cmd_timeout_s) [s]."""
     max_future_s: float = 0.1
     """A report stamped further ahead of the receiver's clock is rejected [s]."""
     trail_spacing_m: float = 0.05
@@ -83,6 +92,7 @@ class ConvoyParams:
             "d_critical_m",
             "rate_hz",
             "stale_after_s",
+            "coast_s",
             "trail_spacing_m",
             "trail_reach_m",
         ):
@@ -314,6 +324,7 @@ class ConvoyMember:
             self.receive(report, t_s)
         self._take_own(own)
         p = self.params
+        self.board.stand_the_stale(t_s, p.stale_after_s, p.coast_s)  # agents that left
         ahead = self._nearest_live(reversed(p.order[: self._index]), t_s)
         behind = self._nearest_live(p.order[self._index + 1 :], t_s)
         if ahead != self.ahead_id:
@@ -374,19 +385,21 @@ class ConvoyMember:
         if math.isfinite(back_trail.gap_from(front.x_m, front.y_m, reach)):
             return math.inf
         gap = front_trail.gap_from(back.x_m, back.y_m, reach)
-        return gap + _moved(front, t_s) - _moved(back, t_s)
+        coast_s = self.params.coast_s
+        return gap + _moved(front, t_s, coast_s) - _moved(back, t_s, coast_s)
 
     def _clearance(self, t_s: float, me: PeerReport) -> float:
-        """D to the nearest live car this car is following: any car whose trail it is on, and
-        which is not on this car's trail (so two cars never wait for each other); only cars
-        closer than slow_gap + h in a straight line are looked at (NaN: none) [m]."""
+        """D to the nearest car this car is following: any car last heard tracking - live, or
+        standing where its agent left it - whose trail this car is on, and which is not on
+        this car's trail (so two cars never wait for each other); only cars closer than
+        slow_gap + h in a straight line are looked at (NaN: none) [m]."""
         p = self.params
         near_m = p.slow_gap_m + p.hysteresis_m
         board = self.board
         clearance = math.nan
         for car_id in board.near(me.x_m, me.y_m):
             report = board.peers[car_id]
-            if car_id == self.car_id or not self._is_live(report, t_s):
+            if car_id == self.car_id or not report.alive:
                 continue
             if math.hypot(report.x_m - me.x_m, report.y_m - me.y_m) >= near_m:
                 continue
@@ -429,8 +442,9 @@ class ConvoyMember:
         return sum(self.rejected.values())
 
 
-def _moved(report: PeerReport, t_s: float) -> float:
-    """How far the car has gone since its report, at its speed setpoint [m] (0 if unknown)."""
+def _moved(report: PeerReport, t_s: float, coast_s: float) -> float:
+    """How far the car has gone since its report, at its speed setpoint for at most coast_s
+    (then its firmware stops it) [m] (0 if unknown)."""
     if not math.isfinite(report.speed_mps):
         return 0.0
-    return report.speed_mps * max(0.0, t_s - report.t_s)
+    return report.speed_mps * min(max(0.0, t_s - report.t_s), coast_s)

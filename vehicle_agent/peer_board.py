@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Iterator
+from dataclasses import replace
 
 from vehicle_agent.trail import Trail
 
@@ -40,6 +41,7 @@ class PeerBoard:
         self._rejected: dict[int | None, dict[str, int]] = {}
         """Dropped reports by sender (None: a car not on the board) and reason."""
         self._grid: dict[tuple[float, float], list[int]] | None = None
+        self._stood_at_s = math.nan
 
     def receive(self, report, t_s: float) -> bool:
         """Take one report at time t_s; False (and counted) if dropped."""
@@ -57,6 +59,38 @@ class PeerBoard:
             trail.clear()  # its path while searching says nothing of the boundary
         self._grid = None
         return True
+
+    def stand_the_stale(self, t_s: float, stale_after_s: float, coast_s: float) -> None:
+        """At t_s, every car last heard tracking whose report is older than stale_after_s
+        stands (`stand`); once a time, however many cars share the board."""
+        if t_s == self._stood_at_s:
+            return
+        self._stood_at_s = t_s
+        for car_id, report in list(self.peers.items()):
+            if report.alive and report.speed_mps != 0.0 and t_s - report.t_s > stale_after_s:
+                self.stand(car_id, coast_s)
+
+    def stand(self, car_id: int, coast_s: float) -> None:
+        """The car's reports stopped while it tracked: it stands where its firmware stopped
+        it, its latest report carried on at its speed for coast_s along its trail's last
+        piece. Its report moves there, standing (speed 0, same time: still stale for the law),
+        and its trail ends there."""
+        report = self.peers[car_id]
+        trail = self.trails[car_id]
+        xs, ys = trail.x_m, trail.y_m
+        if len(xs) < 2 or not math.isfinite(report.speed_mps):
+            return
+        dx, dy = xs[-1] - xs[-2], ys[-1] - ys[-2]
+        length = math.hypot(dx, dy)
+        ahead_m = report.speed_mps * coast_s
+        if length > 0.0:
+            x, y = report.x_m + ahead_m * dx / length, report.y_m + ahead_m * dy / length
+        else:
+            x, y = report.x_m, report.y_m
+        progress_m = report.progress_m + ahead_m
+        self.peers[car_id] = replace(report, x_m=x, y_m=y, progress_m=progress_m, speed_mps=0.0)
+        trail.add(x, y, progress_m)
+        self._grid = None
 
     def rejected_by(self, car_id: int) -> dict[str, int]:
         """Reports the car `car_id` would have counted as dropped: all but its own."""
