@@ -5,7 +5,8 @@ its own options; not among the benchmarks run by default: it takes minutes), and
 benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/outage.py), and
 `python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)
 and `... come_back` a lost car's return to it (benchmarks/come_back.py), and `... set_down` a
-car's taking of the edge when set down beside a tracking fleet (benchmarks/set_down.py)."""
+car's taking of the edge when set down beside a tracking fleet (benchmarks/set_down.py), and
+`... drop_out` a convoy car whose agent ends (benchmarks/drop_out.py)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from benchmarks.common import machine_text
 SUITES = {
     "tracking": "benchmarks.tracking",
     "outage": "benchmarks.outage",
+    "drop_out": "benchmarks.drop_out",
     "estimate": "benchmarks.estimate",
     "come_back": "benchmarks.come_back",
     "set_down": "benchmarks.set_down",
