@@ -126,7 +126,7 @@ def fit_levels(
             break
         last = loglik
     levels = {s: (float(mu[k]) if k in seen else math.nan) for k, s in enumerate(SURFACES)}
-    p_error = _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a)
+    p_error = _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a, high, low)
     return LevelFit(levels, counts, sigma, p, p_error, a, iteration)
 
 
@@ -142,11 +142,11 @@ def _joint_likelihood(z, means, sigma, p, high, low):
     return weights * like, upper, lower, tail_high, tail_low
 
 
-def _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a) -> float:
+def _spike_prob_std_error(z, k_of, seen, mu, sigma, p, a, high, low) -> float:
     """The standard error of the spike rate: √ of its entry in the inverse of the observed
     information (minus the log-likelihood's Hessian, by central differences) over the seen
-    levels, σ and p together; NaN where that matrix is not positive definite."""
-    high, low = (z >= ADC_MAX)[:, None], (z <= 0.0)[:, None]
+    levels, σ and p together; NaN where that matrix is not positive definite. `high`, `low`:
+    the samples clipped at the top and at 0, as the fit marks them."""
 
     def log_likelihood(theta: np.ndarray) -> float:
         levels = mu.copy()

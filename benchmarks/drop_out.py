@@ -54,7 +54,8 @@ def one(car: int, at_s: float, after_s: float, folder: Path) -> dict:
     index = order.index(car)
     behind = order[(index + 1) % len(order)]
     theirs = columns[columns["car"] == behind]
-    still_s = float(np.sum((theirs["t"] >= stands_s) & (theirs["speed"] == 0.0))) * 0.02
+    step_s = float(np.median(np.diff(theirs["t"])))
+    still_s = float(np.sum((theirs["t"] >= stands_s) & (theirs["speed"] == 0.0))) * step_s
     return {
         "lost": {c: metrics["cars"][str(c)]["lost_events"] for c in others},
         "closest_m": closest,

@@ -66,7 +66,7 @@ class PeerBoard:
         if t_s == self._stood_at_s:
             return
         self._stood_at_s = t_s
-        for car_id, report in list(self.peers.items()):
+        for car_id, report in self.peers.items():  # stand replaces values, not keys
             if report.alive and report.speed_mps != 0.0 and t_s - report.t_s > stale_after_s:
                 self.stand(car_id, coast_s)
 
@@ -78,18 +78,15 @@ class PeerBoard:
         report = self.peers[car_id]
         trail = self.trails[car_id]
         xs, ys = trail.x_m, trail.y_m
-        if len(xs) < 2 or not math.isfinite(report.speed_mps):
-            return
-        dx, dy = xs[-1] - xs[-2], ys[-1] - ys[-2]
-        length = math.hypot(dx, dy)
-        ahead_m = report.speed_mps * coast_s
-        if length > 0.0:
-            x, y = report.x_m + ahead_m * dx / length, report.y_m + ahead_m * dy / length
-        else:
-            x, y = report.x_m, report.y_m
-        progress_m = report.progress_m + ahead_m
+        x, y, progress_m = report.x_m, report.y_m, report.progress_m
+        length = math.hypot(xs[-1] - xs[-2], ys[-1] - ys[-2]) if len(xs) >= 2 else 0.0
+        if length > 0.0 and math.isfinite(report.speed_mps):
+            ahead_m = report.speed_mps * coast_s  # no direction or speed known: where it was
+            x += ahead_m * (xs[-1] - xs[-2]) / length
+            y += ahead_m * (ys[-1] - ys[-2]) / length
+            progress_m += ahead_m
+            trail.add(x, y, progress_m)
         self.peers[car_id] = replace(report, x_m=x, y_m=y, progress_m=progress_m, speed_mps=0.0)
-        trail.add(x, y, progress_m)
         self._grid = None
 
     def rejected_by(self, car_id: int) -> dict[str, int]:
