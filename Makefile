@@ -37,16 +37,13 @@ lint: $(STAMP)
 
 # Every test that does not run on the wall clock, over TEST_WORKERS processes (pytest-xdist;
 # a worker takes a whole file, so a module's shared runs are made once); then the realtime
-# tests, two fleets at a time at most, on a host nothing else of the suite loads, and last
-# those marked `alone`, one at a time (docs/testing.md).
+# tests one at a time, on a host nothing else of the suite loads (docs/testing.md).
 TEST_WORKERS ?= 2
-REALTIME_WORKERS ?= 2
 
 test: lint
 	$(PY) -m compileall -q $(PACKAGES)
 	$(PY) -m pytest -m "not realtime" -n $(TEST_WORKERS) --dist loadfile
-	$(PY) -m pytest -m "realtime and not alone" -n $(REALTIME_WORKERS) --dist load
-	$(PY) -m pytest -m "realtime and alone"
+	$(PY) -m pytest -m realtime
 
 # The in-process tier for the edit-test loop; `make test` (what CI runs) runs every tier.
 test-fast: lint

@@ -41,7 +41,7 @@ PER_CAR = (
     "cars/{car}/speed",
 )
 
-pytestmark = [pytest.mark.timeout(150), pytest.mark.realtime, pytest.mark.alone]
+pytestmark = [pytest.mark.timeout(150), pytest.mark.realtime]
 
 
 @pytest.fixture
