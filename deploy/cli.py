@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from deploy import live_viewer, part_cli, stop_request
+from deploy import live_viewer, part_cli, part_exit, stop_request
 from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
@@ -314,6 +314,7 @@ def _configure_router(parser: argparse.ArgumentParser) -> None:
 def _router(args: argparse.Namespace) -> int:
     from deploy.router import run
 
+    part_exit.note_part("router")
     return run(args)
 
 
@@ -383,6 +384,18 @@ def _part(module: str) -> Callable[[argparse.Namespace], int]:
     return handler
 
 
+def _fleet_part(module: str) -> Callable[[argparse.Namespace], int]:
+    """The handler of a part the launcher starts: as `_part`, and the process may then end
+    without the interpreter's teardown (`deploy.part_exit`)."""
+    run = _part(module)
+
+    def handler(args: argparse.Namespace) -> int:
+        part_exit.note_part(args.command)
+        return run(args)
+
+    return handler
+
+
 # -------------------------------------------------------------------------------------- main
 
 SUBCOMMANDS: dict[str, Subcommand] = {
@@ -430,20 +443,20 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "sim": Subcommand(
         "run the simulated testbed (world) of a fleet",
         part_cli.configure_sim,
-        _part("sim_world.process"),
+        _fleet_part("sim_world.process"),
     ),
     "station": Subcommand(
         "run the base station (overhead camera) of a fleet",
         part_cli.configure_station,
-        _part("base_station.process"),
+        _fleet_part("base_station.process"),
     ),
     "agent": Subcommand(
-        "run one car's agent", part_cli.configure_agent, _part("vehicle_agent.process")
+        "run one car's agent", part_cli.configure_agent, _fleet_part("vehicle_agent.process")
     ),
     "bridge": Subcommand(
         "run the radio bridge to real cars on a serial port (in place of sim)",
         part_cli.configure_bridge,
-        _part("radio_bridge.process"),
+        _fleet_part("radio_bridge.process"),
     ),
     "emulate-cars": Subcommand(
         "run emulated cars at the far end of a serial radio link (the bridge's counterpart)",
@@ -453,7 +466,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "record": Subcommand(
         "record a fleet nobody simulates (a radio run) into run.rrd, from its messages",
         part_cli.configure_recorder,
-        _part("sim_world.recorder_process"),
+        _fleet_part("sim_world.recorder_process"),
     ),
     "status": Subcommand(
         "list the live parts of a fleet", part_cli.configure_status, _part("deploy.status")
@@ -509,4 +522,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    code = main()
+    if part_exit.a_part_ran():
+        part_exit.end_now(code)
+    raise SystemExit(code)
