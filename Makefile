@@ -35,15 +35,16 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# Every test that does not run on the wall clock, over TEST_WORKERS processes (pytest-xdist;
-# a worker takes a whole file, so a module's shared runs are made once); then the realtime
-# tests one at a time, on a host nothing else of the suite loads (docs/testing.md).
+# The realtime tests one at a time, the in-process tests beside them over TEST_WORKERS
+# processes (pytest-xdist, a whole file to a worker) in Linux's idle scheduling class, which
+# takes only the CPU the realtime fleets leave; then the tests that start processes
+# (docs/testing.md, "Tiers at once"). TEST_TIERS=serial: the rest, then the realtime alone.
 TEST_WORKERS ?= 2
+TEST_TIERS ?= together
 
 test: lint
 	$(PY) -m compileall -q $(PACKAGES)
-	$(PY) -m pytest -m "not realtime" -n $(TEST_WORKERS) --dist loadfile
-	$(PY) -m pytest -m realtime
+	$(PY) tests/run_suite.py --workers $(TEST_WORKERS) $(if $(filter serial,$(TEST_TIERS)),--serial)
 
 # The in-process tier for the edit-test loop; `make test` (what CI runs) runs every tier.
 test-fast: lint

@@ -14,6 +14,7 @@ import signal
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -50,15 +51,25 @@ def tidemark(*args: str) -> list[str]:
     return [sys.executable, "-m", "deploy.cli", *args]
 
 
+class RunAgain(UserWarning):
+    """A realtime run was run once more for a host stall: in the warnings summary at the end
+    of the pass, so that the log of a green pass still shows it."""
+
+
+def say_run_again(text: str) -> None:
+    print(text)
+    warnings.warn(text, RunAgain, stacklevel=2)
+
+
 def run_to_end(processes: Processes, *args: str, timeout_s: float = RUN_TIMEOUT_S) -> int:
-    config = Path(tempfile.mkdtemp(prefix="xdg-"))  # the rerun tool's analytics settings
-    proc = processes.add(start_process(tidemark(*args), env={"XDG_CONFIG_HOME": str(config)}))
-    try:
-        code = proc.wait(timeout=timeout_s)
-    except Exception:
-        print(proc.output)
-        raise
-    proc.close_output()
+    with tempfile.TemporaryDirectory(prefix="xdg-") as config:  # Rerun's analytics settings
+        proc = processes.add(start_process(tidemark(*args), env={"XDG_CONFIG_HOME": config}))
+        try:
+            code = proc.wait(timeout=timeout_s)
+        except Exception:
+            print(proc.output)
+            raise
+        proc.close_output()
     assert code == 0, proc.output
     return code
 
@@ -239,7 +250,7 @@ def test_a_realtime_run_of_three_cars_tracks_with_few_deadline_misses(processes,
             break
         stall = host_stall(stolen, misses)
         assert stall is not None, f"1 % or more deadline misses, not a host stall: {misses}"
-        print(f"realtime run {attempt} is run once more: {stall}")
+        say_run_again(f"realtime run {attempt} is run once more: {stall}")
     else:
         pytest.fail(f"1 % or more deadline misses in each of {REALTIME_TRIES} realtime runs")
     for car_id, car in metrics["cars"].items():

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_fleet import host_stall
+from test_fleet import host_stall, say_run_again
 
 from benchmarks.bus_flood import (
     ALL_READERS,
@@ -231,7 +231,7 @@ def realtime_flood_that_tracks(tmp_path: Path, check, **flood) -> None:
             stall = host_stall(stolen, misses)
             if stall is None or attempt == REALTIME_TRIES:
                 raise
-            print(f"realtime flood run {attempt} is run once more: {stall}")
+            say_run_again(f"realtime flood run {attempt} is run once more: {stall}")
 
 
 def _router_command(run: dict) -> list[str]:

@@ -11,6 +11,8 @@ import pytest
 from pty_relay import LINE_BUFFER, PtyRelay
 from zenoh_procs import wait_until
 
+pytestmark = pytest.mark.realtime  # the line is paced on the wall clock, its reader a thread
+
 
 def test_bytes_toward_an_end_count_until_its_process_reads_them(tmp_path):
     relay = PtyRelay(tmp_path)

@@ -6,7 +6,11 @@ from __future__ import annotations
 import threading
 import time
 
+import pytest
+
 from tidemark.stall_watch import LISTED, STALL_S, StallWatch
+
+pytestmark = pytest.mark.realtime  # a stall is seen on the wall clock: a starved host makes one
 
 
 def test_a_watch_not_running_never_says_the_process_was_away():
