@@ -311,13 +311,6 @@ def _configure_router(parser: argparse.ArgumentParser) -> None:
     configure(parser)
 
 
-def _router(args: argparse.Namespace) -> int:
-    from deploy.router import run
-
-    part_exit.note_part("router")
-    return run(args)
-
-
 # ---------------------------------------------------------------------------------- figures
 
 
@@ -390,7 +383,7 @@ def _fleet_part(module: str) -> Callable[[argparse.Namespace], int]:
     run = _part(module)
 
     def handler(args: argparse.Namespace) -> int:
-        part_exit.note_part(args.command)
+        part_exit.note_part()
         return run(args)
 
     return handler
@@ -438,7 +431,9 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         _part("deploy.secure_command"),
     ),
     "router": Subcommand(
-        "run the fleet's Zenoh router (loopback by default)", _configure_router, _router
+        "run the fleet's Zenoh router (loopback by default)",
+        _configure_router,
+        _fleet_part("deploy.router"),
     ),
     "sim": Subcommand(
         "run the simulated testbed (world) of a fleet",
@@ -523,6 +518,6 @@ def _main(argv: Sequence[str] | None) -> int:
 
 if __name__ == "__main__":
     code = main()
-    if part_exit.a_part_ran():
+    if part_exit.part_ran():
         part_exit.end_now(code)
     raise SystemExit(code)

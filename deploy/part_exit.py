@@ -18,16 +18,16 @@ import os
 import sys
 from typing import NoReturn
 
-_part_ran: list[str] = []
+_ran = {"part": False}
 
 
-def note_part(role: str) -> None:
-    """Called by a part's handler: this process ran `role`."""
-    _part_ran.append(role)
+def note_part() -> None:
+    """Called by a fleet part's handler: this process ran a part."""
+    _ran["part"] = True
 
 
-def a_part_ran() -> bool:
-    return bool(_part_ran)
+def part_ran() -> bool:
+    return _ran["part"]
 
 
 def end_now(code: int) -> NoReturn:

@@ -120,7 +120,8 @@ def run(workers: int, serial: bool, timeout_s: float) -> int:
         in_process = ["-m", "not process and not realtime", *xdist]
         beside = Pass("in-process", in_process, folder, idle=True)
         order = _wait_for([first, beside], deadline, until=first)
-        processes = Pass("processes", ["-m", "process and not realtime", *xdist], folder, False)
+        with_processes = ["-m", "process and not realtime", *xdist]
+        processes = Pass("processes", with_processes, folder, idle=False)
         order += _wait_for([p for p in (beside, processes) if p not in order], deadline)
     else:
         rest = Pass("the rest", ["-m", "not realtime", *xdist], folder, idle=False)
@@ -141,8 +142,9 @@ def run(workers: int, serial: bool, timeout_s: float) -> int:
 def _wait_for(passes: list[Pass], deadline: float, until: Pass | None = None) -> list[Pass]:
     """The passes that ended, in the order they did, once `until` has (None: all of them);
     those still running at `deadline` are ended."""
+    awaited = passes if until is None else [until]
     order: list[Pass] = []
-    while (until not in order) if until is not None else len(order) < len(passes):
+    while not all(p in order for p in awaited):
         for p in passes:
             if p not in order and p.poll() is not None:
                 order.append(p)

@@ -26,7 +26,7 @@ logging.basicConfig(filename=sys.argv[1], level=logging.INFO)
 logging.getLogger("part").info("the last line it logged")
 sys.stdout.write("the last words it printed")
 sys.stderr.write("the last words it said")
-part_exit.note_part("agent")
+part_exit.note_part()
 part_exit.end_now(7)
 print("after the end")
 """
