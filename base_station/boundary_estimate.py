@@ -24,6 +24,14 @@ centre it is star-shaped about, not that the fleet has gone round.
   side it crossed into. The fit takes it out (one number for the fleet, `side_offset_m`).
 - **Forgetting.** A point's weight decays as exp(−age / `forget_s`), so a moving boundary is
   followed (`forget_s` = ∞ keeps every point equally).
+- **Agreement.** A closed estimate is handed out as closed once, and while, the newest
+  crossings (`agree_s`) lie on it and where older ones of their stretch do, within
+  `agree_m`: a drifting edge's first lap closes on crossings made where the edge was a lap
+  ago, and a stale map is no map.
+- **Drift.** With `track_drift`, the edge's rigid drift is fitted from how crossings of one
+  stretch made at different times disagree, and every crossing is carried to the present with
+  it before the fit (`base_station.boundary_drift`); a closed estimate is handed out as closed
+  only once the crossings show the drift as it is.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from base_station import curve_fit
+from base_station.boundary_drift import MIN_SPREAD_S, Drift, drift_step
 from base_station.curve_fit import Domain, SplineCurve
 from base_station.estimator_settings import EstimatorSettings
 from base_station.nearest_segment import nearest_segments
@@ -84,6 +93,10 @@ class CurveEstimate:
     points_used: int
     side_offset_m: float
     """Mean distance of the crossings past the edge, into the side each crossed into [m]."""
+    drift_velocity_mps: tuple[float, float] = (0.0, 0.0)
+    """The edge's fitted drift (`track_drift`; zero without) [m/s]."""
+    drift_rate_rad_s: float = 0.0
+    """... and its fitted turn rate [rad/s, counter-clockwise]."""
 
     @property
     def length_m(self) -> float:
@@ -131,6 +144,21 @@ class BoundaryEstimator:
         self._line: _Polyline | None = None
         """The last estimate's samples, which the next one's parameters are measured along."""
         self.last: CurveEstimate | None = None
+        self.drift: Drift | None = None
+        """The edge's fitted drift (`track_drift`), from the first closed estimate on."""
+        self._awaiting_agreement = False
+        """The estimate has closed, and is handed out as open until newer crossings of a
+        stretch agree with older ones there: a drifting edge's first lap closes beside
+        crossings made where the edge was a lap ago."""
+        self._drift_steady = False
+        """(`track_drift`) The crossings have shown the drift as it is, and it has not moved
+        since: until then a closed estimate is handed out as open."""
+
+    @property
+    def has_closed(self) -> bool:
+        """Whether the fitted curve has closed (the estimate handed out may still be open
+        until the crossings agree with it)."""
+        return self._line is not None and self._line.closed
 
     @property
     def n_points(self) -> int:
@@ -150,12 +178,16 @@ class BoundaryEstimator:
             return None
         t_s = np.asarray(pts.t_s)
         xy = np.asarray(pts.xy_m, dtype=float)
+        line = self._line
+        if self.drift is not None and self.drift.moving:
+            xy = self.drift.carry(xy, t_s, now_s)
+            line = _Polyline(self.drift.carry(line.xy, self.last.t_s, now_s), line.closed)
         side = np.asarray(pts.side, dtype=float)
         sigma = np.maximum(np.asarray(pts.sigma_m, dtype=float), st.sigma_floor_m)
         base_w = 1.0 / sigma**2
-        if math.isfinite(st.forget_s):
+        forgetting = math.isfinite(st.forget_s)
+        if forgetting:
             base_w = base_w * np.exp(-np.maximum(now_s - t_s, 0.0) / st.forget_s)
-        line = self._line
         if line is None:
             line = _seed(st, t_s, xy, np.asarray(pts.car_id))
             if line is None:
@@ -176,8 +208,13 @@ class BoundaryEstimator:
             # however the edge turned in between.
             for link in neighbours:
                 inside |= (at.beyond_m > 0) & (link >= 0) & taken[np.maximum(link, 0)]
-            # Beyond an end a point's distance from the end's tangent is no residual.
-            judged = _robust(across_m, inside & (at.beyond_m == 0), st)
+            # Beyond an end a point's distance from the end's tangent is no residual. A
+            # forgetting fit takes every point in its first round: the last estimate lags a
+            # moving edge, and judged against it the newest crossings would all be outliers.
+            if forgetting and round_ == 0:
+                judged = np.ones_like(across_m)
+            else:
+                judged = _robust(across_m, inside & (at.beyond_m == 0), st)
             w = base_w * inside * np.where(at.beyond_m > 0, 1.0, judged)
             if np.count_nonzero(w) < st.min_points:
                 return self.last
@@ -188,6 +225,7 @@ class BoundaryEstimator:
             grown = _Polyline.of(curve, st.sample_m)
             if not grown.closed:
                 grown = _closed_if_round(grown, st)
+                self._awaiting_agreement |= grown.closed
             if grown.length_m > st.max_length_m or (
                 grown.closed and grown.length_m < st.min_closed_m
             ):
@@ -205,8 +243,73 @@ class BoundaryEstimator:
             return self.last
         self._line = line
         used = fitted_w > 0
-        self.last = _estimate(now_s, fitted, line, line.project(xy[used]).s_m, used, offset_m, st)
+        if st.track_drift and line.closed:
+            self.drift, moved = _next_drift(
+                self.drift, st, line, now_s, t_s, xy, side, offset_m, base_w
+            )
+            if moved is not None:
+                self._drift_steady = not moved
+        agree = _newest_agree(st, line, now_s, t_s, xy, side, offset_m, base_w)
+        if agree:
+            self._awaiting_agreement = False
+        held = line.closed and agree is not False and not self._awaiting_agreement
+        held = held and (self._drift_steady or not st.track_drift)
+        self.last = _estimate(
+            now_s, fitted, line, line.project(xy[used]).s_m, used, offset_m, st, self.drift, held
+        )
         return self.last
+
+
+def _newest_agree(
+    st: EstimatorSettings, line, now_s, t_s, xy, side, offset_m, base_w
+) -> bool | None:
+    """Whether the newest crossings (made within `agree_s`) lie on the line, by their median
+    within `agree_m`, and where older ones of their stretch of the line do (made
+    `MIN_SPREAD_S` before them or earlier): the mean over the stretches that hold both of the
+    difference of their medians across the line within `agree_m`. None when they lie on it
+    and no stretch holds both."""
+    at = line.project(xy)
+    across_m = at.normal_m - offset_m * side
+    age_s = now_s - t_s
+    newest = (base_w > 0) & (age_s <= st.agree_s)
+    if newest.any() and float(np.median(np.abs(across_m[newest]))) > st.agree_m:
+        return False
+    counted = (base_w > 0) & (np.abs(across_m) <= st.reach_m)
+    new = counted & (age_s <= st.agree_s)
+    old = counted & (age_s >= st.agree_s + MIN_SPREAD_S)
+    stretch = np.floor(at.s_m / st.cover_m).astype(np.int64)
+    differences = []
+    for k in np.unique(stretch[new]):
+        here = stretch == k
+        if np.any(here & old):
+            differences.append(np.median(across_m[here & new]) - np.median(across_m[here & old]))
+    if not differences:
+        return None
+    return float(np.mean(np.abs(differences))) <= st.agree_m
+
+
+def _next_drift(
+    drift: Drift | None, st: EstimatorSettings, line, now_s, t_s, xy, side, offset_m, base_w
+) -> tuple[Drift, bool | None]:
+    """The drift after this fit's step, and whether it moved (`boundary_drift.drift_step`):
+    from the crossings near the curve, made within `drift_horizon_s`, that count (chatter
+    does not); the first from rest about the curve's centroid."""
+    if drift is None:
+        centre = line.xy.mean(axis=0)
+        drift = Drift(pivot_m=(float(centre[0]), float(centre[1])), t_ref_s=float(now_s))
+    at = line.project(xy)
+    across_m = at.normal_m - offset_m * side
+    near = (np.abs(across_m) <= st.reach_m) & (now_s - t_s <= st.drift_horizon_s) & (base_w > 0)
+    return drift_step(
+        drift,
+        xy[near],
+        t_s[near],
+        now_s,
+        at.s_m[near],
+        at.normal[near],
+        across_m[near],
+        st.cover_m,
+    )
 
 
 def _same_car_neighbours(st: EstimatorSettings, t_s, xy, car_id) -> tuple[np.ndarray, ...]:
@@ -286,16 +389,19 @@ def _closed_if_round(line: _Polyline, st: EstimatorSettings) -> _Polyline:
     return _Polyline(line.xy[j:], closed=True)
 
 
-def _estimate(now_s, curve, line, s_used, used, offset_m, st) -> CurveEstimate:
+def _estimate(now_s, curve, line, s_used, used, offset_m, st, drift, closed) -> CurveEstimate:
+    still = drift is None
     return CurveEstimate(
         t_s=float(now_s),
         x_m=line.xy[:, 0].copy(),
         y_m=line.xy[:, 1].copy(),
         band_m=BAND_SIGMAS * curve.std_m(line.param_m),
         covered=_covered(line, s_used, st.cover_m),
-        closed=line.closed,
+        closed=closed,
         points_used=int(np.count_nonzero(used)),
         side_offset_m=float(offset_m),
+        drift_velocity_mps=(0.0, 0.0) if still else drift.velocity_mps,
+        drift_rate_rad_s=0.0 if still else drift.angular_rate_rad_s,
     )
 
 

@@ -30,6 +30,19 @@ class EstimatorSettings:
     """An estimate shorter than this does not close [m] (a circle of radius 0.22 m)."""
     forget_s: float = math.inf
     """Time constant of the points' weight [s]."""
+    track_drift: bool = True
+    """Fit the edge's rigid drift and carry every crossing to the present with it
+    (`base_station.boundary_drift`)."""
+    agree_s: float = 2.0
+    """The newest crossings, made this recently, say whether a closed estimate holds [s] ..."""
+    agree_m: float = 0.06
+    """... it does while they lie this close to where older ones of their stretch lie; else it
+    is handed out as open (`CurveEstimate.closed`): where the edge has moved since the
+    crossings that closed it were made, it is no map of the edge as it is [m]."""
+    drift_horizon_s: float = 60.0
+    """Crossings up to this old show the drift [s]: a lone car's first lap at its slower
+    speed takes 20–30 s; older ones still count where they lie within `reach_m` of the
+    curve."""
     max_length_m: float = 25.0
     """An estimate does not grow longer than this [m] (the suite's longest, a 6 m straight, is
     18 m round): a wandering car's crossings could

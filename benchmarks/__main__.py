@@ -6,7 +6,8 @@ benchmarks outage [OPTIONS]` the cars' return after radio outages (benchmarks/ou
 `python -m benchmarks estimate [OPTIONS]` the boundary estimate's error (benchmarks/estimate.py)
 and `... come_back` a lost car's return to it (benchmarks/come_back.py), and `... set_down` a
 car's taking of the edge when set down beside a tracking fleet (benchmarks/set_down.py), and
-`... drop_out` a convoy car whose agent ends (benchmarks/drop_out.py)."""
+`... drop_out` a convoy car whose agent ends (benchmarks/drop_out.py), and `... drift` the
+fleet on a drifting boundary (benchmarks/drift.py)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ SUITES = {
     "outage": "benchmarks.outage",
     "drop_out": "benchmarks.drop_out",
     "estimate": "benchmarks.estimate",
+    "drift": "benchmarks.drift",
     "come_back": "benchmarks.come_back",
     "set_down": "benchmarks.set_down",
     "prior_map": "benchmarks.prior_map",

@@ -36,7 +36,7 @@ MARGIN_S = 6.0
 """The run goes on this long past two laps [s]."""
 
 
-def one(job: tuple[str, int, int]) -> dict:
+def one(job: tuple[str, int, int, tuple[str, ...]]) -> dict:
     """One run: the estimate's error against the true edge once a second."""
     from base_station.boundary_estimate import Crossing
     from deploy import build
@@ -45,7 +45,7 @@ def one(job: tuple[str, int, int]) -> dict:
     from sim_world.boundary_families import generate
     from sim_world.estimate_error import estimate_error
 
-    shape, cars, seed = job
+    shape, cars, seed, overrides = job
     family, parameter = SHAPES[shape]
     length_m = generate(family, seed, parameter).length_m
     key = GENERATED_FAMILY_KEYS[family]
@@ -53,10 +53,11 @@ def one(job: tuple[str, int, int]) -> dict:
         f'world.boundary={{kind = "generated", family = "{family}", shape_seed = {seed}, '
         f"{key} = {parameter!r}}}"
     )
-    scenario = load_scenario(DEFAULT_SCENARIO, [boundary], seed=seed, cars=cars)
+    sets = [boundary, *overrides]
+    scenario = load_scenario(DEFAULT_SCENARIO, sets, seed=seed, cars=cars)
     two_laps_s = LAPS * length_m / scenario.agent.speed
     scenario = load_scenario(
-        DEFAULT_SCENARIO, [boundary], seed=seed, cars=cars, duration_s=two_laps_s + MARGIN_S
+        DEFAULT_SCENARIO, sets, seed=seed, cars=cars, duration_s=two_laps_s + MARGIN_S
     )
     run = InProcessRun(scenario)
     run.feed = None  # fed here, so that it is asked for an estimate every second
@@ -89,6 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks estimate", description=__doc__)
     add_seed_arguments(parser, "100-109")
     parser.add_argument("--plot", type=Path, default=None, help="write error-vs-time PNG here")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override"
+    )
     args = parser.parse_args(argv)
     seeds = args.seeds
     print(machine_text())
@@ -102,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'covered':>7}  {'closed at [s] p50/max':>21}  verdict"
     )
     print(header)
-    jobs = [(s, c, seed) for s in SHAPES for c in CARS for seed in seeds]
+    jobs = [(s, c, seed, tuple(args.set)) for s in SHAPES for c in CARS for seed in seeds]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one, jobs))
     below = 0

@@ -14,6 +14,7 @@ from deploy.agent_build import use_estimate as use_estimate
 from deploy.curve import build_curve
 from deploy.scenario import Scenario, convoy_order
 from sim_world import boundary as shapes
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
@@ -109,6 +110,20 @@ def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
     )
 
 
+def build_motion(scenario: Scenario, curve: shapes.ClosedCurve) -> BoundaryMotion:
+    """The tape's drift (`world.boundary_motion`); it turns about the edge's centroid (the mean
+    of its evenly spaced points) unless the scenario names a pivot."""
+    m = scenario.world.boundary_motion
+    motion = BoundaryMotion(
+        velocity_mps=tuple(m.velocity_mps),
+        angular_rate_rad_s=float(np.deg2rad(m.angular_rate_deg_s)),
+    )
+    if motion.still:
+        return STILL
+    pivot = m.pivot_m if m.pivot_m is not None else curve.points_m.mean(axis=0)
+    return BoundaryMotion(motion.velocity_mps, motion.angular_rate_rad_s, tuple(map(float, pivot)))
+
+
 def build_world(scenario: Scenario) -> World:
     """The simulated testbed of a scenario (not yet reset)."""
     surface = build_surface(scenario)
@@ -118,6 +133,7 @@ def build_world(scenario: Scenario) -> World:
         build_sensor(scenario),
         build_physics(scenario),
         scenario.seed,
+        build_motion(scenario, surface.curve),
     )
 
 

@@ -4,6 +4,7 @@ trajectory (DESIGN.md §5)."""
 import numpy as np
 
 from deploy.trajectory import TrajectoryLog
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.metrics import (
     car_metrics,
     convoy_gaps,
@@ -25,6 +26,7 @@ def fleet_metrics(
     convoy_order: list[int] | None = None,
     gap_band_m: tuple[float, float] | None = None,
     absent: np.ndarray | None = None,
+    motion: BoundaryMotion = STILL,
 ) -> dict:
     """metrics.json: one entry per car plus fleet-wide figures.
 
@@ -38,7 +40,8 @@ def fleet_metrics(
     ``without_agent_s`` and ``obstacle: true``; a convoy pair's gap counts only the steps at
     which both of its cars had an agent (``steps_without_agent`` says how many it left out;
     `min_gap_m` still counts every step: a car standing in the way is still in the way).
-    The pairs the law joins across absent cars are in `gaps_across_absent`.
+    The pairs the law joins across absent cars are in `gaps_across_absent`. A drifting tape
+    (`motion`) is measured where it lay at each step.
     """
     cars = {}
     arcs = []
@@ -54,6 +57,8 @@ def fleet_metrics(
             threshold_b,
             1.0 / sensor.rate_hz,
             with_arc=True,
+            t_s=log.t[: log.n_steps],
+            motion=motion,
         )
         m.update(agent_counts.get(int(car_id), {}))
         if absent is not None and absent[: log.n_steps, i].any():

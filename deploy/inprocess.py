@@ -206,9 +206,12 @@ class InProcessRun:
             health,
             convoy_order(self.scenario),
             build.gap_band(self.scenario),
+            motion=self.world.motion,
         )
         if self.feed is not None:
-            metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.surface)
+            metrics["boundary_estimate"] = estimate_error(
+                self.final_estimate(), self.surface, self.world.motion
+            )
         return metrics
 
 

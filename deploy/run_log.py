@@ -142,6 +142,7 @@ class RunLog:
             convoy_order(self.scenario),
             build.gap_band(self.scenario),
             absent,
+            motion=self.world.motion,
         )
 
     def write(self, out_dir: Path, metrics: dict) -> None:

@@ -50,6 +50,7 @@ class RunRecording:
             convoy_order=convoy_order(run.scenario),
             name=run.scenario.name,
             viewer_port=viewer_port,
+            tape_motion=run.world.motion,
         )
         self._recorded_steps = run.log.n_steps
         self._steps_waiting = 0

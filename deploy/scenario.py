@@ -50,6 +50,7 @@ __all__ = [
     "AdcLevels",
     "AgentConfig",
     "Boundary",
+    "BoundaryMotionConfig",
     "CameraConfig",
     "CarPhysics",
     "CarSpec",
@@ -251,11 +252,25 @@ class TapeConfig(BaseModel):
     teal_width_m: float = Field(0.05, gt=0, description="Teal strip width, inside [m].")
 
 
+class BoundaryMotionConfig(BaseModel):
+    """The tape's drift over the run: carried at ``velocity_mps`` and turned at
+    ``angular_rate_deg_s`` about ``pivot_m`` (`sim_world.boundary_motion`); still by default."""
+
+    model_config = _CONFIG
+
+    velocity_mps: XY = Field((0.0, 0.0), description="Drift velocity (x, y) [m/s; world frame].")
+    angular_rate_deg_s: float = Field(0.0, description="Turn rate [deg/s; CCW].")
+    pivot_m: XY | None = Field(
+        None, description="Point it turns about [m; world frame]; default the edge's centroid."
+    )
+
+
 class WorldConfig(BaseModel):
     model_config = _CONFIG
 
     boundary: Boundary = Field(default_factory=EllipseBoundary)
     tape: TapeConfig = Field(default_factory=TapeConfig)
+    boundary_motion: BoundaryMotionConfig = Field(default_factory=BoundaryMotionConfig)
 
 
 # --------------------------------------------------------------------------------- [sensor]
@@ -512,6 +527,14 @@ class EstimateConfig(BaseModel):
     forget_s: float | None = Field(
         None, gt=0, description="Time constant of a crossing's weight; none: kept for good [s]."
     )
+    track_drift: bool = Field(
+        True,
+        description="Fit the boundary's rigid drift and carry every crossing to the present "
+        "with it (a drifting spill).",
+    )
+    drift_horizon_s: float = Field(
+        _ESTIMATE.drift_horizon_s, gt=0, description="Crossings up to this old show the drift [s]."
+    )
     knot_m: float = Field(_ESTIMATE.knot_m, gt=0, description="Spline knot spacing [m].")
     smoothing_m: float = Field(
         _ESTIMATE.smoothing_m, gt=0, description="Length the fit averages over [m]."
@@ -530,6 +553,8 @@ class EstimateConfig(BaseModel):
         return dataclasses.replace(
             _ESTIMATE,
             forget_s=math.inf if self.forget_s is None else self.forget_s,
+            track_drift=self.track_drift,
+            drift_horizon_s=self.drift_horizon_s,
             knot_m=self.knot_m,
             smoothing_m=self.smoothing_m,
             reach_m=reach_m,

@@ -564,12 +564,27 @@ class WorldConstants(NamedTuple):
 
 
 _CONSTANTS = types.UniTuple(_F8, len(WorldConstants._fields))
+_POSE = types.UniTuple(_F8, 7)
+"""The tape's pose at the sample (`sim_world.boundary_motion.BoundaryMotion.pose_at`)."""
 
 
 @jit
-def sensor_reading(x_m, y_m, lanes, car, key, grid, c, adc_gain, adc_offset):
-    """ADC reading [counts] of car `car` at (x_m, y_m) [m] with the draws of step key `key`."""
-    signed, _ = locate(x_m, y_m, grid)
+def to_boundary_frame(x_m, y_m, pose):
+    """World point (x_m, y_m) [m] in the tape's own frame at `pose` (c_x, c_y, d_x, d_y,
+    cos θ, sin θ, moving): b = c + R(−θ)·(p − c − d); the point itself when not moving."""
+    if pose[6] == 0.0:
+        return x_m, y_m
+    qx = x_m - pose[0] - pose[2]
+    qy = y_m - pose[1] - pose[3]
+    return pose[0] + pose[4] * qx + pose[5] * qy, pose[1] - pose[5] * qx + pose[4] * qy
+
+
+@jit
+def sensor_reading(x_m, y_m, lanes, car, key, grid, c, adc_gain, adc_offset, pose):
+    """ADC reading [counts] of car `car` at (x_m, y_m) [m] with the draws of step key `key`,
+    over the tape at `pose`."""
+    bx, by = to_boundary_frame(x_m, y_m, pose)
+    signed, _ = locate(bx, by, grid)
     level = footprint_level(
         signed, c.footprint_radius_m, c.black_width_m, c.teal_width_m, c.grey, c.black, c.teal
     )
@@ -589,14 +604,14 @@ def sensor_reading(x_m, y_m, lanes, car, key, grid, c, adc_gain, adc_offset):
     )
 
 
-@kernel(_NONE(_F8_1D, _F8_1D, _U8_2D, _U8, _GRID, _CONSTANTS, _F8_1D, _F8_1D, _F8_1D))
-def observe_each(x_m, y_m, lanes, key, grid_fields, constants, adc_gain, adc_offset, z_out):
-    """`sensor_reading` of every car into z_out."""
+@kernel(_NONE(_F8_1D, _F8_1D, _U8_2D, _U8, _GRID, _CONSTANTS, _F8_1D, _F8_1D, _POSE, _F8_1D))
+def observe_each(x_m, y_m, lanes, key, grid_fields, constants, adc_gain, adc_offset, pose, z_out):
+    """`sensor_reading` of every car into z_out, over the tape at `pose`."""
     grid = SegmentGrid(*grid_fields)
     c = WorldConstants(*constants)
     for i in range(len(z_out)):
         z_out[i] = sensor_reading(
-            x_m[i], y_m[i], lanes, i, key, grid, c, adc_gain[i], adc_offset[i]
+            x_m[i], y_m[i], lanes, i, key, grid, c, adc_gain[i], adc_offset[i], pose
         )
 
 
@@ -630,6 +645,7 @@ X, Y, HEADING, STEER, SPEED, SPEED_NOISE_ROW, TURN_CMD, SPEED_CMD, CMD_T = range
         _F8_1D,
         _F8_1D,
         _F8_1D,
+        _POSE,
         _F8_2D,
         _F8_1D,
     )
@@ -648,12 +664,13 @@ def step_each(
     speed_bias,
     adc_gain,
     adc_offset,
+    pose,
     state_out,
     z_out,
 ):
     """One world step of every car: the state block (rows `STATE_ROWS`) at t_s in, the state
-    one period later into `state_out` and the reading there into z_out, with the draws of world
-    step `step` (the one being entered).
+    one period later into `state_out` and the reading there, over the tape at `pose` (its pose
+    one period later), into z_out, with the draws of world step `step` (the one being entered).
 
     A fresh command replaces the held one; a car whose command is older than turn_timeout_s
     drives straight on at its speed, one older than cmd_timeout_s stops. Steering slews toward
@@ -697,4 +714,4 @@ def step_each(
             v_cmd,
             cmd_t_s,
         )
-        z_out[i] = sensor_reading(x, y, lanes, i, key, grid, c, adc_gain[i], adc_offset[i])
+        z_out[i] = sensor_reading(x, y, lanes, i, key, grid, c, adc_gain[i], adc_offset[i], pose)

@@ -5,19 +5,24 @@ from __future__ import annotations
 import numpy as np
 
 from base_station.boundary_estimate import CurveEstimate
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.surface import TapeSurface
 
 COVERED_WITHIN_M = 0.05
 """A point of the true edge is covered when a covered sample of the estimate is this close [m]."""
 
 
-def estimate_error(estimate: CurveEstimate | None, surface: TapeSurface) -> dict:
+def estimate_error(
+    estimate: CurveEstimate | None, surface: TapeSurface, motion: BoundaryMotion = STILL
+) -> dict:
     """The estimate's distance from the true edge over its covered samples (mean, p95, max
     [m]), the fraction of the true edge it covers, and what it is (closed, length, crossings
-    used). Without an estimate: only ``{"estimated": False}``."""
+    used); a drifting tape (`motion`) as it lay at the estimate's time. Without an estimate:
+    only ``{"estimated": False}``."""
     if estimate is None or not estimate.covered.any():
         return {"estimated": False}
     xy = np.column_stack([estimate.x_m, estimate.y_m])[estimate.covered]
+    xy = motion.to_boundary(xy, estimate.t_s)
     distance_m = np.abs(surface.locate(xy)[0])
     edge = surface.curve.points_m
     near_m = np.full(len(edge), np.inf)

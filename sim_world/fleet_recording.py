@@ -18,6 +18,7 @@ import numpy as np
 
 from deploy.trajectory import TrajectoryLog
 from schemas import CameraFrame, Telemetry
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.drawing import tape_drawing
 from sim_world.recorder import Recorder
 from sim_world.recorder_thread import RecorderThread
@@ -58,9 +59,11 @@ def tape_recorder(
     convoy_order: list[int],
     name: str,
     viewer_port: int | None,
+    tape_motion: BoundaryMotion = STILL,
 ) -> Recorder:
-    """A `Recorder` of the cars `car_ids` over the tape of `surface` (the fleet's recordings,
-    from the world process or from the fleet's messages)."""
+    """A `Recorder` of the cars `car_ids` over the tape of `surface`, drifting by
+    `tape_motion` (the fleet's recordings, from the world process or from the fleet's
+    messages)."""
     return Recorder(
         path,
         car_ids,
@@ -69,6 +72,7 @@ def tape_recorder(
         convoy_order=convoy_order,
         name=name,
         viewer_port=viewer_port,
+        tape_motion=tape_motion,
     )
 
 
@@ -125,6 +129,7 @@ class FleetRecording:
         convoy_order: list[int],
         name: str,
         viewer_port: int | None = None,
+        tape_motion: BoundaryMotion = STILL,
     ):
         self.log = log
         self.dt_s = dt_s
@@ -139,6 +144,7 @@ class FleetRecording:
                 convoy_order=convoy_order,
                 name=name,
                 viewer_port=viewer_port,
+                tape_motion=tape_motion,
             )
         )
         self._recorded = 0

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.fleet_recording import TelemetryEvents, frame_poses, tape_recorder
 from sim_world.surface import TapeSurface
 
@@ -44,6 +45,7 @@ class MessageRecording:
         convoy_order: list[int],
         name: str,
         viewer_port: int | None = None,
+        tape_motion: BoundaryMotion = STILL,
     ):
         self.car_ids = [int(c) for c in car_ids]
         self.dt_s = dt_s
@@ -56,6 +58,7 @@ class MessageRecording:
             convoy_order=convoy_order,
             name=name,
             viewer_port=viewer_port,
+            tape_motion=tape_motion,
         )
         self._events = TelemetryEvents(dt_s)
         self._last_pose_t_s = -math.inf

@@ -16,6 +16,7 @@ Definitions (docs/metrics.md repeats them):
 
 import numpy as np
 
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.sensor import AdcLevels, footprint_level
 from sim_world.surface import TapeSurface
 
@@ -62,11 +63,14 @@ def car_metrics(
     threshold_b: float,
     dt_s: float,
     with_arc: bool = False,
+    t_s=None,
+    motion: BoundaryMotion = STILL,
 ):
     """Metrics of one car from its per-sample true positions and the agent's decisions; with
-    `with_arc`, also the arc position of the nearest edge point at each sample [m]."""
+    `with_arc`, also the arc position of the nearest edge point at each sample [m]. A drifting
+    tape (`motion`) is measured where it lay at each sample's time `t_s` [s]."""
     xy = np.stack([np.asarray(x_m), np.asarray(y_m)], axis=-1)
-    signed, arc = surface.locate(xy)
+    signed, arc = surface.locate(xy if motion.still else motion.to_boundary(xy, t_s))
     driven = float(np.sum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))))
     length = surface.curve.length_m
     d_arc = (np.diff(arc) + 0.5 * length) % length - 0.5 * length

@@ -369,6 +369,7 @@ class SimProcess:
             convoy_order=convoy_order(self.scenario),
             name=self.scenario.name,
             viewer_port=viewer_port,
+            tape_motion=self.world.motion,
         )
         self.bus.subscribe(
             keys.camera_frame(self.fleet), "camera", CameraFrame
@@ -591,7 +592,9 @@ class SimProcess:
         absent = without_agent(steps, self.car_ids, self.presence_events)
         metrics = self.run_log.metrics(counts, health, absent)
         if self.scenario.estimate.enabled:
-            metrics["boundary_estimate"] = estimate_error(self.final_estimate(), self.world.surface)
+            metrics["boundary_estimate"] = estimate_error(
+                self.final_estimate(), self.world.surface, self.world.motion
+            )
         return metrics
 
 

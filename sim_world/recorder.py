@@ -9,6 +9,8 @@ the `sim_time` timeline (a duration) and its world step on `tick` (a sequence).
 Entity paths, per car id `<id>`:
 
 - static: `world/boundary` (the black/teal edge), `world/tape/black`, `world/tape/teal`;
+  a drifting tape (`tape_motion`) also gets, every `tape_period_s` of simulated time, the
+  transform that carries `world/tape` and `world/boundary` to where they lie then;
 - each world step: `world/cars/<id>` (true position), `world/cars/<id>/heading` (arrow),
   `cars/<id>/speed` [m/s], `convoy/gap/<a>_<b>` [m, straight line between consecutive cars];
 - every `trail_period_s` of simulated time: `world/cars/<id>/trail`, the car's path over the
@@ -40,6 +42,7 @@ import numpy as np
 import rerun as rr
 
 from sim_world import recording_style as style
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.drawing import TapeDrawing
 from sim_world.recording_blueprint import recording_blueprint
 
@@ -70,7 +73,8 @@ class Recorder:
     only; that one logs the static world, the styles and the blueprint.
 
     `viewer_port` (a free TCP port) also serves the recording on 127.0.0.1 there, for a Rerun
-    viewer (`viewer_url`); an `OSError` names the port when it is taken.
+    viewer (`viewer_url`); an `OSError` names the port when it is taken. `tape_motion` moves
+    the drawn tape with the world's steps (give it to the writer of the world steps).
     """
 
     def __init__(
@@ -89,6 +93,8 @@ class Recorder:
         strict: bool | None = None,
         clock: Callable[[], float] = time.monotonic,
         viewer_port: int | None = None,
+        tape_motion: BoundaryMotion = STILL,
+        tape_period_s: float = 0.1,
     ):
         ids = [int(c) for c in car_ids]
         if len(set(ids)) != len(ids) or not ids:
@@ -101,6 +107,7 @@ class Recorder:
             ("trail_period_s", trail_period_s),
             ("trail_window_s", trail_window_s),
             ("trail_spacing_s", trail_spacing_s),
+            ("tape_period_s", tape_period_s),
         ):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{label} must be finite and > 0, got {value}")
@@ -129,6 +136,9 @@ class Recorder:
         self._obstacles: dict[int, list[float]] = {}
         """Cars left without an agent: [since, until] [s] (`mark_obstacle`)."""
         self._trail = _Trails(len(ids), trail_window_s, trail_spacing_s, trail_period_s)
+        self._tape_motion = tape_motion
+        self._tape_period_s = float(tape_period_s)
+        self._last_tape_slot = -math.inf
 
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
         self.viewer_url: str | None = None
@@ -571,6 +581,8 @@ class Recorder:
         for (a, b), path in zip(self._gap_pairs, self._gap_paths, strict=True):
             gap_m = np.hypot(x[:, b] - x[:, a], y[:, b] - y[:, a])
             self._send(path, rows, rr.Scalars.columns(scalars=gap_m))
+        if not self._tape_motion.still:
+            self._write_tape_pose(ticks, times)
         strip_rows, strips = self._trail.add(times, np.stack([x, y], axis=-1))
         if len(strip_rows):
             trail_rows = _TimeIndex()(ticks[strip_rows], times[strip_rows])
@@ -580,6 +592,21 @@ class Recorder:
                     trail_rows,
                     rr.LineStrips2D.columns(strips=strips[:, i]),
                 )
+
+    def _write_tape_pose(self, ticks: np.ndarray, times: np.ndarray) -> None:
+        """The drifting tape's placement at the first step of each `tape_period_s` slot."""
+        rows = np.flatnonzero(_first_in_slot(times, self._tape_period_s, self._last_tape_slot))
+        self._last_tape_slot = _slot(times[-1], self._tape_period_s)
+        if not len(rows):
+            return
+        origin_m, rotation_rad = self._tape_motion.transforms(times[rows])
+        placement = rr.Transform3D.columns(
+            translation=np.column_stack([origin_m, np.zeros(len(rows))]),
+            rotation_axis_angle=[rr.RotationAxisAngle([0, 0, 1], radians=a) for a in rotation_rad],
+        )
+        index = _TimeIndex()(ticks[rows], times[rows])
+        for path in ("world/tape", "world/boundary"):
+            self._send(path, index, placement)
 
 
 class _TimeIndex:

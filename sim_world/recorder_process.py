@@ -103,15 +103,17 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
     bus.watch_alive(keys.all_alive(fleet), "alive")
     car_ids = [c.id for c in scenario.cars]
+    surface = build.build_surface(scenario)
     recording = MessageRecording(
         out_dir / RECORDING_NAME,
         car_ids,
-        build.build_surface(scenario),
+        surface,
         1.0 / scenario.sensor.rate_hz,
         recording_id=args.recording_id or str(uuid.uuid4()),
         convoy_order=convoy_order(scenario),
         name=scenario.name,
         viewer_port=args.viewer_port,
+        tape_motion=build.build_motion(scenario, surface.curve),
     )
     report.extra = lambda: {"recorded": dict(recording.counts)}
     url = recording.recorder.viewer_url

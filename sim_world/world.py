@@ -14,9 +14,10 @@ import numpy as np
 
 from sim_world import _kernels
 from sim_world._broadcast import per_car
+from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
 from sim_world.noise import NoiseSource, normals_from
-from sim_world.sensor import AdcLevels, check_noise, check_radius, footprint_level
+from sim_world.sensor import AdcLevels, check_noise, check_radius
 from sim_world.surface import TapeSurface
 
 
@@ -92,8 +93,10 @@ class World:
         sensor: SensorParams,
         physics: CarPhysics,
         seed: int,
+        motion: BoundaryMotion = STILL,
     ):
         self.surface = surface
+        self.motion = motion
         self.cars = cars
         self.sensor = sensor
         self.physics = physics
@@ -143,6 +146,7 @@ class World:
             self.surface.segment_grid_fields,
             self._step_constants(),
             *self._car_arrays()[1:],
+            self.motion.pose_at(0.0),
             z,
         )
         return Observation(step=self.step_index, t_s=self.t_s, z_raw=z)
@@ -180,6 +184,7 @@ class World:
             self.surface.segment_grid_fields,
             self._step_constants(),
             *self._car_arrays(),
+            self.motion.pose_at((self.step_index + 1) * self.dt_s),
             block,
             z,
         )
@@ -211,18 +216,6 @@ class World:
             )
             self._car_arrays_of = c
         return self._car_arrays_cache
-
-    def true_level(self) -> np.ndarray:
-        """Noise-free footprint level under each car's sensor [counts]."""
-        s = self.state
-        signed, _ = self.surface.locate(np.stack([s.x_m, s.y_m], axis=-1))
-        return footprint_level(
-            signed,
-            0.5 * self.sensor.footprint_diameter_m,
-            self.surface.black_width_m,
-            self.surface.teal_width_m,
-            self.sensor.levels,
-        )
 
     def _step_constants(self) -> tuple:
         """The step's `_kernels.WorldConstants` as a plain tuple, rebuilt (and checked) when

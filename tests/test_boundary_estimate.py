@@ -158,3 +158,62 @@ def test_the_nearest_distance_to_an_estimate():
     _, e = estimate_of(crossings_along(curve, np.random.default_rng(8)))
     d, _ = e.nearest([0.0, 0.7], [0.0, 0.0])
     assert d == pytest.approx([0.5, 0.2], abs=0.005)
+
+
+# ------------------------------------------------------------------------ a drifting edge
+
+
+def drifting_run(velocity_mps, settings: EstimatorSettings, laps: float = 5.0, seed: int = 4):
+    """One car's crossings of an ellipse carried at `velocity_mps`, fed to an estimator that
+    is asked for an estimate once a second, as the base station asks: (estimator, last
+    estimate, the curve where it lies at the end, whether each estimate from the curve's
+    closing on was handed out as closed)."""
+    curve = shapes.ellipse(0.8, 0.55)
+    crossings = crossings_along(curve, np.random.default_rng(seed), laps=laps)
+    v = np.asarray(velocity_mps, dtype=float)
+    moved = [
+        Crossing(c.t_s, c.x_m + v[0] * c.t_s, c.y_m + v[1] * c.t_s, c.car_id, c.side, c.sigma_m)
+        for c in crossings
+    ]
+    est, due_s, held = BoundaryEstimator(settings), 1.0, []
+    for c in moved:
+        while c.t_s >= due_s:
+            estimate = est.update(due_s)
+            if estimate is not None and est.has_closed:
+                held.append(estimate.closed)
+            due_s += 1.0
+        est.add(c)
+    end_s = moved[-1].t_s
+    last = est.update(end_s)
+    now = shapes.ClosedCurve(curve.points_m + v * end_s)
+    return est, last, now, np.array(held)
+
+
+def test_a_drifting_edge_is_followed_once_its_drift_is_fitted():
+    """A lone car, 1 cm/s of drift: every crossing carried to the present by the fitted
+    drift, the estimate lies on the edge as it is now, and is handed out as closed."""
+    velocity = (0.008, -0.006)
+    est, last, now, held = drifting_run(velocity, EstimatorSettings(track_drift=True))
+    np.testing.assert_allclose(est.drift.velocity_mps, velocity, atol=5e-4)
+    assert abs(est.drift.angular_rate_rad_s) < 1e-3
+    assert last.closed and held[10:].mean() > 0.9  # a lap and a half on
+    assert not held[:4].any()  # ... and not while the drift was yet to be found
+    assert np.median(distances_to(now, last)) < 0.004
+    assert last.drift_velocity_mps == est.drift.velocity_mps
+
+
+def test_a_drifting_edge_without_its_drift_is_mostly_no_closed_map():
+    """Without `track_drift` the curve keeps to where the edge was; where the newest
+    crossings lie off it, or off older ones of their stretch, it is handed out as open: the
+    cars do not steer by a map they see is stale."""
+    _, last, now, held = drifting_run((0.008, -0.006), EstimatorSettings(track_drift=False))
+    assert held.mean() < 0.5
+    assert np.median(distances_to(now, last)) > 0.05
+
+
+def test_a_still_edge_shows_no_drift():
+    est, last, now, held = drifting_run((0.0, 0.0), EstimatorSettings(track_drift=True))
+    _, plain, _, plain_held = drifting_run((0.0, 0.0), EstimatorSettings(track_drift=False))
+    assert est.drift.velocity_mps == (0.0, 0.0) and est.drift.angular_rate_rad_s == 0.0
+    assert held.mean() > 0.9 and plain_held.mean() > 0.9
+    np.testing.assert_array_equal(last.x_m, plain.x_m)
