@@ -26,7 +26,6 @@ import json
 import os
 import pty
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -43,6 +42,7 @@ from benchmarks.common import DEFAULT_SCENARIO, Row, table
 from deploy.zenoh_config import client_config
 from radio_bridge import SensorFrame, encode_frame
 from schemas import SensorSamples, codec, keys
+from tidemark.loopback import free_loopback_port
 
 FLEET = "bench"
 CARS = (1, 2, 3)
@@ -53,12 +53,6 @@ THROUGHPUT_FRAMES = 20_000
 FLOOR_THROUGHPUT = 5000.0
 FLOOR_P99_MS = 5.0
 START_TIMEOUT_S = 30.0
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _start(args: list[str], log: Path) -> subprocess.Popen:
@@ -187,7 +181,7 @@ def run(repeats: int = 5) -> list[Row]:
         folder = Path(tmp)
         master, slave = pty.openpty()
         tty.setraw(slave)
-        port = _free_port()
+        port = free_loopback_port()
         endpoint = f"tcp/127.0.0.1:{port}"
         report = folder / "bridge.json"
         router = _start(["router", "--listen", endpoint], folder / "router.log")

@@ -35,7 +35,6 @@ import numpy as np
 
 from benchmarks.common import Row, StealMeter, table
 from deploy import build
-from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
 from deploy.secure_dir import init_folder
 from schemas import (
@@ -52,6 +51,7 @@ from schemas import (
     keys,
 )
 from tidemark.flood import junk_payloads, lying_payloads
+from tidemark.loopback import free_loopback_port
 
 REPO = Path(__file__).resolve().parents[1]
 CONVOY3 = REPO / "deploy" / "scenarios" / "convoy3.toml"

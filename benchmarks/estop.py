@@ -34,10 +34,10 @@ import zenoh
 from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
 from deploy import build
 from deploy.estop import stop_message
-from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
 from deploy.zenoh_config import client_config
 from schemas import TruthPoses, encode, keys
+from tidemark.loopback import free_loopback_port
 
 N_CARS = 10
 ENGAGE_AT_S = 10.0

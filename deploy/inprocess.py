@@ -292,8 +292,3 @@ def _stop_on_signals() -> Iterator[_StopRequest]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
-
-def trajectory_arrays(run: InProcessRun) -> dict[str, np.ndarray]:
-    """The run's columns as (steps, cars) arrays, for tests and figures."""
-    return {name: run.log.column(name) for name in run.log.columns}

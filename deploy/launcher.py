@@ -41,6 +41,7 @@ from deploy.part_args import fleet_name, forwarded
 from deploy.rate_limits import limit_arguments, realtime_limits_hz
 from deploy.scenario import Scenario
 from deploy.warm_up import warm_compiled_code
+from tidemark.loopback import free_loopback_port
 from tidemark.membership import EXIT_INJECTED
 
 log = logging.getLogger(__name__)
@@ -85,12 +86,6 @@ class Child:
 def planned_exit(child: Child) -> bool:
     """Whether `child` ended as its ``--agent-outage`` asked (an injected exit)."""
     return child.role == "agent" and child.proc.returncode == EXIT_INJECTED
-
-
-def free_loopback_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _accepts(port: int) -> bool:

@@ -15,6 +15,7 @@ from numpy.lib.recfunctions import structured_to_unstructured
 
 from deploy.scenario import convoy_order
 from sim_world.drawing import tape_drawing
+from sim_world.event_texts import EVENT_TEXTS, crossing_text
 from sim_world.fleet_recording import record_log_rows
 from sim_world.recorder import Recorder
 
@@ -31,7 +32,6 @@ steps, or sooner when its flush is due (asked every `FLUSH_CHECK_STEPS` steps)."
 FLUSH_CHECK_STEPS = 10
 EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
 """The agents' counters whose changes are recorded as events."""
-_SIDE_NAMES = {1: "teal", -1: "black"}
 
 
 class RunRecording:
@@ -134,7 +134,6 @@ class RunRecording:
 def _event_text(counter: str, side: int) -> tuple[str, str]:
     """(kind, text) of the event a counter's change records."""
     if counter == "crossings":
-        return "crossing", f"now on the {_SIDE_NAMES.get(side, 'unknown')} side"
-    if counter == "lost_events":
-        return "lost", "no crossing for too long; searching for the tape"
-    return "recovered", "the tape is found again"
+        return "crossing", crossing_text(side)
+    kind = "lost" if counter == "lost_events" else "recovered"
+    return kind, EVENT_TEXTS[kind]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 from deploy.cli_numbers import seconds
 from deploy.cli_parser import OneLineErrorParser
 from sim_world.rrd_files import rerun_cli
+from tidemark.loopback import free_loopback_port
 
 SETTLE_S = 0.7
 """Time between two screenshots that must match."""
@@ -32,7 +32,7 @@ def screenshot(rrd: Path, png: Path, *, size: str = "1600x900", timeout_s: float
     from rerun import Viewer  # lazy: the viewer client is only needed here
 
     deadline = time.monotonic() + timeout_s
-    port = _free_loopback_port()
+    port = free_loopback_port()
     viewer = subprocess.Popen(
         [rerun_cli(), "--headless", "--hide-welcome-screen", "--window-size", size]
         + ["--bind", "127.0.0.1", "--port", str(port)],
@@ -93,12 +93,6 @@ def _stop(process: subprocess.Popen) -> None:
             process.wait(timeout=wait_s)
         except subprocess.TimeoutExpired:
             continue
-
-
-def _free_loopback_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def main(argv: list[str] | None = None) -> int:

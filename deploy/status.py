@@ -15,11 +15,10 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
-import msgpack
 import zenoh
 
 from deploy.zenoh_config import ZenohConfigError, config_from_args
-from schemas import keys
+from schemas import SchemaError, codec, keys
 
 WORLD_TOPICS = ("truth", "clock")
 STATION_TOPICS = ("camera",)
@@ -49,11 +48,13 @@ def sender_of(key: str, fleet: str, samples_from: str = "world") -> str | None:
 
 
 def _sim_time(payload: bytes) -> float | None:
+    """The simulated time a message carries, read through the codec (None for one that is
+    invalid or carries none: status only reads what it can)."""
     try:
-        body = msgpack.unpackb(payload).get("d", {})
-        value = body.get("sim_time_s")
-    except Exception:  # not ours to judge here: status only reads what it can
+        message = codec.decode(payload)
+    except SchemaError:
         return None
+    value = getattr(message, "sim_time_s", None)
     return float(value) if isinstance(value, int | float) else None
 
 

@@ -20,13 +20,13 @@ from deploy.trajectory import TrajectoryLog
 from schemas import CameraFrame, Telemetry
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.drawing import tape_drawing
+from sim_world.event_texts import EVENT_TEXTS, crossing_text
 from sim_world.recorder import Recorder
 from sim_world.recorder_thread import RecorderThread
 from sim_world.surface import TapeSurface
 
 LAG_STEPS = 100
 """Rows are handed over this many world steps behind the newest (2 s at 50 Hz)."""
-_SIDE_NAMES = {1: "teal", -1: "black"}
 
 
 def record_log_rows(
@@ -99,18 +99,18 @@ class TelemetryEvents:
     def record(self, rec: Recorder | RecorderThread, tm: Telemetry) -> None:
         for sample in tm.samples:
             if sample.crossed:
-                side = _SIDE_NAMES.get(sample.side, "unknown")
                 tick = round(sample.sim_time_s / self.dt_s)
                 rec.add_event(
-                    tick, sample.sim_time_s, tm.car_id, "crossing", f"now on the {side} side"
+                    tick, sample.sim_time_s, tm.car_id, "crossing", crossing_text(sample.side)
                 )
         lost, recovered = self._counts.get(tm.car_id, (0, 0))
         last = tm.samples[-1]
         tick = round(last.sim_time_s / self.dt_s)
         if tm.lost_events > lost:
-            rec.add_event(tick, last.sim_time_s, tm.car_id, "lost", "lost the boundary")
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "lost", EVENT_TEXTS["lost"])
         if tm.recoveries > recovered:
-            rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", "back on the boundary")
+            text = EVENT_TEXTS["recovered"]
+            rec.add_event(tick, last.sim_time_s, tm.car_id, "recovered", text)
         self._counts[tm.car_id] = (max(lost, tm.lost_events), max(recovered, tm.recoveries))
 
 

@@ -126,6 +126,15 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.process)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def rerun_config(tmp_path_factory) -> Iterator[None]:
+    """The rerun tool keeps its config (analytics) in a folder of each test module's own, not
+    in the home folder: every recording a test writes, in this process or a child."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("xdg")))
+        yield
+
+
 @pytest.fixture
 def processes() -> Iterator[Processes]:
     """Every process a test starts (tests/zenoh_procs.py), ended by PID afterwards; the test

@@ -5,17 +5,12 @@ fleet router under the realtime clock; the relay itself; the emulator's trajecto
 from __future__ import annotations
 
 import csv
-import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from pty_relay import PtyRelay
-from zenoh_procs import endpoint
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
+from zenoh_procs import endpoint, tidemark
 
 
 def emulate_cars(common: list[str], cars_port: str, zenoh_port: int, out: Path) -> list[str]:

@@ -25,14 +25,6 @@ DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "defaul
 DRIFT = BoundaryMotion(velocity_mps=(0.03, -0.01), angular_rate_rad_s=0.05, pivot_m=(0.1, 0.2))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def rerun_config(tmp_path_factory):
-    """The rerun tool keeps its config (analytics) in a folder of this module's own."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("xdg")))
-        yield
-
-
 def test_to_boundary_undoes_to_world_and_still_is_the_identity():
     rng = np.random.default_rng(1)
     xy = rng.uniform(-1, 1, (50, 2))

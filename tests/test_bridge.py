@@ -37,8 +37,8 @@ import numpy as np
 import pytest
 import zenoh
 from pty_relay import PtyRelay
-from radio_cars import emulate_cars, radio_run, started_relay, tidemark, trajectory_rows
-from zenoh_procs import Processes, endpoint, free_loopback_port, start_process, wait_until
+from radio_cars import emulate_cars, radio_run, started_relay, trajectory_rows
+from zenoh_procs import Processes, endpoint, free_loopback_port, start_process, tidemark, wait_until
 
 from deploy.estop import stop_message
 from deploy.scenario import load_scenario

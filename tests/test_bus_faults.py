@@ -9,14 +9,13 @@ import json
 import os
 import re
 import signal
-import sys
 import time
 from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
 import pytest
-from zenoh_procs import REPO_ROOT, hold_up, is_alive, start_process, wait_until
+from zenoh_procs import REPO_ROOT, hold_up, is_alive, start_process, tidemark, wait_until
 
 from deploy.launcher import EXIT_DEGRADED
 
@@ -24,10 +23,6 @@ pytestmark = pytest.mark.realtime  # realtime fleets: their figures depend on th
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 START_S = 90.0
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 def line_in(path: Path, pattern: str) -> re.Match | None:

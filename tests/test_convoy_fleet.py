@@ -10,13 +10,12 @@ The test reads the world's trajectory and metrics afterwards.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rrd_reading import load, points, sim_time_s, temporal
-from zenoh_procs import REPO_ROOT, start_process
+from zenoh_procs import REPO_ROOT, start_process, tidemark
 
 from deploy import build
 from deploy.scenario import load_scenario
@@ -26,10 +25,6 @@ CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
 STOP_WITHIN_S = 5.0
 """A car stops behind a car that stands this soon after that car's agent left (it slows at
 slow_gap_m and stops at stop_gap_m, about a second from the band) [s]."""
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 def read_columns(path: Path) -> np.ndarray:

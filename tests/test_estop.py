@@ -22,13 +22,13 @@ from zenoh_procs import endpoint, start_process
 
 from benchmarks.bus_flood import CONVOY3
 from deploy import build, cli
-from deploy.launcher import free_loopback_port
 from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
 from deploy.zenoh_config import client_config
 from schemas import Command, EStop, SensorSamples, decode, encode, keys
 from tidemark.estop_latch import EStopLatch
 from tidemark.flood import Flooder
+from tidemark.loopback import free_loopback_port
 
 RUN_TIMEOUT_S = 120.0
 

@@ -11,7 +11,6 @@ import json
 import os
 import re
 import signal
-import sys
 import tempfile
 import time
 import warnings
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_recording import load, scalars, temporal, ticks
-from zenoh_procs import REPO_ROOT, Processes, hold_up, is_alive, start_process, wait_until
+from zenoh_procs import REPO_ROOT, Processes, hold_up, is_alive, start_process, tidemark, wait_until
 
 from benchmarks.common import StealMeter, child_pids
 
@@ -45,10 +44,6 @@ def host_stall(steal_percent: float, misses_by_car: dict[str, int]) -> str | Non
     if len(counts) > 1 and min(counts) >= ALIKE_SHARE * max(counts) > 0:
         return f"every car missed alike {misses_by_car}: the whole machine stalled"
     return None
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 class RunAgain(UserWarning):

@@ -32,12 +32,6 @@ CARS = 2
 pytestmark = pytest.mark.timeout(180)
 
 
-@pytest.fixture(autouse=True)
-def rerun_config(tmp_path, monkeypatch):
-    """The rerun tool keeps its config (analytics) in the test's own folder."""
-    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg"))
-
-
 def tidemark_process(*args: str) -> OutputProcess:
     return start_process([sys.executable, "-m", "deploy.cli", "--log-level", "info", *args])
 

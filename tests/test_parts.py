@@ -11,14 +11,13 @@ import json
 import math
 import random
 import signal
-import sys
 import time
 from pathlib import Path
 
 import msgpack
 import pytest
 import zenoh
-from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port, start_process, wait_until
+from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port, start_process, tidemark, wait_until
 
 from deploy.zenoh_config import client_config
 from schemas import (
@@ -46,10 +45,6 @@ pytestmark = pytest.mark.realtime
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 FLEET = "parts"
 START_S = 60.0
-
-
-def tidemark(*args: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 def part(name: str, port: int, *args: str) -> list[str]:

@@ -50,11 +50,6 @@ def relay(tmp_path) -> Iterator[PtyRelay]:
         yield cable
 
 
-@pytest.fixture(autouse=True)
-def rerun_config(tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg"))
-
-
 def emulator_rows(folder: Path) -> dict[int, dict[str, np.ndarray]]:
     """Per car, the columns of the emulator's trajectory.csv (one row per step)."""
     rows = trajectory_rows(folder / "trajectory.csv", CARS)

@@ -47,14 +47,6 @@ PER_STEP = ("sensor/raw", "sensor/filtered", "cusum/u", "cusum/l", "side", "stee
 FLUSHED = re.compile(r"flushed through sim_time (?P<t>[-\d.inf]+) s \(tick (?P<tick>-?\d+)\)")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def rerun_config(tmp_path_factory):
-    """The rerun tool keeps its config (analytics) in a folder of this module's own."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("xdg")))
-        yield
-
-
 @pytest.fixture
 def strict_rerun():
     rr.set_strict_mode(True)

@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from netns_hosts import TwoHosts, available
-from radio_cars import tidemark
-from zenoh_procs import LISTENING, start_process
+from zenoh_procs import LISTENING, start_process, tidemark
 
 from benchmarks.bus_flood import CONVOY3
 

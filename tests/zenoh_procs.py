@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -23,17 +22,18 @@ from contextlib import suppress
 from pathlib import Path
 from typing import Any, TypeVar
 
+from tidemark.loopback import free_loopback_port as free_loopback_port  # for the tests
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LISTENING = "tidemark router listening on"
 
 T = TypeVar("T")
 
 
-def free_loopback_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+def tidemark(*args: str) -> list[str]:
+    """The command line of `tidemark ARGS` as the launcher runs its parts: this interpreter,
+    the package's own entry point."""
+    return [sys.executable, "-m", "deploy.cli", *args]
 
 
 def endpoint(port: int) -> str:

@@ -371,14 +371,6 @@ class FleetBus:
         """This process's liveliness token (it goes away when the process does)."""
         self._keep.append(self.session.liveliness().declare_token(key))
 
-    def alive_keys(self, key: str, timeout_s: float = 1.0) -> list[str]:
-        """The liveliness tokens under `key` that the router knows of now."""
-        found = []
-        for reply in self.session.liveliness().get(key, timeout=timeout_s):
-            if reply.ok is not None:
-                found.append(str(reply.ok.key_expr))
-        return sorted(found)
-
     def queued(self) -> int:
         """Arrivals waiting for the worker now."""
         with self._cond:
