@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -74,7 +75,6 @@ def one(job: tuple) -> dict:
                 rows.append((t_s, estimate_error(estimate, run.surface, run.world.motion)))
     metrics = run.metrics()
     drift = run.feed.estimator.drift if run.feed is not None else None
-    fitted = np.array(drift.velocity_mps) if drift is not None else np.zeros(2)
     return {
         "shape": shape,
         "cars": cars,
@@ -82,8 +82,22 @@ def one(job: tuple) -> dict:
         "rows": rows,
         "lost_events": sum(c["lost_events"] for c in metrics["cars"].values()),
         "rms_m": max(c["rms_cross_track_m"] for c in metrics["cars"].values()),
-        "drift_error_mps": float(np.hypot(*(fitted - np.array(velocity)))),
+        "drift_error_mps": _drift_error_mps(drift, run.world.motion, run.obs.t_s),
     }
+
+
+def _drift_error_mps(drift, motion, t_s: float) -> float:
+    """How far the fitted drift's velocity at the true pivot (where it lies at t_s) is from
+    the true one [m/s]: each names its own pivot, and a turn makes their velocities differ by
+    ω × the pivots' offset though both move the edge alike."""
+    pivot = motion.to_world(np.array(motion.pivot_m), t_s)
+    if drift is None:
+        return float(np.hypot(*motion.velocity_mps))
+    offset = pivot - drift.pivot_at(t_s)
+    fitted = np.array(drift.velocity_mps) + drift.angular_rate_rad_s * np.array(
+        [-offset[1], offset[0]]
+    )
+    return float(np.hypot(*(fitted - np.array(motion.velocity_mps))))
 
 
 def steady(result: dict, from_s: float) -> dict:
@@ -180,7 +194,10 @@ def plot(results: list[dict], path: Path, shapes: list[str], car_counts: list[in
                 t = np.array([t for t, e in r["rows"] if e.get("estimated")])
                 m = np.array([e["mean_m"] for _, e in r["rows"] if e.get("estimated")])
                 curves.append(np.interp(times, t, m, left=np.nan) if len(t) else times * np.nan)
-            ax.plot(times, 100 * np.nanmedian(np.array(curves), axis=0), label=f"{cars} cars")
+            with warnings.catch_warnings():  # before the first estimate every run is NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
+                median = np.nanmedian(np.array(curves), axis=0)
+            ax.plot(times, 100 * median, label=f"{cars} cars")
         ax.axhline(100 * MEAN_FLOOR_M, color="0.6", lw=1)
         ax.set_yscale("log")
         ax.set_title(shape, fontsize=9)

@@ -51,6 +51,7 @@ class RunRecording:
             name=run.scenario.name,
             viewer_port=viewer_port,
             tape_motion=run.world.motion,
+            tape_until_s=run.scenario.duration_s,
         )
         self._recorded_steps = run.log.n_steps
         self._steps_waiting = 0

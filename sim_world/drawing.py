@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_world.boundary_motion import BoundaryMotion
 from sim_world.surface import TapeSurface
 
 _MIN_MITER_COS = 0.1
@@ -33,6 +34,20 @@ class TapeDrawing:
         lo = np.minimum(self.black_xy_m.min(axis=0), self.teal_xy_m.min(axis=0)) - half - margin_m
         hi = np.maximum(self.black_xy_m.max(axis=0), self.teal_xy_m.max(axis=0)) + half + margin_m
         return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def swept_bounds_m(
+    drawing: TapeDrawing, motion: BoundaryMotion, until_s: float, margin_m: float = 0.0
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """`TapeDrawing.bounds_m` of the tape over the times 0..until_s [s] as `motion` carries
+    it (the top view of a drifting boundary keeps it in sight for the whole run)."""
+    if motion.still or until_s <= 0.0:
+        return drawing.bounds_m(margin_m)
+    strips = np.vstack([drawing.black_xy_m, drawing.teal_xy_m])
+    placed = np.vstack([motion.to_world(strips, t_s) for t_s in np.linspace(0, until_s, 25)])
+    pad = 0.5 * max(drawing.black_width_m, drawing.teal_width_m) + margin_m
+    lo, hi = placed.min(axis=0) - pad, placed.max(axis=0) + pad
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
 def offset_closed_polyline(points_m, distance_m: float) -> np.ndarray:

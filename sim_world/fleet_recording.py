@@ -60,10 +60,11 @@ def tape_recorder(
     name: str,
     viewer_port: int | None,
     tape_motion: BoundaryMotion = STILL,
+    tape_until_s: float = 0.0,
 ) -> Recorder:
     """A `Recorder` of the cars `car_ids` over the tape of `surface`, drifting by
-    `tape_motion` (the fleet's recordings, from the world process or from the fleet's
-    messages)."""
+    `tape_motion` until `tape_until_s` (the fleet's recordings, from the world process or
+    from the fleet's messages)."""
     return Recorder(
         path,
         car_ids,
@@ -73,6 +74,7 @@ def tape_recorder(
         name=name,
         viewer_port=viewer_port,
         tape_motion=tape_motion,
+        tape_until_s=tape_until_s,
     )
 
 
@@ -130,6 +132,7 @@ class FleetRecording:
         name: str,
         viewer_port: int | None = None,
         tape_motion: BoundaryMotion = STILL,
+        tape_until_s: float = 0.0,
     ):
         self.log = log
         self.dt_s = dt_s
@@ -145,6 +148,7 @@ class FleetRecording:
                 name=name,
                 viewer_port=viewer_port,
                 tape_motion=tape_motion,
+                tape_until_s=tape_until_s,
             )
         )
         self._recorded = 0

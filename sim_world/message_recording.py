@@ -46,6 +46,7 @@ class MessageRecording:
         name: str,
         viewer_port: int | None = None,
         tape_motion: BoundaryMotion = STILL,
+        tape_until_s: float = 0.0,
     ):
         self.car_ids = [int(c) for c in car_ids]
         self.dt_s = dt_s
@@ -59,6 +60,7 @@ class MessageRecording:
             name=name,
             viewer_port=viewer_port,
             tape_motion=tape_motion,
+            tape_until_s=tape_until_s,
         )
         self._events = TelemetryEvents(dt_s)
         self._last_pose_t_s = -math.inf

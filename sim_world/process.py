@@ -370,6 +370,7 @@ class SimProcess:
             name=self.scenario.name,
             viewer_port=viewer_port,
             tape_motion=self.world.motion,
+            tape_until_s=self.scenario.duration_s,
         )
         self.bus.subscribe(
             keys.camera_frame(self.fleet), "camera", CameraFrame

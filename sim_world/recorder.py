@@ -43,7 +43,7 @@ import rerun as rr
 
 from sim_world import recording_style as style
 from sim_world.boundary_motion import STILL, BoundaryMotion
-from sim_world.drawing import TapeDrawing
+from sim_world.drawing import TapeDrawing, swept_bounds_m
 from sim_world.recording_blueprint import recording_blueprint
 
 APPLICATION_ID = "tidemark"
@@ -74,7 +74,8 @@ class Recorder:
 
     `viewer_port` (a free TCP port) also serves the recording on 127.0.0.1 there, for a Rerun
     viewer (`viewer_url`); an `OSError` names the port when it is taken. `tape_motion` moves
-    the drawn tape with the world's steps (give it to the writer of the world steps).
+    the drawn tape with the world's steps (give it to the writer of the world steps); the
+    top view then takes in where it goes until `tape_until_s` [s] (the run's end).
     """
 
     def __init__(
@@ -95,6 +96,7 @@ class Recorder:
         viewer_port: int | None = None,
         tape_motion: BoundaryMotion = STILL,
         tape_period_s: float = 0.1,
+        tape_until_s: float = 0.0,
     ):
         ids = [int(c) for c in car_ids]
         if len(set(ids)) != len(ids) or not ids:
@@ -155,7 +157,7 @@ class Recorder:
         if name:
             self._rec.send_recording_name(name)
         if drawing is not None:
-            x_range, y_range = drawing.bounds_m(TOP_VIEW_MARGIN_M)
+            x_range, y_range = swept_bounds_m(drawing, tape_motion, tape_until_s, TOP_VIEW_MARGIN_M)
             self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
             self._log_static(drawing)
         # The static world and the layout go first into the file: a writer killed early

@@ -114,6 +114,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         name=scenario.name,
         viewer_port=args.viewer_port,
         tape_motion=build.build_motion(scenario, surface.curve),
+        tape_until_s=scenario.duration_s,
     )
     report.extra = lambda: {"recorded": dict(recording.counts)}
     url = recording.recorder.viewer_url
