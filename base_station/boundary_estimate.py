@@ -42,10 +42,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from base_station import curve_fit
-from base_station.boundary_drift import MIN_SPREAD_S, Drift, drift_step
+from base_station.boundary_drift import Drift, drift_step
 from base_station.curve_fit import Domain, SplineCurve
+from base_station.estimate_agreement import newest_agree
+from base_station.estimate_line import Polyline
 from base_station.estimator_settings import EstimatorSettings
-from base_station.nearest_segment import nearest_segments
 
 GROWTH_ROUNDS = 60
 """Most refits in an update from scratch, or one asked to settle (each may grow the curve by
@@ -56,8 +57,6 @@ LIVE_ROUNDS = 3
 strewing crossings — costs 3 fits an update, not 60."""
 ROBUST_SCALE = 1.4826
 """Median absolute deviation → standard deviation, for normal residuals."""
-AHEAD_SLOPE = 0.1
-AHEAD_SLACK_M = 0.03
 SEED_REACHES = 3.0
 """A seed is at most this many `reach_m` long: shorter than any estimate that closes."""
 BAND_SIGMAS = 2.0
@@ -108,7 +107,7 @@ class CurveEstimate:
     def nearest(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
         """Distance from each point to the estimate [m], and the nearest sample's index."""
         xy = np.column_stack([np.ravel(x_m), np.ravel(y_m)])
-        line = _Polyline(np.column_stack([self.x_m, self.y_m]), self.closed)
+        line = Polyline(np.column_stack([self.x_m, self.y_m]), self.closed)
         at = line.project(xy)
         return at.distance_m, at.vertex
 
@@ -141,7 +140,7 @@ class BoundaryEstimator:
     def __init__(self, settings: EstimatorSettings | None = None):
         self.settings = settings or EstimatorSettings()
         self._points = _Points()
-        self._line: _Polyline | None = None
+        self._line: Polyline | None = None
         """The last estimate's samples, which the next one's parameters are measured along."""
         self.last: CurveEstimate | None = None
         self.drift: Drift | None = None
@@ -181,7 +180,7 @@ class BoundaryEstimator:
         line = self._line
         if self.drift is not None and self.drift.moving:
             xy = self.drift.carry(xy, t_s, now_s)
-            line = _Polyline(self.drift.carry(line.xy, self.last.t_s, now_s), line.closed)
+            line = Polyline(self.drift.carry(line.xy, self.last.t_s, now_s), line.closed)
         side = np.asarray(pts.side, dtype=float)
         sigma = np.maximum(np.asarray(pts.sigma_m, dtype=float), st.sigma_floor_m)
         base_w = 1.0 / sigma**2
@@ -222,7 +221,7 @@ class BoundaryEstimator:
             domain = _domain(line, at.s_m, taken)
             curve = curve_fit.fit(domain, st.knot_m, st.smoothing_m, at.s_m, moved, w)
             offset_m += _side_offset(curve, at.s_m, moved, side, w)
-            grown = _Polyline.of(curve, st.sample_m)
+            grown = Polyline.of(curve, st.sample_m)
             if not grown.closed:
                 grown = _closed_if_round(grown, st)
                 self._awaiting_agreement |= grown.closed
@@ -243,73 +242,43 @@ class BoundaryEstimator:
             return self.last
         self._line = line
         used = fitted_w > 0
-        if st.track_drift and line.closed:
-            self.drift, moved = _next_drift(
-                self.drift, st, line, now_s, t_s, xy, side, offset_m, base_w
-            )
-            if moved is not None:
-                self._drift_steady = not moved
-        agree = _newest_agree(st, line, now_s, t_s, xy, side, offset_m, base_w)
-        if agree:
-            self._awaiting_agreement = False
-        held = line.closed and agree is not False and not self._awaiting_agreement
-        held = held and (self._drift_steady or not st.track_drift)
+        held = line.closed and self._holds(line, now_s, t_s, xy, side, offset_m, base_w)
         self.last = _estimate(
             now_s, fitted, line, line.project(xy[used]).s_m, used, offset_m, st, self.drift, held
         )
         return self.last
 
-
-def _newest_agree(
-    st: EstimatorSettings, line, now_s, t_s, xy, side, offset_m, base_w
-) -> bool | None:
-    """Whether the newest crossings (made within `agree_s`) lie on the line, by their median
-    within `agree_m`, and where older ones of their stretch of the line do (made
-    `MIN_SPREAD_S` before them or earlier): the mean over the stretches that hold both of the
-    difference of their medians across the line within `agree_m`. None when they lie on it
-    and no stretch holds both."""
-    at = line.project(xy)
-    across_m = at.normal_m - offset_m * side
-    age_s = now_s - t_s
-    newest = (base_w > 0) & (age_s <= st.agree_s)
-    if newest.any() and float(np.median(np.abs(across_m[newest]))) > st.agree_m:
-        return False
-    counted = (base_w > 0) & (np.abs(across_m) <= st.reach_m)
-    new = counted & (age_s <= st.agree_s)
-    old = counted & (age_s >= st.agree_s + MIN_SPREAD_S)
-    stretch = np.floor(at.s_m / st.cover_m).astype(np.int64)
-    differences = []
-    for k in np.unique(stretch[new]):
-        here = stretch == k
-        if np.any(here & old):
-            differences.append(np.median(across_m[here & new]) - np.median(across_m[here & old]))
-    if not differences:
-        return None
-    return float(np.mean(np.abs(differences))) <= st.agree_m
-
-
-def _next_drift(
-    drift: Drift | None, st: EstimatorSettings, line, now_s, t_s, xy, side, offset_m, base_w
-) -> tuple[Drift, bool | None]:
-    """The drift after this fit's step, and whether it moved (`boundary_drift.drift_step`):
-    from the crossings near the curve, made within `drift_horizon_s`, that count (chatter
-    does not); the first from rest about the curve's centroid."""
-    if drift is None:
-        centre = line.xy.mean(axis=0)
-        drift = Drift(pivot_m=(float(centre[0]), float(centre[1])), t_ref_s=float(now_s))
-    at = line.project(xy)
-    across_m = at.normal_m - offset_m * side
-    near = (np.abs(across_m) <= st.reach_m) & (now_s - t_s <= st.drift_horizon_s) & (base_w > 0)
-    return drift_step(
-        drift,
-        xy[near],
-        t_s[near],
-        now_s,
-        at.s_m[near],
-        at.normal[near],
-        across_m[near],
-        st.cover_m,
-    )
+    def _holds(self, line: Polyline, now_s, t_s, xy, side, offset_m, base_w) -> bool:
+        """Whether the closed `line` is handed out as closed (`estimate_agreement`), after
+        the drift's step (`track_drift`)."""
+        st = self.settings
+        at = line.project(xy)
+        across_m = at.normal_m - offset_m * side
+        age_s = now_s - t_s
+        counted = base_w > 0
+        if st.track_drift:
+            if self.drift is None:
+                centre = line.xy.mean(axis=0)
+                self.drift = Drift(pivot_m=(float(centre[0]), float(centre[1])), t_ref_s=now_s)
+            near = counted & (np.abs(across_m) <= st.reach_m) & (age_s <= st.drift_horizon_s)
+            self.drift, moved = drift_step(
+                self.drift,
+                xy[near],
+                t_s[near],
+                now_s,
+                at.s_m[near],
+                at.normal[near],
+                across_m[near],
+                st.cover_m,
+            )
+            if moved is not None:
+                self._drift_steady = not moved
+        agree = newest_agree(st, at.s_m, across_m, age_s, counted)
+        if agree:
+            self._awaiting_agreement = False
+        if agree is False or self._awaiting_agreement:
+            return False
+        return self._drift_steady or not st.track_drift
 
 
 def _same_car_neighbours(st: EstimatorSettings, t_s, xy, car_id) -> tuple[np.ndarray, ...]:
@@ -363,14 +332,14 @@ def _left(t: np.ndarray) -> np.ndarray:
     return np.column_stack([-t[:, 1], t[:, 0]])
 
 
-def _domain(line: _Polyline, s_m: np.ndarray, taken: np.ndarray) -> Domain:
+def _domain(line: Polyline, s_m: np.ndarray, taken: np.ndarray) -> Domain:
     if line.closed:
         return Domain(0.0, line.length_m, True)
     s = s_m[taken]
     return Domain(min(0.0, float(s.min())), max(line.length_m, float(s.max())), False)
 
 
-def _closed_if_round(line: _Polyline, st: EstimatorSettings) -> _Polyline:
+def _closed_if_round(line: Polyline, st: EstimatorSettings) -> Polyline:
     """An open estimate that has come round: its end within `reach_m` of its first stretch,
     heading the same way. The part before the sample nearest the end is cut (in one round
     each end grows by up to `reach_m`, so they may have passed each other by twice that)
@@ -386,7 +355,7 @@ def _closed_if_round(line: _Polyline, st: EstimatorSettings) -> _Polyline:
     t_there = line.xy[j + 1] - line.xy[j]
     if float(np.dot(t_end, t_there)) <= 0:
         return line
-    return _Polyline(line.xy[j:], closed=True)
+    return Polyline(line.xy[j:], closed=True)
 
 
 def _estimate(now_s, curve, line, s_used, used, offset_m, st, drift, closed) -> CurveEstimate:
@@ -405,7 +374,7 @@ def _estimate(now_s, curve, line, s_used, used, offset_m, st, drift, closed) -> 
     )
 
 
-def _covered(line: _Polyline, s_used: np.ndarray, cover_m: float) -> np.ndarray:
+def _covered(line: Polyline, s_used: np.ndarray, cover_m: float) -> np.ndarray:
     """Samples of the line within cover_m (along it) of a used point's foot."""
     if s_used.size == 0:
         return np.zeros(len(line.s_m), dtype=bool)
@@ -419,7 +388,7 @@ def _covered(line: _Polyline, s_used: np.ndarray, cover_m: float) -> np.ndarray:
     return d <= cover_m
 
 
-def _seed(st: EstimatorSettings, t_s, xy, car_id) -> _Polyline | None:
+def _seed(st: EstimatorSettings, t_s, xy, car_id) -> Polyline | None:
     """The first crossings of the car with the most, in order, while they follow on."""
     cars, counts = np.unique(car_id, return_counts=True)
     for car in cars[np.argsort(-counts, kind="stable")]:
@@ -437,80 +406,5 @@ def _seed(st: EstimatorSettings, t_s, xy, car_id) -> _Polyline | None:
             end = min(end, max(int(long_enough[0]), st.min_points))
         end = min(end, int(np.count_nonzero(travelled < st.min_closed_m)))
         if end >= st.min_points:
-            return _Polyline(path[:end], closed=False)
+            return Polyline(path[:end], closed=False)
     return None
-
-
-@dataclass(frozen=True)
-class _Projection:
-    s_m: np.ndarray
-    """Arc length along the line of each point's foot; beyond an open line's ends, the
-    distance along its end tangent (negative before the start) [m]."""
-    normal_m: np.ndarray
-    """Signed distance across the line (positive on its left) [m]."""
-    normal: np.ndarray
-    """(n, 2) unit normal (left) at the foot."""
-    beyond_m: np.ndarray
-    """How far past an open line's end the point lies (0 within it) [m]."""
-    distance_m: np.ndarray
-    """Distance from each point to the line [m]."""
-    vertex: np.ndarray
-    """Index of the segment (its first sample) each point's foot is on."""
-
-    def inside(self, reach_m: float, straight_reach_m: float) -> np.ndarray:
-        """Points the fit takes: near the line, or beyond an end within `reach_m`, or
-        straight ahead of it within `straight_reach_m`."""
-        across_m = np.abs(self.normal_m)
-        near = (self.beyond_m <= reach_m) & (across_m <= reach_m)
-        ahead = (self.beyond_m <= straight_reach_m) & (
-            across_m <= AHEAD_SLACK_M + AHEAD_SLOPE * self.beyond_m
-        )
-        return near | ahead
-
-
-class _Polyline:
-    """Samples of a curve, with arc length, and projection of points onto it."""
-
-    def __init__(self, xy: np.ndarray, closed: bool, param_m: np.ndarray | None = None):
-        self.xy = np.asarray(xy, dtype=float)
-        self.closed = closed
-        ring = np.vstack([self.xy, self.xy[:1]]) if closed else self.xy
-        seg = np.linalg.norm(np.diff(ring, axis=0), axis=1)
-        self.s_m = np.concatenate([[0.0], np.cumsum(seg)])[: len(self.xy)]
-        self.length_m = float(seg.sum())
-        self.param_m = self.s_m if param_m is None else param_m
-
-    @classmethod
-    def of(cls, curve: SplineCurve, sample_m: float) -> _Polyline:
-        d = curve.domain
-        n = max(4, int(math.ceil(d.length_m / sample_m)))
-        s = np.linspace(d.s0_m, d.s1_m, n, endpoint=not d.closed)
-        return cls(curve.evaluate(s), d.closed, s)
-
-    def project(self, xy: np.ndarray) -> _Projection:
-        a = self.xy
-        b = np.roll(a, -1, axis=0) if self.closed else a[1:]
-        a = a if self.closed else a[:-1]
-        seg_s = self.s_m if self.closed else self.s_m[:-1]
-        ab = b - a
-        len2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-18)
-        n = len(xy)
-        seg, frac, best = nearest_segments(np.ascontiguousarray(xy, dtype=float), a, ab, len2)
-        seg_len = np.sqrt(len2[seg])
-        tangent = ab[seg] / seg_len[:, None]
-        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-        beyond = np.zeros(n)
-        if not self.closed:
-            last = len(a) - 1
-            before = (seg == 0) & (frac < 0)
-            after = (seg == last) & (frac > 1)
-            beyond = np.where(before, -frac * seg_len, beyond)
-            beyond = np.where(after, (frac - 1) * seg_len, beyond)
-            # Beyond an end the foot runs on along the end's tangent.
-            frac = np.where(before | after, frac, np.clip(frac, 0.0, 1.0))
-        else:
-            frac = np.clip(frac, 0.0, 1.0)
-        s = seg_s[seg] + frac * seg_len
-        foot = a[seg] + frac[:, None] * ab[seg]
-        normal_m = np.einsum("nd,nd->n", xy - foot, normal)
-        return _Projection(s, normal_m, normal, beyond, np.sqrt(best), seg)

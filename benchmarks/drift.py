@@ -29,16 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import estimate
 from benchmarks.common import DEFAULT_SCENARIO, add_seed_arguments, machine_text
 
 SHAPES = {
-    "ellipse": ("ellipse", 0.8),
-    "polygon r0.30": ("polygon", 0.30),
-    "smooth r0.36": ("smooth", 0.36),
+    **estimate.SHAPES,
     "stadium r0.40": ("stadium", 0.40),
     "concave r0.35": ("polygon-concave", 0.35),
 }
-CARS = (1, 3, 10)
+CARS = estimate.CARS
 DURATION_S = 120.0
 MEAN_FLOOR_M = 0.03
 
@@ -47,17 +46,15 @@ def one(job: tuple) -> dict:
     """One run: the estimate's error against the moving edge once a second, and the cars'
     tracking of it."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import GENERATED_FAMILY_KEYS, load_scenario
+    from deploy.scenario import load_scenario
     from sim_world.estimate_error import estimate_error
 
     shape, cars, seed, speed_mps, turn_deg_s, overrides = job
     family, parameter = SHAPES[shape]
-    key = GENERATED_FAMILY_KEYS[family]
     heading = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi)
     velocity = (speed_mps * math.cos(heading), speed_mps * math.sin(heading))
     sets = [
-        f'world.boundary={{kind = "generated", family = "{family}", shape_seed = {seed}, '
-        f"{key} = {parameter!r}}}",
+        estimate.generated_boundary(family, seed, parameter),
         f"world.boundary_motion.velocity_mps=[{velocity[0]!r}, {velocity[1]!r}]",
         f"world.boundary_motion.angular_rate_deg_s={turn_deg_s!r}",
         *overrides,
@@ -70,9 +67,9 @@ def one(job: tuple) -> dict:
         t_s = run.obs.t_s
         if t_s >= due_s and run.feed is not None:
             due_s += 1.0
-            estimate = run.feed.estimator.last
-            if estimate is not None:
-                rows.append((t_s, estimate_error(estimate, run.surface, run.world.motion)))
+            last = run.feed.estimator.last
+            if last is not None:
+                rows.append((t_s, estimate_error(last, run.surface, run.world.motion)))
     metrics = run.metrics()
     drift = run.feed.estimator.drift if run.feed is not None else None
     return {

@@ -36,24 +36,30 @@ MARGIN_S = 6.0
 """The run goes on this long past two laps [s]."""
 
 
+def generated_boundary(family: str, seed: int, parameter: float) -> str:
+    """The `--set` of a generated boundary of `family` with its parameter, shape seed `seed`."""
+    from deploy.scenario import GENERATED_FAMILY_KEYS
+
+    key = GENERATED_FAMILY_KEYS[family]
+    return (
+        f'world.boundary={{kind = "generated", family = "{family}", shape_seed = {seed}, '
+        f"{key} = {parameter!r}}}"
+    )
+
+
 def one(job: tuple[str, int, int, tuple[str, ...]]) -> dict:
     """One run: the estimate's error against the true edge once a second."""
     from base_station.boundary_estimate import Crossing
     from deploy import build
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import GENERATED_FAMILY_KEYS, load_scenario
+    from deploy.scenario import load_scenario
     from sim_world.boundary_families import generate
     from sim_world.estimate_error import estimate_error
 
     shape, cars, seed, overrides = job
     family, parameter = SHAPES[shape]
     length_m = generate(family, seed, parameter).length_m
-    key = GENERATED_FAMILY_KEYS[family]
-    boundary = (
-        f'world.boundary={{kind = "generated", family = "{family}", shape_seed = {seed}, '
-        f"{key} = {parameter!r}}}"
-    )
-    sets = [boundary, *overrides]
+    sets = [generated_boundary(family, seed, parameter), *overrides]
     scenario = load_scenario(DEFAULT_SCENARIO, sets, seed=seed, cars=cars)
     two_laps_s = LAPS * length_m / scenario.agent.speed
     scenario = load_scenario(
