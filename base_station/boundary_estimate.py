@@ -149,9 +149,10 @@ class BoundaryEstimator:
         """The estimate has closed, and is handed out as open until newer crossings of a
         stretch agree with older ones there: a drifting edge's first lap closes beside
         crossings made where the edge was a lap ago."""
-        self._drift_steady = False
-        """(`track_drift`) The crossings have shown the drift as it is, and it has not moved
-        since: until then a closed estimate is handed out as open."""
+        self._drift_steady = True
+        """(`track_drift`) The drift has not moved since the crossings last showed it as it
+        is (or has never moved): after a step, a closed estimate is handed out as open until
+        an update finds none to take."""
 
     @property
     def has_closed(self) -> bool:
