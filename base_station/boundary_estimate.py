@@ -149,10 +149,11 @@ class BoundaryEstimator:
         """The estimate has closed, and is handed out as open until newer crossings of a
         stretch agree with older ones there: a drifting edge's first lap closes beside
         crossings made where the edge was a lap ago."""
-        self._drift_steady = True
-        """(`track_drift`) The drift has not moved since the crossings last showed it as it
-        is (or has never moved): after a step, a closed estimate is handed out as open until
-        an update finds none to take."""
+        self._drift_steady = False
+        """(`track_drift`) The crossings have shown the drift as it is (an update found no
+        step to take), and it has not moved since: until then a closed estimate is handed out
+        as open. A lone car's first lap closes on crossings made where a drifting edge was 20–30 s
+        before; only a stretch crossed again shows whether it moved."""
 
     @property
     def has_closed(self) -> bool:

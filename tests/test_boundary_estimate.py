@@ -197,7 +197,7 @@ def test_a_drifting_edge_is_followed_once_its_drift_is_fitted():
     np.testing.assert_allclose(est.drift.velocity_mps, velocity, atol=5e-4)
     assert abs(est.drift.angular_rate_rad_s) < 1e-3
     assert last.closed and held[10:].mean() > 0.9  # a lap and a half on
-    assert not held[0]  # not as it closed, beside the crossings of a lap ago
+    assert not held[:4].any()  # not while the drift was yet to be found
     assert np.median(distances_to(now, last)) < 0.004
     assert last.drift_velocity_mps == est.drift.velocity_mps
 

@@ -248,7 +248,9 @@ def test_the_station_estimates_the_boundary_from_crossings_and_counts_bad_ones(p
     radius_m, n = 0.5, 40
 
     def crossing(k: int, car_id: int = 1) -> CrossingEvent:
-        angle = 2.2 * math.pi * k / n  # a lap and a tenth, sides alternating 6 mm off
+        # A lap and a half, sides alternating 6 mm off: the half lap over the first one is
+        # what shows the edge does not drift, before the estimate is handed out as closed.
+        angle = 3.0 * math.pi * k / n
         side = 1 if k % 2 else -1
         r = radius_m - 0.006 * side
         return CrossingEvent(
