@@ -29,7 +29,7 @@ within one pass a car's crossings are a fraction of a second apart, and their no
 millimetres would read as centimetres a second."""
 MAX_STEP_MPS = 0.02
 """Most the velocity moves in one step [m/s] (the turn rate in proportion: this over the
-stretch's distance from the pivot)."""
+farthest crossing's distance from the pivot)."""
 OUTLIER_K = 4.0
 """A crossing whose residual the step leaves more than this many robust deviations off is
 left out of the second pass."""
@@ -129,9 +129,9 @@ def drift_step(
         return drift, None
     if not _significant(step, a_c[keep], r_c[keep]):
         return drift, False
-    reach_m = max(float(np.max(np.linalg.norm(d, axis=1))), 1e-3)
+    farthest_m = max(float(np.max(np.linalg.norm(d, axis=1))), 1e-3)
     step = step * min(1.0, MAX_STEP_MPS / max(math.hypot(step[0], step[1]), 1e-12))
-    step[2] = float(np.clip(step[2], -MAX_STEP_MPS / reach_m, MAX_STEP_MPS / reach_m))
+    step[2] = float(np.clip(step[2], -MAX_STEP_MPS / farthest_m, MAX_STEP_MPS / farthest_m))
     v = np.asarray(drift.velocity_mps) + step[:2]
     pivot = drift.pivot_at(now_s)
     moved = Drift(

@@ -92,10 +92,6 @@ class CurveEstimate:
     points_used: int
     side_offset_m: float
     """Mean distance of the crossings past the edge, into the side each crossed into [m]."""
-    drift_velocity_mps: tuple[float, float] = (0.0, 0.0)
-    """The edge's fitted drift (`track_drift`; zero without) [m/s]."""
-    drift_rate_rad_s: float = 0.0
-    """... and its fitted turn rate [rad/s, counter-clockwise]."""
 
     @property
     def length_m(self) -> float:
@@ -244,17 +240,15 @@ class BoundaryEstimator:
             return self.last
         self._line = line
         used = fitted_w > 0
-        held = line.closed and self._holds(line, now_s, t_s, xy, side, offset_m, base_w)
-        self.last = _estimate(
-            now_s, fitted, line, line.project(xy[used]).s_m, used, offset_m, st, self.drift, held
-        )
+        at = line.project(xy)
+        held = line.closed and self._holds(line, at, now_s, t_s, xy, side, offset_m, base_w)
+        self.last = _estimate(now_s, fitted, line, at.s_m[used], used, offset_m, st, held)
         return self.last
 
-    def _holds(self, line: Polyline, now_s, t_s, xy, side, offset_m, base_w) -> bool:
+    def _holds(self, line: Polyline, at, now_s, t_s, xy, side, offset_m, base_w) -> bool:
         """Whether the closed `line` is handed out as closed (`estimate_agreement`), after
-        the drift's step (`track_drift`)."""
+        the drift's step (`track_drift`); `at`: every crossing's projection on it."""
         st = self.settings
-        at = line.project(xy)
         across_m = at.normal_m - offset_m * side
         age_s = now_s - t_s
         counted = base_w > 0
@@ -360,8 +354,7 @@ def _closed_if_round(line: Polyline, st: EstimatorSettings) -> Polyline:
     return Polyline(line.xy[j:], closed=True)
 
 
-def _estimate(now_s, curve, line, s_used, used, offset_m, st, drift, closed) -> CurveEstimate:
-    still = drift is None
+def _estimate(now_s, curve, line, s_used, used, offset_m, st, closed) -> CurveEstimate:
     return CurveEstimate(
         t_s=float(now_s),
         x_m=line.xy[:, 0].copy(),
@@ -371,8 +364,6 @@ def _estimate(now_s, curve, line, s_used, used, offset_m, st, drift, closed) -> 
         closed=closed,
         points_used=int(np.count_nonzero(used)),
         side_offset_m=float(offset_m),
-        drift_velocity_mps=(0.0, 0.0) if still else drift.velocity_mps,
-        drift_rate_rad_s=0.0 if still else drift.angular_rate_rad_s,
     )
 
 

@@ -199,7 +199,6 @@ def test_a_drifting_edge_is_followed_once_its_drift_is_fitted():
     assert last.closed and held[10:].mean() > 0.9  # a lap and a half on
     assert not held[:4].any()  # not while the drift was yet to be found
     assert np.median(distances_to(now, last)) < 0.004
-    assert last.drift_velocity_mps == est.drift.velocity_mps
 
 
 def test_a_drifting_edge_without_its_drift_is_mostly_no_closed_map():
