@@ -1,12 +1,16 @@
 """The fleet as separate processes over Zenoh (`tidemark run` without ``--in-process``).
 
 - Lockstep speed: simulated seconds per wall second of the world's tick loop (the world's own
-  figure, `real_time_factor` in metrics.json; start-up not included) for 3 and 10 cars.
+  figure, `real_time_factor` in metrics.json; start-up not included) for 1, 3 and 10 cars.
+- The bare chain (benchmarks/bare_chain.py): the same shape of tick with no tidemark work, its
+  ticks per second, and how much longer the fleet's 3-car tick is than its.
 - Realtime latency: sample arrival to command sent, measured inside each agent, for 3 cars over
   20 s (p50 the median over agents, p99 the worst agent's).
 - Realtime capacity: the most car processes that run 10 s in real time (the world keeps the
   wall clock) with under 1 % deadline misses (a car's command for a sample missing one sample
   period after the sample went out).
+- Memory per part (benchmarks/part_memory.py): resident, proportional and private, and the
+  least a process with numba's compiled code can be resident.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from benchmarks import bare_chain, part_memory
 from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
+from deploy.scenario import load_scenario
 
 LOCKSTEP_S = 30.0
 REALTIME_S = 20.0
@@ -85,13 +91,50 @@ def realtime_capacity() -> int:
     return best
 
 
+def chain_rows(speeds: dict[int, float], repeats: int) -> list[Row]:
+    """The bare chain's ticks per second beside the fleet's, and the 3-car ratio of tick times."""
+    rate_hz = load_scenario(DEFAULT_SCENARIO).sensor.rate_hz
+    rows = []
+    for n in speeds:
+        bare = statistics.median(bare_chain.ticks_per_s(n) for _ in range(repeats))
+        print(f"  bare chain, {n} cars: {bare:.0f} ticks/s", flush=True)
+        rows.append(Row(f"bare chain, {n} cars", bare, "ticks/s", digits=0))
+        if n == 3:
+            ratio = bare / (rate_hz * speeds[n])  # fleet tick [s] / bare tick [s]
+            rows.append(
+                Row("3-car tick / bare chain's", ratio, "x", floor=1.5, higher_is_better=False)
+            )
+    return rows
+
+
+def memory_rows() -> list[Row]:
+    """Each part's memory in a 3-car realtime run; numba's floor."""
+    parts = part_memory.fleet_memory(3)
+    rows = []
+    for kind in ("agent", "world", "station", "router"):
+        figures = parts.get(kind)
+        if figures is None:
+            continue
+        floor = 100.0 if kind == "agent" else None
+        rows.append(
+            Row(f"{kind}: resident", figures["resident"], "MB", floor, higher_is_better=False)
+        )
+        rows.append(Row(f"{kind}: proportional", figures["proportional"], "MB"))
+        rows.append(Row(f"{kind}: private", figures["private"], "MB"))
+    rows.append(Row("numba's floor: one cached kernel called", part_memory.numba_floor_mb(), "MB"))
+    return rows
+
+
 def main(repeats: int) -> list[Row]:
     repeats = max(1, min(repeats, 3))  # each repeat is a whole fleet run
     steal = StealMeter()
+    speeds = {n: lockstep_speed(n, repeats) for n in (1, 3, 10)}
     rows = [
-        Row("lockstep, 3 cars", lockstep_speed(3, repeats), "x real time", floor=20.0),
-        Row("lockstep, 10 cars", lockstep_speed(10, repeats), "x real time", floor=5.0),
+        Row("lockstep, 1 car", speeds[1], "x real time", floor=30.0),
+        Row("lockstep, 3 cars", speeds[3], "x real time", floor=20.0),
+        Row("lockstep, 10 cars", speeds[10], "x real time", floor=8.0),
     ]
+    rows += chain_rows(speeds, repeats)
     p50, p99, miss = realtime_latency(repeats)
     rows += [
         Row("realtime 3 cars: sample-to-command p50", p50, "ms", digits=2),
@@ -111,7 +154,8 @@ def main(repeats: int) -> list[Row]:
             higher_is_better=False,
             digits=2,
         ),
-        Row("realtime capacity (< 1 % misses)", realtime_capacity(), "cars", floor=20.0, digits=0),
+        Row("realtime capacity (< 1 % misses)", realtime_capacity(), "cars", floor=30.0, digits=0),
+        *memory_rows(),
         # A VM's speed drifts with its host's load: the figures above are worth what this is.
         Row("host's steal of this machine's CPU", steal.percent(), "%", digits=1),
     ]
