@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 import time
 import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -23,7 +20,7 @@ import numpy as np
 
 from base_station.boundary_estimate import Crossing, CurveEstimate
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
-from deploy import build, live_viewer
+from deploy import build, live_viewer, stop_request
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import manifest, write_json
 from deploy.scenario import Scenario, convoy_order
@@ -221,7 +218,7 @@ class RunStopped(Exception):
     def __init__(self, signal_number: int, metrics: dict):
         self.signal_number = signal_number
         self.metrics = metrics
-        self.exit_code = 128 + signal_number
+        self.exit_code = stop_request.exit_code(signal_number)
         super().__init__(f"stopped by {signal.Signals(signal_number).name}")
 
 
@@ -240,7 +237,7 @@ def run_in_process(
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     extra: dict = {"mode": "in-process"}
-    with _stop_on_signals() as stop:
+    with stop_request.noting() as stop:
         run = InProcessRun(scenario)
         if record:
             extra["recording_id"] = str(uuid.uuid4())
@@ -249,7 +246,7 @@ def run_in_process(
                 extra["viewer_url"] = recorder.viewer_url
                 live_viewer.announce(recorder.viewer_url)
         try:
-            while not run.done and stop.signal_number is None:
+            while not run.done and stop.signal is None:
                 run.step()
         finally:
             run.close_recording()
@@ -259,36 +256,12 @@ def run_in_process(
             write_estimate_csv(out_dir / ESTIMATE_NAME, run.estimate)
         write_json(out_dir / "metrics.json", metrics)
         exit_code = 0
-        if stop.signal_number is not None:
-            exit_code = 128 + stop.signal_number
-            extra["stopped_by"] = signal.Signals(stop.signal_number).name
+        if stop.signal is not None:
+            exit_code = stop_request.exit_code(stop.signal)
+            extra["stopped_by"] = signal.Signals(stop.signal).name
         process = {"role": "in-process", "pid": os.getpid(), "exit_code": exit_code}
         extra["wall_time_s"] = time.time() - started
         write_json(out_dir / "manifest.json", manifest(scenario, [process], extra))
-    if stop.signal_number is not None:
-        raise RunStopped(stop.signal_number, metrics)
+    if stop.signal is not None:
+        raise RunStopped(stop.signal, metrics)
     return metrics
-
-
-class _StopRequest:
-    signal_number: int | None = None
-
-
-@contextmanager
-def _stop_on_signals() -> Iterator[_StopRequest]:
-    """While open, SIGTERM and SIGINT only note that the run should stop (main thread only:
-    elsewhere the handlers stay as they were); the previous handlers come back after."""
-    stop = _StopRequest()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-
-    def note(signal_number, _frame):
-        stop.signal_number = signal_number
-
-    previous = {sig: signal.signal(sig, note) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        yield stop
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)

@@ -31,11 +31,11 @@ from deploy.zenoh_config import (
     config_endpoints,
     config_from_args,
 )
+from tidemark.stop_signals import STOP_SIGNALS
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 STARTED_UNIX_S = time.time()
-STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 log = logging.getLogger(__name__)
 

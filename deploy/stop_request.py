@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from tidemark.stop_signals import STOP_SIGNALS
 
 
 def exit_code(signal_number: int) -> int:
@@ -67,6 +68,11 @@ def _raise(signum: int, _frame: object) -> None:
 
 @contextmanager
 def _handled_by(handler) -> Iterator[None]:
+    """`handler` for the stop signals while inside; off the main thread, where Python cannot
+    install one, the handlers stay as they are."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     previous = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
     try:
         yield
