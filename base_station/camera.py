@@ -23,7 +23,7 @@ class CameraParams:
 
 
 @dataclass(frozen=True)
-class CameraFrame:
+class CameraCapture:
     """Measured poses of all cars at one capture instant [m, rad; world frame]."""
 
     frame_index: int
@@ -82,9 +82,9 @@ class Camera:
         self.car_ids = np.asarray(car_ids)
         self._noise = NoiseSource(seed, self.car_ids, 7, salt=2)
         self.schedule = CameraSchedule(params.rate_hz, params.latency_s)
-        self._pending: deque[CameraFrame] = deque()
+        self._pending: deque[CameraCapture] = deque()
 
-    def capture(self, t_s: float, x_m, y_m, heading_rad) -> CameraFrame | None:
+    def capture(self, t_s: float, x_m, y_m, heading_rad) -> CameraCapture | None:
         """Capture a frame if a camera tick falls due at or before t_s (one frame at most)."""
         j = self.schedule.capture_at(t_s)
         if j is None:
@@ -95,7 +95,7 @@ class Camera:
         nan = np.where(seen, 0.0, np.nan)
         # One draw for the three: x from streams (0, 1), y from (2, 3), heading from (4, 5).
         n_x, n_y, n_heading = normals_from(u[0:6:2], u[1:6:2])
-        frame = CameraFrame(
+        frame = CameraCapture(
             frame_index=j,
             capture_t_s=float(t_s),
             car_ids=self.car_ids.copy(),
@@ -107,10 +107,10 @@ class Camera:
         self._pending.append(frame)
         return frame
 
-    def due(self, t_s: float) -> list[CameraFrame]:
+    def due(self, t_s: float) -> list[CameraCapture]:
         """Frames whose delivery time (capture + latency) has come by t_s, oldest first."""
         return [self._pending.popleft() for _ in range(self.schedule.deliver_until(t_s))]
 
-    def delivery_time(self, frame: CameraFrame) -> float:
+    def delivery_time(self, frame: CameraCapture) -> float:
         """When `frame` is delivered [s; sim clock]."""
         return frame.capture_t_s + self.params.latency_s

@@ -32,7 +32,7 @@ import time
 
 from base_station import nearest_segment
 from base_station.boundary_estimate import Crossing
-from base_station.camera import CameraFrame as CameraModelFrame
+from base_station.camera import CameraCapture
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
@@ -95,7 +95,7 @@ class StationProcess:
         for frame in self.camera.due(math.inf):  # out now; the agents hold it until it is due
             self._publish(frame, self.camera.delivery_time(frame))
 
-    def _publish(self, frame: CameraModelFrame, sim_time_s: float) -> None:
+    def _publish(self, frame: CameraCapture, sim_time_s: float) -> None:
         """Out as fields (`Sender.put_fields`): the agents validate every frame they get."""
         x_m, y_m = frame.x_m.tolist(), frame.y_m.tolist()
         heading_rad, seen = frame.heading_rad.tolist(), frame.seen.tolist()

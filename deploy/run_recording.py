@@ -21,7 +21,7 @@ from sim_world.recorder import Recorder
 
 if TYPE_CHECKING:
     from base_station.boundary_estimate import CurveEstimate
-    from base_station.camera import CameraFrame
+    from base_station.camera import CameraCapture
     from deploy.inprocess import InProcessRun
     from sim_world.world import Observation
     from vehicle_agent.agent import AgentOutput
@@ -55,7 +55,7 @@ class RunRecording:
         )
         self._recorded_steps = run.log.n_steps
         self._steps_waiting = 0
-        self._frames: list[tuple[int, list[CameraFrame]]] = []
+        self._frames: list[tuple[int, list[CameraCapture]]] = []
         """(tick of delivery, frames) not yet handed to the recorder."""
         self._events: list[tuple[int, float, int, str, str]] = []
         """(tick, sim time, car id, kind, text) not yet handed to the recorder."""
@@ -66,7 +66,7 @@ class RunRecording:
         self._counter_view = view if np.shares_memory(view, run.agent.states) else None
         self._counts = view.tobytes()
 
-    def on_step(self, obs: Observation, frames: list[CameraFrame], out: AgentOutput) -> None:
+    def on_step(self, obs: Observation, frames: list[CameraCapture], out: AgentOutput) -> None:
         """After the log took step `obs.step`: its camera frames delivered, its events."""
         if frames:
             self._frames.append((obs.step, frames))

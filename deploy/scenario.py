@@ -47,12 +47,12 @@ from deploy.scenario_error import ScenarioError
 from vehicle_agent.params import AgentParams
 
 __all__ = [
-    "AdcLevels",
+    "AdcLevelsConfig",
     "AgentConfig",
     "Boundary",
     "BoundaryMotionConfig",
     "CameraConfig",
-    "CarPhysics",
+    "CarConfig",
     "CarSpec",
     "ConvoyConfig",
     "EllipseBoundary",
@@ -276,7 +276,7 @@ class WorldConfig(BaseModel):
 # --------------------------------------------------------------------------------- [sensor]
 
 
-class AdcLevels(BaseModel):
+class AdcLevelsConfig(BaseModel):
     """Mean IR readings over each surface [ADC counts, 0..1023]; teal high, black low."""
 
     model_config = _CONFIG
@@ -286,7 +286,7 @@ class AdcLevels(BaseModel):
     grey: float = Field(400.0, ge=0, le=1023, description="Grey asphalt [ADC counts].")
 
     @model_validator(mode="after")
-    def _teal_above_black(self) -> AdcLevels:
+    def _teal_above_black(self) -> AdcLevelsConfig:
         if not self.black < self.teal:
             raise _KeyedValueError(
                 ("teal",), f"expected teal > black ({self.black:g}), got {self.teal:g}"
@@ -300,7 +300,7 @@ class SensorConfig(BaseModel):
     model_config = _CONFIG
 
     rate_hz: float = Field(50.0, gt=0, description="Sample rate [Hz].")
-    adc: AdcLevels = Field(default_factory=AdcLevels)
+    adc: AdcLevelsConfig = Field(default_factory=AdcLevelsConfig)
     noise_std: float = Field(150.0, ge=0, description="Gaussian noise std [ADC counts].")
     spike_prob: float = Field(0.03, ge=0, le=1, description="Impulse spike probability/sample.")
     spike_amplitude: float = Field(300.0, ge=0, description="Impulse spike amplitude [ADC counts].")
@@ -310,7 +310,7 @@ class SensorConfig(BaseModel):
 # ------------------------------------------------------------------------------------ [car]
 
 
-class CarPhysics(BaseModel):
+class CarConfig(BaseModel):
     """Kinematic bicycle shared by all cars."""
 
     model_config = _CONFIG
@@ -671,7 +671,7 @@ class Scenario(BaseModel):
     fleet: str = Field("default", pattern=r"^[A-Za-z0-9_-]+$", description="Zenoh key prefix.")
     world: WorldConfig = Field(default_factory=WorldConfig)
     sensor: SensorConfig = Field(default_factory=SensorConfig)
-    car: CarPhysics = Field(default_factory=CarPhysics)
+    car: CarConfig = Field(default_factory=CarConfig)
     camera: CameraConfig = Field(default_factory=CameraConfig)
     agent: AgentConfig = Field(default_factory=AgentConfig)
     convoy: ConvoyConfig = Field(default_factory=ConvoyConfig)
