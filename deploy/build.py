@@ -1,6 +1,8 @@
 """From a validated Scenario to the core's parameter objects (shared by every runner); the
 agent's own (`deploy.agent_build`) are re-exported here."""
 
+from pathlib import Path
+
 import numpy as np
 
 from base_station.boundary_estimate import BoundaryEstimator
@@ -20,10 +22,35 @@ from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
 from sim_world.world import CarSetup, SensorParams, World
 
+SURFACES_KEPT = 8
+"""Surfaces one process keeps for the scenarios it builds again (a sweep's or suite's runs, a
+test module's): building one takes a few hundred milliseconds, reading it none."""
+_surfaces: dict[str, TapeSurface] = {}
+
 
 def build_surface(scenario: Scenario) -> TapeSurface:
-    tape = scenario.world.tape
-    return TapeSurface(build_curve(scenario), tape.black_width_m, tape.teal_width_m)
+    """The tape of `scenario`'s [world] (which decides it whole). A surface is never changed
+    once built, so a process hands out the same one for the same [world] again; a boundary read
+    from a file is read again when the file has changed."""
+    key = _surface_key(scenario)
+    surface = _surfaces.get(key)
+    if surface is None:
+        tape = scenario.world.tape
+        surface = TapeSurface(build_curve(scenario), tape.black_width_m, tape.teal_width_m)
+        if len(_surfaces) >= SURFACES_KEPT:
+            del _surfaces[next(iter(_surfaces))]  # the oldest
+        _surfaces[key] = surface
+    return surface
+
+
+def _surface_key(scenario: Scenario) -> str:
+    world = scenario.world
+    key = world.model_dump_json(exclude={"boundary_motion"})
+    path = getattr(world.boundary, "path", None)
+    if path is not None:
+        stat = Path(path).stat()
+        key += f"|{stat.st_mtime_ns}|{stat.st_size}"
+    return key
 
 
 def build_sensor(scenario: Scenario) -> SensorParams:

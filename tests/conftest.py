@@ -23,26 +23,6 @@ from zenoh_procs import Processes
 settings.register_profile("tidemark", deadline=None)
 settings.load_profile("tidemark")
 
-_SURFACES: dict[str, object] = {}
-
-
-def _cached_surfaces() -> None:
-    """Make `deploy.build.build_surface` reuse surfaces in this process (same [world] → same)."""
-    from deploy import build
-
-    if getattr(build.build_surface, "_tests_cached", False):
-        return
-    plain = build.build_surface
-
-    def build_surface(scenario):
-        key = scenario.world.model_dump_json()
-        if key not in _SURFACES:
-            _SURFACES[key] = plain(scenario)
-        return _SURFACES[key]
-
-    build_surface._tests_cached = True  # type: ignore[attr-defined]
-    build.build_surface = build_surface
-
 
 def run_car1(
     path: str, overrides: tuple[str, ...], seed: int, duration_s: float, columns: tuple[str, ...]
@@ -51,7 +31,6 @@ def run_car1(
     from deploy.inprocess import InProcessRun
     from deploy.scenario import load_scenario
 
-    _cached_surfaces()
     run = InProcessRun(load_scenario(path, overrides, seed=seed, duration_s=duration_s))
     run.run()
     n = run.log.n_steps
