@@ -16,14 +16,10 @@ float (an integer is accepted where a float is expected).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import difflib
-import json
 import math
 import re
 import tomllib
-import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -43,7 +39,9 @@ from pydantic import (
 )
 
 from base_station.estimator_settings import EstimatorSettings
-from deploy.scenario_error import ScenarioError
+from deploy.scenario_error import KeyedValueError, ScenarioError, toml_repr
+from deploy.scenario_overrides import parse_override, resize_cars, set_path
+from deploy.scenario_report import describe
 from vehicle_agent.params import AgentParams
 
 __all__ = [
@@ -77,14 +75,6 @@ _CONFIG = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=Fal
 # TOML has no tuples: a pair is written as an array, so pairs are validated leniently on the
 # container (list -> tuple) while their items stay strict floats.
 XY = Annotated[tuple[float, float], Strict(False)]
-
-
-class _KeyedValueError(ValueError):
-    """A cross-field check's failure, pointing at ``sub_key`` under the validated model."""
-
-    def __init__(self, sub_key: tuple[str | int, ...], message: str):
-        super().__init__(message)
-        self.sub_key = sub_key
 
 
 # ---------------------------------------------------------------------------------- [world]
@@ -204,7 +194,7 @@ class GeneratedBoundary(_BoundaryPlacement):
         own = GENERATED_FAMILY_KEYS[self.family]
         for key in sorted(set(GENERATED_FAMILY_KEYS.values()) - {own}):
             if getattr(self, key) is not None:
-                raise _KeyedValueError(
+                raise KeyedValueError(
                     (key,), f"expected no {key} for family {self.family!r} (its key is {own})"
                 )
         return self
@@ -288,7 +278,7 @@ class AdcLevelsConfig(BaseModel):
     @model_validator(mode="after")
     def _teal_above_black(self) -> AdcLevelsConfig:
         if not self.black < self.teal:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("teal",), f"expected teal > black ({self.black:g}), got {self.teal:g}"
             )
         return self
@@ -590,29 +580,29 @@ class ConvoyConfig(BaseModel):
     @model_validator(mode="after")
     def _consistent(self) -> ConvoyConfig:
         if not self.speed_low < self.speed_high:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("speed_high",),
                 f"expected speed_high > speed_low ({self.speed_low:g}), got {self.speed_high:g}",
             )
         if not self.min_gap_m < self.d_critical_m:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("min_gap_m",),
                 f"expected min_gap_m < d_critical_m ({self.d_critical_m:g}), "
                 f"got {self.min_gap_m:g}",
             )
         if not self.min_gap_m < self.stop_gap_m:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("stop_gap_m",),
                 f"expected stop_gap_m > min_gap_m ({self.min_gap_m:g}), got {self.stop_gap_m:g}",
             )
         if not self.stop_gap_m < self.slow_gap_m:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("slow_gap_m",),
                 f"expected slow_gap_m > stop_gap_m ({self.stop_gap_m:g}), got {self.slow_gap_m:g}",
             )
         closed = self.d_critical_m - self.hysteresis_m
         if not self.slow_gap_m < closed:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("slow_gap_m",),
                 f"expected slow_gap_m < d_critical_m - hysteresis_m ({closed:g}), "
                 f"got {self.slow_gap_m:g}",
@@ -646,7 +636,7 @@ class CarSpec(BaseModel):
     @model_validator(mode="after")
     def _one_start(self) -> CarSpec:
         if self.start is not None and self.start_arc_m is not None:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("start_arc_m",), "expected either start or start_arc_m, got both"
             )
         return self
@@ -701,7 +691,7 @@ class Scenario(BaseModel):
         ):
             raise ValueError(
                 "expected a name usable as a folder (not empty, '.' or '..'; "
-                f"no '/', '\\' or control characters), got {_toml_repr(name)}"
+                f"no '/', '\\' or control characters), got {toml_repr(name)}"
             )
         return name
 
@@ -711,7 +701,7 @@ class Scenario(BaseModel):
         first_index: dict[int, int] = {}
         for index, car in enumerate(cars):
             if car.id in first_index:
-                raise _KeyedValueError(
+                raise KeyedValueError(
                     (index, "id"),
                     f"expected unique car ids, got id {car.id} again "
                     f"(first at cars[{first_index[car.id]}])",
@@ -724,7 +714,7 @@ class Scenario(BaseModel):
         order = self.convoy.order
         ids = sorted(car.id for car in self.cars)
         if order and sorted(order) != ids:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("convoy", "order"),
                 f"expected a permutation of the car ids {ids} (or []), got {order}",
             )
@@ -737,12 +727,12 @@ class Scenario(BaseModel):
         if not convoy.enabled or len(self.cars) < 2:
             return self
         if not convoy.speed_low < nominal:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("convoy", "speed_low"),
                 f"expected speed_low < agent.speed ({nominal:g}), got {convoy.speed_low:g}",
             )
         if not nominal < convoy.speed_high:
-            raise _KeyedValueError(
+            raise KeyedValueError(
                 ("convoy", "speed_high"),
                 f"expected speed_high > agent.speed ({nominal:g}), got {convoy.speed_high:g}",
             )
@@ -786,8 +776,8 @@ def load_scenario(
         raise ScenarioError(file, "", f"{where}invalid TOML: {exc}") from None
 
     for text in overrides:
-        key_path, value = _parse_override(file, text)
-        _set_path(file, raw, key_path, value, f"--set {text}")
+        key_path, value = parse_override(file, text)
+        set_path(file, raw, key_path, value, f"--set {text}", _defaults())
         origins.append((key_path, f"--set {text}"))
 
     for key, value, flag in (
@@ -800,18 +790,23 @@ def load_scenario(
             origins.append(((key,), f"{flag} {value}"))
 
     if cars is not None:
-        _resize_cars(file, raw, cars)
+        resize_cars(file, raw, cars, _defaults()["cars"])
         origins.append((("cars",), f"--cars {cars}"))
         origins.append((("convoy", "order"), f"--cars {cars}"))
 
     try:
         scenario = Scenario.model_validate(raw, context={"base_dir": Path(path).parent})
     except ValidationError as exc:
-        errors = [_describe(error, origins) for error in exc.errors(include_url=False)]
+        errors = [describe(error, origins, Scenario) for error in exc.errors(include_url=False)]
         raise ScenarioError(file, *errors[0], errors=errors) from None
     _check_boundary_builds(file, scenario)
     scenario._source = file
     return scenario
+
+
+def _defaults() -> dict[str, Any]:
+    """Every key's default, in the TOML's structure."""
+    return Scenario().model_dump(mode="json")
 
 
 def _check_boundary_builds(file: str, scenario: Scenario) -> None:
@@ -839,271 +834,3 @@ def convoy_order(scenario: Scenario) -> list[int]:
     if scenario.convoy.order:
         return list(scenario.convoy.order)
     return sorted(car.id for car in scenario.cars)
-
-
-# ------------------------------------------------------------------------------- overrides
-
-_SEGMENT = re.compile(r"^(?P<name>[A-Za-z0-9_-]+)(?P<indices>(?:\[\d+\])*)$")
-
-
-def _parse_override(file: str, text: str) -> tuple[tuple[str | int, ...], Any]:
-    """``"a.b[0].c=value"`` -> (("a", "b", 0, "c"), parsed value)."""
-    if "=" not in text:
-        raise ScenarioError(file, "", f"--set {text!r}: expected key.path=value, got no '='")
-    key_text, value_text = text.split("=", 1)
-    key_path: list[str | int] = []
-    for segment in key_text.strip().split("."):
-        match = _SEGMENT.match(segment.strip())
-        if match is None:
-            raise ScenarioError(
-                file,
-                "",
-                f"--set {text!r}: expected a dotted key like agent.speed, got {key_text!r}",
-            )
-        name = match.group("name")
-        key_path.append(int(name) if name.isdigit() else name)
-        key_path.extend(int(i) for i in re.findall(r"\[(\d+)\]", match.group("indices")))
-    if isinstance(key_path[0], int):
-        raise ScenarioError(file, "", f"--set {text!r}: expected a key name first, got an index")
-    return tuple(key_path), _parse_value(value_text.strip())
-
-
-def _parse_value(text: str) -> Any:
-    """A TOML value (``0.9``, ``false``, ``[1, 2]``, ``{kind = "stadium"}``) or a bare string."""
-    try:
-        document = tomllib.loads(f"v = {text}")
-    except tomllib.TOMLDecodeError:
-        return text
-    if set(document) != {"v"}:  # e.g. a newline smuggling in another key
-        return text
-    return document["v"]
-
-
-def _set_path(
-    file: str, raw: dict[str, Any], key_path: tuple[str | int, ...], value: Any, label: str
-) -> None:
-    node: Any = raw
-    for depth, part in enumerate(key_path):
-        here = _dotted(key_path[:depth]) or "the top level"
-        last = depth == len(key_path) - 1
-        if isinstance(node, dict):
-            if isinstance(part, int):
-                raise ScenarioError(
-                    file,
-                    _dotted(key_path[:depth]),
-                    f"expected a list to index with [{part}], got a table (from {label})",
-                )
-            if last:
-                node[part] = value
-                return
-            if node.get(part) is None:
-                node[part] = (
-                    _default_list(key_path[: depth + 1]) if _next_is_index(key_path, depth) else {}
-                )
-            node = node[part]
-        elif isinstance(node, list):
-            if not isinstance(part, int):
-                raise ScenarioError(
-                    file,
-                    here,
-                    f"expected an index [n] into this list, got key {part!r} (from {label})",
-                )
-            if not 0 <= part < len(node):
-                raise ScenarioError(
-                    file,
-                    _dotted(key_path[: depth + 1]),
-                    f"expected an index below {len(node)}, got {part} (from {label})",
-                )
-            if last:
-                node[part] = value
-                return
-            node = node[part]
-        else:
-            raise ScenarioError(
-                file,
-                here,
-                f"expected a table to set {_dotted(key_path)} in, got {_toml_repr(node)} "
-                f"(from {label})",
-            )
-
-
-def _next_is_index(key_path: tuple[str | int, ...], depth: int) -> bool:
-    return depth + 1 < len(key_path) and isinstance(key_path[depth + 1], int)
-
-
-def _default_list(key_path: tuple[str | int, ...]) -> Any:
-    """The default at ``key_path`` when it is a list (e.g. ``cars``); otherwise an empty table."""
-    node: Any = Scenario().model_dump(mode="json")
-    for part in key_path:
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            return {}
-    return copy.deepcopy(node) if isinstance(node, list) else {}
-
-
-def _resize_cars(file: str, raw: dict[str, Any], count: int) -> None:
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise ScenarioError(file, "cars", f"--cars expected a count >= 1, got {count!r}")
-    cars = raw.get("cars")
-    if cars is None:
-        cars = [car.model_dump(mode="json") for car in _default_cars()]
-    if not isinstance(cars, list):
-        return  # validation reports it
-    cars = cars[:count]
-    ids = [c.get("id") for c in cars if isinstance(c, dict)]
-    next_id = max((i for i in ids if isinstance(i, int) and not isinstance(i, bool)), default=0)
-    while len(cars) < count:
-        next_id += 1
-        cars.append({"id": next_id})
-    raw["cars"] = cars
-    convoy = raw.setdefault("convoy", {})
-    if isinstance(convoy, dict):
-        convoy["order"] = []
-
-
-# ---------------------------------------------------------------------------- error report
-
-
-def _describe(error: Any, origins: Sequence[tuple[tuple[str | int, ...], str]]) -> tuple[str, str]:
-    """One pydantic error -> (dotted key, "expected ..., got ...")."""
-    raw_loc = tuple(error["loc"])
-    loc = _strip_tags(raw_loc)
-    kind = error["type"]
-    given = error.get("input")
-    ctx = error.get("ctx") or {}
-
-    if kind == "extra_forbidden":
-        problem = f"unknown key{_suggest(raw_loc)}"
-    elif kind == "missing":
-        problem = "expected a value for this required key, got none"
-    elif kind == "union_tag_invalid":
-        loc = (*loc, "kind")
-        problem = f"expected one of {ctx.get('expected_tags')}, got {_toml_repr(given.get('kind'))}"
-    elif kind == "union_tag_not_found":
-        problem = f"expected a table with a kind, got {_toml_repr(given)}"
-    elif kind == "value_error" and isinstance(ctx.get("error"), _KeyedValueError):
-        loc = (*loc, *ctx["error"].sub_key)
-        problem = str(ctx["error"])
-    elif kind == "value_error":
-        problem = str(ctx.get("error", error["msg"]))
-    elif kind in _COMPARISONS:
-        bound = ctx.get(_COMPARISONS[kind][0])
-        bound_text = f"{bound:g}" if isinstance(bound, int | float) else _toml_repr(bound)
-        problem = f"expected {_COMPARISONS[kind][1]} {bound_text}, got {_toml_repr(given)}"
-    elif kind in ("too_short", "too_long"):
-        bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
-        word = "at least" if kind == "too_short" else "at most"
-        problem = f"expected {word} {bound} items, got {ctx.get('actual_length')}"
-    elif kind in ("model_type", "model_attributes_type", "dict_type"):
-        problem = f"expected a table, got {_toml_repr(given)}"
-    elif kind == "string_pattern_mismatch":
-        problem = f"expected a string matching {ctx.get('pattern')}, got {_toml_repr(given)}"
-    else:
-        message = error["msg"].split(",")[0]
-        message = re.sub(r"^Input should be ", "expected ", message)
-        problem = f"{message}, got {_toml_repr(given)}"
-
-    for origin_path, label in origins:
-        if _overlaps(origin_path, loc):
-            problem += f" (from {label})"
-            break
-    return _dotted(loc), problem
-
-
-_COMPARISONS = {
-    "greater_than": ("gt", ">"),
-    "greater_than_equal": ("ge", ">="),
-    "less_than": ("lt", "<"),
-    "less_than_equal": ("le", "<="),
-}
-
-
-def _strip_tags(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
-    """Drop the union tag pydantic puts after ``world.boundary``."""
-    out: list[str | int] = []
-    for part in loc:
-        if out[-2:] == ["world", "boundary"] and part in _BOUNDARY_KINDS:
-            continue
-        out.append(part)
-    return tuple(out)
-
-
-def _suggest(raw_loc: tuple[str | int, ...]) -> str:
-    """``"; expected one of a, b (did you mean 'gain'?)"`` for an unknown key."""
-    model = _model_at(raw_loc[:-1])
-    if model is None or not isinstance(raw_loc[-1], str):
-        return ""
-    known = [name for name in model.model_fields]
-    close = difflib.get_close_matches(raw_loc[-1], known, n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return f"{hint}; expected one of: {', '.join(known)}"
-
-
-def _model_at(loc: tuple[str | int, ...]) -> type[BaseModel] | None:
-    """The model class validating the table at ``loc`` (tags included), or None."""
-    model: type[BaseModel] = Scenario
-    union: dict[str, type[BaseModel]] | None = None
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        if union is not None:
-            if part not in union:
-                return None
-            model, union = union[part], None
-            continue
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        found = _models_in(field.annotation)
-        if not found:
-            return None
-        if len(found) == 1:
-            model = found[0]
-        else:
-            union = {m.model_fields["kind"].default: m for m in found}
-    return None if union is not None else model
-
-
-def _models_in(annotation: Any) -> list[type[BaseModel]]:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return [annotation]
-    found: list[type[BaseModel]] = []
-    for arg in typing.get_args(annotation):
-        for model in _models_in(arg):
-            if model not in found:
-                found.append(model)
-    return found
-
-
-def _overlaps(a: tuple[str | int, ...], b: tuple[str | int, ...]) -> bool:
-    shorter = min(len(a), len(b))
-    return a[:shorter] == b[:shorter]
-
-
-def _dotted(loc: tuple[str | int, ...]) -> str:
-    text = ""
-    for part in loc:
-        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
-    return text
-
-
-def _toml_repr(value: Any, limit: int = 60) -> str:
-    """A value as it would be written in TOML (``"fast"``, ``true``, ``[1, 2]``), shortened."""
-    if isinstance(value, bool):
-        text = "true" if value else "false"
-    elif value is None:
-        text = "nothing"
-    elif isinstance(value, float) and not math.isfinite(value):
-        text = "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    elif isinstance(value, int | float):
-        text = repr(value)
-    elif isinstance(value, str):
-        text = json.dumps(value, ensure_ascii=False)
-    elif isinstance(value, dict):
-        text = "{" + ", ".join(f"{k} = {_toml_repr(v, limit)}" for k, v in value.items()) + "}"
-    elif isinstance(value, list | tuple):
-        text = "[" + ", ".join(_toml_repr(v, limit) for v in value) + "]"
-    else:
-        text = repr(value)
-    return text if len(text) <= limit else text[: limit - 1] + "…"
