@@ -1,53 +1,39 @@
 """Compiled inner loops of sim_world: each formula once, as a scalar function numba compiles.
 
-The public functions of noise.py, kinematics.py, sensor.py and surface.py broadcast their
-arguments to float64 1-D arrays and call the `*_each` loops here; the world's step runs the
-whole chain of one car (commands → steering → bicycle → speed noise → nearest segment → footprint
-level → ADC) in one loop over the same scalar functions. Every element is computed on its own,
-so a car's numbers do not depend on how many cars share the batch, and the world's numbers are
-those the public functions give.
+The public functions of kinematics.py, sensor.py and surface.py broadcast their arguments to
+float64 1-D arrays and call the `*_each` loops here; the world's step runs the whole chain of
+one car (commands → steering → bicycle → speed noise → nearest segment → footprint level → ADC)
+in one loop over the same scalar functions, drawing its noise through sim_world/noise.py's. Every
+element is computed on its own, so a car's numbers do not depend on how many cars share the
+batch, and the world's numbers are those the public functions give.
 
-All compiled code lives in this one file on purpose: numba's on-disk cache (`cache=True`) is
-keyed on the source file of the function it compiled, so a cached loop that inlined a function
-from another file would not notice when that function changed.
-
-Kernels use NumPy's error model (a division by zero gives inf or NaN, as NumPy does) and no
-fast-math, so the results are the IEEE results of the operations as written. The loops called
-from Python (`kernel`) declare their one signature, so they are compiled (or loaded from the
-cache) when this module is imported, never in the middle of a run, and a call with other types
-fails instead of compiling another specialization.
+The counter-based noise has its kernels in noise.py, beside their source: the base station's
+camera draws from it without loading the world's. The decorators, the types and how the cache
+stays true across the two files are in sim_world/jit.py.
 """
 
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from numba import types
 
-jit = numba.njit(cache=True, error_model="numpy")
-"""Decorator of the scalar functions: cached on disk, NumPy's division semantics."""
-
-
-def kernel(signature):
-    """Decorator of the loops called from Python: `jit` compiled for `signature` at import."""
-    return numba.njit(signature, cache=True, error_model="numpy")
-
-
-_F8, _I8, _U8, _NONE = types.float64, types.int64, types.uint64, types.none
-_F8_1D, _F8_2D, _F8_3D = (types.Array(_F8, ndim, "C") for ndim in (1, 2, 3))
-_I8_1D, _U8_1D, _U8_2D = (
-    types.Array(_I8, 1, "C"),
-    types.Array(_U8, 1, "C"),
-    types.Array(_U8, 2, "C"),
+from sim_world.jit import (
+    BOOL_1D,
+    F8,
+    F8_1D,
+    F8_2D,
+    F8_3D,
+    I8,
+    I8_1D,
+    NONE,
+    U8,
+    U8_2D,
+    each,
+    jit,
+    kernel,
 )
-_BOOL_1D = types.Array(types.boolean, 1, "C")
-
-
-def _each(n_args: int):
-    """Signature of a loop over n_args float64 1-D arrays returning one."""
-    return _F8_1D(*([_F8_1D] * n_args))
-
+from sim_world.noise import normal_from, step_key, uniform
 
 # ---------------------------------------------------------------------------------------------
 # Elementwise helpers with NumPy's semantics, NaN and signed zeros included.
@@ -76,86 +62,13 @@ def clip(x, lo, hi):
 
 
 # ---------------------------------------------------------------------------------------------
-# Counter-based noise (noise.py): SplitMix64's finalizer over (seed, car, step, stream).
+# Noise streams of the world (the counter-based draws themselves are sim_world/noise.py's).
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MUL_1 = np.uint64(0xBF58476D1CE4E5B9)
-_MUL_2 = np.uint64(0x94D049BB133111EB)
-_TO_UNIT = 1.0 / float(1 << 53)
-
-# Noise streams of the world (the base station's camera uses its own source).
 SENSOR_NOISE = (0, 1)
 SPIKE_OCCURS = 2
 SPIKE_SIGN = 3
 SPEED_NOISE = (4, 5)
 N_STREAMS = 6
-
-
-@jit
-def mix64(z):
-    """SplitMix64's finalizer of a uint64 word, arithmetic mod 2⁶⁴."""
-    # z ← (z ⊕ (z ≫ 30))·M₁;  z ← (z ⊕ (z ≫ 27))·M₂;  z ⊕ (z ≫ 31)
-    z = (z ^ (z >> np.uint64(30))) * _MUL_1
-    z = (z ^ (z >> np.uint64(27))) * _MUL_2
-    return z ^ (z >> np.uint64(31))
-
-
-@kernel(_U8(_U8, _U8))
-def seed_key(seed, salt):
-    """Key of a run's seed and a source's salt (uint64 words)."""
-    # k_seed = mix(seed·γ + salt·M₁)
-    return mix64(seed * _GOLDEN + salt * _MUL_1)
-
-
-@kernel(_U8(_U8, _U8))
-def step_key(key_seed, step):
-    """Key of one step (uint64) of a source keyed `key_seed`."""
-    # k_step = mix(k_seed ⊕ step·M₁)
-    return mix64(key_seed ^ (step * _MUL_1))
-
-
-@jit
-def uniform(lane, key):
-    """Draw in (0, 1) of one lane (stream, car) at one step key: 53 bits of the hash, centred."""
-    # u = (⌊mix(lane ⊕ k_step) / 2¹¹⌋ + 1/2) / 2⁵³
-    return (np.float64(mix64(lane ^ key) >> np.uint64(11)) + 0.5) * _TO_UNIT
-
-
-@jit
-def normal_from(u1, u2):
-    """Standard normal draw from two independent uniform draws (Box–Muller)."""
-    # n = √(−2 ln u₁) · cos(2π u₂)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-
-
-@kernel(_U8_2D(_U8_1D, _I8))
-def lanes_each(car_ids, n_streams):
-    """(n_streams, n_cars) uint64 lane words of cars `car_ids` (uint64)."""
-    lanes = np.empty((n_streams, len(car_ids)), np.uint64)
-    for s in range(n_streams):
-        for i in range(len(car_ids)):
-            # lane = mix(id·M₂ + stream·γ)
-            lanes[s, i] = mix64(car_ids[i] * _MUL_2 + np.uint64(s) * _GOLDEN)
-    return lanes
-
-
-@kernel(_F8_2D(_U8_2D, _U8))
-def uniforms_each(lanes, key):
-    """`uniform` of every lane (2-D uint64) at one step key."""
-    out = np.empty(lanes.shape)
-    for s in range(lanes.shape[0]):
-        for i in range(lanes.shape[1]):
-            out[s, i] = uniform(lanes[s, i], key)
-    return out
-
-
-@kernel(_each(2))
-def normals_each(u1, u2):
-    """`normal_from` of every element of equal-length 1-D arrays."""
-    out = np.empty_like(u1)
-    for i in range(len(out)):
-        out[i] = normal_from(u1[i], u2[i])
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -193,7 +106,7 @@ def bicycle_step(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m)
     return x_next, y_next, heading_rad + turn
 
 
-@kernel(_each(4))
+@kernel(each(4))
 def steer_for_turn_rate_each(turn_rate_rad_s, speed_mps, wheelbase_m, max_steer_rad):
     """`steer_for_turn_rate` of every element of equal-length 1-D arrays."""
     out = np.empty_like(turn_rate_rad_s)
@@ -204,7 +117,7 @@ def steer_for_turn_rate_each(turn_rate_rad_s, speed_mps, wheelbase_m, max_steer_
     return out
 
 
-@kernel(_each(3))
+@kernel(each(3))
 def slew_each(current, target, max_change):
     """`slew` of every element of equal-length 1-D arrays."""
     out = np.empty_like(current)
@@ -213,7 +126,7 @@ def slew_each(current, target, max_change):
     return out
 
 
-@kernel(types.UniTuple(_F8_1D, 3)(*([_F8_1D] * 7)))
+@kernel(types.UniTuple(F8_1D, 3)(*([F8_1D] * 7)))
 def bicycle_step_each(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m):
     """`bicycle_step` of every element of equal-length 1-D arrays."""
     x_next, y_next, heading_next = np.empty_like(x_m), np.empty_like(x_m), np.empty_like(x_m)
@@ -273,7 +186,7 @@ def adc_reading(
     return clip(np.rint(raw), 0.0, float(ADC_MAX))
 
 
-@kernel(_each(2))
+@kernel(each(2))
 def disk_fraction_below_each(u_m, radius_m):
     """`disk_fraction_below` of every element of equal-length 1-D arrays."""
     out = np.empty_like(u_m)
@@ -282,7 +195,7 @@ def disk_fraction_below_each(u_m, radius_m):
     return out
 
 
-@kernel(_each(7))
+@kernel(each(7))
 def footprint_level_each(signed_m, radius_m, black_width_m, teal_width_m, grey, black, teal):
     """`footprint_level` of every element of equal-length 1-D arrays."""
     out = np.empty_like(signed_m)
@@ -293,7 +206,7 @@ def footprint_level_each(signed_m, radius_m, black_width_m, teal_width_m, grey, 
     return out
 
 
-@kernel(_each(9))
+@kernel(each(9))
 def adc_reading_each(
     level, normal, spike_u, sign_u, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset
 ):
@@ -345,9 +258,7 @@ class SegmentGrid(NamedTuple):
 # Loops called from Python take a SegmentGrid (and WorldConstants) as a plain tuple of its
 # fields and rebuild the NamedTuple inside: numba dispatches on a plain tuple microseconds
 # faster than on a NamedTuple, whose type it works out in Python at every call.
-_GRID = types.Tuple(
-    (_F8, _F8, _F8, _I8, _F8, _F8, _I8_1D, _I8_1D, _F8_2D, _F8_3D, _F8_1D, _F8_1D, _F8)
-)
+_GRID = types.Tuple((F8, F8, F8, I8, F8, F8, I8_1D, I8_1D, F8_2D, F8_3D, F8_1D, F8_1D, F8))
 
 
 @jit
@@ -427,7 +338,7 @@ def locate(px, py, grid):
     return signed, arc
 
 
-@kernel(types.UniTuple(_F8_1D, 2)(_F8_2D, _GRID))
+@kernel(types.UniTuple(F8_1D, 2)(F8_2D, _GRID))
 def locate_each(points_m, grid_fields):
     """`locate` of every row of points_m (m, 2) [m]: signed distances and arc positions."""
     grid = SegmentGrid(*grid_fields)
@@ -489,7 +400,7 @@ def _segment_window(qx, qy, rows, first, count, two_half_diag, tol):
     return head, tail - head + 1
 
 
-@kernel(types.UniTuple(_I8_1D, 2)(*([_F8_1D] * 5), _I8, _I8, _F8_2D, _F8, _F8))
+@kernel(types.UniTuple(I8_1D, 2)(*([F8_1D] * 5), I8, I8, F8_2D, F8, F8))
 def cell_windows(
     centre_x, centre_y, block_x, block_y, block_radius, block, reach, rows, two_half_diag, tol
 ):
@@ -563,8 +474,8 @@ class WorldConstants(NamedTuple):
     spike_amplitude: float
 
 
-_CONSTANTS = types.UniTuple(_F8, len(WorldConstants._fields))
-_POSE = types.UniTuple(_F8, 7)
+_CONSTANTS = types.UniTuple(F8, len(WorldConstants._fields))
+_POSE = types.UniTuple(F8, 7)
 """The tape's pose at the sample (`sim_world.boundary_motion.BoundaryMotion.pose_at`)."""
 
 
@@ -604,7 +515,7 @@ def sensor_reading(x_m, y_m, lanes, car, key, grid, c, adc_gain, adc_offset, pos
     )
 
 
-@kernel(_NONE(_F8_1D, _F8_1D, _U8_2D, _U8, _GRID, _CONSTANTS, _F8_1D, _F8_1D, _POSE, _F8_1D))
+@kernel(NONE(F8_1D, F8_1D, U8_2D, U8, _GRID, _CONSTANTS, F8_1D, F8_1D, _POSE, F8_1D))
 def observe_each(x_m, y_m, lanes, key, grid_fields, constants, adc_gain, adc_offset, pose, z_out):
     """`sensor_reading` of every car into z_out, over the tape at `pose`."""
     grid = SegmentGrid(*grid_fields)
@@ -631,23 +542,23 @@ X, Y, HEADING, STEER, SPEED, SPEED_NOISE_ROW, TURN_CMD, SPEED_CMD, CMD_T = range
 
 
 @kernel(
-    _NONE(
-        _F8_2D,
-        _F8_1D,
-        _F8_1D,
-        _BOOL_1D,
-        _F8,
-        _U8,
-        _I8,
-        _U8_2D,
+    NONE(
+        F8_2D,
+        F8_1D,
+        F8_1D,
+        BOOL_1D,
+        F8,
+        U8,
+        I8,
+        U8_2D,
         _GRID,
         _CONSTANTS,
-        _F8_1D,
-        _F8_1D,
-        _F8_1D,
+        F8_1D,
+        F8_1D,
+        F8_1D,
         _POSE,
-        _F8_2D,
-        _F8_1D,
+        F8_2D,
+        F8_1D,
     )
 )
 def step_each(
