@@ -30,10 +30,9 @@ import logging
 import math
 import time
 
-from base_station import nearest_segment
+from base_station import build, nearest_segment
 from base_station.boundary_estimate import Crossing
 from base_station.camera import CameraCapture
-from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.zenoh_config import config_from_args
 from schemas import BoundaryEstimate, CameraFrame, CrossingEvent, TruthPoses, keys

@@ -1,13 +1,14 @@
 """From a validated Scenario to the core's parameter objects (shared by every runner); the
-agent's own (`deploy.agent_build`) are re-exported here."""
+agent's own (`deploy.agent_build`) and the station's (`base_station.build`) are re-exported here."""
 
 from pathlib import Path
 
 import numpy as np
 
-from base_station.boundary_estimate import BoundaryEstimator
-from base_station.camera import Camera, CameraParams
-from base_station.estimate_feed import EstimateFeed
+from base_station.build import build_camera as build_camera
+from base_station.build import build_camera_model as build_camera_model
+from base_station.build import build_estimate_feed as build_estimate_feed
+from base_station.build import build_estimator as build_estimator
 from deploy.agent_build import build_agent as build_agent
 from deploy.agent_build import build_convoy as build_convoy
 from deploy.agent_build import build_estimate_schedule as build_estimate_schedule
@@ -79,33 +80,6 @@ def build_physics(scenario: Scenario) -> CarPhysics:
     )
 
 
-def build_camera(scenario: Scenario) -> CameraParams:
-    c = scenario.camera
-    return CameraParams(
-        rate_hz=c.rate_hz,
-        noise_std_m=c.noise_std_m,
-        heading_noise_std_rad=float(np.deg2rad(c.heading_noise_std_deg)),
-        latency_s=c.latency_s,
-        dropout_prob=c.dropout_prob,
-    )
-
-
-def build_estimator(scenario: Scenario) -> BoundaryEstimator | None:
-    """The fleet's boundary estimator; None when the scenario turns it off."""
-    if not scenario.estimate.enabled:
-        return None
-    agent = build_agent(scenario)
-    return BoundaryEstimator(scenario.estimate.settings(agent.speed_mps, agent.lost_after))
-
-
-def build_estimate_feed(scenario: Scenario) -> EstimateFeed | None:
-    """The estimator behind its feed of crossings; None when the scenario turns it off."""
-    estimator = build_estimator(scenario)
-    if estimator is None:
-        return None
-    return EstimateFeed(estimator, build_estimate_schedule(scenario), [c.id for c in scenario.cars])
-
-
 def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
     """Per-car constants; cars without a start pose stand on the edge, heading along it.
 
@@ -162,11 +136,6 @@ def build_world(scenario: Scenario) -> World:
         scenario.seed,
         build_motion(scenario, surface.curve),
     )
-
-
-def build_camera_model(scenario: Scenario, car_ids) -> Camera:
-    """The overhead camera of a scenario, seeing the cars `car_ids`."""
-    return Camera(build_camera(scenario), car_ids, scenario.seed)
 
 
 def n_steps(scenario: Scenario) -> int:

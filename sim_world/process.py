@@ -34,6 +34,7 @@ import threading
 import time
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -57,7 +58,6 @@ from schemas import (
     keys,
 )
 from sim_world.estimate_error import estimate_error
-from sim_world.fleet_recording import FleetRecording
 from sim_world.metrics import without_agent
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
@@ -73,6 +73,9 @@ from tidemark.trust import (
     command_limits,
     report_refusal,
 )
+
+if TYPE_CHECKING:
+    from sim_world.fleet_recording import FleetRecording
 
 log = logging.getLogger(__name__)
 
@@ -360,6 +363,8 @@ class SimProcess:
     def record(self, path: Path, recording_id: str, viewer_port: int | None = None) -> None:
         """Record the run into `path` (run.rrd) from now on, served live on 127.0.0.1 at
         `viewer_port` if given."""
+        from sim_world.fleet_recording import FleetRecording  # lazy: a run without one skips Rerun
+
         self.recording = FleetRecording(
             path,
             self.log,
