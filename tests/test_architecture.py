@@ -1,0 +1,132 @@
+"""The house's import rules (docs/architecture.md), read from the sources' own imports.
+
+Each rule names what may import what. Where a file breaks a rule today it is listed by name, as
+the debt still to pay: a new file that breaks it fails, and so does a listed file that no longer
+does (take it off the list).
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = (
+    "schemas",
+    "tidemark",
+    "vehicle_agent",
+    "base_station",
+    "sim_world",
+    "analysis",
+    "deploy",
+    "radio_bridge",
+)
+
+SHELLS = {
+    "vehicle_agent/process.py",
+    "base_station/process.py",
+    "base_station/build.py",
+    "sim_world/process.py",
+    "sim_world/recorder_process.py",
+    "radio_bridge/process.py",
+    "radio_bridge/emulator_process.py",
+}
+"""The parts' process shells and builders: a core's only files that open the bus or read a
+scenario."""
+RECORDING = {
+    "sim_world/recorder.py",
+    "sim_world/recorder_thread.py",
+    "sim_world/recording_blueprint.py",
+    "sim_world/recording_style.py",
+    "sim_world/rrd_files.py",
+    "sim_world/fleet_recording.py",
+    "sim_world/message_recording.py",
+}
+"""The recording: the only files below deploy/ that may import Rerun."""
+BUS = {"tidemark/bus.py", "tidemark/flood.py", "tidemark/parts.py"}
+"""The bus: the only files below deploy/ that may import Zenoh."""
+
+REACHING_UP = {
+    "tidemark/parts.py": {"deploy"},  # ScenarioError, ZenohConfigError
+    "sim_world/fleet_recording.py": {"deploy"},  # TrajectoryLog
+    "base_station/camera.py": {"sim_world"},  # the counter-based noise
+    "deploy/radio_loop.py": {"radio_bridge"},  # the in-process radio run
+}
+"""Files that import a package above their own floor, outside the shells (issue 17)."""
+
+FLOORS = {
+    "schemas": 1,
+    "tidemark": 2,
+    "vehicle_agent": 3,
+    "base_station": 3,
+    "sim_world": 4,
+    "analysis": 5,
+    "deploy": 6,
+    "radio_bridge": 7,
+}
+"""Each package's floor: it may import what stands on a lower floor."""
+
+
+def imports_of(path: Path) -> set[str]:
+    """The top-level names of every module `path` imports, at any depth of its code."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module.split(".")[0])
+    return found
+
+
+def sources() -> dict[str, set[str]]:
+    """Every source file of the packages (relative path) → the names it imports."""
+    return {
+        str(path.relative_to(ROOT)): imports_of(path)
+        for package in PACKAGES
+        for path in sorted((ROOT / package).rglob("*.py"))
+    }
+
+
+SOURCES = sources()
+
+
+def test_the_rules_read_every_package():
+    assert {path.split("/")[0] for path in SOURCES} == set(PACKAGES)
+    assert {path for path in SOURCES if path.startswith("vehicle_agent/")} >= {
+        "vehicle_agent/agent.py",
+        "vehicle_agent/process.py",
+    }
+
+
+def test_the_wire_contract_imports_nothing_of_the_fleet():
+    for path, names in SOURCES.items():
+        if path.startswith("schemas/"):
+            assert not names & set(PACKAGES) - {"schemas"}, path
+
+
+@pytest.mark.parametrize("library, allowed", [("zenoh", BUS), ("rerun", RECORDING)])
+def test_below_deploy_only_the_bus_imports_zenoh_and_only_the_recording_rerun(library, allowed):
+    below = (p for p in SOURCES if FLOORS[p.split("/")[0]] < FLOORS["deploy"])
+    users = {p for p in below if library in SOURCES[p]}
+    assert users and users - SHELLS <= allowed
+
+
+def test_no_file_imports_a_higher_floor_but_the_shells_and_the_listed_debt():
+    reaching_up = {}
+    for path, names in SOURCES.items():
+        if path in SHELLS:
+            continue
+        floor = FLOORS[path.split("/")[0]]
+        higher = {n for n in names if n in FLOORS and n != path.split("/")[0]}
+        higher = {n for n in higher if FLOORS[n] >= floor}
+        if higher:
+            reaching_up[path] = higher
+    assert reaching_up == REACHING_UP
+
+
+def test_the_functional_cores_never_open_the_bus_or_read_a_scenario():
+    for path, names in SOURCES.items():
+        package = path.split("/")[0]
+        if package in ("vehicle_agent", "base_station", "sim_world") and path not in SHELLS:
+            assert "zenoh" not in names, path
+            assert "deploy" not in names or path in REACHING_UP, path
