@@ -97,8 +97,9 @@ def chain_rows(speeds: dict[int, float], repeats: int) -> list[Row]:
     rows = []
     for n in speeds:
         bare = statistics.median(bare_chain.ticks_per_s(n) for _ in range(repeats))
-        print(f"  bare chain, {n} cars: {bare:.0f} ticks/s", flush=True)
-        rows.append(Row(f"bare chain, {n} cars", bare, "ticks/s", digits=0))
+        cars = "1 car" if n == 1 else f"{n} cars"
+        print(f"  bare chain, {cars}: {bare:.0f} ticks/s", flush=True)
+        rows.append(Row(f"bare chain, {cars}", bare, "ticks/s", digits=0))
         if n == 3:
             ratio = bare / (rate_hz * speeds[n])  # fleet tick [s] / bare tick [s]
             rows.append(
