@@ -34,11 +34,11 @@ from base_station import build, nearest_segment
 from base_station.boundary_estimate import Crossing
 from base_station.camera import CameraCapture
 from deploy.part_args import fleet_name, scenario_from_args
-from deploy.zenoh_config import config_from_args
 from schemas import BoundaryEstimate, CameraFrame, CrossingEvent, TruthPoses, keys
 from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.zenoh_config import config_from_args
 
 log = logging.getLogger(__name__)
 POLL_S = 0.1

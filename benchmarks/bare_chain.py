@@ -4,7 +4,7 @@ A lockstep tick is a chain: the world puts one message per car, each car's agent
 one message, and the world waits for every answer before the next tick. This benchmark runs that
 shape with nothing else in it — a "world" process putting 40 bytes on ``s/<i>``, N "agent"
 processes each answering every message on ``c/<i>`` at once, nothing decoded — through a router
-process, as the fleet's parts go (`deploy/zenoh/client.json5`'s transport: low latency, no QoS).
+process, as the fleet's parts go (`tidemark/zenoh/client.json5`'s transport: low latency, no QoS).
 What the fleet's tick costs beyond this is tidemark's own work at the ends of the hops.
 
 `python -m benchmarks.bare_chain ROLE PORT N [I]` is one process of the chain (``router``,

@@ -39,10 +39,10 @@ from pathlib import Path
 import zenoh
 
 from benchmarks.common import DEFAULT_SCENARIO, Row, table
-from deploy.zenoh_config import client_config
 from radio_bridge import SensorFrame, encode_frame
 from schemas import SensorSamples, codec, keys
 from tidemark.loopback import free_loopback_port
+from tidemark.zenoh_config import client_config
 
 FLEET = "bench"
 CARS = (1, 2, 3)

@@ -35,9 +35,9 @@ from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
 from deploy import build
 from deploy.estop import stop_message
 from deploy.scenario import load_scenario
-from deploy.zenoh_config import client_config
 from schemas import TruthPoses, encode, keys
 from tidemark.loopback import free_loopback_port
+from tidemark.zenoh_config import client_config
 
 N_CARS = 10
 ENGAGE_AT_S = 10.0

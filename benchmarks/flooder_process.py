@@ -26,8 +26,8 @@ from pathlib import Path
 import msgpack
 
 from deploy.secure_dir import secure_config
-from deploy.zenoh_config import client_config
 from tidemark.flood import Flooder
+from tidemark.zenoh_config import client_config
 
 NICE = 19
 

@@ -64,7 +64,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from deploy.analyze_report import write_analysis
     from deploy.scenario import load_scenario
-    from deploy.scenario_error import ScenarioError
+    from tidemark.scenario_error import ScenarioError
 
     try:
         budget = 2e5 if args.quick else positive("--mc-budget", args.mc_budget)

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from deploy import build
     from deploy.analyze_command import detector_inputs
     from deploy.scenario import load_scenario
-    from deploy.scenario_error import ScenarioError
+    from tidemark.scenario_error import ScenarioError
 
     try:
         per_min = positive("--false-per-min", args.false_per_min)

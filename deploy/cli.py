@@ -23,7 +23,7 @@ from deploy import live_viewer, part_cli, part_exit, stop_request
 from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
-from deploy.scenario_error import ScenarioError
+from tidemark.scenario_error import ScenarioError
 
 EXIT_OK = 0
 

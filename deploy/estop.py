@@ -18,8 +18,8 @@ import time
 import zenoh
 
 from deploy.cli_numbers import seconds_or_none
-from deploy.zenoh_config import ZenohConfigError, add_zenoh_arguments, config_from_args
 from schemas import EStop, SchemaError, encode, keys
+from tidemark.zenoh_config import ZenohConfigError, add_zenoh_arguments, config_from_args
 
 WAIT_S = 2.0
 """Default wait for a reader of the e-stop key before publishing [s wall]."""

@@ -18,8 +18,8 @@ from deploy.cli_numbers import (
     whole_seconds,
 )
 from deploy.part_args import add_fleet_argument, add_scenario_arguments
-from deploy.zenoh_config import add_zenoh_arguments
 from tidemark.membership import EXIT_INJECTED
+from tidemark.zenoh_config import add_zenoh_arguments
 
 TICK_TIMEOUT_S = 1.0
 """Default lockstep wait for a tick's answers [s wall]."""

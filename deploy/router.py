@@ -1,7 +1,7 @@
 """``tidemark router``: a Zenoh router in a Python process (DESIGN §4).
 
 Every other part of the fleet is a Zenoh client of this router. It listens on loopback by default
-(`deploy/zenoh/router.json5`), prints one line ``tidemark router listening on <endpoint>`` once it
+(`tidemark/zenoh/router.json5`), prints one line ``tidemark router listening on <endpoint>`` once it
 accepts connections, and runs until SIGTERM or SIGINT, on which it closes its session and exits 0.
 Exit codes: 0 stopped by a signal, 1 the session could not be opened (e.g. the port is taken),
 2 a bad config or endpoint. With ``--rate-limit`` it counts the puts its caps drop, per key
@@ -25,13 +25,13 @@ import zenoh
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.rate_limits import downsampling_section, parse_limit
 from deploy.router_drops import DropCounter, OutputTap, log_filter
-from deploy.zenoh_config import (
+from tidemark.stop_signals import STOP_SIGNALS
+from tidemark.zenoh_config import (
     ZenohConfigError,
     add_zenoh_arguments,
     config_endpoints,
     config_from_args,
 )
-from tidemark.stop_signals import STOP_SIGNALS
 
 EXIT_OK = 0
 EXIT_FAILED = 1

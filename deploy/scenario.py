@@ -39,9 +39,9 @@ from pydantic import (
 )
 
 from base_station.estimator_settings import EstimatorSettings
-from deploy.scenario_error import KeyedValueError, ScenarioError, toml_repr
 from deploy.scenario_overrides import parse_override, resize_cars, set_path
 from deploy.scenario_report import describe
+from tidemark.scenario_error import KeyedValueError, ScenarioError, toml_repr
 from vehicle_agent.params import AgentParams
 
 __all__ = [

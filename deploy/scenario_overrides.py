@@ -8,7 +8,7 @@ import re
 import tomllib
 from typing import Any
 
-from deploy.scenario_error import ScenarioError, dotted, toml_repr
+from tidemark.scenario_error import ScenarioError, dotted, toml_repr
 
 _SEGMENT = re.compile(r"^(?P<name>[A-Za-z0-9_-]+)(?P<indices>(?:\[\d+\])*)$")
 

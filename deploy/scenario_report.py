@@ -12,7 +12,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from deploy.scenario_error import KeyedValueError, dotted, toml_repr
+from tidemark.scenario_error import KeyedValueError, dotted, toml_repr
 
 
 def describe(

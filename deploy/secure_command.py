@@ -18,8 +18,8 @@ from deploy.part_args import (
     fleet_name,
     scenario_from_args,
 )
-from deploy.scenario_error import ScenarioError
 from deploy.secure_dir import SecureFolderError, init_folder
+from tidemark.scenario_error import ScenarioError
 
 EXIT_OK = 0
 

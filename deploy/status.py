@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import zenoh
 
-from deploy.zenoh_config import ZenohConfigError, config_from_args
 from schemas import SchemaError, codec, keys
+from tidemark.zenoh_config import ZenohConfigError, config_from_args
 
 WORLD_TOPICS = ("truth", "clock")
 STATION_TOPICS = ("camera",)

@@ -35,7 +35,6 @@ import numpy as np
 from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence, RunLog
-from deploy.zenoh_config import config_from_args
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
 from schemas import Telemetry, TruthPoses, keys
@@ -43,6 +42,7 @@ from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.zenoh_config import config_from_args
 
 log = logging.getLogger(__name__)
 

@@ -44,7 +44,6 @@ import sys
 import time
 
 from deploy.part_args import fleet_name, scenario_from_args
-from deploy.zenoh_config import config_from_args
 from radio_bridge.downlink import AGENT_TIMEOUT_S, Downlink
 from radio_bridge.emulator import check_radio_car_ids
 from radio_bridge.protocol import encode_frame
@@ -58,6 +57,7 @@ from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import command_ahead, command_limits
+from tidemark.zenoh_config import config_from_args
 
 log = logging.getLogger(__name__)
 

@@ -45,7 +45,6 @@ from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence, RunLog
 from deploy.scenario import Scenario, convoy_order
-from deploy.zenoh_config import config_from_args
 from schemas import (
     BoundaryEstimate,
     CameraFrame,
@@ -73,6 +72,7 @@ from tidemark.trust import (
     command_limits,
     report_refusal,
 )
+from tidemark.zenoh_config import config_from_args
 
 if TYPE_CHECKING:
     from sim_world.fleet_recording import FleetRecording

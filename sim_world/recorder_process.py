@@ -22,12 +22,12 @@ from deploy import build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence
 from deploy.scenario import convoy_order
-from deploy.zenoh_config import config_from_args
 from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
 from sim_world.message_recording import MessageRecording
 from tidemark.bus import Arrival, FleetBus, key_names_car
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
+from tidemark.zenoh_config import config_from_args
 
 log = logging.getLogger(__name__)
 

@@ -43,11 +43,11 @@ RECORDING = {
     "sim_world/message_recording.py",
 }
 """The recording: the only files below deploy/ that may import Rerun."""
-BUS = {"tidemark/bus.py", "tidemark/flood.py", "tidemark/parts.py"}
+BUS = {"tidemark/bus.py", "tidemark/flood.py", "tidemark/parts.py", "tidemark/zenoh_config.py"}
 """The bus: the only files below deploy/ that may import Zenoh."""
 
 REACHING_UP = {
-    "tidemark/parts.py": {"deploy"},  # ScenarioError, ZenohConfigError
+    "tidemark/zenoh_config.py": {"deploy"},  # a secured fleet's folder (deploy/secure_dir.py)
     "sim_world/fleet_recording.py": {"deploy"},  # TrajectoryLog
     "base_station/camera.py": {"sim_world"},  # the counter-based noise
     "deploy/radio_loop.py": {"radio_bridge"},  # the in-process radio run

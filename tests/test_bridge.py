@@ -42,9 +42,9 @@ from zenoh_procs import Processes, endpoint, free_loopback_port, start_process, 
 
 from deploy.estop import stop_message
 from deploy.scenario import load_scenario
-from deploy.zenoh_config import client_config
 from schemas import Command, SensorSamples, decode, encode, keys
 from tidemark.trust import command_limits
+from tidemark.zenoh_config import client_config
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT = REPO / "deploy" / "scenarios" / "default.toml"

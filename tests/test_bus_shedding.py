@@ -15,8 +15,8 @@ from collections.abc import Iterator
 import pytest
 from zenoh_procs import endpoint, free_loopback_port, wait_until
 
-from deploy.zenoh_config import client_config
 from tidemark.bus import ESSENTIAL_QUEUE_BOUND, QUEUE_BOUND, Arrival, FleetBus
+from tidemark.zenoh_config import client_config
 
 pytestmark = [pytest.mark.timeout(60)]
 

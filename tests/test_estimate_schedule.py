@@ -13,10 +13,10 @@ from zenoh_procs import endpoint, free_loopback_port
 
 from base_station.boundary_estimate import BoundaryEstimator, Crossing, EstimatorSettings
 from base_station.estimate_feed import EstimateFeed
-from deploy.zenoh_config import client_config
 from schemas import CrossingEvent, TruthPoses
 from tidemark.bus import FleetBus
 from tidemark.estimate_schedule import CUTOFF_TICKS, DELIVERY_S, EstimateSchedule
+from tidemark.zenoh_config import client_config
 
 SCHEDULE = EstimateSchedule(period_s=1.0, tick_s=0.02)
 

@@ -24,11 +24,11 @@ from benchmarks.bus_flood import CONVOY3
 from deploy import build, cli
 from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
-from deploy.zenoh_config import client_config
 from schemas import Command, EStop, SensorSamples, decode, encode, keys
 from tidemark.estop_latch import EStopLatch
 from tidemark.flood import Flooder
 from tidemark.loopback import free_loopback_port
+from tidemark.zenoh_config import client_config
 
 RUN_TIMEOUT_S = 120.0
 

@@ -19,7 +19,6 @@ import pytest
 import zenoh
 from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port, start_process, tidemark, wait_until
 
-from deploy.zenoh_config import client_config
 from schemas import (
     BoundaryEstimate,
     CameraFrame,
@@ -39,6 +38,7 @@ from schemas import (
     encode,
     keys,
 )
+from tidemark.zenoh_config import client_config
 
 pytestmark = pytest.mark.realtime
 

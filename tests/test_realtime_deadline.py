@@ -16,9 +16,9 @@ import pytest
 from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port
 
 from deploy.scenario import load_scenario
-from deploy.zenoh_config import client_config
 from sim_world.process import SILENT_STEPS, SimProcess
 from tidemark.bus import FleetBus
+from tidemark.zenoh_config import client_config
 
 pytestmark = [pytest.mark.timeout(60), pytest.mark.realtime]
 

@@ -23,9 +23,9 @@ from test_parts import (
 from zenoh_procs import endpoint, wait_until
 
 from deploy.scenario import load_scenario
-from deploy.zenoh_config import client_config
 from schemas import Command, SensorSamples, decode, encode, keys
 from tidemark.trust import command_limits
+from tidemark.zenoh_config import client_config
 
 HUGE_SEQ = 2**53 - 1
 

@@ -27,7 +27,7 @@ from zenoh_procs import (
     wait_until,
 )
 
-from deploy.zenoh_config import (
+from tidemark.zenoh_config import (
     ZenohConfigError,
     client_config,
     config_endpoints,
@@ -46,7 +46,7 @@ TOKEN_KEY = "tidemark/test/alive/car/7"
 SUBSCRIBER_SCRIPT = """
 import sys, time
 import zenoh
-from deploy.zenoh_config import client_config
+from tidemark.zenoh_config import client_config
 connect, key = sys.argv[1:3]
 started = time.monotonic()
 print("opening", flush=True)
@@ -62,7 +62,7 @@ with zenoh.open(client_config(connect=connect)) as session:
 TOKEN_SCRIPT = """
 import sys, threading
 import zenoh
-from deploy.zenoh_config import client_config
+from tidemark.zenoh_config import client_config
 connect, key = sys.argv[1:3]
 with zenoh.open(client_config(connect=connect)) as session:
     token = session.liveliness().declare_token(key)

@@ -19,7 +19,7 @@ from zenoh_procs import (
 )
 
 from deploy.router_drops import DROP_TARGET, DropCounter, log_filter
-from deploy.zenoh_config import client_config
+from tidemark.zenoh_config import client_config
 
 pytestmark = pytest.mark.timeout(60)
 

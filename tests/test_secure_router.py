@@ -22,10 +22,10 @@ import pytest
 import zenoh
 
 from deploy.secure_dir import init_folder, password, secure_config
-from deploy.zenoh_config import client_config
 from schemas import EStop, keys
 from schemas.codec import decode
 from tests.zenoh_procs import LISTENING, endpoint, free_loopback_port, start_process, wait_until
+from tidemark.zenoh_config import client_config
 
 FLEET = "sec"
 CARS = (1, 2)

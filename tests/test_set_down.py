@@ -182,7 +182,7 @@ def test_a_map_that_no_longer_fits_costs_a_search_not_the_edge(tmp_path, round_p
 
 def test_an_open_estimate_is_no_prior(tmp_path):
     from deploy.scenario import load_scenario
-    from deploy.scenario_error import ScenarioError
+    from tidemark.scenario_error import ScenarioError
 
     open_estimate = tmp_path / "open.csv"
     open_estimate.write_text("# tidemark boundary estimate: open\nx_m,y_m\n0,0\n1,0\n1,1\n")

@@ -22,10 +22,10 @@ from typing import Any
 
 import zenoh
 
-from deploy.scenario import ScenarioError
-from deploy.zenoh_config import ZenohConfigError
 from tidemark.bus import FleetBus
+from tidemark.scenario_error import ScenarioError
 from tidemark.stop_signals import install_stop_handlers
+from tidemark.zenoh_config import ZenohConfigError
 
 EXIT_OK = 0
 EXIT_FAILED = 1

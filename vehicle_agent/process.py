@@ -49,7 +49,6 @@ import time
 from deploy import agent_build
 from deploy.part_args import fleet_name, scenario_from_args
 from deploy.scenario import convoy_order
-from deploy.zenoh_config import config_from_args
 from schemas import (
     BoundaryEstimate,
     CameraFrame,
@@ -71,6 +70,7 @@ from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stall_watch import StallWatch
 from tidemark.stop_signals import stop_requested
 from tidemark.trust import AHEAD_S, SampleClock, report_refusal
+from tidemark.zenoh_config import config_from_args
 from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport

@@ -1,7 +1,7 @@
 """Zenoh configuration for every tidemark process (DESIGN §4, principle 7).
 
 One helper for all: `router_config` and `client_config` load a json5 file (by default the packaged
-`deploy/zenoh/router.json5` and `deploy/zenoh/client.json5`, which `zenohd` accepts too), apply
+`tidemark/zenoh/router.json5` and `tidemark/zenoh/client.json5`, which `zenohd` accepts too), apply
 the endpoints given on the command line, and refuse anything that would reach beyond this host —
 a non-loopback endpoint, or multicast scouting left on — unless the caller allows it explicitly
 (``allow_non_loopback=True``, ``--allow-non-loopback``).
@@ -111,7 +111,7 @@ def _as_list(endpoints: str | Sequence[str] | None) -> list[str]:
 
 
 def default_config_path(mode: Mode) -> Path:
-    """The packaged config of `mode`: ``deploy/zenoh/<mode>.json5``."""
+    """The packaged config of `mode`: ``tidemark/zenoh/<mode>.json5``."""
     return Path(__file__).resolve().parent / "zenoh" / f"{mode}.json5"
 
 
@@ -215,7 +215,7 @@ def add_zenoh_arguments(
     group.add_argument(
         "--zenoh-config",
         metavar="FILE",
-        help=f"Zenoh json5 config (default: the packaged deploy/zenoh/{mode}.json5)",
+        help=f"Zenoh json5 config (default: the packaged tidemark/zenoh/{mode}.json5)",
     )
     if mode == "router":
         group.add_argument(
