@@ -118,7 +118,13 @@ class World:
     def t_s(self) -> float:
         return self.step_index * self.dt_s
 
-    def reset(self) -> Observation:
+    def reset(self, seed: int | None = None) -> Observation:
+        """Every car back at its start, step 0; with `seed`, the run's noise drawn from that
+        seed from now on (a world reused for another seed of the same scenario draws exactly
+        what a world built with it would)."""
+        if seed is not None:
+            self.seed = seed
+            self._noise = NoiseSource(seed, self.cars.car_ids, _kernels.N_STREAMS, salt=1)
         n = self.n_cars
         c = self.cars
         self.step_index = 0

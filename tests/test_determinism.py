@@ -122,3 +122,27 @@ def test_world_step_before_reset_is_refused(default_scenario):
         world.step(np.zeros(1), np.full(1, 0.3))
     world.reset()
     world.step(np.zeros(1), np.full(1, 0.3))
+
+
+def test_a_world_reset_with_another_seed_draws_what_a_world_built_with_it_draws(default_scenario):
+    scenario, surface = default_scenario
+    ids = np.array([1, 2, 3])
+
+    def world(seed):
+        setup = _setup(surface, ids)
+        return World(surface, setup, build_sensor(scenario), build_physics(scenario), seed)
+
+    def samples(w, first):
+        z = [first.z_raw]
+        for _ in range(200):
+            z.append(w.step(np.full(3, 0.4), np.full(3, 0.3)).z_raw)
+        return np.array(z)
+
+    reused = world(4)
+    seed_4 = samples(reused, reused.reset())
+    seed_9 = samples(reused, reused.reset(seed=9))
+    fresh = world(9)
+    np.testing.assert_array_equal(seed_9, samples(fresh, fresh.reset()))
+    assert reused.seed == 9 and not np.array_equal(seed_4, seed_9)
+    again = world(4)
+    np.testing.assert_array_equal(seed_4, samples(again, again.reset()))
