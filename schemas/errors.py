@@ -22,8 +22,16 @@ class SchemaError(ValueError):
         self.field = field
         self.problem = problem
         self.errors = list(errors) or [(field, problem)]
-        message = f"{context}: {field}: {problem}" if field else f"{context}: {problem}"
-        more = [f or "(payload)" for f, _ in self.errors[1:]]
-        if more:
-            message += f" (and {len(more)} more: {', '.join(more)})"
-        super().__init__(message)
+        super().__init__(first_of_many(context, field, problem, self.errors[1:], "(payload)"))
+
+
+def first_of_many(
+    where: str, key: str, problem: str, others: Sequence[tuple[str, str]], whole: str
+) -> str:
+    """``"<where>: <key>: <problem>"``, and the keys of the `others` problems found with it:
+    ``" (and 2 more: cars[1].id, (file))"`` (a key ``""`` is the thing as a whole, `whole`)."""
+    message = f"{where}: {key}: {problem}" if key else f"{where}: {problem}"
+    more = [k or whole for k, _ in others]
+    if more:
+        message += f" (and {len(more)} more: {', '.join(more)})"
+    return message

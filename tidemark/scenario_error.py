@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from schemas.errors import first_of_many
+
 
 class ScenarioError(Exception):
     """A scenario that cannot be used: ``"<file>: <dotted.key>: <expected, got>"``.
@@ -20,11 +22,7 @@ class ScenarioError(Exception):
         self.key = key
         self.problem = problem
         self.errors = list(errors) or [(key, problem)]
-        message = f"{file}: {key}: {problem}" if key else f"{file}: {problem}"
-        more = [k or "(file)" for k, _ in self.errors[1:]]
-        if more:
-            message += f" (and {len(more)} more: {', '.join(more)})"
-        super().__init__(message)
+        super().__init__(first_of_many(file, key, problem, self.errors[1:], "(file)"))
 
     def __reduce__(self):
         # Rebuilt from its fields, not its message: raised in a worker process (the suite's, a
