@@ -25,8 +25,8 @@ from pathlib import Path
 
 import msgpack
 
-from deploy.secure_dir import secure_config
 from tidemark.flood import Flooder
+from tidemark.secure_folder import secure_config
 from tidemark.zenoh_config import client_config
 
 NICE = 19

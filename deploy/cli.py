@@ -109,7 +109,8 @@ def _secure_problem(args: argparse.Namespace, scenario) -> str | None:
     if args.in_process:
         return "--secure secures the bus between processes; it cannot be --in-process"
     from deploy.part_args import fleet_name
-    from deploy.secure_dir import SecureFolderError, check_covers
+    from deploy.secure_dir import check_covers
+    from tidemark.secure_folder import SecureFolderError
 
     users = ["router", "station"]
     if args.world == "radio":

@@ -18,8 +18,9 @@ from deploy.part_args import (
     fleet_name,
     scenario_from_args,
 )
-from deploy.secure_dir import SecureFolderError, init_folder
+from deploy.secure_dir import init_folder
 from tidemark.scenario_error import ScenarioError
+from tidemark.secure_folder import SecureFolderError
 
 EXIT_OK = 0
 

@@ -30,13 +30,12 @@ from collections.abc import Iterable, Sequence
 from typing import Literal, NamedTuple
 
 from schemas import keys
+from tidemark.secure_folder import ROUTER_USER, car_user
 
 Action = Literal["publish", "subscribe", "token", "watch", "see_subscriptions", "route"]
 
 FLEET_ROLES = ("world", "recorder", "station", "bridge", "emulator", "operator")
 """The users of a fleet that are not a car's agent (one each)."""
-ROUTER_USER = "router"
-"""The router's own user, for links between the routers of a multi-host fleet."""
 
 _ZENOH_MESSAGES: dict[Action, tuple[tuple[str, str], ...]] = {
     "publish": (("put", "ingress"),),
@@ -74,11 +73,6 @@ class Grant(NamedTuple):
 
     action: Action
     key: str
-
-
-def car_user(car_id: int) -> str:
-    """The user name of car `car_id`'s agent: ``car-<id>``."""
-    return f"car-{keys.check_car_id(car_id, 'secure.car_user')}"
 
 
 def fleet_users(car_ids: Iterable[int]) -> list[str]:

@@ -44,11 +44,16 @@ RECORDING = {
     "sim_world/message_recording.py",
 }
 """The recording: the only files below deploy/ that may import Rerun."""
-BUS = {"tidemark/bus.py", "tidemark/flood.py", "tidemark/parts.py", "tidemark/zenoh_config.py"}
+BUS = {
+    "tidemark/bus.py",
+    "tidemark/flood.py",
+    "tidemark/parts.py",
+    "tidemark/zenoh_config.py",
+    "tidemark/secure_folder.py",
+}
 """The bus: the only files below deploy/ that may import Zenoh."""
 
 REACHING_UP = {
-    "tidemark/zenoh_config.py": {"deploy"},  # a secured fleet's folder (deploy/secure_dir.py)
     "sim_world/fleet_recording.py": {"deploy"},  # TrajectoryLog
     "base_station/camera.py": {"sim_world"},  # the counter-based noise
     "deploy/radio_loop.py": {"radio_bridge"},  # the in-process radio run

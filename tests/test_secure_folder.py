@@ -9,8 +9,9 @@ import pytest
 
 from deploy.cli import main
 from deploy.secure_certs import common_name
-from deploy.secure_dir import SecureFolderError, check_covers, init_folder, password, read_identity
+from deploy.secure_dir import check_covers, init_folder
 from deploy.secure_rules import access_control, grants
+from tidemark.secure_folder import SecureFolderError, password, read_identity
 
 CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
 

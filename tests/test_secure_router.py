@@ -21,10 +21,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from deploy.secure_dir import init_folder, password, secure_config
+from deploy.secure_dir import init_folder
 from schemas import EStop, keys
 from schemas.codec import decode
 from tests.zenoh_procs import LISTENING, endpoint, free_loopback_port, start_process, wait_until
+from tidemark.secure_folder import password, secure_config
 from tidemark.zenoh_config import client_config
 
 FLEET = "sec"

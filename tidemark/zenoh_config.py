@@ -264,8 +264,7 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     folder = getattr(args, "secure", None)
     if folder is None:
         return config
-    from deploy.secure_dir import SecureFolderError, secure_config
-    from deploy.secure_rules import car_user
+    from tidemark.secure_folder import SecureFolderError, car_user, secure_config
 
     user = getattr(args, "zenoh_user", "operator")
     if user == "car":
