@@ -3,7 +3,6 @@ trajectory (DESIGN.md §5)."""
 
 import numpy as np
 
-from deploy.trajectory import TrajectoryLog
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.metrics import (
     car_metrics,
@@ -13,6 +12,7 @@ from sim_world.metrics import (
     min_distance,
 )
 from sim_world.surface import TapeSurface
+from sim_world.trajectory import TrajectoryLog
 from sim_world.world import SensorParams
 
 

@@ -24,8 +24,8 @@ from deploy import build, live_viewer, stop_request
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import manifest, write_json
 from deploy.scenario import Scenario, convoy_order
-from deploy.trajectory import TrajectoryLog
 from sim_world.estimate_error import estimate_error
+from sim_world.trajectory import TrajectoryLog
 from vehicle_agent.agent import AgentCore
 
 if TYPE_CHECKING:

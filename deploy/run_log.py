@@ -17,8 +17,8 @@ from deploy import build
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import write_json
 from deploy.scenario import Scenario, convoy_order
-from deploy.trajectory import TrajectoryLog
 from schemas import Telemetry, keys
+from sim_world.trajectory import TrajectoryLog
 from sim_world.world import CarState, World
 from tidemark.bus import Arrival, Health, key_names_car
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.trajectory import TrajectoryLog
 from schemas import CameraFrame, Telemetry
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.drawing import tape_drawing
@@ -24,6 +23,7 @@ from sim_world.event_texts import EVENT_TEXTS, crossing_text
 from sim_world.recorder import Recorder
 from sim_world.recorder_thread import RecorderThread
 from sim_world.surface import TapeSurface
+from sim_world.trajectory import TrajectoryLog
 
 LAG_STEPS = 100
 """Rows are handed over this many world steps behind the newest (2 s at 50 Hz)."""

@@ -54,7 +54,6 @@ BUS = {
 """The bus: the only files below deploy/ that may import Zenoh."""
 
 REACHING_UP = {
-    "sim_world/fleet_recording.py": {"deploy"},  # TrajectoryLog
     "base_station/camera.py": {"sim_world"},  # the counter-based noise
     "deploy/radio_loop.py": {"radio_bridge"},  # the in-process radio run
 }
