@@ -60,7 +60,7 @@ from schemas import (
     Telemetry,
     keys,
 )
-from schemas.car import MAX_SAMPLES, TELEMETRY_GAP_S
+from schemas.car import TELEMETRY_GAP_S
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estimate_schedule import EstimateSchedule
 from tidemark.estop_latch import EStopLatch
@@ -76,6 +76,7 @@ from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.crossing_point import CrossingPoint
 from vehicle_agent.recovery import RECOVERING
+from vehicle_agent.telemetry_batch import TelemetryBatch
 
 log = logging.getLogger(__name__)
 
@@ -166,13 +167,9 @@ class AgentProcess:
             warning=f"car {car_id}: its agent stood %.2f s at t = %.2f s (its process stopped, "
             "or the machine): its car drove on its firmware's rules meanwhile",
         )
-        self.telemetry_batch = TELEMETRY_BATCH[scenario.clock]
-        # The first batch is shorter by a share that depends on the car, so the cars' batches
-        # reach the world spread over the ticks instead of all at the same one.
-        self.telemetry_due = 1 + car_id % self.telemetry_batch
-        self.telemetry: list[dict] = []  # TelemetrySample fields
-        self.telemetry_gap_s = 0.0 if self.lockstep else TELEMETRY_GAP_S
-        self.telemetry_put_at = -math.inf  # [s monotonic]
+        self.telemetry = TelemetryBatch(
+            car_id, TELEMETRY_BATCH[scenario.clock], 0.0 if self.lockstep else TELEMETRY_GAP_S
+        )
         self.last_act = time.monotonic()
         self.frames_done = False  # lockstep: the pending sample's frames are applied
         self.applied_now = False  # ... and there were some (a convoy tick)
@@ -513,7 +510,7 @@ class AgentProcess:
         telemetry held too long."""
         if self.pending is not None:
             self._try_pending()
-        if self.telemetry and time.monotonic() - self.last_act > IDLE_FLUSH_S:
+        if self.telemetry.rows and time.monotonic() - self.last_act > IDLE_FLUSH_S:
             self._flush_telemetry()
 
     # -------------------------------------------------------------------- acting
@@ -621,7 +618,7 @@ class AgentProcess:
     def _record(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
         mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
         # The fields of a TelemetrySample, validated once per batch when it goes out.
-        self.telemetry.append(
+        self.telemetry.add(
             {
                 "sim_time_s": t_s,
                 "z_raw": z_raw,
@@ -637,21 +634,12 @@ class AgentProcess:
         )
 
     def _flush_telemetry_if_due(self) -> None:
-        """A full batch goes out, unless the last one went less than `telemetry_gap_s` ago: an
-        agent answering a backlog of samples then sends one longer batch, not many at once."""
-        n = len(self.telemetry)
-        if n >= self.telemetry_due and (
-            n >= MAX_SAMPLES // 2
-            or time.monotonic() - self.telemetry_put_at >= self.telemetry_gap_s
-        ):
+        if self.telemetry.due():
             self._flush_telemetry()
 
     def _flush_telemetry(self) -> None:
-        rows, self.telemetry = self.telemetry, []
-        self.telemetry_due = self.telemetry_batch
-        self.telemetry_put_at = time.monotonic()
-        for first in range(0, len(rows), MAX_SAMPLES):
-            self._put_telemetry(rows[first : first + MAX_SAMPLES])
+        for samples in self.telemetry.take():
+            self._put_telemetry(samples)
 
     def _put_telemetry(self, samples: list[dict]) -> None:
         state = self.core.states[0]
@@ -703,7 +691,7 @@ class AgentProcess:
         finally:
             self.stall_watch.stop()
         with self.bus.lock:
-            if self.telemetry:
+            if self.telemetry.rows:
                 self._flush_telemetry()
 
     def _acting_since_t_s(self) -> float | None:
