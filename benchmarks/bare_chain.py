@@ -56,13 +56,11 @@ def chain_config(role: str, port: int) -> zenoh.Config:
     return config
 
 
-def serve_agent(session: zenoh.Session, index: int, stop: threading.Event) -> None:
-    """Answer every message on ``s/<index>`` with one on ``c/<index>`` until `stop`."""
+def serve_agent(session: zenoh.Session, index: int) -> zenoh.Subscriber:
+    """Answer every message on ``s/<index>`` with one on ``c/<index>`` while the subscriber
+    it returns lives."""
     answer = session.declare_publisher(f"c/{index}")
-    _subscriber = session.declare_subscriber(
-        f"s/{index}", lambda sample: answer.put(sample.payload)
-    )
-    stop.wait(RUN_TIMEOUT_S)
+    return session.declare_subscriber(f"s/{index}", lambda sample: answer.put(sample.payload))
 
 
 class World:
@@ -116,8 +114,8 @@ def ticks_per_s(n_cars: int) -> float:
     command = [sys.executable, "-m", "benchmarks.bare_chain"]
     started: list[subprocess.Popen] = []
     try:
+        # The clients wait for the router (connect/timeout_ms), so nothing waits here.
         started.append(subprocess.Popen([*command, "router", str(port), str(n_cars)]))
-        time.sleep(0.5)
         for i in range(n_cars):
             started.append(subprocess.Popen([*command, "agent", str(port), str(n_cars), str(i)]))
         world = subprocess.run(
@@ -147,11 +145,8 @@ def main(argv: list[str]) -> int:
             world.wait_ready()
             print(json.dumps({"ticks_per_s": world.rounds()}))
         else:
-            stop = threading.Event()
-            if role == "agent":
-                serve_agent(session, int(argv[3]), stop)
-            else:
-                stop.wait(RUN_TIMEOUT_S)
+            _answering = serve_agent(session, int(argv[3])) if role == "agent" else None
+            time.sleep(RUN_TIMEOUT_S)  # until ticks_per_s ends it by its PID
     return 0
 
 

@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 from benchmarks.common import DEFAULT_SCENARIO, child_pids
-from benchmarks.soak import part_kind
 
 RUN_S = 20.0
 """The measured run [s simulated, realtime]."""
@@ -37,6 +36,16 @@ FIELDS = {
 }
 """smaps_rollup's lines → the figure they add to."""
 KINDS = ("resident", "proportional", "private")
+
+
+def part_kind(pid: int) -> str | None:
+    """``router``, ``world``, ``station`` or ``agent`` from a part's command line."""
+    try:
+        words = (Path("/proc") / str(pid) / "cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    names = {b"router": "router", b"sim": "world", b"station": "station", b"agent": "agent"}
+    return next((names[w] for w in words if w in names), None)
 
 
 def part_mb(pid: int) -> dict[str, float] | None:
@@ -75,9 +84,7 @@ def fleet_memory(n_cars: int) -> dict[str, dict[str, float]]:
                 launcher.terminate()
                 launcher.wait(timeout=30)
     return {
-        kind: {
-            f: statistics.median(r[f] for r in rs) for f in ("resident", "proportional", "private")
-        }
+        kind: {f: statistics.median(r[f] for r in rs) for f in KINDS}
         for kind, rs in readings.items()
     }
 

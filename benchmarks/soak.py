@@ -2,8 +2,8 @@
 
 `python -m benchmarks soak [--cars N] [--duration S] [--every S]` starts `tidemark run` on the
 default scenario with N cars (default 30) on the realtime clock for S seconds (default 600). It
-reads the resident memory of every part the launcher started (``/proc/<pid>/status``, VmRSS)
-every few seconds, and prints:
+reads the resident memory of every part the launcher started (Rss in
+``/proc/<pid>/smaps_rollup``, benchmarks/part_memory.py) every few seconds, and prints:
 
 - the run's outcome and its faults;
 - the fleet's deadline-miss rate;
@@ -26,29 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import DEFAULT_SCENARIO, child_pids, machine_text
+from benchmarks.part_memory import part_kind, part_mb
 
 WARM_UP_S = 60.0
 """Memory before this [s wall] is not fitted: compiled kernels, buffers and caches fill."""
-
-
-def part_kind(pid: int) -> str | None:
-    """``router``, ``world``, ``station`` or ``agent`` from a part's command line."""
-    try:
-        words = (Path("/proc") / str(pid) / "cmdline").read_bytes().split(b"\0")
-    except OSError:
-        return None
-    names = {b"router": "router", b"sim": "world", b"station": "station", b"agent": "agent"}
-    return next((names[w] for w in words if w in names), None)
-
-
-def rss_mb(pid: int) -> float | None:
-    try:
-        for line in (Path("/proc") / str(pid) / "status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
 
 
 def soak(cars: int, duration_s: float, every_s: float, out: Path) -> dict:
@@ -70,9 +51,10 @@ def soak(cars: int, duration_s: float, every_s: float, out: Path) -> dict:
                 now_s = time.monotonic() - start
                 for pid in child_pids(launcher.pid):
                     kind = kinds.get(pid) or part_kind(pid)
-                    mb = rss_mb(pid)
+                    mb = part_mb(pid)
                     if kind is None or mb is None:
                         continue
+                    mb = mb["resident"]
                     kinds[pid] = kind
                     samples.setdefault(pid, []).append((now_s, mb))
                 time.sleep(every_s)

@@ -100,10 +100,9 @@ class World:
         self.cars = cars
         self.sensor = sensor
         self.physics = physics
-        self.seed = seed
         self.dt_s = 1.0 / sensor.rate_hz
         self.n_cars = len(cars.car_ids)
-        self._noise = NoiseSource(seed, cars.car_ids, _kernels.N_STREAMS, salt=1)
+        self._draw_from(seed)
         self._all_fresh = np.ones(self.n_cars, bool)
         self._constants_of = None
         self._constants = self._step_constants()
@@ -114,6 +113,10 @@ class World:
         self._in_flight: collections.deque = collections.deque()
         """Commands on their way to the cars (`CarPhysics.command_delay_steps`)."""
 
+    def _draw_from(self, seed: int) -> None:
+        self.seed = seed
+        self._noise = NoiseSource(seed, self.cars.car_ids, _kernels.N_STREAMS, salt=1)
+
     @property
     def t_s(self) -> float:
         return self.step_index * self.dt_s
@@ -123,8 +126,7 @@ class World:
         seed from now on (a world reused for another seed of the same scenario draws exactly
         what a world built with it would)."""
         if seed is not None:
-            self.seed = seed
-            self._noise = NoiseSource(seed, self.cars.car_ids, _kernels.N_STREAMS, salt=1)
+            self._draw_from(seed)
         n = self.n_cars
         c = self.cars
         self.step_index = 0
