@@ -75,6 +75,20 @@ def test_an_agent_started_as_the_launcher_starts_it_ends_with_its_report_and_its
     assert bad.returncode == 2
     assert "no car 9" in log.read_text()
     # A good one, stopped as the launcher stops it: exit 0, its report and its greeting kept.
+    written = _agent_stopped_by(signal.SIGTERM, port, tmp_path)
+    assert written["role"] == "agent" and written["car_id"] == 1 and written["exit_code"] == 0
+
+
+def test_an_agent_hung_up_ends_as_one_stopped_by_sigterm(processes: Processes, tmp_path):
+    """SIGHUP is what a part on another host gets when the launcher ends its ``ssh -tt``
+    (docs/hosts.md): the agent writes its report and exits 0, as on SIGTERM."""
+    port = free_loopback_port()
+    processes.router(port)
+    assert _agent_stopped_by(signal.SIGHUP, port, tmp_path)["exit_code"] == 0
+
+
+def _agent_stopped_by(signum: int, port: int, tmp_path) -> dict:
+    """Car 1's agent started, greeted, sent `signum`: asserted to exit 0; its report."""
     log, report = tmp_path / "agent.log", tmp_path / "agent.json"
     with log.open("w") as sink:
         agent = subprocess.Popen(
@@ -82,11 +96,10 @@ def test_an_agent_started_as_the_launcher_starts_it_ends_with_its_report_and_its
         )
     try:
         wait_until(lambda: "joined fleet" in log.read_text(), WAIT_S, message="its greeting")
-        agent.send_signal(signal.SIGTERM)
+        agent.send_signal(signum)
         assert agent.wait(timeout=WAIT_S) == 0
     finally:
         if agent.poll() is None:
             agent.kill()
             agent.wait(timeout=WAIT_S)
-    written = json.loads(report.read_text())
-    assert written["role"] == "agent" and written["car_id"] == 1 and written["exit_code"] == 0
+    return json.loads(report.read_text())

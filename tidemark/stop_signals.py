@@ -1,4 +1,7 @@
-"""SIGTERM and SIGINT as requests to stop, taken by the main loop of every fleet process.
+"""SIGTERM, SIGINT and SIGHUP as requests to stop, taken by the main loop of every fleet process.
+
+SIGHUP is the one a part on another host gets when its launch was ``ssh -tt`` and the launcher
+ended that ssh (docs/hosts.md): a hang-up stops a part as cleanly as a SIGTERM.
 
 `install_stop_handlers()` replaces the default action (die at once) by a Python handler that
 only records the signal. Whichever thread the kernel delivers it to — a Zenoh or BLAS thread
@@ -11,7 +14,7 @@ from __future__ import annotations
 
 import signal
 
-STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
+STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
 
 _received: list[signal.Signals] = []
 
@@ -21,7 +24,7 @@ def _record(signum: int, _frame: object) -> None:
 
 
 def install_stop_handlers() -> None:
-    """Record SIGINT and SIGTERM instead of dying; call from the main thread."""
+    """Record the stop signals instead of dying; call from the main thread."""
     for signum in STOP_SIGNALS:
         signal.signal(signum, _record)
 
