@@ -17,13 +17,16 @@ import logging
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from deploy import live_viewer, part_cli, part_exit, stop_request
 from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
 from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
 from tidemark.scenario_error import ScenarioError
+
+if TYPE_CHECKING:
+    from deploy.hosts import HostsPlan
 
 EXIT_OK = 0
 
@@ -99,7 +102,45 @@ def _configure_run(parser: argparse.ArgumentParser) -> None:
         help="run the fleet secured with the identities in DIR (tidemark secure init): the "
         "router lets each part do only its own work and admits no one else (docs/security.md)",
     )
+    parser.add_argument(
+        "--hosts",
+        metavar="FILE",
+        help="run the fleet across the hosts FILE lists, each part where FILE puts it, with a "
+        "router per host (docs/hosts.md)",
+    )
     live_viewer.add_viewer_arguments(parser)
+
+
+def _hosts_problem(args: argparse.Namespace, scenario) -> tuple[HostsPlan | None, str | None]:
+    """The run's hosts plan (None without --hosts), and what is wrong with it, if anything."""
+    if args.hosts is None:
+        return None, None
+    if args.in_process:
+        return None, "--hosts runs the parts on several hosts; it cannot be --in-process"
+    if args.zenoh_port is not None:
+        return None, "--zenoh-port: each host's router port is in the --hosts file (port = ...)"
+    from deploy.hosts import load_hosts, placement
+
+    try:
+        plan = load_hosts(args.hosts)
+        placement(plan, [c.id for c in scenario.cars])
+    except ScenarioError as exc:
+        return None, str(exc)
+    if args.secure is not None:
+        from deploy.secure_certs import subject_names
+        from tidemark.secure_folder import PARTS, ROUTER_USER
+
+        path = Path(args.secure) / PARTS / f"{ROUTER_USER}.pem"
+        try:
+            names = subject_names(path.read_bytes())
+        except (OSError, ValueError) as exc:
+            return None, f"--secure: {path}: cannot read the routers' certificate ({exc})"
+        if len(plan.hosts) > 1 and plan.hub.address not in names:
+            return None, (
+                f"--secure: {path}: the routers' certificate does not name the hub's address "
+                f"{plan.hub.address} (make the folder with --router-host {plan.hub.address})"
+            )
+    return plan, None
 
 
 def _secure_problem(args: argparse.Namespace, scenario) -> str | None:
@@ -163,10 +204,12 @@ def _run(args: argparse.Namespace) -> int:
         _fail(str(exc))
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else Path("runs") / scenario.name
+    hosts, hosts_problem = _hosts_problem(args, scenario)
     problem = (
         _fleet_size_problem(args, scenario)
         or _outage_problem(args, scenario)
         or _secure_problem(args, scenario)
+        or hosts_problem
     )
     if args.in_process and args.restart != "none":
         problem = "--restart agents starts agent processes again: it needs the fleet as processes"
@@ -214,7 +257,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from deploy.launcher import run_fleet
 
-    code = run_fleet(scenario, args, out_dir, viewer_port=port)
+    code = run_fleet(scenario, args, out_dir, viewer_port=port, hosts=hosts)
     metrics_path = out_dir / "metrics.json"
     if metrics_path.exists():
         print(format_summary(json.loads(metrics_path.read_text()), out_dir))

@@ -7,6 +7,9 @@ import sys
 from typing import NoReturn
 
 EXIT_USAGE = 2
+ROUTER_LISTENING = "tidemark router listening on"
+"""The start of the line `tidemark router` prints once it accepts connections (a launcher that
+starts a router on another host waits for it)."""
 
 
 class OneLineErrorParser(argparse.ArgumentParser):

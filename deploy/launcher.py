@@ -30,12 +30,14 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 
 from deploy import live_viewer, stop_request
+from deploy.cli_parser import ROUTER_LISTENING
+from deploy.hosts import STATION, WORLD, Host, HostsPlan, RouterSeat, placement, router_seats
 from deploy.outputs import manifest, write_json
 from deploy.part_args import fleet_name, forwarded
 from deploy.rate_limits import limit_arguments, realtime_limits_hz
@@ -77,6 +79,8 @@ class Child:
     proc: subprocess.Popen
     car_id: int | None = None
     killed: bool = False
+    host: str | None = None
+    """The host it runs on, on a run across hosts (``--hosts``)."""
 
     @property
     def pid(self) -> int:
@@ -110,9 +114,20 @@ class Fleet:
         (out_dir / "logs").mkdir(parents=True, exist_ok=True)
         (out_dir / "parts").mkdir(parents=True, exist_ok=True)
 
-    def start(self, name: str, role: str, args: list[str], car_id: int | None = None) -> Child:
-        command = [sys.executable, "-m", "deploy.cli", *args]
-        command += ["--report", str(self.out_dir / "parts" / f"{name}.json")]
+    def start(
+        self,
+        name: str,
+        role: str,
+        args: list[str],
+        car_id: int | None = None,
+        host: Host | None = None,
+    ) -> Child:
+        """Part `name` started (on `host`, through its launch prefix, when one is given)."""
+        command = [*host.launch] if host is not None else []
+        command += (
+            [*host.command] if host and host.command else [sys.executable, "-m", "deploy.cli"]
+        )
+        command += [*args, "--report", str(self.out_dir / "parts" / f"{name}.json")]
         with open(self.out_dir / "logs" / f"{name}.log", "w") as log_file:
             proc = subprocess.Popen(
                 command,
@@ -126,9 +141,9 @@ class Fleet:
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
                 preexec_fn=die_with_parent,
             )
-        child = Child(name, role, command, proc, car_id)
+        child = Child(name, role, command, proc, car_id, host=host.name if host else None)
         self.children.append(child)
-        log.info("started %s (pid %d)", name, proc.pid)
+        log.info("started %s (pid %d)%s", name, proc.pid, f" on {host.name}" if host else "")
         return child
 
     def stop(self, children: list[Child] | None = None, grace_s: float = GRACE_S) -> None:
@@ -163,6 +178,7 @@ class Fleet:
                 "pid": c.pid,
                 "exit_code": c.proc.returncode,
                 "killed_after_grace": c.killed,
+                "host": c.host,
                 "command": c.command,
             }
             for c in self.children
@@ -180,44 +196,58 @@ def _stop_starting(stop: stop_request.StopRequest) -> None:
 
 
 class Replacements:
-    """What replaces a part that exits mid-run: the router, on the same port (its parts
-    reconnect by themselves), up to `ROUTER_RESTARTS` times; with ``--restart agents`` a car's
-    agent that failed, up to `AGENT_RESTARTS` times a car. Nothing else."""
+    """What replaces a part that exits mid-run: a router, on its host and port (its parts
+    reconnect by themselves), up to `ROUTER_RESTARTS` times each; with ``--restart agents`` a
+    car's agent that failed, up to `AGENT_RESTARTS` times a car. Nothing else."""
 
     def __init__(
         self,
         fleet: Fleet,
-        port: int,
-        part_args: list[str],
+        routers: Sequence[RouterSeat],
+        part_args: Callable[[Host | None], list[str]],
+        car_hosts: Mapping[int, Host | None],
         restart_agents: bool,
         stop: stop_request.StopRequest,
-        router_args: list[str] = (),
+        router_args: Sequence[str] = (),
     ):
         self.fleet = fleet
+        self.routers = list(routers)
         self.router_args = list(router_args)
-        self.port = port
-        self.endpoint = f"tcp/127.0.0.1:{port}"
         self.part_args = part_args
+        self.car_hosts = car_hosts
         self.restart_agents = restart_agents
         self.stop = stop
-        self.routers = 0
+        self.router_starts: dict[str, int] = {}
+        """Starts so far, per router seat."""
+        self.seat_of: dict[str, RouterSeat] = {}
+        """The seat of each router started, by part name."""
         self.agents: dict[int, int] = {}
         """Restarts so far, per car."""
 
-    def start_router(self) -> Child:
-        """A router on the fleet's port, once it accepts connections (`router`, `router-2`, …)."""
-        self.routers += 1
-        name = "router" if self.routers == 1 else f"router-{self.routers}"
-        router = self.fleet.start(
-            name, "router", ["router", "--listen", self.endpoint, *self.router_args]
-        )
+    def start_routers(self) -> None:
+        """Every router, the hub first, each once it is listening."""
+        for seat in self.routers:
+            self.start_router(seat)
+
+    def start_router(self, seat: RouterSeat) -> Child:
+        """The router of `seat` (`router`, then `router-2`, …), once it is listening: on this
+        machine once its port accepts connections, on another host once it has said so."""
+        n = self.router_starts.get(seat.name, 0) + 1
+        self.router_starts[seat.name] = n
+        name = seat.name if n == 1 else f"{seat.name}-{n}"
+        args = ["router", *seat.options, *self.router_args]
+        router = self.fleet.start(name, "router", args, host=seat.host)
+        self.seat_of[name] = seat
+        log_path = self.fleet.out_dir / "logs" / f"{name}.log"
+        here = seat.host is None or seat.host.local
         deadline = time.monotonic() + ROUTER_START_S
-        while not _accepts(self.port):
+        while not (_accepts(seat.port) if here else _says_listening(log_path)):
             if self.stop.signal is not None:
                 raise _StartUpStopped
             if router.proc.poll() is not None or time.monotonic() > deadline:
+                where = f" on host {seat.host.name}" if seat.host else ""
                 raise RuntimeError(
-                    f"the router did not start on {self.endpoint}; see logs/{name}.log"
+                    f"the router did not start on {seat.parts_connect}{where}; see logs/{name}.log"
                 )
             time.sleep(POLL_S)
         return router
@@ -225,18 +255,21 @@ class Replacements:
     def replace(self, child: Child) -> Child | None:
         """The part started in place of `child`, which has exited; None when nothing is."""
         if child.role == "router":
-            return self._router_again()
+            return self._router_again(self.seat_of[child.name])
         failed = child.proc.returncode != 0 and not planned_exit(child)
         if child.role == "agent" and failed and self.restart_agents:
             return self._agent_again(child.car_id)
         return None
 
-    def _router_again(self) -> Child | None:
-        if self.routers > ROUTER_RESTARTS:
+    def _router_again(self, seat: RouterSeat) -> Child | None:
+        if self.router_starts[seat.name] > ROUTER_RESTARTS:
             return None
-        print(f"tidemark: the router exited; starting it again on {self.endpoint}", file=sys.stderr)
+        print(
+            f"tidemark: the router exited; starting it again on {seat.parts_connect}",
+            file=sys.stderr,
+        )
         try:
-            return self.start_router()
+            return self.start_router(seat)
         except (RuntimeError, _StartUpStopped) as exc:
             print(f"tidemark: {exc or 'stopped while the router restarted'}", file=sys.stderr)
             return None
@@ -247,18 +280,32 @@ class Replacements:
             return None
         self.agents[car_id] = n
         print(f"tidemark: starting car {car_id}'s agent again", file=sys.stderr)
-        args = ["agent", "--car", str(car_id), *self.part_args]
-        return self.fleet.start(f"agent-{car_id}-restart-{n}", "agent", args, car_id)
+        host = self.car_hosts.get(car_id)
+        args = ["agent", "--car", str(car_id), *self.part_args(host)]
+        return self.fleet.start(f"agent-{car_id}-restart-{n}", "agent", args, car_id, host)
+
+
+def _says_listening(log_path: Path) -> bool:
+    """Whether a router's log holds its line ``tidemark router listening on …``."""
+    try:
+        return ROUTER_LISTENING in log_path.read_text(errors="replace")
+    except OSError:
+        return False
 
 
 def run_fleet(
-    scenario: Scenario, args: argparse.Namespace, out_dir: Path, viewer_port: int | None = None
+    scenario: Scenario,
+    args: argparse.Namespace,
+    out_dir: Path,
+    viewer_port: int | None = None,
+    hosts: HostsPlan | None = None,
 ) -> int:
     """Run `scenario` as separate processes into `out_dir`; the exit code (0 success, 1 failed,
     `EXIT_DEGRADED` finished with a part that died, 128 + N stopped by signal N). With
     `viewer_port` the process that records serves the recording live on 127.0.0.1 there, and
     the command that opens a viewer on it is printed once it is up. A stop signal before the
-    first child starts raises `stop_request.Stopped`."""
+    first child starts raises `stop_request.Stopped`. With `hosts` each part runs on the host
+    the plan places it on, with a router per host (`deploy.hosts`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     radio = getattr(args, "world", "sim") == "radio"
@@ -267,7 +314,7 @@ def run_fleet(
     log.info("warming the compiled kernels")
     warm_compiled_code(scenario)
     with stop_request.noting() as stop:
-        outcome = _run_children(scenario, args, out_dir, viewer_port, started, radio, stop)
+        outcome = _run_children(scenario, args, out_dir, viewer_port, started, radio, stop, hosts)
         log.info("the fleet has stopped: %s", outcome)
     if outcome == "stopped":
         return stop_request.exit_code(stop.signal)
@@ -284,16 +331,27 @@ def _run_children(
     started: float,
     radio: bool,
     stop: stop_request.StopRequest,
+    hosts: HostsPlan | None,
 ) -> str:
     """Start the fleet, supervise it, stop every child, write the outputs; the outcome."""
     fleet_id = fleet_name(args, scenario)
-    port = getattr(args, "zenoh_port", None) or free_loopback_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    part_args = [*forwarded(args), "--fleet", fleet_id, "--connect", endpoint]
+    if hosts is None:
+        port = getattr(args, "zenoh_port", None) or free_loopback_port()
+        routers = [RouterSeat.alone(port)]
+        where: dict[str, Host] = {}
+    else:
+        routers = router_seats(hosts)
+        where = placement(hosts, [car.id for car in scenario.cars])
+    connect = {seat.host.name if seat.host else None: seat.parts_connect for seat in routers}
+    common = [*forwarded(args), "--fleet", fleet_id]
     if radio:
-        part_args += ["--clock", "realtime"]
+        common += ["--clock", "realtime"]
     secure = ["--secure", str(args.secure)] if getattr(args, "secure", None) else []
-    part_args += secure
+    common += secure
+
+    def part_args(host: Host | None) -> list[str]:
+        return [*common, "--connect", connect[host.name if host else None]]
+
     router_args = list(secure)
     if scenario.clock == "realtime":
         router_args += limit_arguments(realtime_limits_hz(scenario, fleet_id))
@@ -301,54 +359,52 @@ def _run_children(
     outcome = "failed"
     faults: list[dict] = []
     restart_agents = getattr(args, "restart", "none") == "agents"
-    replacements = Replacements(fleet, port, part_args, restart_agents, stop, router_args)
+    car_hosts = {car.id: where.get(f"car/{car.id}") for car in scenario.cars}
+    replacements = Replacements(
+        fleet, routers, part_args, car_hosts, restart_agents, stop, router_args
+    )
+    world_host = where.get(WORLD)
     try:
-        replacements.start_router()
-        fleet.start("station", "station", ["station", *part_args])
+        replacements.start_routers()
+        station_host = where.get(STATION)
+        fleet.start("station", "station", ["station", *part_args(station_host)], host=station_host)
         outages = {o.car_id: o for o in getattr(args, "agent_outage", [])}
         for car in scenario.cars:
             _stop_starting(stop)  # one car at a time: a fleet of many stops between two
-            agent_args = ["agent", "--car", str(car.id), *part_args]
+            host = car_hosts[car.id]
+            agent_args = ["agent", "--car", str(car.id), *part_args(host)]
             outage = outages.get(car.id)
             if outage is not None:
                 agent_args += ["--exit-at-s", repr(outage.exit_at_s)]
-            fleet.start(f"agent-{car.id}", "agent", agent_args, car_id=car.id)
+            fleet.start(f"agent-{car.id}", "agent", agent_args, car_id=car.id, host=host)
             if outage is not None and outage.join_at_s is not None:
-                fleet.start(
-                    f"agent-{car.id}-rejoin",
-                    "agent",
-                    [
-                        "agent",
-                        "--car",
-                        str(car.id),
-                        *part_args,
-                        "--join-at-s",
-                        str(outage.join_at_s),
-                    ],
-                    car_id=car.id,
-                )
+                rejoin = ["agent", "--car", str(car.id), *part_args(host)]
+                rejoin += ["--join-at-s", str(outage.join_at_s)]
+                fleet.start(f"agent-{car.id}-rejoin", "agent", rejoin, car_id=car.id, host=host)
         _stop_starting(stop)
+        world_args = part_args(world_host)
         if radio:
             if not getattr(args, "no_record", False):
-                _start_recorder(fleet, part_args, out_dir, viewer_port, stop)
-            world = fleet.start("bridge", "bridge", _bridge_args(args, part_args, scenario))
+                _start_recorder(fleet, world_args, out_dir, viewer_port, stop, world_host)
+            bridge_args = _bridge_args(args, world_args, scenario)
+            world = fleet.start("bridge", "bridge", bridge_args, host=world_host)
             print(
                 f"tidemark: the bridge is on {args.port}; start the cars, or on the port's other "
                 f"end: tidemark emulate-cars {args.scenario} --port OTHER_END --fleet {fleet_id} "
-                f"--connect {endpoint} --clock realtime --out DIR"
-                + (f" --secure {args.secure}" if getattr(args, "secure", None) else ""),
+                f"--connect {connect[world_host.name if world_host else None]} --clock realtime "
+                "--out DIR" + (f" --secure {args.secure}" if getattr(args, "secure", None) else ""),
                 file=sys.stderr,
                 flush=True,
             )
         else:
-            sim_args = ["sim", *part_args, "--out", str(out_dir)]
+            sim_args = ["sim", *world_args, "--out", str(out_dir)]
             if getattr(args, "tick_timeout", None) is not None:
                 sim_args += ["--tick-timeout", str(args.tick_timeout)]
             if getattr(args, "no_record", False):
                 sim_args += ["--no-record"]
             if viewer_port is not None:
                 sim_args += ["--viewer-port", str(viewer_port)]
-            world = fleet.start("world", "world", sim_args)
+            world = fleet.start("world", "world", sim_args, host=world_host)
         log.info("the fleet is running")
         outcome = _supervise(fleet, world, replacements.replace, stop, viewer_port, faults)
     except _StartUpStopped:
@@ -378,7 +434,10 @@ def _run_children(
         "world": "radio" if radio else "sim",
         "clock": scenario.clock,
         "fleet": fleet_id,
-        "router_endpoint": endpoint.replace("tcp/", "tls/", 1) if secure else endpoint,
+        "router_endpoint": routers[0].parts_connect.replace(
+            "tcp/", "tls/" if secure else "tcp/", 1
+        ),
+        "hosts": hosts.model_dump(mode="json")["hosts"] if hosts is not None else None,
         "secured_by": str(args.secure) if getattr(args, "secure", None) else None,
         "outcome": outcome,
         "faults": faults,
@@ -397,6 +456,7 @@ def _start_recorder(
     out_dir: Path,
     viewer_port: int | None,
     stop: stop_request.StopRequest,
+    host: Host | None = None,
 ) -> Child:
     """``tidemark record`` (a radio run's recording), waited for until it has subscribed and
     opened ``run.rrd``, so that it misses nothing the cars' side publishes."""
@@ -404,7 +464,7 @@ def _start_recorder(
     if viewer_port is not None:
         args += ["--viewer-port", str(viewer_port)]
     (out_dir / "run.rrd").unlink(missing_ok=True)  # a former run's: the wait is for this one's
-    recorder = fleet.start("recorder", "recorder", args)
+    recorder = fleet.start("recorder", "recorder", args, host=host)
     deadline = time.monotonic() + RECORDER_START_S
     while not (out_dir / "run.rrd").exists():
         if stop.signal is not None:

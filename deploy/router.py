@@ -22,7 +22,7 @@ from pathlib import Path
 
 import zenoh
 
-from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
+from deploy.cli_parser import EXIT_USAGE, ROUTER_LISTENING, OneLineErrorParser
 from deploy.rate_limits import downsampling_section, parse_limit
 from deploy.router_drops import DropCounter, OutputTap, log_filter
 from tidemark.stop_signals import STOP_SIGNALS
@@ -122,7 +122,7 @@ def serve(config: zenoh.Config) -> int:
             _fail(f"cannot start the router on {', '.join(endpoints) or '?'}: {exc}")
             return EXIT_FAILED
         with session:
-            print(f"tidemark router listening on {', '.join(endpoints)}", flush=True)
+            print(f"{ROUTER_LISTENING} {', '.join(endpoints)}", flush=True)
             received = signal.sigwait(STOP_SIGNALS)
             log.info("%s received, closing the router session", signal.Signals(received).name)
         # A second signal sent while closing would kill the process once unblocked: drop it.

@@ -149,3 +149,14 @@ def common_name(certificate_pem: bytes) -> str:
     certificate = x509.load_pem_x509_certificate(certificate_pem)
     (attribute,) = certificate.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
     return str(attribute.value)
+
+
+def subject_names(certificate_pem: bytes) -> list[str]:
+    """The addresses and host names a certificate is valid for (its subject alternative names)."""
+    certificate = x509.load_pem_x509_certificate(certificate_pem)
+    try:
+        names = certificate.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return []
+    ips = [str(ip) for ip in names.get_values_for_type(x509.IPAddress)]
+    return ips + list(names.get_values_for_type(x509.DNSName))

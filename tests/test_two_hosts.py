@@ -2,7 +2,8 @@
 other, a router on each, the routers linked over a veth pair between two network namespaces
 the test makes itself (tests/netns_hosts.py; traffic only between them).
 
-The launch is docs/security.md's recipe, "Across hosts", by hand. Under the lockstep clock the
+The launch is docs/security.md's recipe, "Across hosts", by hand, or `tidemark run --hosts` with
+a hosts file naming the two namespaces (docs/hosts.md). Under the lockstep clock the
 run's trajectories are those of the same run on one host (`tidemark run`), byte for byte,
 open and secured (mutual TLS between the routers too).
 """
@@ -69,7 +70,10 @@ def start_across(
     )
 
 
-def one_host_trajectory(out: Path) -> bytes:
+@pytest.fixture(scope="module")
+def one_host_trajectory(tmp_path_factory) -> bytes:
+    """The run on one host (`tidemark run`), once for the module."""
+    out = tmp_path_factory.mktemp("one-host")
     done = subprocess.run(
         tidemark("run", *scenario_args(), "--out", str(out), "--no-record"),
         capture_output=True,
@@ -77,28 +81,79 @@ def one_host_trajectory(out: Path) -> bytes:
         timeout=RUN_TIMEOUT_S,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    return (out / "trajectory.csv").read_bytes()
-
-
-@pytest.mark.parametrize("secured", [False, True], ids=["open", "secured"])
-def test_a_lockstep_run_across_two_hosts_is_the_one_host_run(tmp_path, processes, secured):
-    with TwoHosts() as hosts:
-        secure = None
-        if secured:
-            secure = tmp_path / "secure"
-            made = subprocess.run(
-                tidemark("secure", "init", str(secure), *scenario_args()[:3])
-                + ["--router-host", hosts.address["a"]],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
-            assert made.returncode == 0, made.stderr
-        across = run_across(hosts, processes, tmp_path / "across", secure)
-        processes.stop_all()
-    trajectory = (across / "trajectory.csv").read_bytes()
+    trajectory = (out / "trajectory.csv").read_bytes()
     assert len(trajectory.splitlines()) == 1 + 3 * round(DURATION_S * 50)
-    assert trajectory == one_host_trajectory(tmp_path / "one")
+    return trajectory
+
+
+def secure_folder(hosts: TwoHosts, folder: Path) -> Path:
+    """The fleet's identities, its routers' certificate naming host a's address."""
+    made = subprocess.run(
+        tidemark("secure", "init", str(folder), *scenario_args()[:3])
+        + ["--router-host", hosts.address["a"]],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert made.returncode == 0, made.stderr
+    return folder
+
+
+def test_a_lockstep_run_across_two_hosts_by_hand_is_the_one_host_run(
+    tmp_path, processes, one_host_trajectory
+):
+    with TwoHosts() as hosts:
+        across = run_across(hosts, processes, tmp_path / "across", None)
+        processes.stop_all()
+    assert (across / "trajectory.csv").read_bytes() == one_host_trajectory
+
+
+def hosts_file(hosts: TwoHosts, path: Path) -> Path:
+    """The two namespaces as a `--hosts` file: the world and the station on a, the cars on b."""
+    text = ""
+    for host, name, parts in (("a", "base", '["world", "station"]'), ("b", "cars", '["cars"]')):
+        launch = ", ".join(f'"{word}"' for word in hosts.command(host, []))
+        text += f'[[hosts]]\nname = "{name}"\naddress = "{hosts.address[host]}"\n'
+        text += f"launch = [{launch}]\nparts = {parts}\n\n"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("secured", [False, True], ids=["open", "secured"])
+def test_tidemark_run_hosts_starts_the_fleet_across_two_hosts_as_the_one_host_run(
+    tmp_path, one_host_trajectory, secured
+):
+    out = tmp_path / "across"
+    with TwoHosts() as hosts:
+        extra = ["--secure", str(secure_folder(hosts, tmp_path / "secure"))] if secured else []
+        command = tidemark(
+            "run",
+            *scenario_args(),
+            "--hosts",
+            str(hosts_file(hosts, tmp_path / "hosts.toml")),
+            "--out",
+            str(out),
+            "--no-record",
+            *extra,
+        )
+        done = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert (out / "trajectory.csv").read_bytes() == one_host_trajectory
+    manifest = json.loads((out / "manifest.json").read_text())
+    where = {p["name"]: p["host"] for p in manifest["processes"]}
+    assert where == {
+        "router-base": "base",
+        "router-cars": "cars",
+        "station": "base",
+        "agent-1": "cars",
+        "agent-2": "cars",
+        "agent-3": "cars",
+        "world": "base",
+    }
+    assert all(p["exit_code"] == 0 and not p["killed_after_grace"] for p in manifest["processes"])
+    assert [h["name"] for h in manifest["hosts"]] == ["base", "cars"]
+    assert manifest["router_endpoint"] == ("tls" if secured else "tcp") + "/127.0.0.1:7447"
 
 
 def test_a_realtime_fleet_survives_the_link_between_its_hosts_cut_for_2_s(tmp_path, processes):
