@@ -59,15 +59,22 @@ class RunLog:
     """The true trajectory of every car, one row per world step, with the agents' columns
     filled from their telemetry; and the run's metrics."""
 
-    def __init__(self, scenario: Scenario, world: World, missing_side: float = 0.0):
+    def __init__(
+        self,
+        scenario: Scenario,
+        world: World,
+        missing_side: float = 0.0,
+        spill_dir: Path | None = None,
+    ):
+        """`missing_side` is the side column of a step no telemetry came for (the others are
+        NaN); with `spill_dir` the log keeps its rows in a file there (`TrajectoryLog`)."""
         self.scenario = scenario
         self.world = world
         self.car_ids = [int(c) for c in world.cars.car_ids]
         self.index_of = {car_id: i for i, car_id in enumerate(self.car_ids)}
         self.dt_s = world.dt_s
-        self.log = TrajectoryLog(world.cars.car_ids, build.n_steps(scenario))
-        for name in AGENT_COLUMNS:
-            self.log.columns[name][:] = missing_side if name == "side" else np.nan
+        unset = {name: missing_side if name == "side" else np.nan for name in AGENT_COLUMNS}
+        self.log = TrajectoryLog(world.cars.car_ids, build.n_steps(scenario), unset, spill_dir)
         self.telemetry_rows = np.zeros(len(self.car_ids), dtype=int)
         self.last_telemetry: dict[int, Telemetry] = {}
 

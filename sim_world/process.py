@@ -95,7 +95,16 @@ CUT_OFF_S = 3.0
 class SimProcess:
     """The world, its publishers and the bookkeeping of one run."""
 
-    def __init__(self, scenario: Scenario, bus: FleetBus, fleet: str, tick_timeout_s: float):
+    def __init__(
+        self,
+        scenario: Scenario,
+        bus: FleetBus,
+        fleet: str,
+        tick_timeout_s: float,
+        out_dir: Path | None = None,
+    ):
+        """With `out_dir` the run's trajectory is kept in a file there as it goes (its
+        resident memory flat however long the run: `TrajectoryLog`)."""
         self.scenario = scenario
         self.bus = bus
         self.fleet = fleet
@@ -108,7 +117,7 @@ class SimProcess:
         self.n_steps = build.n_steps(scenario)
         self.dt_s = self.world.dt_s
         # A step whose telemetry never came reads nan, side included.
-        self.run_log = RunLog(scenario, self.world, missing_side=np.nan)
+        self.run_log = RunLog(scenario, self.world, missing_side=np.nan, spill_dir=out_dir)
         self.log = self.run_log.log
         self.presence = Presence()
         self.admission = Admission(self.dt_s)
@@ -613,7 +622,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     fleet = fleet_name(args, scenario)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    sim = SimProcess(scenario, bus, fleet, args.tick_timeout)
+    sim = SimProcess(scenario, bus, fleet, args.tick_timeout, out_dir)
     report.extra = lambda: {"cars": sim.car_ids, "ticks": sim.tick + 1}
     if not args.no_record:
         sim.record(out_dir / "run.rrd", args.recording_id or str(uuid.uuid4()), args.viewer_port)
