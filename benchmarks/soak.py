@@ -28,6 +28,9 @@ import numpy as np
 from benchmarks.common import DEFAULT_SCENARIO, child_pids, machine_text
 from benchmarks.part_memory import part_kind, part_mb
 
+SLIP_ALLOWANCE = 2.0
+"""A world behind the wall clock slips its clock (docs/processes.md): an overloaded run takes up
+to this many times its duration before the soak gives it up."""
 WARM_UP_S = 60.0
 """Memory before this [s wall] is not fitted: compiled kernels, buffers and caches fill."""
 
@@ -46,7 +49,7 @@ def soak(cars: int, duration_s: float, every_s: float, out: Path) -> dict:
         start = time.monotonic()
         try:
             while launcher.poll() is None:
-                if time.monotonic() - start > duration_s + 300:
+                if time.monotonic() - start > SLIP_ALLOWANCE * duration_s + 300:
                     raise TimeoutError("the soak run did not end")
                 now_s = time.monotonic() - start
                 for pid in child_pids(launcher.pid):
