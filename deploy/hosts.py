@@ -75,7 +75,7 @@ class Host(BaseModel):
     @classmethod
     def _known_parts(cls, parts: list[str]) -> list[str]:
         for part in parts:
-            if part not in (WORLD, STATION, EVERY_CAR) and not _car_id(part):
+            if part not in (WORLD, STATION, EVERY_CAR) and _car_id(part) is None:
                 raise ValueError(
                     f'expected "world", "station", "cars" or "car/<id>" for each part, got {part!r}'
                 )
