@@ -194,14 +194,13 @@ def _run_children(
         metrics = json.loads(metrics_path.read_text())
         add_part_health(metrics, reports)
         write_json(metrics_path, metrics)
+    hub = routers[0].parts_connect
     extra = {
         "mode": "processes",
         "world": "radio" if radio else "sim",
         "clock": scenario.clock,
         "fleet": fleet_id,
-        "router_endpoint": routers[0].parts_connect.replace(
-            "tcp/", "tls/" if secure else "tcp/", 1
-        ),
+        "router_endpoint": hub.replace("tcp/", "tls/", 1) if secure else hub,
         "hosts": hosts.model_dump(mode="json")["hosts"] if hosts is not None else None,
         "secured_by": str(args.secure) if getattr(args, "secure", None) else None,
         "outcome": outcome,

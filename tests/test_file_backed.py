@@ -4,19 +4,17 @@ leave the process's resident memory while staying readable."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
 import numpy as np
 
+from benchmarks.part_memory import part_mb
 from sim_world.file_backed import FileBackedArrays
 from sim_world.trajectory import KEEP_STEPS, RELEASE_EVERY_STEPS, TrajectoryLog
 
 
 def resident_mb() -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise AssertionError("no VmRSS")
+    return part_mb(os.getpid())["resident"]
 
 
 def test_rows_handed_back_leave_resident_memory_and_read_back_as_written(tmp_path):
