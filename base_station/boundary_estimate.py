@@ -46,7 +46,7 @@ from base_station.boundary_drift import Drift, drift_step
 from base_station.curve_fit import Domain, SplineCurve
 from base_station.estimate_agreement import newest_agree
 from base_station.estimate_line import Polyline
-from base_station.estimator_settings import EstimatorSettings
+from scenario.estimator_settings import EstimatorSettings
 
 GROWTH_ROUNDS = 60
 """Most refits in an update from scratch, or one asked to settle (each may grow the curve by

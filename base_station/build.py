@@ -8,7 +8,7 @@ from base_station.boundary_estimate import BoundaryEstimator
 from base_station.camera import Camera, CameraParams
 from base_station.estimate_feed import EstimateFeed
 from deploy.agent_build import build_agent, build_estimate_schedule
-from deploy.scenario import Scenario
+from scenario.model import Scenario
 
 
 def build_camera(scenario: Scenario) -> CameraParams:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from base_station.boundary_drift import MIN_SPREAD_S
-from base_station.estimator_settings import EstimatorSettings
+from scenario.estimator_settings import EstimatorSettings
 
 
 def newest_agree(

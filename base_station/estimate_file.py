@@ -1,5 +1,5 @@
 """`boundary_estimate.csv`: an estimate written at the end of a run, readable as a scenario's
-``polyline`` boundary (`sim_world.boundary.polyline_file` takes its x_m and y_m columns).
+``polyline`` boundary (`scenario.boundary.polyline_file` takes its x_m and y_m columns).
 
 The first line says what it is (``# tidemark boundary estimate: closed`` or ``open``; an open
 estimate never came round and is refused as a boundary), then a header line and one row per
@@ -15,7 +15,7 @@ from base_station.boundary_estimate import CurveEstimate
 ESTIMATE_NAME = "boundary_estimate.csv"
 """The file's name in a run's output folder."""
 MARK = "# tidemark boundary estimate: "
-"""Then "closed" or "open" (`sim_world.boundary.OPEN_ESTIMATE_MARK`)."""
+"""Then "closed" or "open" (`scenario.boundary.OPEN_ESTIMATE_MARK`)."""
 COLUMNS = ("x_m", "y_m", "band_m", "covered")
 
 

@@ -33,7 +33,7 @@ import time
 from base_station import build, nearest_segment
 from base_station.boundary_estimate import Crossing
 from base_station.camera import CameraCapture
-from deploy.part_args import fleet_name, scenario_from_args
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import BoundaryEstimate, CameraFrame, CrossingEvent, TruthPoses, keys
 from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part

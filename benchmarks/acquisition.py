@@ -120,7 +120,7 @@ def run_case(case: Case, extra: tuple[str, ...] = ()) -> list[tuple[float, bool]
     was set down inside the edge."""
     from deploy import build
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     plain = load_scenario(DEFAULT_SCENARIO, [f"world.boundary={BOUNDARIES[case.boundary]}"], cars=1)
     surface = build.build_surface(plain)
@@ -177,7 +177,7 @@ def on_edge_text() -> str:
     """The default scenario's cars, started on the edge, over `ON_EDGE_SEEDS` (180 s): what
     acquisition must leave as it was."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     cars = []
     for seed in ON_EDGE_SEEDS:

@@ -15,7 +15,7 @@ import numpy as np
 from benchmarks.common import DEFAULT_SCENARIO, Row, median_of, table
 from deploy.build import build_agent
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 
 FLOOR_ONE_CAR_US = 20.0

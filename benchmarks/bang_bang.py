@@ -36,7 +36,7 @@ STRIP_M = 0.05
 def crossing_angles(seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per stretch: the crossing times [s] and angles to the edge [rad] of car 1."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     run = InProcessRun(load_scenario(FIG8, [], seed=seed, duration_s=120.0))
     run.run()
@@ -62,7 +62,7 @@ def predicted_growth_rad() -> tuple[float, float]:
     from analysis.cusum_chain import BLACK_SUM, TEAL_SUM, Detector, detection_delay
     from analysis.reading_pmf import reading_pmf
     from deploy import build
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     params = build.build_agent(load_scenario(FIG8, []))
     d = Detector(params.threshold_b, params.drift_up, params.drift_low, params.flip_threshold, None)

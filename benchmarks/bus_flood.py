@@ -35,8 +35,8 @@ import numpy as np
 
 from benchmarks.common import Row, StealMeter, table
 from deploy import build
-from deploy.scenario import load_scenario
 from deploy.secure_dir import init_folder
+from scenario.model import load_scenario
 from schemas import (
     BoundaryEstimate,
     CameraFrame,

@@ -58,7 +58,7 @@ ARMS = {
 def one(job: tuple[int, str, float]) -> float:
     """Time from being declared lost to holding the edge [s] (inf if not by the run's end)."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     seed, arm, off_m = job
     overrides = list(ARMS[arm])

@@ -20,7 +20,7 @@ import numpy as np
 from benchmarks.common import Row, table
 from deploy.build import build_curve
 from deploy.inprocess import InProcessRun
-from deploy.scenario import Scenario, load_scenario, resolved_dict
+from scenario.model import Scenario, load_scenario, resolved_dict
 
 CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"
 SIZES = (10, 30)
@@ -36,7 +36,7 @@ def convoy_scenario(n_cars: int, seed: int, duration_s: float = DURATION_S) -> S
     base = load_scenario(CONVOY3, seed=seed, duration_s=duration_s, cars=n_cars)
     raw = resolved_dict(base)
     convoy_m = n_cars * base.convoy.d_critical_m
-    scale = max(1.0, 2.0 * convoy_m / build_curve(base).length_m)
+    scale = max(1.0, 2.0 * convoy_m / build_curve(base.world.boundary).length_m)
     boundary = raw["world"]["boundary"]
     boundary["a_m"] *= scale
     boundary["b_m"] *= scale

@@ -18,7 +18,7 @@ from pathlib import Path
 from benchmarks.common import Row, table
 from benchmarks.convoy import CONVOY3, TAPE_M, convoy_scenario
 from benchmarks.fleet import run_fleet_of
-from deploy.scenario import resolved_dict
+from scenario.model import resolved_dict
 
 SIZES = {10: 60.0, 30: 20.0}
 """Cars → simulated seconds per run."""

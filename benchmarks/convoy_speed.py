@@ -14,7 +14,7 @@ import statistics
 from benchmarks.common import Row, table, timed
 from benchmarks.convoy import convoy_scenario
 from deploy.inprocess import InProcessRun
-from deploy.scenario import Scenario, resolved_dict
+from scenario.model import Scenario, resolved_dict
 
 N_CARS = 50
 DURATION_S = 20.0

@@ -46,7 +46,7 @@ def one(job: tuple) -> dict:
     """One run: the estimate's error against the moving edge once a second, and the cars'
     tracking of it."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
     from sim_world.estimate_error import estimate_error
 
     shape, cars, seed, speed_mps, turn_deg_s, overrides = job

@@ -28,7 +28,7 @@ RUN_TIMEOUT_S = 300.0
 
 def one(car: int, at_s: float, after_s: float, folder: Path) -> dict:
     """One run's figures (module docstring)."""
-    from deploy.scenario import convoy_order, load_scenario
+    from scenario.model import convoy_order, load_scenario
 
     out = folder / f"car{car}_at{at_s:g}"
     command = [sys.executable, "-m", "deploy.cli", "run", str(CONVOY3), "--no-record"]

@@ -38,7 +38,7 @@ MARGIN_S = 6.0
 
 def generated_boundary(family: str, seed: int, parameter: float) -> str:
     """The `--set` of a generated boundary of `family` with its parameter, shape seed `seed`."""
-    from deploy.scenario import GENERATED_FAMILY_KEYS
+    from scenario.world_config import GENERATED_FAMILY_KEYS
 
     key = GENERATED_FAMILY_KEYS[family]
     return (
@@ -52,8 +52,8 @@ def one(job: tuple[str, int, int, tuple[str, ...]]) -> dict:
     from base_station.boundary_estimate import Crossing
     from deploy import build
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
-    from sim_world.boundary_families import generate
+    from scenario.boundary_families import generate
+    from scenario.model import load_scenario
     from sim_world.estimate_error import estimate_error
 
     shape, cars, seed, overrides = job

@@ -34,7 +34,7 @@ import zenoh
 from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
 from deploy import build
 from deploy.estop import stop_message
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from schemas import TruthPoses, encode, keys
 from tidemark.loopback import free_loopback_port
 from tidemark.zenoh_config import client_config

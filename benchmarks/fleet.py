@@ -24,7 +24,7 @@ from pathlib import Path
 
 from benchmarks import bare_chain, part_memory
 from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 
 LOCKSTEP_S = 30.0
 REALTIME_S = 20.0

@@ -50,8 +50,8 @@ def time_back_s(result: dict, index: int, car: int, resumed_s: float, cut_s: flo
 def one(job: tuple[int, float, float]) -> list[float]:
     """Each car's time back after one outage of one seed [s]."""
     from deploy import radio_loop
-    from deploy.scenario import load_scenario
     from radio_bridge.frames import WatchdogState
+    from scenario.model import load_scenario
 
     seed, cut_s, outage_s = job
     sc = load_scenario(

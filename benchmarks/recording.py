@@ -23,7 +23,7 @@ from typing import NamedTuple
 from benchmarks.common import DEFAULT_SCENARIO, Row, table
 from benchmarks.fleet import run_fleet_of
 from deploy.inprocess import RECORDING_NAME, InProcessRun
-from deploy.scenario import Scenario, load_scenario
+from scenario.model import Scenario, load_scenario
 
 DURATION_S = 120.0
 FLEET_DURATION_S = 60.0

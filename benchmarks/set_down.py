@@ -55,7 +55,7 @@ def one(job: tuple[str, int, str, tuple[str, ...]]) -> tuple[float, bool, bool]:
     was set down inside, and whether the fleet's estimate had closed by then."""
     from deploy import build
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     shape, seed, arm, extra = job
     overrides = [f"world.boundary={SHAPES[shape]}", *ARMS[arm], *extra]

@@ -11,7 +11,7 @@ from __future__ import annotations
 from benchmarks.common import DEFAULT_SCENARIO, Row, median_of, table, timed
 from deploy.build import build_curve
 from deploy.inprocess import InProcessRun
-from deploy.scenario import Scenario, load_scenario, resolved_dict
+from scenario.model import Scenario, load_scenario, resolved_dict
 
 ONE_CAR_S = 20.0
 BATCH_CARS = 1000
@@ -32,7 +32,7 @@ def batch_scenario(n_cars: int = BATCH_CARS, duration_s: float = BATCH_S) -> Sce
     base = load_scenario(
         DEFAULT_SCENARIO, [f"sensor.rate_hz={SENSOR_HZ}"], cars=n_cars, duration_s=duration_s
     )
-    length_m = build_curve(base).length_m
+    length_m = build_curve(base.world.boundary).length_m
     raw = resolved_dict(base)
     for i, car in enumerate(raw["cars"]):
         car["start_arc_m"] = i * length_m / n_cars

@@ -4,10 +4,10 @@ without importing the world, the camera or the station's estimator."""
 
 import numpy as np
 
-from deploy.scenario import Scenario, convoy_order
+from scenario.agent_params import AgentParams
+from scenario.model import Scenario, convoy_order
 from tidemark.estimate_schedule import EstimateSchedule
 from vehicle_agent.convoy import ConvoyParams, gap_band_m
-from vehicle_agent.params import AgentParams
 
 
 def use_estimate(core, scenario: Scenario) -> None:
@@ -21,7 +21,7 @@ def use_estimate(core, scenario: Scenario) -> None:
     if e.agents_use:  # otherwise no map ever comes
         core.unmapped_speed_factor = e.unmapped_speed_factor
     if e.prior is not None and (e.home_lost or e.home_set_down or e.inner_check):
-        from sim_world.boundary import polyline_file
+        from scenario.boundary import polyline_file
 
         curve = polyline_file(e.prior)
         core.on_prior(curve.points_m[:, 0], curve.points_m[:, 1])

@@ -63,7 +63,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from deploy.analyze_report import write_analysis
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
     from tidemark.scenario_error import ScenarioError
 
     try:

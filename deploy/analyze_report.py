@@ -29,7 +29,7 @@ from analysis.monte_carlo import Noise
 from analysis.reading_pmf import reading_pmf
 from deploy import analyze_text
 from deploy.analyze_text import number
-from vehicle_agent.params import AgentParams
+from scenario.agent_params import AgentParams
 
 H_FACTORS = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
 """The curves' flip thresholds, as multiples of the scenario's h."""
@@ -192,7 +192,7 @@ def raw_at_equal_delay(base: Detector, inputs: Inputs, steps: int = 14) -> Equal
 def _run_figures(scenario, run_s: float) -> dict:
     """The scenario run in process for run_s: each car's rms and max cross-track [m]."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import Scenario
+    from scenario.model import Scenario
 
     short = Scenario.model_validate({**scenario.model_dump(), "duration_s": run_s})
     run = InProcessRun(short)

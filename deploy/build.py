@@ -14,9 +14,9 @@ from deploy.agent_build import build_convoy as build_convoy
 from deploy.agent_build import build_estimate_schedule as build_estimate_schedule
 from deploy.agent_build import gap_band as gap_band
 from deploy.agent_build import use_estimate as use_estimate
-from deploy.curve import build_curve
-from deploy.scenario import Scenario, convoy_order
-from sim_world import boundary as shapes
+from scenario import boundary as shapes
+from scenario.curve import build_curve
+from scenario.model import Scenario, convoy_order
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels
@@ -37,7 +37,9 @@ def build_surface(scenario: Scenario) -> TapeSurface:
     surface = _surfaces.get(key)
     if surface is None:
         tape = scenario.world.tape
-        surface = TapeSurface(build_curve(scenario), tape.black_width_m, tape.teal_width_m)
+        surface = TapeSurface(
+            build_curve(scenario.world.boundary), tape.black_width_m, tape.teal_width_m
+        )
         if len(_surfaces) >= SURFACES_KEPT:
             del _surfaces[next(iter(_surfaces))]  # the oldest
         _surfaces[key] = surface

@@ -54,7 +54,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from deploy import build
     from deploy.analyze_command import detector_inputs
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
     from tidemark.scenario_error import ScenarioError
 
     try:

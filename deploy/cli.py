@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from deploy import live_viewer, part_cli, part_exit, stop_request
 from deploy.cli_numbers import agent_outage, seconds, tcp_port
 from deploy.cli_parser import EXIT_USAGE, OneLineErrorParser
-from deploy.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
+from scenario.part_args import add_fleet_argument, add_scenario_arguments, scenario_from_args
 from tidemark.scenario_error import ScenarioError
 
 if TYPE_CHECKING:
@@ -149,8 +149,8 @@ def _secure_problem(args: argparse.Namespace, scenario) -> str | None:
         return None
     if args.in_process:
         return "--secure secures the bus between processes; it cannot be --in-process"
-    from deploy.part_args import fleet_name
     from deploy.secure_dir import check_covers
+    from scenario.part_args import fleet_name
     from tidemark.secure_folder import SecureFolderError
 
     users = ["router", "station"]

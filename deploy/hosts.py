@@ -26,8 +26,8 @@ from pydantic import (
     field_validator,
 )
 
-from deploy.scenario_report import describe
 from deploy.secure_certs import check_host
+from scenario.report import describe
 from tidemark.scenario_error import ScenarioError
 
 WORLD, STATION, EVERY_CAR = "world", "station", "cars"

@@ -23,7 +23,7 @@ from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import build, live_viewer, stop_request
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import manifest, write_json
-from deploy.scenario import Scenario, convoy_order
+from scenario.model import Scenario, convoy_order
 from sim_world.estimate_error import estimate_error
 from sim_world.trajectory import TrajectoryLog
 from vehicle_agent.agent import AgentCore

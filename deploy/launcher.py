@@ -43,10 +43,10 @@ from deploy.fleet_children import (
 )
 from deploy.hosts import STATION, WORLD, Host, HostsPlan, RouterSeat, placement, router_seats
 from deploy.outputs import manifest, write_json
-from deploy.part_args import fleet_name, forwarded
 from deploy.rate_limits import limit_arguments, realtime_limits_hz
-from deploy.scenario import Scenario
 from deploy.warm_up import warm_compiled_code
+from scenario.model import Scenario
+from scenario.part_args import fleet_name, forwarded
 from tidemark.loopback import free_loopback_port
 
 log = logging.getLogger(__name__)

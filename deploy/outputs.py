@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.scenario import Scenario, resolved_dict
+from scenario.model import Scenario, resolved_dict
 
 
 def git_revision() -> str | None:

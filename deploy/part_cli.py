@@ -17,7 +17,7 @@ from deploy.cli_numbers import (
     tcp_port,
     whole_seconds,
 )
-from deploy.part_args import add_fleet_argument, add_scenario_arguments
+from scenario.part_args import add_fleet_argument, add_scenario_arguments
 from tidemark.membership import EXIT_INJECTED
 from tidemark.zenoh_config import add_zenoh_arguments
 

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 
 from deploy import build
-from deploy.scenario import Scenario
 from radio_bridge import FrameReader, encode_frame
 from radio_bridge.downlink import Downlink
 from radio_bridge.emulator import CarEmulator
 from radio_bridge.uplink import Uplink
+from scenario.model import Scenario
 from vehicle_agent.agent import AgentCore
 
 

@@ -42,7 +42,7 @@ from schemas import keys
 from schemas.car import TELEMETRY_GAP_S
 
 if TYPE_CHECKING:
-    from deploy.scenario import Scenario
+    from scenario.model import Scenario
 
 EVERY_ONE_FACTOR = 50.0
 """Cap over the nominal rate of a key whose every message counts: two puts 0.4 ms apart on a

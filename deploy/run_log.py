@@ -16,7 +16,7 @@ import numpy as np
 from deploy import build
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import write_json
-from deploy.scenario import Scenario, convoy_order
+from scenario.model import Scenario, convoy_order
 from schemas import Telemetry, keys
 from sim_world.trajectory import TrajectoryLog
 from sim_world.world import CarState, World

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.lib.recfunctions import structured_to_unstructured
 
-from deploy.scenario import convoy_order
+from scenario.model import convoy_order
 from sim_world.drawing import tape_drawing
 from sim_world.event_texts import EVENT_TEXTS, crossing_text
 from sim_world.fleet_recording import record_log_rows

@@ -12,13 +12,13 @@ import sys
 from pathlib import Path
 
 from deploy.cli_parser import EXIT_USAGE
-from deploy.part_args import (
+from deploy.secure_dir import init_folder
+from scenario.part_args import (
     add_fleet_argument,
     add_scenario_arguments,
     fleet_name,
     scenario_from_args,
 )
-from deploy.secure_dir import init_folder
 from tidemark.scenario_error import ScenarioError
 from tidemark.secure_folder import SecureFolderError
 

@@ -32,7 +32,7 @@ from deploy.suite_plan import (
     parse_families,
     plan,
 )
-from sim_world.boundary_families import FAMILIES
+from scenario.boundary_families import FAMILIES
 
 EXIT_OK = 0
 BASE_SCENARIO = """\
@@ -184,9 +184,9 @@ def run(args: argparse.Namespace, prog: str = "tidemark suite") -> int:
     except UsageError as exc:
         return fail(str(exc))
     # lazy: the whole simulator and matplotlib, once the options are known to be good
-    from deploy.scenario import ScenarioError
     from deploy.suite_report import edge_table, machine, off_tape_table, rows_of, write_outputs
     from deploy.suite_runs import run_all, scenario_of
+    from tidemark.scenario_error import ScenarioError
 
     out_dir = Path(args.out) if args.out else Path("runs") / f"suite-{args.split}"
     specs = plan(

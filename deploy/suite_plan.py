@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim_world.boundary_families import FAMILIES
+from scenario.boundary_families import FAMILIES
 
 SPLIT_BASES: dict[str, tuple[int, ...]] = {"tune": (0,), "report": (1000,), "all": (0, 1000)}
 """First shape seed (= noise seed) of each split's runs; a split holds at most
@@ -48,7 +48,7 @@ class Case:
 
     family: str
     parameter: float
-    """The family's parameter (`sim_world.boundary_families.Family`)."""
+    """The family's parameter (`scenario.boundary_families.Family`)."""
     speed_m_s: float
     prefilter: bool
     start: str

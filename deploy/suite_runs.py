@@ -12,12 +12,14 @@ import numpy as np
 from tqdm import tqdm
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import GENERATED_FAMILY_KEYS, Scenario, ScenarioError, load_scenario
 from deploy.suite_figures import run_figures
 from deploy.suite_plan import EDGE, OFF_TAPE_BLIND, RunSpec
 from deploy.suite_starts import off_tape_start
 from deploy.worker_pool import worker_context
-from sim_world.boundary_families import generate
+from scenario.boundary_families import generate
+from scenario.model import Scenario, load_scenario
+from scenario.world_config import GENERATED_FAMILY_KEYS
+from tidemark.scenario_error import ScenarioError
 
 BLIND_CAMERA = "camera.dropout_prob=1.0"
 """Without camera fixes: every frame is dropped."""

@@ -87,9 +87,10 @@ def run(args: argparse.Namespace, prog: str = "tidemark sweep") -> int:
         o = options(args)
     except UsageError as exc:
         return fail(str(exc))
-    from deploy.scenario import ScenarioError, load_scenario
     from deploy.sweep_report import markdown, rows_of, write_csv, write_plots
     from deploy.sweep_runs import read_done, run_all
+    from scenario.model import load_scenario
+    from tidemark.scenario_error import ScenarioError
 
     base = Path(args.scenario)
     try:

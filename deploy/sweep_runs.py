@@ -13,9 +13,9 @@ import numpy as np
 from tqdm import tqdm
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
 from deploy.sweep_plan import SweepRun
 from deploy.worker_pool import worker_context
+from scenario.model import load_scenario
 
 CAR_METRICS = (
     "rms_cross_track_m",

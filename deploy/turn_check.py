@@ -9,8 +9,8 @@ may be written to show exactly that failure.
 
 from __future__ import annotations
 
-from deploy.curve import build_curve
-from deploy.scenario import Scenario
+from scenario.curve import build_curve
+from scenario.model import Scenario
 
 
 def arc_radius_m(scenario: Scenario) -> float:
@@ -20,7 +20,7 @@ def arc_radius_m(scenario: Scenario) -> float:
 
 def turn_warnings(scenario: Scenario) -> list[str]:
     """What a user should hear before the run: empty when the cars can turn with the boundary."""
-    tightest_m = build_curve(scenario).min_radius_of_curvature_m()
+    tightest_m = build_curve(scenario.world.boundary).min_radius_of_curvature_m()
     arc_m = arc_radius_m(scenario)
     if tightest_m >= arc_m:
         return []

@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-from deploy.scenario import Scenario
+from scenario.model import Scenario
 from tidemark import jit_cache
 
 COMPILED_PACKAGES = ("sim_world", "base_station", "vehicle_agent")

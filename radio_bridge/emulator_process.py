@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from deploy import build
-from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence, RunLog
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import Telemetry, TruthPoses, keys
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus

@@ -43,13 +43,13 @@ import select
 import sys
 import time
 
-from deploy.part_args import fleet_name, scenario_from_args
 from radio_bridge.downlink import AGENT_TIMEOUT_S, Downlink
 from radio_bridge.emulator import check_radio_car_ids
 from radio_bridge.protocol import encode_frame
 from radio_bridge.serial_link import SerialLink
 from radio_bridge.stream import FrameReader
 from radio_bridge.uplink import SensorBatch, Uplink
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import CameraFrame, Command, EStop, SensorSamples, keys
 from tidemark.bus import Arrival, FleetBus, key_names_car
 from tidemark.estop_latch import EStopLatch

@@ -42,9 +42,9 @@ from base_station.boundary_estimate import CurveEstimate
 from base_station.camera import CameraSchedule
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import build
-from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence, RunLog
-from deploy.scenario import Scenario, convoy_order
+from scenario.model import Scenario, convoy_order
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import (
     BoundaryEstimate,
     CameraFrame,

@@ -19,9 +19,9 @@ import uuid
 from pathlib import Path
 
 from deploy import build
-from deploy.part_args import fleet_name, scenario_from_args
 from deploy.run_log import Presence
-from deploy.scenario import convoy_order
+from scenario.model import convoy_order
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
 from sim_world.message_recording import MessageRecording
 from tidemark.bus import Arrival, FleetBus, key_names_car

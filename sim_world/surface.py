@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 
+from scenario.boundary import ClosedCurve
 from sim_world import _kernels
 from sim_world._broadcast import kernel_array
-from sim_world.boundary import ClosedCurve
 
 GREY, BLACK, TEAL = 0, 1, 2
 """Surface codes returned by `TapeSurface.surface_at`."""

@@ -29,7 +29,7 @@ def run_car1(
 ) -> dict:
     """One in-process run; car 1's metrics, its `columns` of the log, `t` and `crossed`."""
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     run = InProcessRun(load_scenario(path, overrides, seed=seed, duration_s=duration_s))
     run.run()

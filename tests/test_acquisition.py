@@ -10,10 +10,10 @@ import pytest
 from benchmarks.acquisition import NO_CAMERA, time_to_edge_s
 from deploy import build
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
 from vehicle_agent import acquisition
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 ROUND = "world.boundary={a_m = 0.9, b_m = 0.8}"

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from deploy import build
-from deploy.scenario import load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
 from sim_world.sensor import sample_adc
 from vehicle_agent import acquisition, asphalt_level
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 WITHIN_SAMPLES = 20

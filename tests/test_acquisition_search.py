@@ -10,10 +10,11 @@ import pytest
 
 from benchmarks.acquisition import time_to_edge_s
 from deploy.inprocess import InProcessRun
-from deploy.scenario import ScenarioError, load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
+from tidemark.scenario_error import ScenarioError
 from tidemark.trust import command_limits
 from vehicle_agent import acquisition, search_path
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state, params_record
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"

@@ -6,8 +6,8 @@ import math
 import numpy as np
 from numba import njit
 
+from scenario.agent_params import AgentParams
 from vehicle_agent import recovery, seen_boundary
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state, params_record
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from scenario.agent_params import AgentParams
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 
 
 def test_camera_poses_must_match_the_cars():

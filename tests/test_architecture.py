@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = (
     "schemas",
     "tidemark",
+    "scenario",
     "vehicle_agent",
     "base_station",
     "sim_world",
@@ -62,12 +63,13 @@ REACHING_UP = {
 FLOORS = {
     "schemas": 1,
     "tidemark": 2,
-    "vehicle_agent": 3,
-    "base_station": 3,
-    "sim_world": 4,
-    "analysis": 5,
-    "deploy": 6,
-    "radio_bridge": 7,
+    "scenario": 3,
+    "vehicle_agent": 4,
+    "base_station": 4,
+    "sim_world": 5,
+    "analysis": 6,
+    "deploy": 7,
+    "radio_bridge": 8,
 }
 """Each package's floor: it may import what stands on a lower floor."""
 

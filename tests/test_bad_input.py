@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from deploy.build import build_agent
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 
 REPO = Path(__file__).resolve().parents[1]

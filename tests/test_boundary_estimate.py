@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from base_station.boundary_estimate import BoundaryEstimator, Crossing, EstimatorSettings
-from sim_world import boundary as shapes
+from scenario import boundary as shapes
 
 CAR_SPACING_M = (0.06, 0.22)
 """A car's distance between crossings, drawn uniformly (as at 0.3 m/s)."""

@@ -8,7 +8,7 @@ import functools
 import numpy as np
 import pytest
 
-from sim_world import boundary_families as bf
+from scenario import boundary_families as bf
 from sim_world.surface import TapeSurface
 
 CASES = [

@@ -12,14 +12,15 @@ from rrd_reading import load, sim_time_s, temporal
 
 from deploy import build
 from deploy.inprocess import RECORDING_NAME, InProcessRun
-from deploy.scenario import ScenarioError, load_scenario
-from sim_world.boundary import ellipse
+from scenario.boundary import ellipse
+from scenario.model import load_scenario
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
 from sim_world.metrics import car_metrics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface
 from sim_world.world import CarSetup, SensorParams, World
+from tidemark.scenario_error import ScenarioError
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 DRIFT = BoundaryMotion(velocity_mps=(0.03, -0.01), angular_rate_rad_s=0.05, pivot_m=(0.1, 0.2))

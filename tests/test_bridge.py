@@ -41,7 +41,7 @@ from radio_cars import emulate_cars, radio_run, started_relay, trajectory_rows
 from zenoh_procs import Processes, endpoint, free_loopback_port, start_process, tidemark, wait_until
 
 from deploy.estop import stop_message
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from schemas import Command, SensorSamples, decode, encode, keys
 from tidemark.trust import command_limits
 from tidemark.zenoh_config import client_config
@@ -115,7 +115,7 @@ def reference(duration_s: float) -> dict:
     """Per car (by id string), the in-process run's metrics."""
     if duration_s not in _REFERENCES:
         from deploy.inprocess import InProcessRun
-        from deploy.scenario import load_scenario
+        from scenario.model import load_scenario
 
         run = InProcessRun(load_scenario(DEFAULT, [], duration_s=duration_s, clock="realtime"))
         run.run()
@@ -352,7 +352,7 @@ def side_flips(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> int:
 def on_tape(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> float:
     """Share of a car's steps in [t0_s, t1_s) with its sensor over either strip (the truth)."""
     from deploy import build
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     surface = build.build_surface(load_scenario(DEFAULT, []))
     xy = [(r["x"], r["y"]) for r in rows if t0_s <= r["t"] < t1_s]

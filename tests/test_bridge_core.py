@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from deploy import build, radio_loop
-from deploy.scenario import load_scenario
 from radio_bridge import (
     CommandFrame,
     EStopFrame,
@@ -24,6 +23,7 @@ from radio_bridge import (
 from radio_bridge.downlink import Downlink
 from radio_bridge.emulator import CarEmulator, check_radio_car_ids
 from radio_bridge.uplink import Uplink
+from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"

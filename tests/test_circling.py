@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from scenario.agent_params import AgentParams
 from vehicle_agent import acquisition, circling, dead_reckoning, recovery
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import HISTORY, initial_state, params_record
 
 

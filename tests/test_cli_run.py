@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 
 pytestmark = pytest.mark.process
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from deploy import build
-from deploy.scenario import ScenarioError, load_scenario
+from scenario.model import load_scenario
+from tidemark.scenario_error import ScenarioError
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 DELAY_STEPS = 2

@@ -14,8 +14,10 @@ import pytest
 
 from deploy.build import build_agent, build_convoy, gap_band
 from deploy.inprocess import InProcessRun, run_in_process
-from deploy.scenario import ScenarioError, load_scenario
-from sim_world import boundary as shapes
+from scenario import boundary as shapes
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
+from tidemark.scenario_error import ScenarioError
 from vehicle_agent.agent import AgentCore
 from vehicle_agent.convoy import (
     FOLLOWER,
@@ -27,7 +29,6 @@ from vehicle_agent.convoy import (
     hysteresis_above,
     hysteresis_below,
 )
-from vehicle_agent.params import AgentParams
 from vehicle_agent.peer_board import REJECT_REASONS, PeerBoard
 from vehicle_agent.trail import Odometer, Trail
 

@@ -18,7 +18,7 @@ from rrd_reading import load, points, sim_time_s, temporal
 from zenoh_procs import REPO_ROOT, start_process, tidemark
 
 from deploy import build
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from sim_world.metrics import convoy_gaps
 
 CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"

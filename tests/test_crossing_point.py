@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from vehicle_agent import recovery
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"

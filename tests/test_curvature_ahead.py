@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from vehicle_agent.fleet_boundary import FleetBoundary
 
 SCENARIO = "deploy/scenarios/fig7_improved_prefilter_030.toml"

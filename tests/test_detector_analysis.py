@@ -19,8 +19,8 @@ from analysis.geometry import overshoot_m, zigzag_rms_m
 from analysis.monte_carlo import Noise
 from analysis.reading_pmf import pmf_mean_std, reading_pmf
 from analysis.siegmund import BARRIER_CORRECTION, cusum_arl, filtered_std
+from scenario.agent_params import AgentParams
 from sim_world.sensor import sample_adc
-from vehicle_agent.params import AgentParams
 
 NOISE = Noise()
 

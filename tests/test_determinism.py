@@ -8,7 +8,7 @@ import pytest
 
 from deploy.build import build_agent, build_physics, build_sensor, build_surface
 from deploy.inprocess import run_in_process
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from sim_world.world import CarSetup, World
 from vehicle_agent.agent import AgentCore
 

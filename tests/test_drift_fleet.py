@@ -10,7 +10,7 @@ from test_fleet import read, run_to_end
 from zenoh_procs import REPO_ROOT
 
 from deploy import build
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 DRIFT = (

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from rrd_reading import load, sim_time_s, temporal
 
-from deploy.curve import build_curve
 from deploy.inprocess import ESTIMATE_NAME, RECORDING_NAME, InProcessRun, run_in_process
-from deploy.scenario import load_scenario
+from scenario.curve import build_curve
+from scenario.model import load_scenario
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 DURATION_S = 40.0
@@ -53,7 +53,7 @@ def test_the_written_estimate_loads_back_as_the_boundary(estimated, tmp_path):
     csv = out / ESTIMATE_NAME
     assert csv.read_text().startswith("# tidemark boundary estimate: closed")
     again = load_scenario(DEFAULT, [f'world.boundary={{kind = "polyline", path = "{csv}"}}'])
-    curve = build_curve(again)
+    curve = build_curve(again.world.boundary)
     truth = InProcessRun(scenario).surface
     assert np.abs(truth.locate(curve.points_m)[0]).max() < 0.05
     assert curve.length_m == pytest.approx(truth.curve.length_m, rel=0.02)
@@ -64,7 +64,7 @@ def test_the_written_estimate_loads_back_as_the_boundary(estimated, tmp_path):
         build_curve(
             load_scenario(
                 DEFAULT, [f'world.boundary={{kind = "polyline", path = "{tmp_path / "open.csv"}"}}']
-            )
+            ).world.boundary
         )
 
 

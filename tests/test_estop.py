@@ -22,8 +22,8 @@ from zenoh_procs import endpoint, start_process
 
 from benchmarks.bus_flood import CONVOY3
 from deploy import build, cli
-from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
+from scenario.model import load_scenario
 from schemas import Command, EStop, SensorSamples, decode, encode, keys
 from tidemark.estop_latch import EStopLatch
 from tidemark.flood import Flooder

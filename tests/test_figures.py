@@ -22,7 +22,7 @@ from deploy.figures.cases import CASES, CONVOY, FIG6, FIG7, PATH_CASES
 from deploy.figures.pipeline import FIGURE_FILES, METRICS_FILE
 from deploy.figures.signals import cusum_series, prefilter_series, sums_before_reset
 from deploy.figures.tables import CAR_HEADER
-from deploy.scenario import convoy_order, load_scenario
+from scenario.model import convoy_order, load_scenario
 from vehicle_agent.cusum import UNKNOWN
 
 pytestmark = pytest.mark.timeout(120)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from sim_world.metrics import MATCH_WINDOW_S, match_crossings
 from sim_world.sensor import footprint_level
 from vehicle_agent.cusum import UNKNOWN, Cusum, threshold_side

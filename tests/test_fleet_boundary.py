@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.come_back import FLOOR_S, one
+from scenario.agent_params import AgentParams
 from vehicle_agent.agent import AgentCore
 from vehicle_agent.fleet_boundary import (
     FleetBoundary,
@@ -16,7 +17,6 @@ from vehicle_agent.fleet_boundary import (
     home_on,
     turn_back_heading_rad,
 )
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state
 
 

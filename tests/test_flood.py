@@ -36,8 +36,8 @@ from benchmarks.bus_flood import (
 from benchmarks.common import StealMeter
 from deploy import build
 from deploy.rate_limits import realtime_limits_hz
-from deploy.scenario import load_scenario
 from deploy.suite_figures import OFF_EDGE_M
+from scenario.model import load_scenario
 from tidemark.trust import TELEMETRY_BEHIND_S
 
 PER_KEY = 10_000

@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 
 pytestmark = pytest.mark.timeout(60)
 

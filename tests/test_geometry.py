@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_world.boundary import ClosedCurve, ellipse, polyline_file, rounded_polygon, stadium
+from scenario.boundary import ClosedCurve, ellipse, polyline_file, rounded_polygon, stadium
 from sim_world.surface import BLACK, GREY, TEAL, TapeSurface
 
 SQUARE = [(-0.6, -0.6), (0.6, -0.6), (0.6, 0.6), (-0.6, 0.6)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim_world import boundary as shapes
+from scenario import boundary as shapes
 from sim_world.metrics import PROGRESS_BAND_M, car_metrics
 from sim_world.sensor import AdcLevels
 from sim_world.surface import TapeSurface

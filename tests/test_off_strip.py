@@ -9,10 +9,10 @@ import pytest
 
 from benchmarks.acquisition import time_to_edge_s
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
 from vehicle_agent import acquisition
 from vehicle_agent.cusum import BLACK, TEAL
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state, params_record
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"

@@ -16,7 +16,7 @@ from deploy.rate_limits import (
     parse_limit,
     realtime_limits_hz,
 )
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from schemas.car import TELEMETRY_GAP_S
 from tests.test_secure_folder import CONVOY3
 

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 import pytest
 from zenoh_procs import REPO_ROOT, endpoint, free_loopback_port
 
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from sim_world.process import SILENT_STEPS, SimProcess
 from tidemark.bus import FleetBus
 from tidemark.zenoh_config import client_config

@@ -22,7 +22,7 @@ from test_parts import (
 )
 from zenoh_procs import endpoint, wait_until
 
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from schemas import Command, SensorSamples, decode, encode, keys
 from tidemark.trust import command_limits
 from tidemark.zenoh_config import client_config

@@ -25,8 +25,8 @@ from zenoh_procs import OutputProcess, stop_process
 
 from deploy.cli import main as tidemark
 from deploy.inprocess import RECORDING_NAME, InProcessRun
-from deploy.scenario import convoy_order, load_scenario
-from sim_world.boundary import ellipse
+from scenario.boundary import ellipse
+from scenario.model import convoy_order, load_scenario
 from sim_world.drawing import tape_drawing
 from sim_world.recorder import Recorder
 from sim_world.recorder_thread import RecorderThread

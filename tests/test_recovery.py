@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from scenario.agent_params import AgentParams
 from vehicle_agent import recovery
-from vehicle_agent.params import AgentParams
 from vehicle_agent.state import initial_state, params_record
 
 P = AgentParams()

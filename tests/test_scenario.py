@@ -11,18 +11,15 @@ from pathlib import Path
 import pytest
 
 from deploy.cli import main
-from deploy.scenario import (
+from scenario.model import Scenario, convoy_order, load_scenario, resolved_dict
+from scenario.world_config import (
     GENERATED_FAMILY_KEYS,
     EllipseBoundary,
     PolygonBoundary,
     PolylineBoundary,
-    Scenario,
-    ScenarioError,
     StadiumBoundary,
-    convoy_order,
-    load_scenario,
-    resolved_dict,
 )
+from tidemark.scenario_error import ScenarioError
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -137,7 +134,7 @@ def test_the_agent_tables_defaults_are_the_algorithms_own(write):
     import dataclasses
 
     from deploy.build import build_agent
-    from vehicle_agent.params import AgentParams
+    from scenario.agent_params import AgentParams
 
     built, own = build_agent(load_scenario(write(""))), AgentParams()
     from_the_car = {"max_turn_rate_rad_s", "turn_slew_rad_s2", "sample_period_s"}
@@ -173,15 +170,15 @@ def test_polygon_and_polyline_boundaries(write, tmp_path):
 
 
 def test_generated_boundaries_build_the_familys_curve(write):
-    from deploy.curve import build_curve
-    from sim_world import boundary_families
+    from scenario import boundary_families
+    from scenario.curve import build_curve
 
     text = '[world]\nboundary = { kind = "generated", family = "polygon", shape_seed = 4 }\n'
     boundary = load_scenario(write(text)).world.boundary
     assert (boundary.family, boundary.shape_seed, boundary.parameter) == ("polygon", 4, None)
     scenario = load_scenario(write(text), ["world.boundary.radius_m=0.35"])
     expected = boundary_families.generate("polygon", 4, 0.35)
-    assert build_curve(scenario).points_m.tolist() == expected.points_m.tolist()
+    assert build_curve(scenario.world.boundary).points_m.tolist() == expected.points_m.tolist()
     assert set(GENERATED_FAMILY_KEYS) == set(boundary_families.FAMILIES)
 
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 from vehicle_agent.convoy import ConvoyParams
 from vehicle_agent.fleet_boundary import FleetBoundary, far_from
-from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 ON_THE_EDGE = (0.8, 0.0)

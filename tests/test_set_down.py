@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from benchmarks.set_down import one
+from scenario.agent_params import AgentParams
 from vehicle_agent import acquisition, recovery
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 GREY_COUNTS = 400.0
@@ -120,7 +120,7 @@ HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
 def round_prior(tmp_path_factory) -> Path:
     """The closed estimate of an earlier run of ROUND: three cars on the edge, 60 s."""
     from deploy.inprocess import run_in_process
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     out = tmp_path_factory.mktemp("prior")
     run_in_process(load_scenario(DEFAULT, [ROUND], seed=500, duration_s=60.0), out, record=False)
@@ -134,7 +134,7 @@ def _alone_outside(prior: Path, duration_s: float):
     car's time to the edge, and the run."""
     from benchmarks.acquisition import time_to_edge_s
     from deploy.inprocess import InProcessRun
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
 
     cars = ", ".join(
         f"{{id = {i + 1}, start = {{x_m = {OUTSIDE[0]}, y_m = {OUTSIDE[1]}, heading_deg = {h}}}}}"
@@ -181,7 +181,7 @@ def test_a_map_that_no_longer_fits_costs_a_search_not_the_edge(tmp_path, round_p
 
 
 def test_an_open_estimate_is_no_prior(tmp_path):
-    from deploy.scenario import load_scenario
+    from scenario.model import load_scenario
     from tidemark.scenario_error import ScenarioError
 
     open_estimate = tmp_path / "open.csv"

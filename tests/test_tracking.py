@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from deploy.build import build_surface
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 
 pytestmark = pytest.mark.slow  # twenty-seed sweeps in a pool: about 40 s on 2 cores
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from deploy.scenario import load_scenario
 from deploy.turn_check import arc_radius_m, turn_warnings
+from scenario.model import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 SQUARE = "[[-0.6, -0.6], [0.6, -0.6], [0.6, 0.6], [-0.6, 0.6]]"

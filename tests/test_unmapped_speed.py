@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from deploy.inprocess import InProcessRun
-from deploy.scenario import load_scenario
+from scenario.agent_params import AgentParams
+from scenario.model import load_scenario
 from vehicle_agent import recovery
 from vehicle_agent.agent import AgentCore
-from vehicle_agent.params import AgentParams
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
 TEAL_COUNTS = 800.0

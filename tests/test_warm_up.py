@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from deploy import warm_up
-from deploy.scenario import load_scenario
+from scenario.model import load_scenario
 from tidemark import jit_cache
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"

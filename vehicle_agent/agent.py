@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from scenario.agent_params import AgentParams
 from vehicle_agent import acquisition, dead_reckoning, recovery, sense
 from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
 from vehicle_agent.crossing_point import CrossingPoint, crossing_point
@@ -33,7 +34,6 @@ from vehicle_agent.fleet_boundary import (
     take_edge_from,
     turn_back_heading_rad,
 )
-from vehicle_agent.params import AgentParams
 from vehicle_agent.peer_board import PeerBoard
 from vehicle_agent.state import HISTORY, SAMPLE_OUTPUT, initial_state, params_record
 from vehicle_agent.step import agent_coast, agent_step, camera_update

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenario.agent_params import AgentParams
 from vehicle_agent import dead_reckoning
-from vehicle_agent.params import AgentParams
 
 CAMERA_SIGMA_M = 0.003
 """Standard deviation of an overhead camera position, as the testbed's camera [m]."""

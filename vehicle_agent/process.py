@@ -47,8 +47,8 @@ import sys
 import time
 
 from deploy import agent_build
-from deploy.part_args import fleet_name, scenario_from_args
-from deploy.scenario import convoy_order
+from scenario.model import convoy_order
+from scenario.part_args import fleet_name, scenario_from_args
 from schemas import (
     BoundaryEstimate,
     CameraFrame,

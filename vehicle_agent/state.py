@@ -6,8 +6,8 @@ names); the parameters are one record too, built from `AgentParams`.
 
 import numpy as np
 
+from scenario.agent_params import AgentParams
 from vehicle_agent.circling import RING as CIRCLING_RING
-from vehicle_agent.params import AgentParams
 
 IMPROVED = 0
 BANG_BANG = 1

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     """Make the figures; 0 on success, 2 on bad input or an output that cannot be written."""
     from deploy.figures.errors import FiguresError
     from deploy.figures.pipeline import make_figures  # lazy: matplotlib and the simulator
-    from deploy.scenario import ScenarioError
+    from tidemark.scenario_error import ScenarioError
 
     try:
         out = make_figures(

@@ -32,7 +32,7 @@ from deploy.figures.plot_sensor import plot_decisions, plot_fig3
 from deploy.figures.runs import CaseRun, check_duration_scale, run_cases
 from deploy.figures.signals import sensor_study
 from deploy.outputs import tidemark_version
-from deploy.scenario import convoy_order
+from scenario.model import convoy_order
 
 FIGURE_FILES = {
     "fig03": "fig03_sensor_raw_vs_prefiltered.png",

@@ -23,7 +23,7 @@ from deploy.figures.cases import Case
 from deploy.figures.errors import FiguresError
 from deploy.inprocess import InProcessRun
 from deploy.outputs import manifest, write_json
-from deploy.scenario import Scenario, load_scenario
+from scenario.model import Scenario, load_scenario
 
 _PROGRESS_CHUNK_STEPS = 100
 """World steps between two updates of the progress bar."""

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from deploy.figures.compare import Comparison, DecisionCount, decision_count
 from deploy.figures.runs import CaseRun
 from deploy.figures.signals import SensorStudy, noise_rms
-from deploy.scenario import convoy_order
+from scenario.model import convoy_order
 
 CAR_HEADER = (
     "Fig.",

@@ -1,18 +1,17 @@
-"""From a scenario's ``[world] boundary`` to the closed curve of the tape's edge.
+"""From a scenario's ``[world] boundary`` table to the closed curve of the tape's edge.
 
-Its own module, free of the simulator's compiled code, so that the command line can look at a
-scenario's boundary (deploy/turn_check.py) without loading the whole world.
+Free of the simulator's compiled code, so that loading a scenario can check that its boundary
+closes, and the command line can look at it (deploy/turn_check.py), without the whole world.
 """
 
 import numpy as np
 
-from deploy.scenario import Scenario
-from sim_world import boundary as shapes
-from sim_world import boundary_families
+from scenario import boundary as shapes
+from scenario import boundary_families
+from scenario.world_config import Boundary
 
 
-def build_curve(scenario: Scenario) -> shapes.ClosedCurve:
-    b = scenario.world.boundary
+def build_curve(b: Boundary) -> shapes.ClosedCurve:
     placement = {"center_m": tuple(b.center_m), "rotation_rad": float(np.deg2rad(b.rotation_deg))}
     if b.kind == "ellipse":
         return shapes.ellipse(b.a_m, b.b_m, **placement)

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_world import boundary as shapes
-from sim_world.boundary import ClosedCurve
+from scenario import boundary as shapes
+from scenario.boundary import ClosedCurve
 
 EDGE_HALF_EXTENT_M = (0.9, 0.6)
 """Half extents of the box the edge of every arena-scale family lies in [m; x, y]."""

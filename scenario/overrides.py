@@ -1,5 +1,5 @@
 """``--set key.path=value`` and ``--cars N`` on a scenario's raw TOML, which
-`deploy.scenario.load_scenario` applies before it validates."""
+`scenario.model.load_scenario` applies before it validates."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ import re
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from deploy.scenario import Scenario
+    from scenario.model import Scenario
 
 _NOT_IN_FLEET_NAME = re.compile(r"[^A-Za-z0-9_-]+")
 
@@ -42,7 +42,7 @@ def add_fleet_argument(parser: argparse.ArgumentParser) -> None:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe; raises `ScenarioError` naming file and key."""
-    from deploy.scenario import load_scenario  # lazy: the router needs no scenario
+    from scenario.model import load_scenario  # lazy: the router needs no scenario
 
     return load_scenario(
         args.scenario,
