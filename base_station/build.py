@@ -1,5 +1,5 @@
 """From a validated Scenario to the base station's objects: the overhead camera and the fleet's
-boundary estimator behind its feed. Apart from `deploy.build` so that the station starts without
+boundary estimator behind its feed. Apart from `sim_world.build` so that the station starts without
 importing the simulated world."""
 
 import numpy as np
@@ -7,7 +7,7 @@ import numpy as np
 from base_station.boundary_estimate import BoundaryEstimator
 from base_station.camera import Camera, CameraParams
 from base_station.estimate_feed import EstimateFeed
-from deploy.agent_build import build_agent, build_estimate_schedule
+from scenario.agent_build import build_agent, build_estimate_schedule
 from scenario.model import Scenario
 
 

@@ -118,12 +118,12 @@ def case_overrides(case: Case, poses) -> list[str]:
 def run_case(case: Case, extra: tuple[str, ...] = ()) -> list[tuple[float, bool]]:
     """Time to the edge of each start of `case` [s] (inf: not by `SEARCH_S`), and whether it
     was set down inside the edge."""
-    from deploy import build
     from deploy.inprocess import InProcessRun
     from scenario.model import load_scenario
+    from sim_world.build import build_surface
 
     plain = load_scenario(DEFAULT_SCENARIO, [f"world.boundary={BOUNDARIES[case.boundary]}"], cars=1)
-    surface = build.build_surface(plain)
+    surface = build_surface(plain)
     poses = start_poses(surface, CARS_PER_RUN, np.random.default_rng(case.start_seed))
     scenario = load_scenario(
         DEFAULT_SCENARIO,

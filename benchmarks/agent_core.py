@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 from benchmarks.common import DEFAULT_SCENARIO, Row, median_of, table
-from deploy.build import build_agent
 from deploy.inprocess import InProcessRun
+from scenario.agent_build import build_agent
 from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 

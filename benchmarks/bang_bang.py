@@ -61,10 +61,10 @@ def predicted_growth_rad() -> tuple[float, float]:
     """(τ [samples], 2ωτ [rad]) for Fig. 8's detector and the default sensor."""
     from analysis.cusum_chain import BLACK_SUM, TEAL_SUM, Detector, detection_delay
     from analysis.reading_pmf import reading_pmf
-    from deploy import build
+    from scenario.agent_build import build_agent
     from scenario.model import load_scenario
 
-    params = build.build_agent(load_scenario(FIG8, []))
+    params = build_agent(load_scenario(FIG8, []))
     d = Detector(params.threshold_b, params.drift_up, params.drift_low, params.flip_threshold, None)
     black, teal = reading_pmf(250, 150, 0.03, 300), reading_pmf(800, 150, 0.03, 300)
     delay = 0.5 * (

@@ -34,7 +34,6 @@ import msgpack
 import numpy as np
 
 from benchmarks.common import Row, StealMeter, table
-from deploy import build
 from deploy.secure_dir import init_folder
 from scenario.model import load_scenario
 from schemas import (
@@ -50,6 +49,7 @@ from schemas import (
     TruthPoses,
     keys,
 )
+from sim_world.build import build_surface
 from tidemark.flood import junk_payloads, lying_payloads
 from tidemark.loopback import free_loopback_port
 
@@ -295,7 +295,7 @@ def back_on_tape_s(run: dict, out_dir: Path, seed: int, duration_s: float) -> fl
     """Sim seconds from the flooder's last put until every car is over the tape to the end of
     the run (inf: some car never is)."""
     scenario = load_scenario(CONVOY3, seed=seed, duration_s=duration_s)
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     table = np.genfromtxt(out_dir / "trajectory.csv", delimiter=",", names=True)
     last_off_s = -math.inf
     for car in sorted({int(c) for c in table["car"]}):

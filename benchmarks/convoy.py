@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import Row, table
-from deploy.build import build_curve
 from deploy.inprocess import InProcessRun
+from scenario.curve import build_curve
 from scenario.model import Scenario, load_scenario, resolved_dict
 
 CONVOY3 = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "convoy3.toml"

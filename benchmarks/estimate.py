@@ -50,7 +50,7 @@ def generated_boundary(family: str, seed: int, parameter: float) -> str:
 def one(job: tuple[str, int, int, tuple[str, ...]]) -> dict:
     """One run: the estimate's error against the true edge once a second."""
     from base_station.boundary_estimate import Crossing
-    from deploy import build
+    from base_station.build import build_estimator
     from deploy.inprocess import InProcessRun
     from scenario.boundary_families import generate
     from scenario.model import load_scenario
@@ -67,7 +67,7 @@ def one(job: tuple[str, int, int, tuple[str, ...]]) -> dict:
     )
     run = InProcessRun(scenario)
     run.feed = None  # fed here, so that it is asked for an estimate every second
-    estimator = build.build_estimator(scenario)
+    estimator = build_estimator(scenario)
     rows, due_s = [], 1.0
     while not run.done:
         t_s = run.obs.t_s

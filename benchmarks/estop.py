@@ -32,10 +32,10 @@ import numpy as np
 import zenoh
 
 from benchmarks.common import DEFAULT_SCENARIO, Row, StealMeter, table
-from deploy import build
 from deploy.estop import stop_message
 from scenario.model import load_scenario
 from schemas import TruthPoses, encode, keys
+from sim_world.build import build_surface
 from tidemark.loopback import free_loopback_port
 from tidemark.zenoh_config import client_config
 
@@ -92,7 +92,7 @@ def wait_for(condition, timeout_s: float, what: str) -> None:
 
 def measure(seed: int) -> dict:
     scenario = load_scenario(DEFAULT_SCENARIO, [], seed=seed, duration_s=DURATION_S)
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     port = free_loopback_port()
     truth = TruthLog()
     with tempfile.TemporaryDirectory() as out:

@@ -53,9 +53,9 @@ ARMS = {
 def one(job: tuple[str, int, str, tuple[str, ...]]) -> tuple[float, bool, bool]:
     """Time from the set-down to holding the edge [s] (inf: not within 30 s), whether the car
     was set down inside, and whether the fleet's estimate had closed by then."""
-    from deploy import build
     from deploy.inprocess import InProcessRun
     from scenario.model import load_scenario
+    from sim_world.build import build_surface
 
     shape, seed, arm, extra = job
     overrides = [f"world.boundary={SHAPES[shape]}", *ARMS[arm], *extra]
@@ -66,7 +66,7 @@ def one(job: tuple[str, int, str, tuple[str, ...]]) -> tuple[float, bool, bool]:
     while run.obs.t_s < SET_DOWN_AT_S:
         run.step()
     closed = run.agent.fleet_boundary is not None
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     poses = start_poses(surface, 2, np.random.default_rng(seed + 300))
     x_m, y_m, heading_deg = poses[seed % len(poses)]
     state = run.world.state

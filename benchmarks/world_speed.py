@@ -9,8 +9,8 @@ along the boundary, stepped together as one vectorized fleet.
 from __future__ import annotations
 
 from benchmarks.common import DEFAULT_SCENARIO, Row, median_of, table, timed
-from deploy.build import build_curve
 from deploy.inprocess import InProcessRun
+from scenario.curve import build_curve
 from scenario.model import Scenario, load_scenario, resolved_dict
 
 ONE_CAR_S = 20.0

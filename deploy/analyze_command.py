@@ -97,10 +97,10 @@ def detector_inputs(scenario, path: str):
     from analysis.cusum_chain import Detector
     from analysis.detector_table import Levels
     from analysis.monte_carlo import Noise
-    from deploy import build
     from deploy.analyze_report import Inputs
+    from scenario.agent_build import build_agent
 
-    params = build.build_agent(scenario)
+    params = build_agent(scenario)
     if params.decision != "cusum":
         raise UsageError(
             f'{path}: agent.decision: expected "cusum" (the analysis is of eqs. 3-4), '

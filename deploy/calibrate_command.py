@@ -52,9 +52,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from deploy import build
     from deploy.analyze_command import detector_inputs
     from scenario.model import load_scenario
+    from sim_world.build import build_surface
     from tidemark.scenario_error import ScenarioError
 
     try:
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         samples = read_samples(samples_path)
     except (UsageError, ScenarioError) as error:
         return usage_failure(PROG, str(error))
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     try:
         result = calibrate(samples, surface, inputs, margin_m, per_min, scenario.sensor)
     except ValueError as error:  # the samples say what no setting can meet

@@ -19,14 +19,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from base_station.boundary_estimate import Crossing, CurveEstimate
+from base_station.build import build_camera_model, build_estimate_feed
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
-from deploy import build, live_viewer, stop_request
+from deploy import live_viewer, stop_request
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import manifest, write_json
+from scenario.agent_build import build_agent
 from scenario.model import Scenario, convoy_order
+from sim_world.build import build_world, n_steps
 from sim_world.estimate_error import estimate_error
 from sim_world.trajectory import TrajectoryLog
 from vehicle_agent.agent import AgentCore
+from vehicle_agent.build import build_convoy, gap_band, use_estimate
 
 if TYPE_CHECKING:
     from deploy.run_recording import RunRecording
@@ -40,24 +44,24 @@ class InProcessRun:
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
-        self.world = build.build_world(scenario)
+        self.world = build_world(scenario)
         self.surface = self.world.surface
         self.sensor = self.world.sensor
         self.cars = self.world.cars
-        self.agent_params = build.build_agent(scenario)
-        self.convoy = build.build_convoy(scenario)
-        self.camera = build.build_camera_model(scenario, self.cars.car_ids)
+        self.agent_params = build_agent(scenario)
+        self.convoy = build_convoy(scenario)
+        self.camera = build_camera_model(scenario, self.cars.car_ids)
         self.agent = AgentCore(
             self.agent_params, len(self.cars.car_ids), self.convoy, self.cars.car_ids
         )
-        build.use_estimate(self.agent, scenario)
-        self.n_steps = build.n_steps(scenario)
+        use_estimate(self.agent, scenario)
+        self.n_steps = n_steps(scenario)
         self.log = TrajectoryLog(self.cars.car_ids, self.n_steps)
         self.obs = self.world.reset()
         self.tick0 = self.obs.step
         """World step of the log's first row."""
         self.recording: RunRecording | None = None
-        self.feed = build.build_estimate_feed(scenario)
+        self.feed = build_estimate_feed(scenario)
         self.estimate: CurveEstimate | None = None
         """The last estimate of the boundary: every `estimate.period_s` while recording (to
         draw it) or while the cars use it (`estimate.agents_use`), and at the end
@@ -202,7 +206,7 @@ class InProcessRun:
             counts,
             health,
             convoy_order(self.scenario),
-            build.gap_band(self.scenario),
+            gap_band(self.scenario),
             motion=self.world.motion,
         )
         if self.feed is not None:

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from deploy import build
+from base_station.build import build_camera_model
 from radio_bridge import FrameReader, encode_frame
 from radio_bridge.downlink import Downlink
 from radio_bridge.emulator import CarEmulator
 from radio_bridge.uplink import Uplink
+from scenario.agent_build import build_agent
 from scenario.model import Scenario
+from sim_world.build import build_world, n_steps
 from vehicle_agent.agent import AgentCore
 
 
@@ -53,13 +55,13 @@ def run(
     (``signed_m``, ``on_tape``), their RMS and lost events, each agent's detected crossings
     (``crossings_t_s``, by car id), the firmware state changes, and the parts (reader, uplink,
     emulator, noise) for their counters."""
-    world = build.build_world(sc)
+    world = build_world(sc)
     emu = CarEmulator(world)
     ids = emu.car_ids
-    params = build.build_agent(sc)
+    params = build_agent(sc)
     agents = {c: AgentCore(params, 1) for c in ids}
     crossings: dict[int, list[float]] = {c: [] for c in ids}
-    camera = build.build_camera_model(sc, ids)
+    camera = build_camera_model(sc, ids)
     reader = FrameReader()
     up = Uplink(ids, world.dt_s)
     down = Downlink(ids)
@@ -68,11 +70,11 @@ def run(
     turn_samples = round(sc.car.turn_timeout_s * sc.sensor.rate_hz)
     first = emu.reset()
     xy = [np.stack([first.state.x_m, first.state.y_m], -1)]
-    n_steps = build.n_steps(sc)
+    run_steps = n_steps(sc)
     seq = {c: 0 for c in ids}
     now_s = 0.0
     changes = []
-    while len(xy) < n_steps:
+    while len(xy) < run_steps:
         previous_s, now_s = now_s, max(now_s, min(emu.next_event_s(), down.next_due_s()))
         assert now_s > previous_s or emu.origin_s is None, f"the loop stalled at {now_s} s"
         data, steps = emu.advance(now_s)
@@ -124,7 +126,7 @@ def run(
         downlink = b"".join(encode_frame(f) for f in down.due(now_s))
         if not dark:
             emu.receive(noise_down(downlink), now_s)
-    positions = np.array(xy[:n_steps])
+    positions = np.array(xy[:run_steps])
     signed, _ = world.surface.locate(positions)
     return {
         "changes": changes,

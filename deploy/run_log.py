@@ -13,14 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy import build
 from deploy.fleet_metrics import fleet_metrics
 from deploy.outputs import write_json
+from scenario.agent_build import build_agent
 from scenario.model import Scenario, convoy_order
 from schemas import Telemetry, keys
+from sim_world.build import n_steps
 from sim_world.trajectory import TrajectoryLog
 from sim_world.world import CarState, World
 from tidemark.bus import Arrival, Health, key_names_car
+from vehicle_agent.build import gap_band
 
 AGENT_COLUMNS = ("z_filt", "u_cusum", "l_cusum", "side", "steer")
 """Columns of trajectory.csv that come from the agents' telemetry: NaN until it arrives, but
@@ -74,7 +76,7 @@ class RunLog:
         self.index_of = {car_id: i for i, car_id in enumerate(self.car_ids)}
         self.dt_s = world.dt_s
         unset = {name: missing_side if name == "side" else np.nan for name in AGENT_COLUMNS}
-        self.log = TrajectoryLog(world.cars.car_ids, build.n_steps(scenario), unset, spill_dir)
+        self.log = TrajectoryLog(world.cars.car_ids, n_steps(scenario), unset, spill_dir)
         self.telemetry_rows = np.zeros(len(self.car_ids), dtype=int)
         self.last_telemetry: dict[int, Telemetry] = {}
 
@@ -138,7 +140,7 @@ class RunLog:
                     recoveries=tm.recoveries,
                     samples_rejected=tm.samples_rejected,
                 )
-        threshold_b = build.build_agent(self.scenario).threshold_b
+        threshold_b = build_agent(self.scenario).threshold_b
         return fleet_metrics(
             self.log,
             self.world.surface,
@@ -147,7 +149,7 @@ class RunLog:
             per_car,
             health,
             convoy_order(self.scenario),
-            build.gap_band(self.scenario),
+            gap_band(self.scenario),
             absent,
             motion=self.world.motion,
         )

@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy import build
 from deploy.run_log import Presence, RunLog
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import Telemetry, TruthPoses, keys
+from sim_world.build import build_world
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
@@ -61,7 +61,7 @@ class EmulatorProcess:
         self.bus = bus
         self.fleet = fleet
         self.link = link
-        self.world = build.build_world(scenario)
+        self.world = build_world(scenario)
         warm_up(self.world)
         self.cars = CarEmulator(self.world, max_behind_s=MAX_BEHIND_S)
         self.record = RunLog(scenario, self.world)

@@ -39,9 +39,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from base_station.boundary_estimate import CurveEstimate
+from base_station.build import build_camera
 from base_station.camera import CameraSchedule
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
-from deploy import build
 from deploy.run_log import Presence, RunLog
 from scenario.model import Scenario, convoy_order
 from scenario.part_args import fleet_name, scenario_from_args
@@ -56,6 +56,7 @@ from schemas import (
     TruthPoses,
     keys,
 )
+from sim_world.build import build_world, n_steps
 from sim_world.estimate_error import estimate_error
 from sim_world.metrics import without_agent
 from sim_world.truth import truth_poses
@@ -110,11 +111,11 @@ class SimProcess:
         self.fleet = fleet
         self.lockstep = scenario.clock == "lockstep"
         self.tick_timeout_s = tick_timeout_s
-        self.world = build.build_world(scenario)
+        self.world = build_world(scenario)
         self.car_ids = [int(c) for c in self.world.cars.car_ids]
         self.index_of = {car_id: i for i, car_id in enumerate(self.car_ids)}
         n = len(self.car_ids)
-        self.n_steps = build.n_steps(scenario)
+        self.n_steps = n_steps(scenario)
         self.dt_s = self.world.dt_s
         # A step whose telemetry never came reads nan, side included.
         self.run_log = RunLog(scenario, self.world, missing_side=np.nan, spill_dir=out_dir)
@@ -130,7 +131,7 @@ class SimProcess:
         self.tick = -1
         self.sent_t_s: float | None = None  # the time of the last samples sent
         self.limits = command_limits(scenario)
-        camera = build.build_camera(scenario)
+        camera = build_camera(scenario)
         self.camera_schedule = CameraSchedule(camera.rate_hz, camera.latency_s)
         self.estop = False
         self.estop_latch = EStopLatch()

@@ -18,11 +18,11 @@ import time
 import uuid
 from pathlib import Path
 
-from deploy import build
 from deploy.run_log import Presence
 from scenario.model import convoy_order
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
+from sim_world.build import build_motion, build_surface
 from sim_world.message_recording import MessageRecording
 from tidemark.bus import Arrival, FleetBus, key_names_car
 from tidemark.parts import EXIT_OK, PartReport, run_part
@@ -103,7 +103,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
     bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
     bus.watch_alive(keys.all_alive(fleet), "alive")
     car_ids = [c.id for c in scenario.cars]
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     recording = MessageRecording(
         out_dir / RECORDING_NAME,
         car_ids,
@@ -113,7 +113,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         convoy_order=convoy_order(scenario),
         name=scenario.name,
         viewer_port=args.viewer_port,
-        tape_motion=build.build_motion(scenario, surface.curve),
+        tape_motion=build_motion(scenario, surface.curve),
         tape_until_s=scenario.duration_s,
     )
     report.extra = lambda: {"recorded": dict(recording.counts)}

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from benchmarks.acquisition import NO_CAMERA, time_to_edge_s
-from deploy import build
+from deploy import inprocess
 from deploy.inprocess import InProcessRun
+from scenario.agent_build import build_agent
 from scenario.agent_params import AgentParams
 from scenario.model import load_scenario
 from vehicle_agent import acquisition
@@ -78,9 +79,9 @@ def _steep_start(
     """A car on the default ellipse's edge at (0.8, 0) heading 45° into it (135°): it runs over
     the teal strip onto the inner asphalt. Returns (time of the first lost event or None, time
     it first turned back while tracking or None); the run is appended to `run_out`."""
-    plain = build.build_agent
+    plain = build_agent
     monkeypatch.setattr(
-        build,
+        inprocess,
         "build_agent",
         lambda s: dataclasses.replace(
             plain(s), turn_back_after_s=turn_back_after_s, grey_dwell_arcs=grey_dwell_arcs

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy import build
 from scenario.agent_params import AgentParams
 from scenario.model import load_scenario
+from sim_world.build import build_sensor
 from sim_world.sensor import sample_adc
 from vehicle_agent import acquisition, asphalt_level
 from vehicle_agent.agent import AgentCore
@@ -20,7 +20,7 @@ WITHIN_SAMPLES = 20
 
 def _readings(level: float, n: int, rng: np.random.Generator) -> np.ndarray:
     """n raw readings over a surface of noise-free `level`, with the default scenario's noise."""
-    sensor = build.build_sensor(load_scenario(DEFAULT))
+    sensor = build_sensor(load_scenario(DEFAULT))
     return sample_adc(
         np.full(n, level),
         rng,

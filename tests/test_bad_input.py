@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy.build import build_agent
+from scenario.agent_build import build_agent
 from scenario.model import load_scenario
 from vehicle_agent.agent import AgentCore
 

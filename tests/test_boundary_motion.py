@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from rrd_reading import load, sim_time_s, temporal
 
-from deploy import build
 from deploy.inprocess import RECORDING_NAME, InProcessRun
 from scenario.boundary import ellipse
 from scenario.model import load_scenario
 from sim_world.boundary_motion import STILL, BoundaryMotion
+from sim_world.build import build_motion, build_surface
 from sim_world.kinematics import CarPhysics
 from sim_world.metrics import car_metrics
 from sim_world.sensor import AdcLevels
@@ -105,12 +105,12 @@ def test_the_scenario_key_builds_the_motion_and_names_a_bad_value(tmp_path):
         "[world.boundary_motion]\nvelocity_mps = [0.01, 0.0]\nangular_rate_deg_s = 1.0\n"
     )
     scenario = load_scenario(path)
-    curve = build.build_surface(scenario).curve
-    motion = build.build_motion(scenario, curve)
+    curve = build_surface(scenario).curve
+    motion = build_motion(scenario, curve)
     assert motion.velocity_mps == (0.01, 0.0)
     assert motion.angular_rate_rad_s == pytest.approx(math.radians(1.0))
     np.testing.assert_allclose(motion.pivot_m, curve.points_m.mean(axis=0))
-    assert build.build_motion(load_scenario(DEFAULT), curve) is STILL
+    assert build_motion(load_scenario(DEFAULT), curve) is STILL
     path.write_text("[world.boundary_motion]\nvelocity_mps = [0.01]\n")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)

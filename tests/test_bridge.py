@@ -351,10 +351,10 @@ def side_flips(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> int:
 
 def on_tape(rows: list[dict[str, float]], t0_s: float, t1_s: float) -> float:
     """Share of a car's steps in [t0_s, t1_s) with its sensor over either strip (the truth)."""
-    from deploy import build
     from scenario.model import load_scenario
+    from sim_world.build import build_surface
 
-    surface = build.build_surface(load_scenario(DEFAULT, []))
+    surface = build_surface(load_scenario(DEFAULT, []))
     xy = [(r["x"], r["y"]) for r in rows if t0_s <= r["t"] < t1_s]
     signed, _ = surface.locate(np.array(xy))
     return float(np.mean(surface.on_tape(signed)))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy import build, radio_loop
+from deploy import radio_loop
 from radio_bridge import (
     CommandFrame,
     EStopFrame,
@@ -23,7 +23,9 @@ from radio_bridge import (
 from radio_bridge.downlink import Downlink
 from radio_bridge.emulator import CarEmulator, check_radio_car_ids
 from radio_bridge.uplink import Uplink
+from scenario.agent_build import build_agent
 from scenario.model import load_scenario
+from sim_world.build import build_world
 from vehicle_agent.agent import AgentCore
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
@@ -226,7 +228,7 @@ def scenario(duration_s: float = 20.0, cars: int | None = None, seed: int | None
 
 
 def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status():
-    emu = CarEmulator(build.build_world(scenario(cars=2)), start_timeout_s=0.0)
+    emu = CarEmulator(build_world(scenario(cars=2)), start_timeout_s=0.0)
     emu.reset()
     reader = FrameReader()
     frames = []
@@ -253,7 +255,7 @@ def test_the_emulator_batches_50_hz_samples_into_30_hz_frames_and_reports_status
 
 
 def test_the_cars_wait_at_the_start_line_until_every_one_is_commanded():
-    emu = CarEmulator(build.build_world(scenario(cars=2)))
+    emu = CarEmulator(build_world(scenario(cars=2)))
     emu.reset()
     reader = FrameReader()
     data, steps = emu.advance(10.0)
@@ -280,7 +282,7 @@ def test_the_cars_wait_at_the_start_line_until_every_one_is_commanded():
 
 
 def test_without_commands_the_cars_start_after_the_timeout():
-    emu = CarEmulator(build.build_world(scenario(cars=1)), start_timeout_s=2.0)
+    emu = CarEmulator(build_world(scenario(cars=1)), start_timeout_s=2.0)
     emu.reset()
     emu.advance(1.0)
     emu.advance(2.9)
@@ -292,7 +294,7 @@ def test_without_commands_the_cars_start_after_the_timeout():
 def test_a_warmed_up_world_steps_as_a_fresh_one():
     from radio_bridge.emulator_process import warm_up
 
-    fresh, warmed = build.build_world(scenario()), build.build_world(scenario())
+    fresh, warmed = build_world(scenario()), build_world(scenario())
     warm_up(warmed)
     runs = []
     for world in (fresh, warmed):
@@ -305,7 +307,7 @@ def test_a_warmed_up_world_steps_as_a_fresh_one():
 
 
 def test_an_emulated_car_drives_its_command_and_stops_500_ms_after_the_last():
-    emu = CarEmulator(build.build_world(scenario(cars=1)))
+    emu = CarEmulator(build_world(scenario(cars=1)))
     emu.reset()
     emu.receive(encode_frame(CommandFrame(1, 0, 1, 0.0, 0.3)), 0.0)
     speeds = []
@@ -323,7 +325,7 @@ def test_an_emulated_car_drives_its_command_and_stops_500_ms_after_the_last():
 
 
 def test_a_late_caller_makes_the_clock_wait_instead_of_running_a_burst_of_steps():
-    emu = CarEmulator(build.build_world(scenario(cars=1)), start_timeout_s=0.0, max_behind_s=0.03)
+    emu = CarEmulator(build_world(scenario(cars=1)), start_timeout_s=0.0, max_behind_s=0.03)
     emu.reset()
     t, steps = 0.0, []
     while t < 0.1:  # called on time: every step due runs, the clock never waits
@@ -336,7 +338,7 @@ def test_a_late_caller_makes_the_clock_wait_instead_of_running_a_burst_of_steps(
     assert emu.clock_slipped_s == pytest.approx(0.2 - 0.03)
     assert emu.next_event_s() > due_s + 0.2 - 0.03
     with pytest.raises(ValueError, match="max_behind_s"):
-        CarEmulator(build.build_world(scenario(cars=1)), max_behind_s=-1.0)
+        CarEmulator(build_world(scenario(cars=1)), max_behind_s=-1.0)
 
 
 def test_cars_beyond_the_radios_ids_are_refused():
@@ -350,7 +352,7 @@ def test_cars_beyond_the_radios_ids_are_refused():
 def test_missed_samples_advance_dead_reckoning_with_the_last_command():
     from vehicle_agent.dead_reckoning import DISTANCE, pose_now
 
-    params = build.build_agent(scenario())
+    params = build_agent(scenario())
     core = AgentCore(params, 1)
     core.on_missed(0.0, [5])  # before the first sample: nothing to drive on
     assert int(core.states[0]["k"]) == 0
@@ -381,7 +383,7 @@ def test_missed_samples_advance_dead_reckoning_with_the_last_command():
 def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
     from vehicle_agent.dead_reckoning import HEADING, pose_now
 
-    params = build.build_agent(scenario())
+    params = build_agent(scenario())
     core = AgentCore(params, 1)
     for k in range(20):
         out = core.on_sample(k * PERIOD_S, [100.0])  # black: the arc turns counter-clockwise
@@ -397,7 +399,7 @@ def test_missed_samples_turn_only_until_the_firmware_straightens_the_wheel():
 def tracked_core(levels: list[float]) -> tuple[AgentCore, float]:
     """A core that has tracked a straight edge along x (teal above y = 0), crossing it every
     few samples; and the time of its next sample [s]."""
-    params = build.build_agent(scenario())
+    params = build_agent(scenario())
     core = AgentCore(params, 1)
     rng = np.random.default_rng(3)
     t_s = 0.0
@@ -423,7 +425,7 @@ def test_after_a_blind_gap_the_car_stands_reads_the_strip_and_takes_its_side_fro
     whatever side the car believed it was on before the gap."""
     for before in ([250.0, 800.0] * 3 + [250.0], [250.0, 800.0] * 4):
         core = tracking_core(before)
-        look = build.build_agent(scenario()).resume_look_samples
+        look = build_agent(scenario()).resume_look_samples
         t_s = float(core.states[0]["last_cross_t_s"]) + 2.0
         rng = np.random.default_rng(5)
         k0 = int(core.states[0]["k"])
@@ -454,7 +456,7 @@ def test_a_car_that_reads_grey_after_a_gap_keeps_the_side_dead_reckoning_gives()
     from vehicle_agent.resume import GREY_ASPHALT, surface_read
 
     core = tracking_core([250.0, 800.0] * 4)  # last seen on teal, heading for black
-    look = build.build_agent(scenario()).resume_look_samples
+    look = build_agent(scenario()).resume_look_samples
     t_s = float(core.states[0]["last_cross_t_s"]) + 2.0
     for j in range(look):
         out = core.on_sample(t_s + j * PERIOD_S, [400.0])

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy import build
 from scenario.model import load_scenario
+from sim_world.build import build_world
 from tidemark.scenario_error import ScenarioError
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
@@ -17,7 +17,7 @@ DELAY_STEPS = 2
 
 
 def _world(delay_s: float):
-    world = build.build_world(load_scenario(DEFAULT, [f"car.command_delay_s={delay_s}"]))
+    world = build_world(load_scenario(DEFAULT, [f"car.command_delay_s={delay_s}"]))
     world.reset()
     return world
 

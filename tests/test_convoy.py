@@ -12,13 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy.build import build_agent, build_convoy, gap_band
 from deploy.inprocess import InProcessRun, run_in_process
 from scenario import boundary as shapes
+from scenario.agent_build import build_agent
 from scenario.agent_params import AgentParams
 from scenario.model import load_scenario
 from tidemark.scenario_error import ScenarioError
 from vehicle_agent.agent import AgentCore
+from vehicle_agent.build import build_convoy, gap_band
 from vehicle_agent.convoy import (
     FOLLOWER,
     LEAD,

@@ -17,9 +17,10 @@ import pytest
 from rrd_reading import load, points, sim_time_s, temporal
 from zenoh_procs import REPO_ROOT, start_process, tidemark
 
-from deploy import build
 from scenario.model import load_scenario
+from sim_world.build import build_surface
 from sim_world.metrics import convoy_gaps
+from vehicle_agent.build import gap_band
 
 CONVOY3 = REPO_ROOT / "deploy" / "scenarios" / "convoy3.toml"
 STOP_WITHIN_S = 5.0
@@ -37,7 +38,7 @@ def by_car(columns: np.ndarray, name: str, car: int) -> np.ndarray:
 
 def true_gap(columns: np.ndarray, scenario, ahead: int, behind: int) -> np.ndarray:
     """The true gap along the boundary from car `behind` forward to car `ahead`, per step [m]."""
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     arcs = [
         surface.locate(np.column_stack([by_car(columns, "x", c), by_car(columns, "y", c)]))[1]
         for c in (ahead, behind)
@@ -164,7 +165,7 @@ def test_a_car_that_drops_out_is_stopped_waited_behind_and_rejoins_the_same_ever
     assert speed_1[t > joined_s + 10.0].max() > 0.2
     before = t < left_s
     gap = true_gap(columns, scenario, ahead=3, behind=1)
-    low, _ = build.gap_band(scenario)
+    low, _ = gap_band(scenario)
     assert np.all(gap[before] > 2 * low)  # two cars' gaps apart while car 2 drove between
 
 
@@ -181,7 +182,7 @@ def test_when_the_lead_drops_out_the_next_car_leads_up_to_it_and_the_convoy_stop
     t = by_car(columns, "t", 2)
     scenario = load_scenario(CONVOY3)
     gap = true_gap(columns, scenario, ahead=2, behind=1)
-    low, high = build.gap_band(scenario)
+    low, high = gap_band(scenario)
     after = t > left["sim_time_s"]
     # Car 2 leads on to where car 3 stands and stops behind it, car 1 behind car 2: no car
     # drives through another, and the pair keeps off each other as a convoy.

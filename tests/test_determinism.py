@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deploy.build import build_agent, build_physics, build_sensor, build_surface
 from deploy.inprocess import run_in_process
+from scenario.agent_build import build_agent
 from scenario.model import load_scenario
+from sim_world.build import build_physics, build_sensor, build_surface
 from sim_world.world import CarSetup, World
 from vehicle_agent.agent import AgentCore
 

@@ -9,8 +9,8 @@ from rrd_reading import load, sim_time_s, temporal
 from test_fleet import read, run_to_end
 from zenoh_procs import REPO_ROOT
 
-from deploy import build
 from scenario.model import load_scenario
+from sim_world.build import build_motion, build_surface
 
 DEFAULT = REPO_ROOT / "deploy" / "scenarios" / "default.toml"
 DRIFT = (
@@ -43,7 +43,7 @@ def test_a_drifting_boundary_as_processes_is_the_in_process_run_bit_for_bit(proc
             assert figures[key] == inproc["cars"][car][key]
 
     scenario = load_scenario(DEFAULT, DRIFT[1::2])
-    motion = build.build_motion(scenario, build.build_surface(scenario).curve)
+    motion = build_motion(scenario, build_surface(scenario).curve)
     tape = temporal(load(tmp_path / "procs" / "run.rrd"))["/world/tape"]
     t_s = sim_time_s(tape)
     assert len(t_s) >= 290  # ten a second of the 30 s

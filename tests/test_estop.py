@@ -21,10 +21,11 @@ from test_parts import DEFAULT, FLEET, alone_with_a_router, publish_when_matched
 from zenoh_procs import endpoint, start_process
 
 from benchmarks.bus_flood import CONVOY3
-from deploy import build, cli
+from deploy import cli
 from deploy.suite_figures import OFF_EDGE_M
 from scenario.model import load_scenario
 from schemas import Command, EStop, SensorSamples, decode, encode, keys
+from sim_world.build import build_surface
 from tidemark.estop_latch import EStopLatch
 from tidemark.flood import Flooder
 from tidemark.loopback import free_loopback_port
@@ -167,7 +168,7 @@ def test_a_stopped_convoy_holds_and_tracks_on_when_released(tmp_path):
 
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     scenario = load_scenario(CONVOY3, seed=5, duration_s=duration_s)
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     length = surface.curve.length_m
     table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
     for car in (1, 2, 3):

@@ -106,15 +106,16 @@ def test_no_closed_estimate_collapses_to_a_point(monkeypatch, tmp_path):
     estimate in place."""
     import dataclasses
 
-    from deploy import build
+    from deploy import inprocess
     from deploy.inprocess import InProcessRun
     from deploy.suite_command import BASE_SCENARIO
     from deploy.suite_plan import OFF_TAPE, Case, RunSpec
     from deploy.suite_runs import scenario_of
+    from scenario.agent_build import build_agent
 
-    plain = build.build_agent
+    plain = build_agent
     monkeypatch.setattr(
-        build,
+        inprocess,
         "build_agent",
         lambda s: dataclasses.replace(plain(s), acquire_radius_m=1.1, acquire_pitch_m=0.55),
     )

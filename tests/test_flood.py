@@ -34,10 +34,10 @@ from benchmarks.bus_flood import (
     readers_of,
 )
 from benchmarks.common import StealMeter
-from deploy import build
 from deploy.rate_limits import realtime_limits_hz
 from deploy.suite_figures import OFF_EDGE_M
 from scenario.model import load_scenario
+from sim_world.build import build_surface
 from tidemark.trust import TELEMETRY_BEHIND_S
 
 PER_KEY = 10_000
@@ -268,7 +268,7 @@ def assert_tracking_after(run: dict, out: Path, duration_s: float = DURATION_S) 
     # From SETTLE_S after the flood's end every car holds the edge (never more than OFF_EDGE_M
     # from it) and moves along it.
     scenario = load_scenario(CONVOY3, seed=3, duration_s=duration_s)
-    surface = build.build_surface(scenario)
+    surface = build_surface(scenario)
     table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     after = table["t"] >= run["flood_ended_s"] + SETTLE_S
     assert np.count_nonzero(after) > 0

@@ -133,7 +133,7 @@ def test_the_agent_tables_defaults_are_the_algorithms_own(write):
     model gives, its turn limits and sample period, aside)."""
     import dataclasses
 
-    from deploy.build import build_agent
+    from scenario.agent_build import build_agent
     from scenario.agent_params import AgentParams
 
     built, own = build_agent(load_scenario(write(""))), AgentParams()

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deploy.build import build_surface
 from scenario.model import load_scenario
+from sim_world.build import build_surface
 
 pytestmark = pytest.mark.slow  # twenty-seed sweeps in a pool: about 40 s on 2 cores
 

@@ -46,7 +46,7 @@ import os
 import sys
 import time
 
-from deploy import agent_build
+from scenario.agent_build import build_agent, build_estimate_schedule
 from scenario.model import convoy_order
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import (
@@ -73,6 +73,7 @@ from tidemark.trust import AHEAD_S, SampleClock, report_refusal
 from tidemark.zenoh_config import config_from_args
 from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
+from vehicle_agent.build import build_convoy, use_estimate
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.crossing_point import CrossingPoint
 from vehicle_agent.recovery import RECOVERING
@@ -138,8 +139,8 @@ class AgentProcess:
         self.fleet = fleet
         self.car_id = car_id
         self.lockstep = scenario.clock == "lockstep"
-        self.params = agent_build.build_agent(scenario)
-        self.convoy = agent_build.build_convoy(scenario)
+        self.params = build_agent(scenario)
+        self.convoy = build_convoy(scenario)
         self.core = AgentCore(self.params, 1, self.convoy, [car_id])
         warm_up(self.params)
         self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
@@ -202,7 +203,7 @@ class AgentProcess:
                 PeerState,
             )
             bus.watch_alive(keys.all_alive_cars(fleet), "alive")
-        agent_build.use_estimate(self.core, scenario)
+        use_estimate(self.core, scenario)
         self.estimate_schedule: EstimateSchedule | None = None
         """Lockstep, with the cars using the fleet's estimate: which one each tick takes."""
         self.estimates: dict[int, BoundaryEstimate] = {}  # lockstep: by index, not yet taken
@@ -211,7 +212,7 @@ class AgentProcess:
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
             if self.lockstep:
-                self.estimate_schedule = agent_build.build_estimate_schedule(scenario)
+                self.estimate_schedule = build_estimate_schedule(scenario)
         if self.appearance.join_at_s is None:
             self._announce()
 

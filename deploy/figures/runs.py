@@ -18,12 +18,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from deploy import build
 from deploy.figures.cases import Case
 from deploy.figures.errors import FiguresError
 from deploy.inprocess import InProcessRun
 from deploy.outputs import manifest, write_json
 from scenario.model import Scenario, load_scenario
+from sim_world.build import n_steps
 
 _PROGRESS_CHUNK_STEPS = 100
 """World steps between two updates of the progress bar."""
@@ -71,7 +71,7 @@ def run_cases(
     The progress bar (on stderr) counts world steps over all the cases together.
     """
     scenarios = [load_case(case, duration_scale) for case in cases]
-    total = sum(build.n_steps(s) for s in scenarios)
+    total = sum(n_steps(s) for s in scenarios)
     done: dict[str, CaseRun] = {}
     with tqdm(
         total=total, unit="step", file=sys.stderr, disable=not progress, dynamic_ncols=True

@@ -1,19 +1,11 @@
-"""From a validated Scenario to the core's parameter objects (shared by every runner); the
-agent's own (`deploy.agent_build`) and the station's (`base_station.build`) are re-exported here."""
+"""From a validated Scenario to the simulated world's objects: the tape, the sensor, the cars'
+physics and starts, the boundary's motion (the agent's builders are in scenario/agent_build.py
+and vehicle_agent/build.py, the station's in base_station/build.py)."""
 
 from pathlib import Path
 
 import numpy as np
 
-from base_station.build import build_camera as build_camera
-from base_station.build import build_camera_model as build_camera_model
-from base_station.build import build_estimate_feed as build_estimate_feed
-from base_station.build import build_estimator as build_estimator
-from deploy.agent_build import build_agent as build_agent
-from deploy.agent_build import build_convoy as build_convoy
-from deploy.agent_build import build_estimate_schedule as build_estimate_schedule
-from deploy.agent_build import gap_band as gap_band
-from deploy.agent_build import use_estimate as use_estimate
 from scenario import boundary as shapes
 from scenario.curve import build_curve
 from scenario.model import Scenario, convoy_order
