@@ -22,13 +22,14 @@ from base_station.boundary_estimate import Crossing, CurveEstimate
 from base_station.build import build_camera_model, build_estimate_feed
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
 from deploy import live_viewer, stop_request
-from deploy.fleet_metrics import fleet_metrics
-from deploy.outputs import manifest, write_json
+from deploy.outputs import manifest
 from scenario.agent_build import build_agent
 from scenario.model import Scenario, convoy_order
 from sim_world.build import build_world, n_steps
 from sim_world.estimate_error import estimate_error
+from sim_world.fleet_metrics import fleet_metrics
 from sim_world.trajectory import TrajectoryLog
+from tidemark.json_file import write_json
 from vehicle_agent.agent import AgentCore
 from vehicle_agent.build import build_convoy, gap_band, use_estimate
 

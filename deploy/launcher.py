@@ -42,11 +42,12 @@ from deploy.fleet_children import (
     stop_starting,
 )
 from deploy.hosts import STATION, WORLD, Host, HostsPlan, RouterSeat, placement, router_seats
-from deploy.outputs import manifest, write_json
+from deploy.outputs import manifest
 from deploy.rate_limits import limit_arguments, realtime_limits_hz
 from deploy.warm_up import warm_compiled_code
 from scenario.model import Scenario
 from scenario.part_args import fleet_name, forwarded
+from tidemark.json_file import write_json
 from tidemark.loopback import free_loopback_port
 
 log = logging.getLogger(__name__)

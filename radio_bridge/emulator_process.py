@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.run_log import Presence, RunLog
 from radio_bridge.emulator import CarEmulator, EmulatedStep
 from radio_bridge.serial_link import SerialLink
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import Telemetry, TruthPoses, keys
 from sim_world.build import build_world
+from sim_world.run_log import Presence, RunLog
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part

@@ -42,7 +42,6 @@ from base_station.boundary_estimate import CurveEstimate
 from base_station.build import build_camera
 from base_station.camera import CameraSchedule
 from base_station.estimate_file import ESTIMATE_NAME, write_estimate_csv
-from deploy.run_log import Presence, RunLog
 from scenario.model import Scenario, convoy_order
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import (
@@ -59,6 +58,7 @@ from schemas import (
 from sim_world.build import build_world, n_steps
 from sim_world.estimate_error import estimate_error
 from sim_world.metrics import without_agent
+from sim_world.run_log import Presence, RunLog
 from sim_world.truth import truth_poses
 from tidemark.bus import Arrival, FleetBus
 from tidemark.estop_latch import EStopLatch

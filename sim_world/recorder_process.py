@@ -18,12 +18,12 @@ import time
 import uuid
 from pathlib import Path
 
-from deploy.run_log import Presence
 from scenario.model import convoy_order
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
 from sim_world.build import build_motion, build_surface
 from sim_world.message_recording import MessageRecording
+from sim_world.run_log import Presence
 from tidemark.bus import Arrival, FleetBus, key_names_car
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested

@@ -10,7 +10,6 @@ Exit codes: 0 done, 1 failed or stopped before the end, 2 bad usage or scenario.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -23,6 +22,7 @@ from typing import Any
 import zenoh
 
 from tidemark.bus import FleetBus
+from tidemark.json_file import write_json
 from tidemark.scenario_error import ScenarioError
 from tidemark.stop_signals import install_stop_handlers
 from tidemark.zenoh_config import ZenohConfigError
@@ -97,17 +97,8 @@ def run_part(
     if getattr(args, "report", None):
         path = Path(args.report)
         path.parent.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(report.as_dict(bus, code), indent=2, sort_keys=True, default=_plain)
-        path.write_text(text + "\n")
+        write_json(path, report.as_dict(bus, code))
     return code
-
-
-def _plain(value: Any) -> Any:
-    if hasattr(value, "item"):
-        return value.item()
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def _fail(message: str) -> None:

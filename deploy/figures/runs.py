@@ -21,9 +21,10 @@ from tqdm import tqdm
 from deploy.figures.cases import Case
 from deploy.figures.errors import FiguresError
 from deploy.inprocess import InProcessRun
-from deploy.outputs import manifest, write_json
+from deploy.outputs import manifest
 from scenario.model import Scenario, load_scenario
 from sim_world.build import n_steps
+from tidemark.json_file import write_json
 
 _PROGRESS_CHUNK_STEPS = 100
 """World steps between two updates of the progress bar."""

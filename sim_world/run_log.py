@@ -13,15 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.fleet_metrics import fleet_metrics
-from deploy.outputs import write_json
 from scenario.agent_build import build_agent
 from scenario.model import Scenario, convoy_order
 from schemas import Telemetry, keys
 from sim_world.build import n_steps
+from sim_world.fleet_metrics import fleet_metrics
 from sim_world.trajectory import TrajectoryLog
 from sim_world.world import CarState, World
 from tidemark.bus import Arrival, Health, key_names_car
+from tidemark.json_file import write_json
 from vehicle_agent.build import gap_band
 
 AGENT_COLUMNS = ("z_filt", "u_cusum", "l_cusum", "side", "steer")
@@ -128,7 +128,7 @@ class RunLog:
     def metrics(self, counts: dict[int, dict], health: dict, absent=None) -> dict:
         """metrics.json: per car the tracking metrics, ``counts[car]``, the telemetry rows and
         the agent's last reported counters; ``health`` goes under ``fleet``; ``absent``: the
-        steps each car had no agent (`deploy.fleet_metrics.fleet_metrics`)."""
+        steps each car had no agent (`sim_world.fleet_metrics.fleet_metrics`)."""
         per_car = {}
         for c in self.car_ids:
             i = self.index_of[c]
