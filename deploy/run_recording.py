@@ -8,7 +8,7 @@ frames delivered meanwhile and the events, found at each step from the agents' c
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.lib.recfunctions import structured_to_unstructured
@@ -22,9 +22,11 @@ from sim_world.recorder import Recorder
 if TYPE_CHECKING:
     from base_station.boundary_estimate import CurveEstimate
     from base_station.camera import CameraCapture
-    from deploy.inprocess import InProcessRun
-    from sim_world.world import Observation
-    from vehicle_agent.agent import AgentOutput
+    from scenario.model import Scenario
+    from sim_world.surface import TapeSurface
+    from sim_world.trajectory import TrajectoryLog
+    from sim_world.world import CarSetup, Observation, World
+    from vehicle_agent.agent import AgentCore, AgentOutput
 
 RECORD_EVERY_STEPS = 1000
 """The log's rows, the camera frames and the events go to the recorder in blocks of this many
@@ -34,12 +36,24 @@ EVENT_COUNTERS = ("crossings", "lost_events", "recoveries")
 """The agents' counters whose changes are recorded as events."""
 
 
+class RecordedRun(Protocol):
+    """What the recording reads of the run it records (`deploy.inprocess.InProcessRun`)."""
+
+    scenario: Scenario
+    world: World
+    surface: TapeSurface
+    cars: CarSetup
+    agent: AgentCore
+    log: TrajectoryLog
+    tick0: int
+
+
 class RunRecording:
     """Records `run` into `path` from its next step on (served live at `viewer_port` too,
     when given)."""
 
     def __init__(
-        self, run: InProcessRun, path: Path, recording_id: str, viewer_port: int | None = None
+        self, run: RecordedRun, path: Path, recording_id: str, viewer_port: int | None = None
     ):
         self.run = run
         self.recorder = Recorder(

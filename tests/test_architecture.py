@@ -19,14 +19,17 @@ PACKAGES = (
     "base_station",
     "sim_world",
     "analysis",
-    "deploy",
     "radio_bridge",
+    "deploy",
 )
 
 SHELLS = {
     "vehicle_agent/process.py",
     "base_station/process.py",
     "base_station/build.py",
+    "vehicle_agent/build.py",
+    "sim_world/build.py",
+    "sim_world/run_log.py",
     "sim_world/process.py",
     "sim_world/recorder_process.py",
     "radio_bridge/process.py",
@@ -56,7 +59,6 @@ BUS = {
 
 REACHING_UP = {
     "base_station/camera.py": {"sim_world"},  # the counter-based noise
-    "deploy/radio_loop.py": {"radio_bridge"},  # the in-process radio run
 }
 """Files that import a package above their own floor, outside the shells (issue 17)."""
 
@@ -68,8 +70,8 @@ FLOORS = {
     "base_station": 4,
     "sim_world": 5,
     "analysis": 6,
+    "radio_bridge": 6,
     "deploy": 7,
-    "radio_bridge": 8,
 }
 """Each package's floor: it may import what stands on a lower floor."""
 
@@ -82,6 +84,19 @@ def imports_of(path: Path) -> set[str]:
             found.update(alias.name.split(".")[0] for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found.add(node.module.split(".")[0])
+    return found
+
+
+def modules_of(path: Path) -> set[str]:
+    """The whole dotted names of every module `path` imports from (``a.b`` of ``from a.b
+    import c``; ``a.c`` where ``from a import c`` names a module of a package)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found.update(f"{node.module}.{alias.name}" for alias in node.names)
     return found
 
 
@@ -137,3 +152,35 @@ def test_the_functional_cores_never_open_the_bus_or_read_a_scenario():
         if package in ("vehicle_agent", "base_station", "sim_world") and path not in SHELLS:
             assert "zenoh" not in names, path
             assert "deploy" not in names or path in REACHING_UP, path
+
+
+def test_the_part_shells_stand_below_deploy():
+    """A part can be read and run without the launcher's package (issue 17)."""
+    for path in sorted(SHELLS):
+        assert "deploy" not in SOURCES[path], path
+    for path, names in SOURCES.items():
+        if FLOORS[path.split("/")[0]] < FLOORS["deploy"]:
+            assert "deploy" not in names, path
+
+
+CORE_TAKES_OF_THE_SCENARIO = {
+    "scenario.agent_params",
+    "scenario.estimator_settings",
+    "scenario.boundary",
+    "scenario.boundary_families",
+}
+"""What a functional core may take from the ground floor's scenario package: the parameter
+records it is built with and the boundary shapes, never the model, its loading or the part
+arguments."""
+
+
+def test_a_core_takes_records_and_shapes_from_the_scenario_package_never_a_scenario():
+    scenario_modules = {f"scenario.{path.stem}" for path in (ROOT / "scenario").glob("*.py")} - {
+        "scenario.__init__"
+    }
+    assert CORE_TAKES_OF_THE_SCENARIO < scenario_modules
+    for path in SOURCES:
+        package = path.split("/")[0]
+        if package in ("vehicle_agent", "base_station", "sim_world") and path not in SHELLS:
+            taken = modules_of(ROOT / path) & scenario_modules
+            assert taken <= CORE_TAKES_OF_THE_SCENARIO, (path, taken)
