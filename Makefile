@@ -13,7 +13,7 @@ export UV_PYTHON_DOWNLOADS := never
 # PYTHONDONTWRITEBYTECODE would otherwise compile numba, numpy and Rerun from source in every
 # process a test starts (docs/dependencies.md).
 export UV_COMPILE_BYTECODE := 1
-PACKAGES := tidemark schemas scenario vehicle_agent sim_world base_station deploy radio_bridge analysis benchmarks
+PACKAGES := tidemark schemas scenario compiled vehicle_agent sim_world base_station deploy radio_bridge analysis benchmarks
 
 .PHONY: demo test test-fast lint bench upgrade clean
 

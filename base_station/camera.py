@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_world.noise import NoiseSource, normals_from
+from compiled.noise import NoiseSource, normals_from
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from pathlib import Path
 from scenario.model import Scenario
 from tidemark import jit_cache
 
-COMPILED_PACKAGES = ("sim_world", "base_station", "vehicle_agent")
+COMPILED_PACKAGES = ("sim_world", "compiled", "base_station", "vehicle_agent")
 WARM_UP_RUN_S = 0.04
 """Simulated time of the in-process run that compiles the world's and the agents' kernels."""
 

@@ -2,4 +2,4 @@
 
 from tidemark.jit_cache import drop_stale_cache
 
-drop_stale_cache(__path__[0])
+drop_stale_cache(__path__[0], inlined=("compiled",))

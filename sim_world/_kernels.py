@@ -3,13 +3,13 @@
 The public functions of kinematics.py, sensor.py and surface.py broadcast their arguments to
 float64 1-D arrays and call the `*_each` loops here; the world's step runs the whole chain of
 one car (commands → steering → bicycle → speed noise → nearest segment → footprint level → ADC)
-in one loop over the same scalar functions, drawing its noise through sim_world/noise.py's. Every
+in one loop over the same scalar functions, drawing its noise through compiled/noise.py's. Every
 element is computed on its own, so a car's numbers do not depend on how many cars share the
 batch, and the world's numbers are those the public functions give.
 
-The counter-based noise has its kernels in noise.py, beside their source: the base station's
-camera draws from it without loading the world's. The decorators, the types and how the cache
-stays true across the two files are in sim_world/jit.py.
+The counter-based noise has its kernels in compiled/noise.py, on a floor below the world and the
+base station, whose camera draws from it without loading the world's. The decorators, the
+types and how the cache stays true across the two packages are in compiled/jit.py.
 """
 
 import math
@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import types
 
-from sim_world.jit import (
+from compiled.jit import (
     BOOL_1D,
     F8,
     F8_1D,
@@ -33,7 +33,7 @@ from sim_world.jit import (
     jit,
     kernel,
 )
-from sim_world.noise import normal_from, step_key, uniform
+from compiled.noise import normal_from, step_key, uniform
 
 # ---------------------------------------------------------------------------------------------
 # Elementwise helpers with NumPy's semantics, NaN and signed zeros included.
@@ -62,7 +62,7 @@ def clip(x, lo, hi):
 
 
 # ---------------------------------------------------------------------------------------------
-# Noise streams of the world (the counter-based draws themselves are sim_world/noise.py's).
+# Noise streams of the world (the counter-based draws themselves are compiled/noise.py's).
 
 SENSOR_NOISE = (0, 1)
 SPIKE_OCCURS = 2

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from compiled.arrays import flat_float64, scalar_if_0d
 from sim_world import _kernels
-from sim_world._broadcast import flat_float64, scalar_if_0d
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 
+from compiled.arrays import kernel_array
 from scenario.boundary import ClosedCurve
 from sim_world import _kernels
-from sim_world._broadcast import kernel_array
 
 GREY, BLACK, TEAL = 0, 1, 2
 """Surface codes returned by `TapeSurface.surface_at`."""

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from compiled.arrays import per_car
+from compiled.noise import NoiseSource, normals_from
 from sim_world import _kernels
-from sim_world._broadcast import per_car
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
-from sim_world.noise import NoiseSource, normals_from
 from sim_world.sensor import AdcLevels, check_noise, check_radius
 from sim_world.surface import TapeSurface
 

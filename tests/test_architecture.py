@@ -15,6 +15,7 @@ PACKAGES = (
     "schemas",
     "tidemark",
     "scenario",
+    "compiled",
     "vehicle_agent",
     "base_station",
     "sim_world",
@@ -57,15 +58,14 @@ BUS = {
 }
 """The bus: the only files below deploy/ that may import Zenoh."""
 
-REACHING_UP = {
-    "base_station/camera.py": {"sim_world"},  # the counter-based noise
-}
+REACHING_UP: dict[str, set[str]] = {}
 """Files that import a package above their own floor, outside the shells (issue 17)."""
 
 FLOORS = {
     "schemas": 1,
     "tidemark": 2,
     "scenario": 3,
+    "compiled": 3,
     "vehicle_agent": 4,
     "base_station": 4,
     "sim_world": 5,
@@ -151,7 +151,7 @@ def test_the_functional_cores_never_open_the_bus_or_read_a_scenario():
         package = path.split("/")[0]
         if package in ("vehicle_agent", "base_station", "sim_world") and path not in SHELLS:
             assert "zenoh" not in names, path
-            assert "deploy" not in names or path in REACHING_UP, path
+            assert "deploy" not in names, path
 
 
 def test_the_part_shells_stand_below_deploy():

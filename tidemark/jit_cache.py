@@ -25,12 +25,16 @@ def sources_digest(package_dir: Path) -> str:
     return h.hexdigest()
 
 
-def drop_stale_cache(package_dir: str | Path) -> bool:
-    """Delete the package's cached compiled code if its sources changed; True if it did."""
+def drop_stale_cache(package_dir: str | Path, inlined: tuple[str, ...] = ()) -> bool:
+    """Delete the package's cached compiled code if its sources, or those of the `inlined`
+    packages (sibling folders whose compiled functions its kernels inline), changed; True if
+    it did."""
     package_dir = Path(package_dir)
     cache = package_dir / "__pycache__"
     stamp = cache / _STAMP
     digest = sources_digest(package_dir)
+    for name in inlined:
+        digest += sources_digest(package_dir.parent / name)
     try:
         if stamp.read_text() == digest:
             return False

@@ -1,4 +1,4 @@
-"""The decorators and types of sim_world's compiled code (`sim_world._kernels`, `sim_world.noise`).
+"""The decorators and types of the compiled code (`compiled.noise`, `sim_world._kernels`).
 
 Kernels use NumPy's error model (a division by zero gives inf or NaN, as NumPy does) and no
 fast-math, so the results are the IEEE results of the operations as written. The loops called
@@ -6,8 +6,9 @@ from Python (`kernel`) declare their one signature, so they are compiled (or loa
 cache) when their module is imported, never in the middle of a run, and a call with other types
 fails instead of compiling another specialization. numba's on-disk cache is keyed on the file of
 the function it compiled; a loop that inlines a function of another file would not notice that
-file change, so the package drops its whole cache when any of its sources changes
-(`tidemark.jit_cache`, from sim_world/__init__.py).
+file change, so a package drops its whole cache when any of its sources, or of the packages
+whose functions it inlines, changes (`tidemark.jit_cache`, from compiled/__init__.py and
+sim_world/__init__.py).
 """
 
 import numba

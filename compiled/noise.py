@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from sim_world._broadcast import flat_float64, scalar_if_0d
-from sim_world.jit import F8_2D, I8, U8, U8_1D, U8_2D, each, jit, kernel
+from compiled.arrays import flat_float64, scalar_if_0d
+from compiled.jit import F8_2D, I8, U8, U8_1D, U8_2D, each, jit, kernel
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MUL_1 = np.uint64(0xBF58476D1CE4E5B9)
