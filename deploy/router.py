@@ -15,7 +15,6 @@ import json
 import logging
 import os
 import signal
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,6 +24,7 @@ import zenoh
 from deploy.cli_parser import EXIT_USAGE, ROUTER_LISTENING, OneLineErrorParser
 from deploy.rate_limits import downsampling_section, parse_limit
 from deploy.router_drops import DropCounter, OutputTap, log_filter
+from tidemark.error_line import print_error
 from tidemark.stop_signals import STOP_SIGNALS
 from tidemark.zenoh_config import (
     ZenohConfigError,
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         if limits:
             config.insert_json5("downsampling", json.dumps(downsampling_section(limits)))
     except (ZenohConfigError, ValueError) as exc:
-        _fail(str(exc))
+        print_error(str(exc))
         return EXIT_USAGE
     if not limits:
         code = serve(config)
@@ -119,7 +119,7 @@ def serve(config: zenoh.Config) -> int:
         try:
             session = zenoh.open(config)
         except zenoh.ZError as exc:
-            _fail(f"cannot start the router on {', '.join(endpoints) or '?'}: {exc}")
+            print_error(f"cannot start the router on {', '.join(endpoints) or '?'}: {exc}")
             return EXIT_FAILED
         with session:
             print(f"{ROUTER_LISTENING} {', '.join(endpoints)}", flush=True)
@@ -131,10 +131,6 @@ def serve(config: zenoh.Config) -> int:
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     return EXIT_OK
-
-
-def _fail(message: str) -> None:
-    print(f"tidemark: {' '.join(message.split())}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

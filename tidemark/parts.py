@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from typing import Any
 import zenoh
 
 from tidemark.bus import FleetBus
+from tidemark.error_line import print_error
 from tidemark.json_file import write_json
 from tidemark.scenario_error import ScenarioError
 from tidemark.stop_signals import install_stop_handlers
@@ -78,13 +78,13 @@ def run_part(
         bus = FleetBus.open(config)
         code = serve(args, bus, report)
     except (ScenarioError, ZenohConfigError) as exc:
-        _fail(str(exc))
+        print_error(str(exc))
         code = EXIT_USAGE
     except zenoh.ZError as exc:
         hint = (
             "" if getattr(args, "secure", None) else " (a secured fleet admits only --secure DIR)"
         )
-        _fail(f"{role}: cannot reach the fleet's router{hint}: {exc}")
+        print_error(f"{role}: cannot reach the fleet's router{hint}: {exc}")
         code = EXIT_FAILED
     except KeyboardInterrupt:
         code = EXIT_FAILED
@@ -99,7 +99,3 @@ def run_part(
         path.parent.mkdir(parents=True, exist_ok=True)
         write_json(path, report.as_dict(bus, code))
     return code
-
-
-def _fail(message: str) -> None:
-    print(f"tidemark: {' '.join(message.split())}", file=sys.stderr)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from deploy.cli_numbers import scale
+from tidemark.error_line import print_error
 
 SHORT_DURATION_SCALE = 0.05
 """`--short`: every run this share of its scenario's duration (6 s of 120 s)."""
@@ -56,10 +56,13 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )
     except (FiguresError, ScenarioError) as exc:
-        _fail(str(exc))
+        print_error(str(exc), "tidemark: figures")
         return 2
     except OSError as exc:
-        _fail(f"{exc.filename or args.out}: cannot write the figures: {exc.strerror or exc}")
+        print_error(
+            f"{exc.filename or args.out}: cannot write the figures: {exc.strerror or exc}",
+            "tidemark: figures",
+        )
         return 2
     for path in out.figures.values():
         print(path)
@@ -69,7 +72,3 @@ def run(args: argparse.Namespace) -> int:
     for c in out.comparisons:
         print(f"Fig. {c.figure}: {c.verdict}")
     return 0
-
-
-def _fail(message: str) -> None:
-    print(f"tidemark: figures: {' '.join(message.split())}", file=sys.stderr)
