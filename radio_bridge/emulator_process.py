@@ -39,7 +39,8 @@ from schemas import Telemetry, TruthPoses, keys
 from sim_world.build import build_world
 from sim_world.run_log import Presence, RunLog
 from sim_world.truth import truth_poses
-from tidemark.bus import Arrival, FleetBus
+from tidemark.arrival import Arrival
+from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.zenoh_config import config_from_args

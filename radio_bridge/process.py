@@ -51,7 +51,8 @@ from radio_bridge.stream import FrameReader
 from radio_bridge.uplink import SensorBatch, Uplink
 from scenario.part_args import fleet_name, scenario_from_args
 from schemas import CameraFrame, Command, EStop, SensorSamples, keys
-from tidemark.bus import Arrival, FleetBus, key_names_car
+from tidemark.arrival import Arrival, key_names_car
+from tidemark.bus import FleetBus
 from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
 from tidemark.parts import EXIT_FAILED, EXIT_OK, EXIT_USAGE, PartReport, run_part

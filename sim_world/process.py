@@ -60,7 +60,8 @@ from sim_world.estimate_error import estimate_error
 from sim_world.metrics import without_agent
 from sim_world.run_log import Presence, RunLog
 from sim_world.truth import truth_poses
-from tidemark.bus import Arrival, FleetBus
+from tidemark.arrival import Arrival
+from tidemark.bus import FleetBus
 from tidemark.estop_latch import EStopLatch
 from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part

@@ -24,7 +24,8 @@ from schemas import BoundaryEstimate, CameraFrame, Telemetry, TruthPoses, keys
 from sim_world.build import build_motion, build_surface
 from sim_world.message_recording import MessageRecording
 from sim_world.run_log import Presence
-from tidemark.bus import Arrival, FleetBus, key_names_car
+from tidemark.arrival import Arrival, key_names_car
+from tidemark.bus import FleetBus
 from tidemark.parts import EXIT_OK, PartReport, run_part
 from tidemark.stop_signals import stop_requested
 from tidemark.zenoh_config import config_from_args

@@ -20,7 +20,8 @@ from sim_world.build import n_steps
 from sim_world.fleet_metrics import fleet_metrics
 from sim_world.trajectory import TrajectoryLog
 from sim_world.world import CarState, World
-from tidemark.bus import Arrival, Health, key_names_car
+from tidemark.arrival import Arrival, key_names_car
+from tidemark.health import Health
 from tidemark.json_file import write_json
 from vehicle_agent.build import gap_band
 

@@ -15,7 +15,8 @@ from collections.abc import Iterator
 import pytest
 from zenoh_procs import endpoint, free_loopback_port, wait_until
 
-from tidemark.bus import ESSENTIAL_QUEUE_BOUND, QUEUE_BOUND, Arrival, FleetBus
+from tidemark.arrival import Arrival
+from tidemark.bus import ESSENTIAL_QUEUE_BOUND, QUEUE_BOUND, FleetBus
 from tidemark.zenoh_config import client_config
 
 pytestmark = [pytest.mark.timeout(60)]

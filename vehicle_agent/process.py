@@ -61,7 +61,8 @@ from schemas import (
     keys,
 )
 from schemas.car import TELEMETRY_GAP_S
-from tidemark.bus import Arrival, FleetBus
+from tidemark.arrival import Arrival
+from tidemark.bus import FleetBus
 from tidemark.estimate_schedule import EstimateSchedule
 from tidemark.estop_latch import EStopLatch
 from tidemark.latency import LatencyLog
