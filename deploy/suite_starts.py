@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenario.boundary import ClosedCurve
+from scenario.closed_curve import ClosedCurve
 from sim_world.surface import TapeSurface
 
 N_CANDIDATES = 4000

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenario import boundary as shapes
-from scenario.boundary import ClosedCurve
+from scenario.closed_curve import ClosedCurve
+from scenario.polar_harmonics import draw_harmonics, lambda_for_radius, polar_curve
 
 EDGE_HALF_EXTENT_M = (0.9, 0.6)
 """Half extents of the box the edge of every arena-scale family lies in [m; x, y]."""
@@ -48,9 +49,6 @@ CLEARANCE_M = 0.25
 least this far apart [m]: no neck narrower than that, and no crossing."""
 CLEARANCE_ARC_M = 0.5
 
-_THETA = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
-"""The angles at which the smooth family's curvature is computed."""
-_COS, _SIN = np.cos(_THETA), np.sin(_THETA)
 CONCAVE_PER_M = -0.5
 """A smooth curve's most concave bend is at least this curved [1/m] (a radius under 2 m)."""
 _MAX_DRAWS = 4000
@@ -82,11 +80,11 @@ def smooth(min_radius_m: float, seed: int, spacing_m: float = 0.004) -> ClosedCu
         raise _no_smooth_curve(min_radius_m)
     rng = _rng("smooth", seed)
     for _ in range(_MAX_DRAWS):
-        harmonics = _draw_harmonics(rng)
-        lam = _lambda_for_radius(harmonics, min_radius_m)
+        harmonics = draw_harmonics(rng)
+        lam = lambda_for_radius(harmonics, min_radius_m, EDGE_HALF_EXTENT_M)
         if lam is None:
             continue
-        xy, kappa = _polar_curve(harmonics, lam)
+        xy, kappa = polar_curve(harmonics, lam, EDGE_HALF_EXTENT_M)
         if np.min(kappa) <= CONCAVE_PER_M:
             curve = _resampled(xy, spacing_m)
             if has_clearance(curve):
@@ -246,72 +244,6 @@ def has_clearance(
 
 
 # ------------------------------------------------------------------------------ smooth family
-
-
-@dataclass(frozen=True, eq=False)
-class _Harmonics:
-    """One smooth curve's draw: r(θ) = 1 + λ Σ c_k cos(kθ + φ_k) with Σ|c_k| = 1 (so r > 0
-    for λ < 1), stretched by `aspect` along x; the θ-dependent terms tabulated once."""
-
-    c: np.ndarray
-    aspect: float
-    cos_k: np.ndarray
-    """(dense, k) cos(kθ + φ_k)"""
-    sin_k: np.ndarray
-    k: np.ndarray
-
-
-def _draw_harmonics(rng: np.random.Generator) -> _Harmonics:
-    k = np.arange(2, 6)
-    c = rng.normal(size=len(k)) / k
-    c /= np.sum(np.abs(c))
-    phase = rng.uniform(0.0, 2.0 * np.pi, len(k))
-    aspect = float(rng.uniform(1.0, 1.5))
-    arg = np.outer(_THETA, k) + phase
-    return _Harmonics(c, aspect, np.cos(arg), np.sin(arg), k)
-
-
-def _polar_curve(h: _Harmonics, lam: float) -> tuple[np.ndarray, np.ndarray]:
-    """Dense points of the stretched polar curve scaled to fill the arena's box [m], and its
-    curvature at each [1/m]."""
-    r = 1.0 + lam * (h.cos_k @ h.c)
-    dr = -lam * (h.sin_k @ (h.c * h.k))
-    ddr = -lam * (h.cos_k @ (h.c * h.k * h.k))
-    cos, sin = _COS, _SIN
-    x, y = h.aspect * r * cos, r * sin
-    dx, dy = h.aspect * (dr * cos - r * sin), dr * sin + r * cos
-    ddx = h.aspect * (ddr * cos - 2.0 * dr * sin - r * cos)
-    ddy = ddr * sin + 2.0 * dr * cos - r * sin
-    # κ = (x'y'' − y'x'') / (x'² + y'²)^(3/2)
-    kappa = (dx * ddy - dy * ddx) / (dx * dx + dy * dy) ** 1.5
-    cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
-    hx, hy = EDGE_HALF_EXTENT_M
-    scale = min(hx / (0.5 * (x.max() - x.min())), hy / (0.5 * (y.max() - y.min())))
-    return scale * np.stack([x - cx, y - cy], axis=1), kappa / scale
-
-
-def _tightest_m(h: _Harmonics, lam: float) -> float:
-    return 1.0 / float(np.max(np.abs(_polar_curve(h, lam)[1])))
-
-
-def _lambda_for_radius(h: _Harmonics, radius_m: float) -> float | None:
-    """The smallest λ at which the curve's tightest radius falls to radius_m, by a scan then
-    bisection; None when even λ = 0 is tighter, or no λ < 0.95 is."""
-    grid = np.linspace(0.0, 0.95, 39)
-    radii = [_tightest_m(h, lam) for lam in grid]
-    if radii[0] < radius_m:
-        return None
-    below = next((i for i, r in enumerate(radii) if r <= radius_m), None)
-    if below is None:
-        return None
-    lo, hi = grid[below - 1], grid[below]
-    while hi - lo > 1e-6:
-        mid = 0.5 * (lo + hi)
-        if _tightest_m(h, mid) > radius_m:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
 
 
 def _resampled(xy: np.ndarray, spacing_m: float) -> ClosedCurve:

@@ -8,10 +8,11 @@ import numpy as np
 
 from scenario import boundary as shapes
 from scenario import boundary_families
+from scenario.closed_curve import ClosedCurve
 from scenario.world_config import Boundary
 
 
-def build_curve(b: Boundary) -> shapes.ClosedCurve:
+def build_curve(b: Boundary) -> ClosedCurve:
     placement = {"center_m": tuple(b.center_m), "rotation_rad": float(np.deg2rad(b.rotation_deg))}
     if b.kind == "ellipse":
         return shapes.ellipse(b.a_m, b.b_m, **placement)

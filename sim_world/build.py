@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenario import boundary as shapes
+from scenario.closed_curve import ClosedCurve
 from scenario.curve import build_curve
 from scenario.model import Scenario, convoy_order
 from sim_world.boundary_motion import STILL, BoundaryMotion
@@ -74,7 +74,7 @@ def build_physics(scenario: Scenario) -> CarPhysics:
     )
 
 
-def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
+def build_cars(scenario: Scenario, curve: ClosedCurve) -> CarSetup:
     """Per-car constants; cars without a start pose stand on the edge, heading along it.
 
     Unplaced cars line up behind the first car of the convoy order, d_critical apart, in
@@ -105,7 +105,7 @@ def build_cars(scenario: Scenario, curve: shapes.ClosedCurve) -> CarSetup:
     )
 
 
-def build_motion(scenario: Scenario, curve: shapes.ClosedCurve) -> BoundaryMotion:
+def build_motion(scenario: Scenario, curve: ClosedCurve) -> BoundaryMotion:
     """The tape's drift (`world.boundary_motion`); it turns about the edge's centroid (the mean
     of its evenly spaced points) unless the scenario names a pivot."""
     m = scenario.world.boundary_motion

@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from compiled.arrays import kernel_array
-from scenario.boundary import ClosedCurve
+from scenario.closed_curve import ClosedCurve
 from sim_world import _kernels
 
 GREY, BLACK, TEAL = 0, 1, 2

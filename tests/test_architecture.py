@@ -167,6 +167,7 @@ CORE_TAKES_OF_THE_SCENARIO = {
     "scenario.agent_params",
     "scenario.estimator_settings",
     "scenario.boundary",
+    "scenario.closed_curve",
     "scenario.boundary_families",
 }
 """What a functional core may take from the ground floor's scenario package: the parameter

@@ -9,6 +9,7 @@ import pytest
 
 from base_station.boundary_estimate import BoundaryEstimator, Crossing, EstimatorSettings
 from scenario import boundary as shapes
+from scenario.closed_curve import ClosedCurve
 
 CAR_SPACING_M = (0.06, 0.22)
 """A car's distance between crossings, drawn uniformly (as at 0.3 m/s)."""
@@ -60,7 +61,7 @@ def estimate_of(crossings, settings=None, now_s=None):
     return est, est.update(crossings[-1].t_s if now_s is None else now_s)
 
 
-def c_shape() -> shapes.ClosedCurve:
+def c_shape() -> ClosedCurve:
     """A 'C': star-shaped about no point, its notch 0.6 m wide and 1.1 m deep."""
     verts = [(-0.9, -0.8), (0.9, -0.8), (0.9, -0.3), (-0.2, -0.3), (-0.2, 0.3), (0.9, 0.3)]
     verts += [(0.9, 0.8), (-0.9, 0.8)]
@@ -185,7 +186,7 @@ def drifting_run(velocity_mps, settings: EstimatorSettings, laps: float = 5.0, s
         est.add(c)
     end_s = moved[-1].t_s
     last = est.update(end_s)
-    now = shapes.ClosedCurve(curve.points_m + v * end_s)
+    now = ClosedCurve(curve.points_m + v * end_s)
     return est, last, now, np.array(held)
 
 

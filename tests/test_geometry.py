@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from scenario.boundary import ClosedCurve, ellipse, polyline_file, rounded_polygon, stadium
+from scenario.boundary import ellipse, polyline_file, rounded_polygon, stadium
+from scenario.closed_curve import ClosedCurve
 from sim_world.surface import BLACK, GREY, TEAL, TapeSurface
 
 SQUARE = [(-0.6, -0.6), (0.6, -0.6), (0.6, 0.6), (-0.6, 0.6)]

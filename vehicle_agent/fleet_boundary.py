@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from scenario.closed_curve import signed_area_m2
 from vehicle_agent import acquisition, recovery
 from vehicle_agent.estimate_kernels import inside_closed, nearest_samples
 
@@ -54,7 +55,7 @@ class FleetBoundary:
         xy = np.column_stack([np.asarray(x_m, float), np.asarray(y_m, float)])
         if len(xy) < 2 or not np.all(np.isfinite(xy)):
             raise ValueError("a boundary estimate needs two finite samples or more")
-        if closed and _signed_area_m2(xy) < 0.0:
+        if closed and signed_area_m2(xy) < 0.0:
             xy = xy[::-1]  # counter-clockwise: teal, the inside, on the left
         # Samples heaped at one place say nothing of the curve's direction, and a median step
         # of (nearly) zero would make every window (nearly) infinitely long.
@@ -123,12 +124,6 @@ class FleetBoundary:
             ahead, behind = self.xy[min(j + 1, n - 1)], self.xy[max(j - 1, 0)]
         direction = math.atan2(ahead[1] - behind[1], ahead[0] - behind[0])
         return float(self.xy[j, 0]), float(self.xy[j, 1]), direction, distance
-
-
-def _signed_area_m2(xy: np.ndarray) -> float:
-    """The area a closed polyline encloses, positive when it runs counter-clockwise [m²]."""
-    x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 def _curvature_1_m(xy: np.ndarray, closed: bool) -> np.ndarray:
