@@ -26,6 +26,7 @@ PACKAGES = (
 
 SHELLS = {
     "vehicle_agent/process.py",
+    "vehicle_agent/car_reports.py",
     "base_station/process.py",
     "base_station/build.py",
     "vehicle_agent/build.py",

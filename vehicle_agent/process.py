@@ -52,15 +52,11 @@ from scenario.part_args import fleet_name, scenario_from_args
 from schemas import (
     BoundaryEstimate,
     CameraFrame,
-    Command,
-    CrossingEvent,
     EStop,
     PeerState,
     SensorSamples,
-    Telemetry,
     keys,
 )
-from schemas.car import TELEMETRY_GAP_S
 from tidemark.arrival import Arrival
 from tidemark.bus import FleetBus
 from tidemark.estimate_schedule import EstimateSchedule
@@ -75,10 +71,9 @@ from tidemark.zenoh_config import config_from_args
 from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
 from vehicle_agent.build import build_convoy, use_estimate
+from vehicle_agent.car_reports import CarReports
 from vehicle_agent.convoy import PeerReport
-from vehicle_agent.crossing_point import CrossingPoint
 from vehicle_agent.recovery import RECOVERING
-from vehicle_agent.telemetry_batch import TelemetryBatch
 
 log = logging.getLogger(__name__)
 
@@ -87,8 +82,6 @@ FRAME_WAIT_S = 0.5
 """Lockstep: longest wait for a tick's camera frames before acting without them [s wall]."""
 PENDING_FRAMES = 64
 """Most camera frames held back while waiting for their tick."""
-TELEMETRY_BATCH = {"lockstep": 25, "realtime": 5}
-"""Samples per telemetry message (0.5 s and 0.1 s of samples at 50 Hz)."""
 PEER_WAIT_S = 0.5
 """Lockstep: longest wait for the other cars' PeerStates of a tick [s wall]."""
 IDLE_FLUSH_S = 0.05
@@ -144,9 +137,7 @@ class AgentProcess:
         self.convoy = build_convoy(scenario)
         self.core = AgentCore(self.params, 1, self.convoy, [car_id])
         warm_up(self.params)
-        self.cmd_out = bus.sender(keys.car_cmd(fleet, car_id))
-        self.telemetry_out = bus.sender(keys.car_telemetry(fleet, car_id))
-        self.crossing_out = bus.sender(keys.car_crossing(fleet, car_id))
+        self.reports = CarReports(bus, fleet, car_id, scenario.clock, self.convoy is not None)
         self.latency = LatencyLog()
         self.deadline_misses = 0
         self.pending: tuple[SensorSamples, int] | None = None  # lockstep: waiting for frames
@@ -168,9 +159,6 @@ class AgentProcess:
             period_s=1.0 / scenario.sensor.rate_hz,
             warning=f"car {car_id}: its agent stood %.2f s at t = %.2f s (its process stopped, "
             "or the machine): its car drove on its firmware's rules meanwhile",
-        )
-        self.telemetry = TelemetryBatch(
-            car_id, TELEMETRY_BATCH[scenario.clock], 0.0 if self.lockstep else TELEMETRY_GAP_S
         )
         self.last_act = time.monotonic()
         self.frames_done = False  # lockstep: the pending sample's frames are applied
@@ -196,7 +184,6 @@ class AgentProcess:
         bus.subscribe(keys.estop(fleet), "estop", EStop, essential=True)
         bus.subscribe(keys.camera_frame(fleet), "camera", CameraFrame, essential=True)
         if self.convoy is not None:
-            self.peer_out = bus.sender(keys.car_peer(fleet, car_id))
             bus.subscribe_each(
                 [keys.car_peer(fleet, c) for c in self.convoy_cars],
                 keys.all_cars(fleet, keys.PEER),
@@ -284,7 +271,7 @@ class AgentProcess:
             return
         if not self.lockstep or msg.tick is None:
             if self._apply_frames_due(msg.sim_time_s) and self.convoy is not None:
-                self._publish_peer_state(msg.sim_time_s)
+                self.reports.peer_state(msg.sim_time_s, self.core, self.role)
                 heard, self.peer_news = self.peer_news, {}
                 self._update_convoy(msg.sim_time_s, heard)
             self._act(msg, arrived_ns)
@@ -390,7 +377,7 @@ class AgentProcess:
             t_s = msg.sim_time_s
             if self.exchange_t_s != t_s:
                 self.exchange_t_s, self.exchange_since = t_s, time.monotonic()
-                self._publish_peer_state(t_s)
+                self.reports.peer_state(t_s, self.core, self.role)
             heard = self.peers_at.get(t_s, {})
             members = self.members.members
             missing = [c for c in self.convoy_cars if c in members and c not in heard]
@@ -467,29 +454,6 @@ class AgentProcess:
         else:
             self.peer_news[peer.car_id] = peer
 
-    def _publish_peer_state(self, t_s: float) -> None:
-        """This car's report (new or not: in lockstep the others wait for one each tick)."""
-        self.core.peer_states()  # marks the report as published, as in one process
-        own = self.core.own_report(0)
-        seen = math.isfinite(own.t_s) and math.isfinite(own.x_m) and math.isfinite(own.y_m)
-        state = self.core.states[0]
-        heading = float(state["sense"] * state["camera_heading_rad"])  # world frame (sense.py)
-        self.peer_out.put(
-            PeerState(
-                sim_time_s=t_s,
-                seq=self.peer_out.next_seq(),
-                car_id=self.car_id,
-                measured_at_s=own.t_s if seen else None,
-                x_m=own.x_m if seen else None,
-                y_m=own.y_m if seen else None,
-                heading_rad=(heading if math.isfinite(heading) else 0.0) if seen else None,
-                speed_mps=max(0.0, own.speed_mps),
-                progress_m=own.progress_m if math.isfinite(own.progress_m) else 0.0,
-                role=self.role,
-                mode="tracking" if own.alive else "recovering",
-            )
-        )
-
     def _update_convoy(self, t_s: float, heard: dict[int, PeerState]) -> None:
         reports = [
             PeerReport(
@@ -512,8 +476,8 @@ class AgentProcess:
         telemetry held too long."""
         if self.pending is not None:
             self._try_pending()
-        if self.telemetry.rows and time.monotonic() - self.last_act > IDLE_FLUSH_S:
-            self._flush_telemetry()
+        if self.reports.telemetry.rows and time.monotonic() - self.last_act > IDLE_FLUSH_S:
+            self.reports.flush(self.core.states[0])
 
     # -------------------------------------------------------------------- acting
 
@@ -555,15 +519,15 @@ class AgentProcess:
         """E-stop: the core is not run (its state holds, as the car stands); the answer is a
         stop, the telemetry repeats the held state."""
         self.held_through_t_s = msg.sim_time_s
-        self._command(msg, 0.0, 0.0)
+        self.reports.command(msg, 0.0, 0.0)
         n = len(msg.samples)
         if self.last_out is not None:
             held = self.last_out._replace(turn_rate_cmd=0.0, speed_cmd=0.0, crossed=False)
             for j, z in enumerate(msg.samples):
-                self._record(msg.sim_time_s - (n - 1 - j) * msg.sample_period_s, z, held)
+                self._record_sample(msg.sim_time_s - (n - 1 - j) * msg.sample_period_s, z, held)
         self.latency.add(time.perf_counter_ns() - arrived_ns)
         self.last_act = time.monotonic()
-        self._flush_telemetry_if_due()
+        self.reports.flush_if_due(self.core.states[0])
 
     def _resume(self) -> None:
         """After an e-stop: the car stood still through the held samples (the lost check's
@@ -573,19 +537,6 @@ class AgentProcess:
         if math.isfinite(self.last_acted_t_s) and through_s > self.last_acted_t_s:
             self.core.on_missed(through_s, [0], through_s - self.last_acted_t_s, [0])
             self.last_acted_t_s = through_s
-
-    def _command(self, msg: SensorSamples, turn_rate_rad_s: float, speed_mps: float) -> None:
-        self.cmd_out.put_fields(
-            Command,
-            {
-                "sim_time_s": msg.sim_time_s,
-                "seq": self.cmd_out.next_seq(),
-                "car_id": self.car_id,
-                "turn_rate_rad_s": turn_rate_rad_s,
-                "speed_mps": speed_mps,
-                "for_tick": msg.tick,
-            },
-        )
 
     def _act(self, msg: SensorSamples, arrived_ns: int) -> None:
         if self.estop_latch.engaged:
@@ -601,83 +552,24 @@ class AgentProcess:
         for j, z in enumerate(msg.samples):
             t_s = msg.sim_time_s - (n - 1 - j) * msg.sample_period_s
             out = self.core.on_one_sample(t_s, z)
-            self._record(t_s, z, out)
+            self._record_sample(t_s, z, out)
             if out.crossed:  # where, now: the path's history moves on with the next sample
                 crossings.append((t_s, self.core.crossing_point(0, t_s)))
         assert out is not None  # a SensorSamples holds at least one sample
         self.last_out = out
-        self._command(msg, out.turn_rate_cmd, out.speed_cmd)
+        self.reports.command(msg, out.turn_rate_cmd, out.speed_cmd)
         elapsed_ns = time.perf_counter_ns() - arrived_ns
         self.latency.add(elapsed_ns)
         for t_s, point in crossings:  # after the command: the world waits for that
-            self._publish_crossing(t_s, point)
+            self.reports.crossing(t_s, point)
         if not self.lockstep and elapsed_ns > msg.sample_period_s * 1e9:
             self.deadline_misses += 1
             self.bus.health.deadline_misses += 1
         self.last_act = time.monotonic()
-        self._flush_telemetry_if_due()
+        self.reports.flush_if_due(self.core.states[0])
 
-    def _record(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
-        mode = "recovering" if self.core.states[0]["mode"] == RECOVERING else "tracking"
-        # The fields of a TelemetrySample, validated once per batch when it goes out.
-        self.telemetry.add(
-            {
-                "sim_time_s": t_s,
-                "z_raw": z_raw,
-                "z_filt": out.z_filt,
-                "u_cusum": out.upper,
-                "l_cusum": out.lower,
-                "side": out.side,
-                "crossed": out.crossed,
-                "mode": mode,
-                "turn_rate_cmd_rad_s": out.turn_rate_cmd,
-                "speed_cmd_mps": out.speed_cmd,
-            }
-        )
-
-    def _flush_telemetry_if_due(self) -> None:
-        if self.telemetry.due():
-            self._flush_telemetry()
-
-    def _flush_telemetry(self) -> None:
-        for samples in self.telemetry.take():
-            self._put_telemetry(samples)
-
-    def _put_telemetry(self, samples: list[dict]) -> None:
-        state = self.core.states[0]
-        health = self.bus.health
-        self.telemetry_out.put(
-            Telemetry(
-                sim_time_s=samples[-1]["sim_time_s"],
-                seq=self.telemetry_out.next_seq(),
-                car_id=self.car_id,
-                samples=samples,
-                messages_received=health.received,
-                messages_invalid=health.invalid,
-                messages_dropped=health.dropped,
-                deadline_misses=health.deadline_misses,
-                samples_rejected=int(state["samples_rejected"]),
-                crossings_detected=int(state["crossings"]),
-                lost_events=int(state["lost_events"]),
-                recoveries=int(state["recoveries"]),
-            )
-        )
-
-    def _publish_crossing(self, t_s: float, point: CrossingPoint) -> None:
-        seen = math.isfinite(point.x_m)
-        self.crossing_out.put(
-            CrossingEvent(
-                sim_time_s=t_s,
-                seq=self.crossing_out.next_seq(),
-                car_id=self.car_id,
-                side=point.side,
-                crossing_time_s=point.t_s,
-                x_m=point.x_m if seen else None,
-                y_m=point.y_m if seen else None,
-                sigma_m=point.sigma_m if seen else None,
-                margin=max(0.0, point.margin),
-            )
-        )
+    def _record_sample(self, t_s: float, z_raw: int, out: OneCarOutput) -> None:
+        self.reports.record(t_s, z_raw, out, self.core.states[0]["mode"] == RECOVERING)
 
     # ------------------------------------------------------------------ the process
 
@@ -693,8 +585,8 @@ class AgentProcess:
         finally:
             self.stall_watch.stop()
         with self.bus.lock:
-            if self.telemetry.rows:
-                self._flush_telemetry()
+            if self.reports.telemetry.rows:
+                self.reports.flush(self.core.states[0])
 
     def _acting_since_t_s(self) -> float | None:
         """The time of the last sample acted on; None before the first (a stall then, while
