@@ -56,6 +56,7 @@ from sim_world.recording_rows import (
     first_in_slot,
     slot,
 )
+from sim_world.recording_static import log_static_styles
 
 APPLICATION_ID = "tidemark"
 TOP_VIEW_MARGIN_M = 0.08
@@ -172,7 +173,7 @@ class Recorder:
         if drawing is not None:
             x_range, y_range = swept_bounds_m(drawing, tape_motion, tape_until_s, TOP_VIEW_MARGIN_M)
             self._rec.send_blueprint(recording_blueprint(ids, x_range, y_range, self._gap_paths))
-            self._log_static(drawing)
+            log_static_styles(self._log, drawing, self.car_ids, self._gap_paths)
         # The static world and the layout go first into the file: a writer killed early
         # still leaves a recording that shows the tape.
         self._rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
@@ -434,97 +435,6 @@ class Recorder:
 
     def _send(self, path: str, index: list[rr.TimeColumn], columns) -> None:
         self._rec.send_columns(path, indexes=index, columns=columns, strict=self._strict)
-
-    def _log_static(self, drawing: TapeDrawing) -> None:
-        # The 2D view draws +y downwards; this flip shows the world frame with y up.
-        self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]))
-        for path, xy_m, radius_m, color, draw_order in (
-            (
-                "world/tape/black",
-                drawing.black_xy_m,
-                0.5 * drawing.black_width_m,
-                style.BLACK_TAPE_RGB,
-                1.0,
-            ),
-            (
-                "world/tape/teal",
-                drawing.teal_xy_m,
-                0.5 * drawing.teal_width_m,
-                style.TEAL_TAPE_RGB,
-                1.0,
-            ),
-            ("world/boundary", drawing.edge_xy_m, style.EDGE_RADIUS_M, style.EDGE_RGBA, 2.0),
-        ):
-            strip = rr.LineStrips2D([xy_m], radii=radius_m, colors=[color], draw_order=draw_order)
-            self._log(path, strip)
-        for i, car_id in enumerate(self.car_ids):
-            self._log_car_styles(car_id, style.car_rgb(i))
-        for path in self._gap_paths:
-            pair = path.rsplit("/", 1)[1].replace("_", "–")
-            self._log(path, rr.SeriesLines(names=[f"gap {pair}"], widths=[1.5]))
-
-    def _log_car_styles(self, car_id: int, rgb: tuple[int, int, int]) -> None:
-        car = f"world/cars/{car_id}"
-        self._log(
-            car,
-            rr.Points2D.from_fields(
-                radii=style.CAR_RADIUS_M,
-                colors=[rgb],
-                labels=[str(car_id)],
-                show_labels=True,
-                draw_order=10.0,
-            ),
-        )
-        self._log(
-            f"{car}/heading",
-            rr.Arrows2D.from_fields(radii=style.HEADING_RADIUS_M, colors=[rgb], draw_order=11.0),
-        )
-        self._log(
-            f"{car}/obstacle",
-            rr.Points2D.from_fields(
-                radii=style.OBSTACLE_RADIUS_M,
-                colors=[style.OBSTACLE_RGBA],
-                labels=[style.OBSTACLE_LABEL],
-                show_labels=True,
-                draw_order=9.0,
-            ),
-        )
-        self._log(
-            f"{car}/trail",
-            rr.LineStrips2D.from_fields(
-                radii=style.TRAIL_RADIUS_M, colors=[style.with_alpha(rgb, 180)], draw_order=5.0
-            ),
-        )
-        camera = f"world/camera/{car_id}"
-        self._log(
-            camera,
-            rr.Points2D.from_fields(
-                radii=style.CAMERA_RADIUS_M, colors=[(255, 255, 255)], draw_order=12.0
-            ),
-            rr.Arrows2D.from_fields(radii=0.002, colors=[(255, 255, 255)], draw_order=12.0),
-        )
-        base = f"cars/{car_id}"
-        self._log(
-            f"{base}/sensor/raw",
-            rr.SeriesPoints(
-                names=["raw"],
-                colors=[style.with_alpha(style.paler(rgb), style.RAW_ALPHA)],
-                marker_sizes=[style.RAW_MARKER_SIZE],
-            ),
-        )
-        self._log(
-            f"{base}/sensor/filtered",
-            rr.SeriesLines(names=["filtered"], colors=[rgb], widths=[1.5]),
-        )
-        self._log(
-            f"{base}/cusum/u", rr.SeriesLines(names=["U"], colors=[style.UPPER_RGB], widths=[1.5])
-        )
-        self._log(
-            f"{base}/cusum/l", rr.SeriesLines(names=["L"], colors=[style.LOWER_RGB], widths=[1.5])
-        )
-        self._log(f"{base}/side", rr.SeriesLines(names=["side"], colors=[rgb], widths=[1.0]))
-        self._log(f"{base}/steer", rr.SeriesLines(names=["steer"], colors=[rgb], widths=[1.0]))
-        self._log(f"{base}/speed", rr.SeriesLines(names=["speed"], colors=[rgb], widths=[1.5]))
 
     def _write_buffers(self) -> None:
         self._write_world()

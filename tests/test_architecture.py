@@ -44,6 +44,7 @@ RECORDING = {
     "sim_world/recorder_thread.py",
     "sim_world/recording_blueprint.py",
     "sim_world/recording_style.py",
+    "sim_world/recording_static.py",
     "sim_world/recording_rows.py",
     "sim_world/rrd_files.py",
     "sim_world/fleet_recording.py",
