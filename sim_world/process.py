@@ -58,12 +58,12 @@ from schemas import (
 from sim_world.build import build_world, n_steps
 from sim_world.estimate_error import estimate_error
 from sim_world.metrics import without_agent
-from sim_world.run_log import Presence, RunLog
+from sim_world.run_log import RunLog
 from sim_world.truth import truth_poses
+from sim_world.world_presence import WorldPresence
 from tidemark.arrival import Arrival
 from tidemark.bus import FleetBus
 from tidemark.estop_latch import EStopLatch
-from tidemark.membership import Admission
 from tidemark.parts import EXIT_FAILED, EXIT_OK, PartReport, run_part
 from tidemark.stall_watch import STALL_S, StallWatch
 from tidemark.stop_signals import stop_requested
@@ -89,9 +89,6 @@ SILENT_STEPS = 2  # realtime: a car that missed this many deadlines in a row is 
 SLIP_AFTER_S = STALL_S
 """A realtime world this far behind the wall clock [s] slips its clock by as much instead of
 driving the missed steps at once on stale commands."""
-CUT_OFF_S = 3.0
-"""A part whose token went with the world's own stall and has not come back this long after
-[s wall] is booked as gone, from when its token went."""
 
 
 class SimProcess:
@@ -121,9 +118,6 @@ class SimProcess:
         # A step whose telemetry never came reads nan, side included.
         self.run_log = RunLog(scenario, self.world, missing_side=np.nan, spill_dir=out_dir)
         self.log = self.run_log.log
-        self.presence = Presence()
-        self.admission = Admission(self.dt_s)
-        """Lockstep: the cars whose answers a tick waits for (tidemark/membership.py)."""
         self.turn_cmd = np.zeros(n)
         self.speed_cmd = np.zeros(n)
         self.cmd_t_s = np.full(n, -np.inf)  # sample time the latest command answers
@@ -150,10 +144,11 @@ class SimProcess:
             warning="the world stood %.1f s at t = %.2f s (its process stopped, or the machine); "
             "parts whose tokens go now were cut off from it, not gone",
         )
-        self.cut_off: dict[str, tuple[float, float]] = {}
-        """Parts whose token went with a stall of the world's own: (sim time, wall time)."""
+        self.presence = WorldPresence(
+            fleet, self.dt_s, self.lockstep, self.stall_watch, self._last_step_s
+        )
+        self.presence.on_event = self._record_presence
         self.recording: FleetRecording | None = None
-        self.presence_events: list[dict] = []
 
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}
         self.truth_out = bus.sender(keys.truth_poses(fleet))
@@ -189,7 +184,7 @@ class SimProcess:
 
     def _handle(self, arrival: Arrival) -> None:
         if arrival.kind == "alive":
-            self._on_token(arrival)
+            self.presence.on_token(arrival, self.tick)
         elif arrival.kind == "cmd":
             self._on_command(arrival)
         elif arrival.kind == "telemetry":
@@ -215,78 +210,20 @@ class SimProcess:
                 "stopped" if self.estop else "released",
             )
 
-    def _on_token(self, arrival: Arrival) -> None:
-        """A part's liveliness token came or went. Under the lockstep clock a car that comes
-        during the run counts from the next whole second (`Admission`), its event then."""
-        part = self.presence.update(arrival, self.fleet)
-        if part is None:
-            return
-        car = part.removeprefix("car/")
-        running = self.tick >= 0
-        if running and self._cut_off_or_back(part, arrival.deleted):
-            return
-        if car.isdigit():
-            if arrival.deleted:
-                self.admission.left(int(car))
-            else:
-                self.admission.arrived(int(car), running)
-                if self.lockstep and running:
-                    return
-        if running:
-            self._presence_event(part, "left" if arrival.deleted else "joined")
-
-    def _cut_off_or_back(self, part: str, deleted: bool) -> bool:
-        """A token that went with the world's own stall ("out of reach": the part is still
-        counted in, under lockstep too), or one that came back after it ("back in reach");
-        False for any other."""
-        if deleted and self.stall_watch.was_away():
-            self.cut_off[part] = (self._last_step_s(), time.monotonic())
-            self._presence_event(part, "out of reach")
-            return True
-        if not deleted and part in self.cut_off:
-            del self.cut_off[part]
-            self._presence_event(part, "back in reach")
-            return True
-        return False
-
-    def _settle_cut_off(self) -> None:
-        """Book a part cut off by the world's stall that has not come back within
-        `CUT_OFF_S` as gone, from when its token went (under `bus.lock`)."""
-        if not self.cut_off:
-            return
-        now = time.monotonic()
-        for part, (t_s, wall_s) in list(self.cut_off.items()):
-            if now - wall_s > CUT_OFF_S:
-                del self.cut_off[part]
-                car = part.removeprefix("car/")
-                if car.isdigit():
-                    self.admission.left(int(car))
-                self._presence_event(part, "left", t_s)
-
     def _last_step_s(self) -> float:
         """The sim time of the last step logged (0 before the first)."""
         return float(self.log.t[self.log.n_steps - 1]) if self.log.n_steps else 0.0
 
-    def _members(self) -> set[int]:
-        """The cars the world counts as in the fleet: admitted ones under lockstep."""
-        return self.admission.members if self.lockstep else self.presence.cars
-
-    def _presence_event(self, part: str, event: str, t_s: float | None = None) -> None:
-        """A part joined or left mid-run: kept for metrics.json, and in the recording."""
-        if t_s is None:
-            t_s = self._last_step_s()
-        self.presence_events.append(
-            {"sim_time_s": float(t_s), "tick": self.tick, "part": part, "event": event}
-        )
-        log.warning("%s %s at t = %.2f s", part, event, t_s)
+    def _record_presence(self, part: str, event: str, tick: int, t_s: float) -> None:
+        """A presence event, drawn in the recording on the car's entity."""
         car = part.removeprefix("car/")
         if self.recording is not None and car.isdigit() and int(car) in self.index_of:
             recorder = self.recording.recorder
-            recorder.add_event(self.tick, float(t_s), int(car), event)
+            recorder.add_event(tick, t_s, int(car), event)
             if event == "left":
-                recorder.mark_obstacle(self.tick, float(t_s), int(car))
+                recorder.mark_obstacle(tick, t_s, int(car))
             elif event == "joined":
-                recorder.clear_obstacle(self.tick, float(t_s), int(car))
+                recorder.clear_obstacle(tick, t_s, int(car))
 
     def _car_index(self, arrival: Arrival, car_id: int) -> int | None:
         return self.run_log.car_index(arrival, car_id, self.bus.health)
@@ -302,7 +239,7 @@ class SimProcess:
             self.bus.health.drop("command ahead of the world's clock")
             return
         if self.lockstep:
-            if cmd.car_id not in self.admission.members:
+            if cmd.car_id not in self.presence.admission.members:
                 self.bus.health.drop("command of a car not admitted yet")
                 return
             if cmd.for_tick != self.tick:
@@ -407,12 +344,11 @@ class SimProcess:
         self.sent_t_s = float(t_s)
         self.answered.clear()
         if self.lockstep:
-            for car in self.admission.admit(k):
-                self._presence_event(f"car/{car}", "joined", float(t_s))
+            self.presence.admit(k, float(t_s))
         self.camera_schedule.deliver_until(t_s)
         captured = self.camera_schedule.capture_at(t_s) is not None
         due = self.camera_schedule.delivered_through + 1
-        frames = due if self.lockstep and self.presence.station else None
+        frames = due if self.lockstep and self.presence.tokens.station else None
         tick = k if self.lockstep else None
         for i, c in enumerate(self.car_ids):
             sender = self.sensor_out[c]
@@ -450,7 +386,7 @@ class SimProcess:
         return obs
 
     def _live_cars(self) -> list[int]:
-        members = self._members()
+        members = self.presence.members()
         return [c for c in self.car_ids if c in members]
 
     def wait_for_parts(self, timeout_s: float) -> None:
@@ -460,8 +396,8 @@ class SimProcess:
 
         def ready() -> bool:
             with self.bus.lock:
-                cars = all(c in self.presence.cars for c in self.car_ids)
-                station = self.presence.station
+                cars = all(c in self.presence.tokens.cars for c in self.car_ids)
+                station = self.presence.tokens.station
             subscribed = all(sender.matched() for sender in self.sensor_out.values())
             return cars and station and subscribed and self.truth_out.matched()
 
@@ -470,8 +406,8 @@ class SimProcess:
                 raise KeyboardInterrupt
             time.sleep(0.02)
         with self.bus.lock:
-            missing = [f"car {c}" for c in self.car_ids if c not in self.presence.cars]
-            if not self.presence.station:
+            missing = [f"car {c}" for c in self.car_ids if c not in self.presence.tokens.cars]
+            if not self.presence.tokens.station:
                 missing.append("the station")
             if missing:
                 log.warning("starting without %s", ", ".join(missing))
@@ -479,7 +415,7 @@ class SimProcess:
     # ------------------------------------------------------------------ lockstep
 
     def _tick_answered(self) -> bool:
-        return self.answered.issuperset(self._members().intersection(self.index_of))
+        return self.answered.issuperset(self.presence.members().intersection(self.index_of))
 
     def _next_tick(self) -> None:
         """Close the current tick (answered or timed out) and publish the next one."""
@@ -503,7 +439,7 @@ class SimProcess:
             self.tick_started = time.monotonic()
         while not self.finished.wait(POLL_S):
             with self.bus.lock:
-                self._settle_cut_off()
+                self.presence.settle_cut_off(self.tick)
                 self._record_ready()
             if stop_requested():
                 with self.bus.lock:
@@ -555,7 +491,7 @@ class SimProcess:
                 obs = self.advance()
                 self.publish_step(k, obs.t_s, obs.z_raw)
             with self.bus.lock:  # the samples went out on leaving the lock, before this
-                self._settle_cut_off()
+                self.presence.settle_cut_off(self.tick)
                 self._record_ready()
         return True
 
@@ -606,7 +542,7 @@ class SimProcess:
             "messages_dropped": self.bus.health.dropped,
         }
         steps = self.log.t[: self.log.n_steps]
-        absent = without_agent(steps, self.car_ids, self.presence_events)
+        absent = without_agent(steps, self.car_ids, self.presence.events)
         metrics = self.run_log.metrics(counts, health, absent)
         if self.scenario.estimate.enabled:
             metrics["boundary_estimate"] = estimate_error(
@@ -646,7 +582,7 @@ def _serve(args: argparse.Namespace, bus: FleetBus, report: PartReport) -> int:
         if sim.recording is not None:
             sim.recording.close()
         metrics = sim.metrics()
-    metrics["fleet"]["presence_events"] = sim.presence_events
+    metrics["fleet"]["presence_events"] = sim.presence.events
     metrics["fleet"]["wall_time_s"] = wall_s
     metrics["fleet"]["real_time_factor"] = (sim.log.n_steps * sim.dt_s) / wall_s if wall_s else 0
     sim.run_log.write(out_dir, metrics)

@@ -32,6 +32,7 @@ SHELLS = {
     "vehicle_agent/build.py",
     "sim_world/build.py",
     "sim_world/run_log.py",
+    "sim_world/world_presence.py",
     "sim_world/process.py",
     "sim_world/recorder_process.py",
     "radio_bridge/process.py",

@@ -35,6 +35,11 @@ def buses(processes) -> Iterator[tuple[FleetBus, FleetBus]]:
     try:
         receiver.subscribe(TELEMETRY, "telemetry")
         receiver.subscribe(COMMANDS, "cmd", essential=True)
+        # A put before the router knows of the subscriptions would go nowhere: wait for both.
+        for key in (TELEMETRY, COMMANDS):
+            probe = sender.session.declare_publisher(key)
+            wait_until(lambda p=probe: p.matching_status.matching, 10.0, message=f"{key} matched")
+            probe.undeclare()
         yield receiver, sender
     finally:
         sender.close()

@@ -34,7 +34,7 @@ def sim(processes) -> Iterator[SimProcess]:
     bus = FleetBus.open(client_config(connect=endpoint(port)))
     try:
         world = SimProcess(load_scenario(DEFAULT, [], clock="realtime"), bus, "deadline", 1.0)
-        world.presence.cars.update(world.car_ids)  # cars 1, 2 and 3, all live
+        world.presence.tokens.cars.update(world.car_ids)  # cars 1, 2 and 3, all live
         yield world
     finally:
         bus.close()
@@ -93,6 +93,6 @@ def test_a_car_that_missed_one_deadline_is_still_waited_for(sim):
 
 def test_a_car_that_is_not_live_is_not_waited_for(sim):
     sim.cmd_t_s[:] = [T_S, T_S, T_S - sim.dt_s]
-    sim.presence.cars.discard(3)
+    sim.presence.tokens.cars.discard(3)
     sim.samples_sent_at = time.monotonic() + FAR_S
     assert waited_s(sim) < FAR_S / 2
