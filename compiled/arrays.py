@@ -1,7 +1,8 @@
 """Arguments of the public functions made into what the compiled loops take.
 
-Every loop of `_kernels` is called with writable, C-contiguous arrays of one dtype (float64
-unless said otherwise), so numba compiles one specialization of each.
+Every compiled loop called from Python (`sim_world.*_kernels`, `compiled.noise`) is called with
+writable, C-contiguous arrays of one dtype (float64 unless said otherwise), so numba compiles
+one specialization of each.
 """
 
 import math

@@ -1,4 +1,5 @@
-"""The decorators and types of the compiled code (`compiled.noise`, `sim_world._kernels`).
+"""The decorators and types of the compiled code (`compiled.noise`, `sim_world.world_step` and
+the kernels beside their concepts, `sim_world.*_kernels`).
 
 Kernels use NumPy's error model (a division by zero gives inf or NaN, as NumPy does) and no
 fast-math, so the results are the IEEE results of the operations as written. The loops called

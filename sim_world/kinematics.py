@@ -1,6 +1,7 @@
 """Kinematic bicycle model of a 1/64-scale car, vectorized over cars.
 
-The formulas are compiled in `_kernels` (the world's step uses the very same ones).
+The formulas are compiled in `kinematics_kernels` (the world's step uses the very same
+ones).
 """
 
 from dataclasses import dataclass
@@ -8,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from compiled.arrays import flat_float64, scalar_if_0d
-from sim_world import _kernels
+from sim_world import kinematics_kernels
 
 
 @dataclass(frozen=True)
@@ -40,13 +41,13 @@ def steer_for_turn_rate(turn_rate_rad_s, speed_mps, physics: CarPhysics) -> np.n
     shape, args = flat_float64(
         turn_rate_rad_s, speed_mps, physics.wheelbase_m, physics.max_steer_rad
     )
-    return scalar_if_0d(_kernels.steer_for_turn_rate_each(*args).reshape(shape))
+    return scalar_if_0d(kinematics_kernels.steer_for_turn_rate_each(*args).reshape(shape))
 
 
 def slew(current, target, max_change):
     """Move `current` toward `target` by at most `max_change` (the steering servo's rate limit)."""
     shape, args = flat_float64(current, target, max_change)
-    return scalar_if_0d(_kernels.slew_each(*args).reshape(shape))
+    return scalar_if_0d(kinematics_kernels.slew_each(*args).reshape(shape))
 
 
 def bicycle_step(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m):
@@ -57,4 +58,6 @@ def bicycle_step(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m)
     broadcast shape.
     """
     shape, args = flat_float64(x_m, y_m, heading_rad, steer_rad, speed_mps, dt_s, wheelbase_m)
-    return tuple(scalar_if_0d(a.reshape(shape)) for a in _kernels.bicycle_step_each(*args))
+    return tuple(
+        scalar_if_0d(a.reshape(shape)) for a in kinematics_kernels.bicycle_step_each(*args)
+    )

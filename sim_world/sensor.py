@@ -3,7 +3,7 @@
 The noise-free level is the area-weighted mean reflectance under a disk footprint, the edge
 treated as locally straight; a reading adds per-car calibration, Gaussian noise and occasional
 impulse spikes, then rounds and clips to 0..1023. Vectorized over cars; the formulas are
-compiled in `_kernels` (the world's step uses the very same ones).
+compiled in `sensor_kernels` (the world's step uses the very same ones).
 """
 
 from dataclasses import dataclass
@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from compiled.arrays import flat_float64, scalar_if_0d
-from sim_world import _kernels
+from sim_world import sensor_kernels
 
-ADC_MAX = _kernels.ADC_MAX
+ADC_MAX = sensor_kernels.ADC_MAX
 """Largest reading of the 10-bit ADC [counts]."""
 
 
@@ -33,7 +33,7 @@ def disk_fraction_below(u_m, radius_m) -> np.ndarray:
     """
     check_radius(radius_m)
     shape, args = flat_float64(u_m, radius_m)
-    return _kernels.disk_fraction_below_each(*args).reshape(shape)
+    return sensor_kernels.disk_fraction_below_each(*args).reshape(shape)
 
 
 def footprint_level(
@@ -60,7 +60,7 @@ def footprint_level(
         levels.black,
         levels.teal,
     )
-    return scalar_if_0d(_kernels.footprint_level_each(*args).reshape(shape))
+    return scalar_if_0d(sensor_kernels.footprint_level_each(*args).reshape(shape))
 
 
 def adc_reading(
@@ -86,7 +86,7 @@ def adc_reading(
     shape, args = flat_float64(
         level, normal, spike_u, sign_u, noise_std, spike_prob, spike_amplitude, adc_gain, adc_offset
     )
-    return scalar_if_0d(_kernels.adc_reading_each(*args).reshape(shape))
+    return scalar_if_0d(sensor_kernels.adc_reading_each(*args).reshape(shape))
 
 
 def sample_adc(

@@ -6,7 +6,7 @@ import numpy as np
 
 from compiled.arrays import kernel_array
 from scenario.closed_curve import ClosedCurve
-from sim_world import _kernels
+from sim_world import surface_kernels
 
 GREY, BLACK, TEAL = 0, 1, 2
 """Surface codes returned by `TapeSurface.surface_at`."""
@@ -54,7 +54,7 @@ class TapeSurface:
         return self._grid.locate(xy_m)
 
     @property
-    def segment_grid(self) -> _kernels.SegmentGrid:
+    def segment_grid(self) -> surface_kernels.SegmentGrid:
         """The nearest-segment tables, as the compiled query reads them."""
         return self._grid.tables
 
@@ -87,8 +87,8 @@ class _NearestSegmentGrid:
     point p in the cell |p − q| <= h, so a segment outside that window is farther from p than
     d(q) + h >= d(p): searching the window is exact. Cells whose window is not a short run of
     segments (near the medial axis, far inside a round shape) and points off the grid are
-    answered by comparing every segment. Build and query are compiled (`_kernels.cell_windows`,
-    `_kernels.locate`).
+    answered by comparing every segment. Build and query are compiled
+    (`surface_kernels.cell_windows`, `surface_kernels.locate`).
     """
 
     _MAX_RUN_BLOCKS = 13
@@ -124,7 +124,7 @@ class _NearestSegmentGrid:
         win_start, win_width = self._build_windows(curve, rows, centres, half_diag)
         ring = (ix == 0) | (ix == nx - 1) | (iy == 0) | (iy == ny - 1)
         win_width[(win_width > max_window) | ring.ravel()] = n + 1
-        self.tables = _kernels.SegmentGrid(
+        self.tables = surface_kernels.SegmentGrid(
             origin_x_m=float(origin[0]),
             origin_y_m=float(origin[1]),
             inv_cell_m=1.0 / cell_m,
@@ -156,7 +156,7 @@ class _NearestSegmentGrid:
                 for a, b, c in zip(first, last, block_centre, strict=True)
             ]
         )
-        return _kernels.cell_windows(
+        return surface_kernels.cell_windows(
             np.ascontiguousarray(centres[:, 0]),
             np.ascontiguousarray(centres[:, 1]),
             np.ascontiguousarray(block_centre[:, 0]),
@@ -173,5 +173,5 @@ class _NearestSegmentGrid:
         p = np.asarray(xy_m, dtype=np.float64)
         if p.shape[-1:] != (2,):
             raise ValueError(f"points must have shape (..., 2), got {p.shape}")
-        signed, arc = _kernels.locate_each(kernel_array(p.reshape(-1, 2)), self.table_fields)
+        signed, arc = surface_kernels.locate_each(kernel_array(p.reshape(-1, 2)), self.table_fields)
         return signed.reshape(p.shape[:-1]), arc.reshape(p.shape[:-1])

@@ -2,7 +2,7 @@
 
 A Gymnasium-style world: `reset()` places the cars and returns the first sensor samples,
 `step(commands)` advances one sensor period and returns the next. Vectorized over cars; every
-random draw comes from `NoiseSource` (streams named in `_kernels`), so a car's numbers do not
+random draw comes from `NoiseSource` (streams named in `world_step`), so a car's numbers do not
 depend on how many cars share the batch. Observations are copies.
 """
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from compiled.arrays import per_car
 from compiled.noise import NoiseSource, normals_from
-from sim_world import _kernels
+from sim_world import world_step
 from sim_world.boundary_motion import STILL, BoundaryMotion
 from sim_world.kinematics import CarPhysics
 from sim_world.sensor import AdcLevels, check_noise, check_radius
@@ -74,15 +74,15 @@ class CarState:
     last_cmd_t_s: np.ndarray
 
 
-if tuple(f.name for f in fields(CarState)) != _kernels.STATE_ROWS:
-    raise RuntimeError("CarState's fields must be _kernels.STATE_ROWS, in order")
+if tuple(f.name for f in fields(CarState)) != world_step.STATE_ROWS:
+    raise RuntimeError("CarState's fields must be world_step.STATE_ROWS, in order")
 
 
 class World:
     """Cars with IR sensors driving on a TapeSurface.
 
     One step of every car (commands, steering, bicycle, speed noise, IR reading) runs in one
-    compiled loop, `_kernels.step_each`, over the same formulas as the public functions of
+    compiled loop, `world_step.step_each`, over the same formulas as the public functions of
     kinematics.py, noise.py, sensor.py and surface.py.
     """
 
@@ -115,7 +115,7 @@ class World:
 
     def _draw_from(self, seed: int) -> None:
         self.seed = seed
-        self._noise = NoiseSource(seed, self.cars.car_ids, _kernels.N_STREAMS, salt=1)
+        self._noise = NoiseSource(seed, self.cars.car_ids, world_step.N_STREAMS, salt=1)
 
     @property
     def t_s(self) -> float:
@@ -139,14 +139,14 @@ class World:
             steer_rad=np.zeros(n),
             speed_mps=np.zeros(n),
             speed_noise=self.physics.speed_noise_std
-            * normals_from(*draws[list(_kernels.SPEED_NOISE)]),
+            * normals_from(*draws[list(world_step.SPEED_NOISE)]),
             turn_rate_cmd=np.zeros(n),
             speed_cmd=np.zeros(n),
             last_cmd_t_s=np.full(n, -np.inf),
         )
         s = self.state
         z = np.empty(n)
-        _kernels.observe_each(
+        world_step.observe_each(
             s.x_m,
             s.y_m,
             self._noise.lanes,
@@ -178,9 +178,9 @@ class World:
                 turn_rate_cmd, speed_cmd, fresh_mask = self._in_flight.popleft()
             else:
                 fresh_mask = np.zeros(n, bool)  # nothing has reached the cars yet
-        block = np.empty((len(_kernels.STATE_ROWS), n))
+        block = np.empty((len(world_step.STATE_ROWS), n))
         z = np.empty(n)
-        _kernels.step_each(
+        world_step.step_each(
             self._state_block(),
             turn_rate_cmd,
             speed_cmd,
@@ -201,19 +201,19 @@ class World:
         return Observation(step=self.step_index, t_s=self.t_s, z_raw=z)
 
     def _adopt(self, block: np.ndarray) -> None:
-        """Make the rows of `block` the state's arrays (`_kernels.STATE_ROWS` order)."""
+        """Make the rows of `block` the state's arrays (`world_step.STATE_ROWS` order)."""
         rows = tuple(block)
-        vars(self.state).update(zip(_kernels.STATE_ROWS, rows, strict=True))
+        vars(self.state).update(zip(world_step.STATE_ROWS, rows, strict=True))
         self._block, self._rows = block, rows
 
     def _state_block(self) -> np.ndarray:
         """The state as one (rows, cars) block: the last step's block while every field is
         still its row, else the fields (as set by anyone) stacked anew."""
         fields = vars(self.state)
-        current = (fields[name] for name in _kernels.STATE_ROWS)
+        current = (fields[name] for name in world_step.STATE_ROWS)
         if self._block is not None and all(map(operator.is_, current, self._rows)):
             return self._block
-        return np.stack([per_car(fields[name], self.n_cars) for name in _kernels.STATE_ROWS])
+        return np.stack([per_car(fields[name], self.n_cars) for name in world_step.STATE_ROWS])
 
     def _car_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Speed bias, ADC gain and ADC offset per car, as the step's loop takes them."""
@@ -226,7 +226,7 @@ class World:
         return self._car_arrays_cache
 
     def _step_constants(self) -> tuple:
-        """The step's `_kernels.WorldConstants` as a plain tuple, rebuilt (and checked) when
+        """The step's `world_step.WorldConstants` as a plain tuple, rebuilt (and checked) when
         sensor, physics or surface change."""
         tape = (self.surface.black_width_m, self.surface.teal_width_m)
         of = (self.sensor, self.physics, self.surface, tape, self.dt_s)
@@ -239,7 +239,7 @@ class World:
         # Ornstein–Uhlenbeck speed noise: n' = n·e^(−dt/τ) + σ·√(1 − e^(−2dt/τ))·N(0, 1)
         speed_decay = np.exp(-self.dt_s / p.speed_noise_tau_s)
         speed_kick = p.speed_noise_std * np.sqrt(1.0 - speed_decay**2)
-        constants = _kernels.WorldConstants(
+        constants = world_step.WorldConstants(
             dt_s=float(self.dt_s),
             wheelbase_m=float(p.wheelbase_m),
             max_steer_rad=float(p.max_steer_rad),
