@@ -74,14 +74,13 @@ from vehicle_agent.build import build_convoy, use_estimate
 from vehicle_agent.car_reports import CarReports
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.recovery import RECOVERING
+from vehicle_agent.tick_inbox import TickInbox
 
 log = logging.getLogger(__name__)
 
 IDLE_POLL_S = 0.01
 FRAME_WAIT_S = 0.5
 """Lockstep: longest wait for a tick's camera frames before acting without them [s wall]."""
-PENDING_FRAMES = 64
-"""Most camera frames held back while waiting for their tick."""
 PEER_WAIT_S = 0.5
 """Lockstep: longest wait for the other cars' PeerStates of a tick [s wall]."""
 IDLE_FLUSH_S = 0.05
@@ -143,8 +142,7 @@ class AgentProcess:
         self.pending: tuple[SensorSamples, int] | None = None  # lockstep: waiting for frames
         self.frame_wait = BoundedWait(FRAME_WAIT_S)
         self.ticks_seen = 0
-        self.frames: dict[int, CameraFrame] = {}
-        self.frames_applied = 0  # frame indices below this are applied (or given up on)
+        self.inbox = TickInbox()
         self.last_sample_seq = -1
         self.last_sample_t_s = -math.inf
         self.sender_restarts = 0
@@ -173,7 +171,6 @@ class AgentProcess:
         self.announced = False
         self.due_aside: int | None = None
         """Lockstep, joining at a set second: the frames due at the last tick it stood aside."""
-        self.peers_at: dict[float, dict[int, PeerState]] = {}  # lockstep: by tick time
         self.peer_news: dict[int, PeerState] = {}  # realtime: the latest of each car
         self.exchange_t_s: float | None = None
         self.exchange_since = 0.0
@@ -194,8 +191,6 @@ class AgentProcess:
         use_estimate(self.core, scenario)
         self.estimate_schedule: EstimateSchedule | None = None
         """Lockstep, with the cars using the fleet's estimate: which one each tick takes."""
-        self.estimates: dict[int, BoundaryEstimate] = {}  # lockstep: by index, not yet taken
-        self.estimate_taken = 0
         self.estimate_wait = BoundedWait(FRAME_WAIT_S)
         if scenario.estimate.agents_use:
             bus.subscribe(keys.boundary_estimate(fleet), "estimate", BoundaryEstimate)
@@ -291,14 +286,7 @@ class AgentProcess:
             self._announce()
             log.info("car %d: joining at t = %.1f s", self.car_id, self.appearance.join_at_s)
         self.due_aside = msg.camera_frames
-        if msg.camera_frames is not None:
-            # Frames due before this tick's last are of no use to an agent that starts later.
-            last_due = msg.camera_frames - 1
-            self.frames = {i: f for i, f in self.frames.items() if i >= last_due}
-        # The others' reports of this tick and before (those of later ticks may be in: the
-        # world does not wait for a car that has not joined).
-        for t_s in [t for t in self.peers_at if t <= msg.sim_time_s]:
-            del self.peers_at[t_s]
+        self.inbox.stand_aside(msg.sim_time_s, msg.camera_frames)
 
     def _on_estop(self, stop: EStop) -> None:
         if not self.estop_latch.take(stop, self.bus.health):
@@ -312,10 +300,7 @@ class AgentProcess:
         )
 
     def _on_frame(self, frame: CameraFrame) -> None:
-        if frame.frame_index < self.frames_applied:
-            self.bus.health.drop("camera frame older than the last applied")
-            return
-        self._hold_until_due(self.frames, frame.frame_index, frame, "camera frame without its tick")
+        self._drop_if(self.inbox.hold_frame(frame))
 
     def _on_estimate(self, estimate: BoundaryEstimate) -> None:
         """Realtime: taken now. Lockstep: held for the tick it is due at."""
@@ -323,20 +308,11 @@ class AgentProcess:
             if estimate.has_curve:
                 self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
             return
-        if estimate.index <= self.estimate_taken:
-            self.bus.health.drop("boundary estimate older than the last taken")
-            return
-        self._hold_until_due(
-            self.estimates, estimate.index, estimate, "boundary estimate without its tick"
-        )
+        self._drop_if(self.inbox.hold_estimate(estimate))
 
-    def _hold_until_due(self, held: dict, index: int, item, reason: str) -> None:
-        """Keep `item` under `index` for the tick it is due at; beyond `PENDING_FRAMES` held,
-        the oldest goes, counted as `reason`."""
-        if len(held) >= PENDING_FRAMES:
-            held.pop(min(held))
+    def _drop_if(self, reason: str | None) -> None:
+        if reason is not None:
             self.bus.health.drop(reason)
-        held[index] = item
 
     def _take_tick_estimate(self, t_s: float) -> bool:
         """Lockstep: take the newest estimate due at the tick at t_s, as the in-process loop
@@ -344,23 +320,24 @@ class AgentProcess:
         if self.estimate_schedule is None:
             return True
         due = self.estimate_schedule.due_by(t_s)
-        if due <= self.estimate_taken:
+        inbox = self.inbox
+        if due <= inbox.estimate_taken:
             return True
-        if self.ticks_seen == 0 and self.appearance.join_at_s is None and due not in self.estimates:
+        if (
+            self.ticks_seen == 0
+            and self.appearance.join_at_s is None
+            and due not in inbox.estimates
+        ):
             # Joining a running fleet by hand: the estimates before it subscribed never come.
-            self.estimate_taken = due
+            inbox.estimate_taken = due
             return True
-        if due not in self.estimates:
-            if not self.estimate_wait.over():
-                return False
+        if due not in inbox.estimates and not self.estimate_wait.over():
+            return False
+        estimate = inbox.take_estimate(due)
+        if estimate is None:
             self._miss()
-        else:
-            estimate = self.estimates[due]
-            if estimate.has_curve:
-                self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
-        for index in [i for i in self.estimates if i <= due]:
-            del self.estimates[index]
-        self.estimate_taken = due
+        elif estimate.has_curve:
+            self.core.on_estimate(estimate.x_m, estimate.y_m, estimate.closed)
         self.estimate_wait.reset()
         return True
 
@@ -378,20 +355,19 @@ class AgentProcess:
             if self.exchange_t_s != t_s:
                 self.exchange_t_s, self.exchange_since = t_s, time.monotonic()
                 self.reports.peer_state(t_s, self.core, self.role)
-            heard = self.peers_at.get(t_s, {})
+            heard = self.inbox.peers_heard(t_s)
             members = self.members.members
             missing = [c for c in self.convoy_cars if c in members and c not in heard]
             if missing:
                 if time.monotonic() - self.exchange_since < PEER_WAIT_S:
                     return
                 self._miss()
-            heard = self.peers_at.pop(t_s, {})
+            heard, stale = self.inbox.take_peers(t_s)
             self._update_convoy(
                 t_s, {c: p for c, p in heard.items() if c not in self.members.joining}
             )
-            for old in [t for t in self.peers_at if t < t_s]:
-                for _ in self.peers_at.pop(old):
-                    self.bus.health.drop("peer state of a tick gone by")
+            for _ in range(stale):
+                self.bus.health.drop("peer state of a tick gone by")
         self.pending = None
         self.frame_wait.reset()
         self.ticks_seen += 1
@@ -401,24 +377,18 @@ class AgentProcess:
         """Apply the frames below index `wanted`; False while still waiting for them."""
         if wanted is not None:
             if self.ticks_seen == 0:
-                # Started with the fleet, or joining at a set second: subscribed all along, the
-                # agent takes the tick's last due frame, as in one process. Joining a running
-                # fleet by hand: frames published before it subscribed never come.
-                scheduled = self.appearance.join_at_s is not None
-                first = wanted - 1 if scheduled else min(self.frames, default=wanted)
-                self.frames_applied = max(self.frames_applied, first)
-            if wanted > self.frames_applied and max(self.frames, default=-1) < wanted - 1:
+                self.inbox.start_at(wanted, scheduled=self.appearance.join_at_s is not None)
+            if self.inbox.frames_missing(wanted):
                 if not self.frame_wait.over():
                     return False
                 self._miss()
-            for index in sorted(i for i in self.frames if i < wanted):
-                self._apply_frame(self.frames.pop(index))
             # A convoy tick when a frame fell due now: for a car joining at a set second, as
             # for the others, whose reports it then waits for.
-            before = self.frames_applied if self.due_aside is None else self.due_aside
+            before = self.inbox.frames_applied if self.due_aside is None else self.due_aside
+            for frame in self.inbox.take_frames(wanted):
+                self._apply_frame(frame)
             self.applied_now = wanted > before
             self.due_aside = None
-            self.frames_applied = max(self.frames_applied, wanted)
         self.frames_done = True
         return True
 
@@ -442,15 +412,7 @@ class AgentProcess:
             self.bus.health.drop(refused)
             return
         if self.lockstep:
-            t_s = peer.sim_time_s
-            if len(self.peers_at) >= PENDING_FRAMES and t_s not in self.peers_at:
-                # The tick furthest ahead goes: the reports of the ticks next due are kept.
-                self.bus.health.drop("peer state without its tick")
-                furthest_s = max(self.peers_at)
-                if t_s > furthest_s:
-                    return
-                self.peers_at.pop(furthest_s)
-            self.peers_at.setdefault(t_s, {})[peer.car_id] = peer
+            self._drop_if(self.inbox.hold_peer(peer))
         else:
             self.peer_news[peer.car_id] = peer
 
@@ -483,10 +445,9 @@ class AgentProcess:
 
     def _apply_frames_due(self, t_s: float) -> bool:
         """Realtime: apply the held frames delivered by t_s, oldest first; whether any were."""
-        due = sorted(i for i, f in self.frames.items() if f.sim_time_s <= t_s + 1e-9)
-        for index in due:
-            self._apply_frame(self.frames.pop(index))
-            self.frames_applied = index + 1
+        due = self.inbox.take_delivered(t_s)
+        for frame in due:
+            self._apply_frame(frame)
         return bool(due)
 
     def _apply_frame(self, frame: CameraFrame) -> None:
