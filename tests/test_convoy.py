@@ -24,12 +24,12 @@ from vehicle_agent.convoy import (
     FOLLOWER,
     LEAD,
     ConvoyLaw,
-    ConvoyMember,
     ConvoyParams,
     PeerReport,
     hysteresis_above,
     hysteresis_below,
 )
+from vehicle_agent.convoy_member import ConvoyMember
 from vehicle_agent.peer_board import REJECT_REASONS, PeerBoard
 from vehicle_agent.trail import Odometer, Trail
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from scenario.agent_params import AgentParams
 from vehicle_agent import acquisition, dead_reckoning, recovery, sense
-from vehicle_agent.convoy import ConvoyMember, ConvoyOutput, ConvoyParams, PeerReport
+from vehicle_agent.convoy import ConvoyOutput, ConvoyParams, PeerReport
+from vehicle_agent.convoy_member import ConvoyMember
 from vehicle_agent.crossing_point import CrossingPoint, crossing_point
 from vehicle_agent.cusum import BLACK
 from vehicle_agent.fleet_boundary import (
