@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rrd_reading import rows_per_path, static_paths
 from test_recording import load, scalars, temporal, ticks
 from zenoh_procs import REPO_ROOT, Processes, hold_up, is_alive, start_process, tidemark, wait_until
 
@@ -126,6 +127,16 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
             np.testing.assert_allclose(recorded, rows[column], atol=1e-3, err_msg=path)
         assert len(tables[f"/world/camera/{car}"]) > 300  # 30 Hz for 12 s, a few tags missed
         assert f"/events/{car}" in tables
+
+    # One recording, however the run was made: the same entities, drawn alike, with the same
+    # rows; only the camera's differ, by one frame a car at most (issue 17's recording feeders).
+    separate_rrd, together_rrd = tmp_path / "procs" / "run.rrd", tmp_path / "inproc" / "run.rrd"
+    assert static_paths(load(separate_rrd)) == static_paths(load(together_rrd))
+    separate_rows, together_rows = rows_per_path(separate_rrd), rows_per_path(together_rrd)
+    assert set(separate_rows) == set(together_rows)
+    for path, rows in separate_rows.items():
+        slack = 1 if path.startswith("/world/camera/") else 0
+        assert abs(rows - together_rows[path]) <= slack, (path, rows, together_rows[path])
 
     # The station's boundary estimate from the agents' crossings: recorded about once a second
     # and measured against the true edge.
