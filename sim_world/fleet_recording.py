@@ -168,8 +168,13 @@ class FleetRecording:
         """The rows at least `LAG_STEPS` old (all of them when `final`) to the recorder."""
         log, rec = self.log, self.recorder
         hi = log.n_steps if final else log.n_steps - LAG_STEPS
+        frames = []
         if self._frames and (final or hi > self._recorded):
-            frames, self._frames = self._frames, []
+            # A frame goes with the rows of its delivery step: one delivered after the run's
+            # last step never reached the agents, and is not recorded (as in one process).
+            frames = [f for f in self._frames if f[0] < hi]
+            self._frames = [] if final else [f for f in self._frames if f[0] >= hi]
+        if frames:
             rec.add_camera_frames(
                 [f[0] for f in frames],
                 [f[1] for f in frames],

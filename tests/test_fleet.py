@@ -129,17 +129,11 @@ def test_lockstep_processes_write_the_in_process_trajectory_bit_for_bit(processe
         assert f"/events/{car}" in tables
 
     # One recording, however the run was made: the same entities, drawn alike, with the same
-    # rows; only the camera's differ, by one frame a car at most: the world as processes records
-    # a frame as the station publishes it, at capture, the in-process loop at its delivery, so
-    # a frame captured in the run's last 33 ms is in the one and not the other (issue 17: the
-    # recording's feeders are not yet one).
+    # rows (camera frames at their delivery steps: one delivered after the last step is in
+    # neither).
     separate_rrd, together_rrd = tmp_path / "procs" / "run.rrd", tmp_path / "inproc" / "run.rrd"
     assert static_paths(load(separate_rrd)) == static_paths(load(together_rrd))
-    separate_rows, together_rows = rows_per_path(separate_rrd), rows_per_path(together_rrd)
-    assert set(separate_rows) == set(together_rows)
-    for path, rows in separate_rows.items():
-        slack = 1 if path.startswith("/world/camera/") else 0
-        assert abs(rows - together_rows[path]) <= slack, (path, rows, together_rows[path])
+    assert rows_per_path(separate_rrd) == rows_per_path(together_rrd)
 
     # The station's boundary estimate from the agents' crossings: recorded about once a second
     # and measured against the true edge.
