@@ -317,8 +317,15 @@ def test_a_run_over_the_radio_tracks_like_the_simulated_one(tmp_path, processes,
     tracking_ok = not any(v for k, v in problems.items() if k != "excused")
     steps = round(duration_s * 50)
     assert metrics["fleet"]["steps"] == steps
+    # The last rows may trail. A sample the agent never got has no row either: the emulated
+    # world fell behind the wall clock (its overruns: a stall of the host, for every car at
+    # once) and the agent drove through the gap on dead reckoning (its samples_missed).
+    overran = metrics["fleet"]["world_overruns"] > 0
     for car in map(str, CARS):
-        assert metrics["cars"][car]["telemetry_rows"] >= steps - 5  # the last may trail
+        agent = json.loads((run_dir / "parts" / f"agent-{car}.json").read_text())
+        missed = agent["samples_missed"] if overran else 0
+        print(f"car {car}: {metrics['cars'][car]['telemetry_rows']} rows, {missed} samples missed")
+        assert metrics["cars"][car]["telemetry_rows"] >= steps - 5 - missed
         assert metrics["cars"][car]["watchdog_stops"] == 0
 
     # The launcher's own outputs: the link as the bridge saw it, the agents' counters.
