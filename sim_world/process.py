@@ -145,9 +145,13 @@ class SimProcess:
             "parts whose tokens go now were cut off from it, not gone",
         )
         self.presence = WorldPresence(
-            fleet, self.dt_s, self.lockstep, self.stall_watch, self._last_step_s
+            fleet,
+            self.dt_s,
+            self.lockstep,
+            self.stall_watch,
+            self._last_step_s,
+            on_event=self._record_presence,
         )
-        self.presence.on_event = self._record_presence
         self.recording: FleetRecording | None = None
 
         self.sensor_out = {c: bus.sender(keys.car_sensor(fleet, c)) for c in self.car_ids}

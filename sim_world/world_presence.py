@@ -37,6 +37,7 @@ class WorldPresence:
         lockstep: bool,
         stall_watch: StallWatch,
         last_step_s: Callable[[], float],
+        on_event: Callable[[str, str, int, float], None] | None = None,
     ):
         self.fleet = fleet
         self.lockstep = lockstep
@@ -46,7 +47,7 @@ class WorldPresence:
         self.cut_off: dict[str, tuple[float, float]] = {}
         """Parts whose token went with a stall of the world's own: (sim time, wall time)."""
         self.events: list[dict] = []
-        self.on_event: Callable[[str, str, int, float], None] | None = None
+        self.on_event = on_event
         self._stall_watch = stall_watch
         self._last_step_s = last_step_s
 

@@ -83,6 +83,9 @@ def test_an_estimate_due_is_taken_with_every_older_one():
     assert inbox.hold_estimate(estimate(2)) == "boundary estimate older than the last taken"
     assert inbox.take_estimate(3) is None  # never came: the tick goes on without it
     assert inbox.estimate_taken == 3 and set(inbox.estimates) == {4}
+    assert inbox.has_estimate(4) and not inbox.has_estimate(5)
+    inbox.skip_estimates_to(5)  # joined by hand: published before it subscribed
+    assert inbox.hold_estimate(estimate(5)) == "boundary estimate older than the last taken"
 
 
 def test_peer_states_wait_for_their_tick_and_older_ticks_are_counted_out():

@@ -323,15 +323,11 @@ class AgentProcess:
         inbox = self.inbox
         if due <= inbox.estimate_taken:
             return True
-        if (
-            self.ticks_seen == 0
-            and self.appearance.join_at_s is None
-            and due not in inbox.estimates
-        ):
-            # Joining a running fleet by hand: the estimates before it subscribed never come.
-            inbox.estimate_taken = due
+        joined_by_hand = self.ticks_seen == 0 and self.appearance.join_at_s is None
+        if joined_by_hand and not inbox.has_estimate(due):
+            inbox.skip_estimates_to(due)
             return True
-        if due not in inbox.estimates and not self.estimate_wait.over():
+        if not inbox.has_estimate(due) and not self.estimate_wait.over():
             return False
         estimate = inbox.take_estimate(due)
         if estimate is None:

@@ -80,6 +80,14 @@ class TickInbox:
             return "boundary estimate older than the last taken"
         return _hold(self.estimates, estimate.index, estimate, "boundary estimate without its tick")
 
+    def has_estimate(self, due: int) -> bool:
+        return due in self.estimates
+
+    def skip_estimates_to(self, due: int) -> None:
+        """Count the estimates up to `due` as taken: they were published before the agent
+        subscribed (joining a running fleet by hand) and never come."""
+        self.estimate_taken = due
+
     def take_estimate(self, due: int) -> BoundaryEstimate | None:
         """The estimate `due` (None when it never came); it and every older one are taken."""
         estimate = self.estimates.get(due)
