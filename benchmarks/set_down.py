@@ -65,7 +65,7 @@ def one(job: tuple[str, int, str, tuple[str, ...]]) -> tuple[float, bool, bool]:
     run = InProcessRun(scenario)
     while run.obs.t_s < SET_DOWN_AT_S:
         run.step()
-    closed = run.agent.fleet_boundary is not None
+    closed = run.agent.map_use.fleet_boundary is not None
     surface = build_surface(scenario)
     poses = start_poses(surface, 2, np.random.default_rng(seed + 300))
     x_m, y_m, heading_deg = poses[seed % len(poses)]

@@ -184,9 +184,9 @@ class InProcessRun:
                 "circling_events": int(c.circling_events[i]),
                 "off_strip_events": int(c.off_strip_events[i]),
                 "recoveries": int(c.recoveries[i]),
-                "homed_on_estimate": int(self.agent.homed_on_estimate[i]),
-                "set_down_homed": int(self.agent.set_down_homed[i]),
-                "turned_back_by_estimate": int(self.agent.turned_back_by_estimate[i]),
+                "homed_on_estimate": int(self.agent.map_use.homed_on_estimate[i]),
+                "set_down_homed": int(self.agent.map_use.set_down_homed[i]),
+                "turned_back_by_estimate": int(self.agent.map_use.turned_back_by_estimate[i]),
                 "samples_rejected": int(c.samples_rejected[i]),
             }
             for i, car_id in enumerate(self.cars.car_ids)

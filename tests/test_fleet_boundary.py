@@ -89,9 +89,9 @@ def test_an_unusable_estimate_leaves_the_last_one_in_place():
     agent.on_estimate(
         0.5 * np.cos(np.linspace(0, 6.2, 100)), 0.5 * np.sin(np.linspace(0, 6.2, 100)), True
     )
-    kept = agent.fleet_boundary
+    kept = agent.map_use.fleet_boundary
     agent.on_estimate([0.3, 0.3, 0.3], [0.1, 0.1, 0.1], True)
-    assert agent.fleet_boundary is kept and agent.estimates_unusable == 1
+    assert agent.map_use.fleet_boundary is kept and agent.map_use.estimates_unusable == 1
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -79,7 +79,7 @@ def test_what_a_car_says_in_the_world_frame_does_not_depend_on_its_sense():
     after_point = core.crossing_point(0, t_s)
     assert after_point.x_m == pytest.approx(before_point.x_m, abs=1e-12)
     assert after_point.y_m == pytest.approx(before_point.y_m, abs=1e-12)
-    assert far_from(core.states[0], core._in_frame(estimate, 0), 0.05) == near
+    assert far_from(core.states[0], core.map_use.in_frame(estimate, 0), 0.05) == near
     core.mirror(0)
     assert core.states[0]["sense"] == 1.0
     assert core.crossing_point(0, t_s) == before_point

@@ -21,7 +21,7 @@ GREY_COUNTS = 400.0
 
 def fleet_with_circle(home_set_down=True) -> AgentCore:
     agent = AgentCore(AgentParams(), 1)
-    agent.home_set_down = home_set_down
+    agent.map_use.home_set_down = home_set_down
     a = np.linspace(0.0, 2.0 * math.pi, 400, endpoint=False)
     agent.on_estimate(0.5 * np.cos(a), 0.5 * np.sin(a), True)
     return agent
@@ -42,7 +42,7 @@ def test_a_car_set_down_far_from_the_estimate_heads_for_its_nearest_point():
     assert (c["boundary_x_m"], c["boundary_y_m"]) == pytest.approx((0.0, -0.5), abs=0.01)
     assert c["home_direction_rad"] == pytest.approx(0.0, abs=0.02)  # counter-clockwise at -y
     assert c["acq_phase"] == acquisition.OVER
-    assert agent.set_down_homed[0] == 1 and c["lost_events"] == 0  # not a lost event
+    assert agent.map_use.set_down_homed[0] == 1 and c["lost_events"] == 0  # not a lost event
 
 
 @pytest.mark.parametrize(
@@ -55,7 +55,7 @@ def test_a_car_near_the_estimate_or_with_the_rule_off_starts_as_before(where, ho
     set_down_at(agent, *where, samples=5)
     c = agent.states[0]
     assert c["mode"] == recovery.TRACKING and not c["homing"]
-    assert c["acq_phase"] == acquisition.IDLE and agent.set_down_homed[0] == 0
+    assert c["acq_phase"] == acquisition.IDLE and agent.map_use.set_down_homed[0] == 0
 
 
 def test_a_car_that_has_taken_the_edge_is_not_set_down():
@@ -63,7 +63,7 @@ def test_a_car_that_has_taken_the_edge_is_not_set_down():
     agent = fleet_with_circle()
     agent.states[0]["acq_phase"] = acquisition.OVER
     set_down_at(agent, 0.0, -1.2, samples=5)
-    assert agent.states[0]["mode"] == recovery.TRACKING and agent.set_down_homed[0] == 0
+    assert agent.states[0]["mode"] == recovery.TRACKING and agent.map_use.set_down_homed[0] == 0
 
 
 def test_a_restart_starts_the_car_afresh_and_keeps_the_counts_and_the_estimate():
@@ -71,14 +71,14 @@ def test_a_restart_starts_the_car_afresh_and_keeps_the_counts_and_the_estimate()
     set_down_at(agent, 0.0, -1.2)
     c = agent.states[0]
     c["crossings"], c["lost_events"], c["k"] = 7, 2, 40
-    boundary = agent.fleet_boundary
+    boundary = agent.map_use.fleet_boundary
     agent.restart(0)
     c = agent.states[0]
     assert (c["crossings"], c["lost_events"], c["k"]) == (7, 2, 0)
     assert c["mode"] == recovery.TRACKING and c["acq_phase"] == acquisition.IDLE
-    assert math.isnan(c["camera_x_m"]) and agent.fleet_boundary is boundary
+    assert math.isnan(c["camera_x_m"]) and agent.map_use.fleet_boundary is boundary
     set_down_at(agent, 1.5, 0.0)  # the same camera time as before the restart
-    assert agent.states[0]["homing"] and agent.set_down_homed[0] == 2
+    assert agent.states[0]["homing"] and agent.map_use.set_down_homed[0] == 2
 
 
 @pytest.mark.parametrize(("shape", "seed"), [("smooth-1", 1000), ("stadium-1", 1001)])
@@ -105,7 +105,7 @@ def test_a_lost_car_is_counted_as_homing_on_the_estimate_once():
                 agent.on_camera(t_s - 0.01, [0.0], [-1.2], [0.0])
             agent.on_sample(t_s, [GREY_COUNTS])
         assert agent.states[0]["lost_events"] == loss
-        assert agent.homed_on_estimate[0] == loss and agent.set_down_homed[0] == 0
+        assert agent.map_use.homed_on_estimate[0] == loss and agent.map_use.set_down_homed[0] == 0
 
 
 # ----------------------------------------------------------------- a map from an earlier run
@@ -159,13 +159,13 @@ def test_a_car_set_down_alone_with_an_earlier_runs_map_holds_the_edge_within_15_
     fleet), with the map an earlier run left."""
     times, run = _alone_outside(round_prior, duration_s=20.0)
     assert all(t <= 15.0 for t in times), times
-    assert list(run.agent.set_down_homed) == [1, 1, 1, 1]
+    assert list(run.agent.map_use.set_down_homed) == [1, 1, 1, 1]
 
 
 def test_a_map_that_no_longer_fits_costs_a_search_not_the_edge(tmp_path, round_prior):
     """The same map moved 0.4 m (the boundary has drifted since): every car still takes the
     edge, and the map vetoes at most `PRIOR_VETOES` crossings of a car."""
-    from vehicle_agent.agent import PRIOR_VETOES
+    from vehicle_agent.map_use import PRIOR_VETOES
 
     lines = round_prior.read_text().splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("x_m"))
@@ -177,7 +177,7 @@ def test_a_map_that_no_longer_fits_costs_a_search_not_the_edge(tmp_path, round_p
     stale.write_text("\n".join(moved) + "\n")
     times, run = _alone_outside(stale, duration_s=50.0)
     assert all(t <= 45.0 for t in times), times
-    assert all(v <= PRIOR_VETOES for v in run.agent.vetoed_by_estimate)
+    assert all(v <= PRIOR_VETOES for v in run.agent.map_use.vetoed_by_estimate)
 
 
 def test_an_open_estimate_is_no_prior(tmp_path):
@@ -194,7 +194,7 @@ def test_with_home_lost_off_a_lost_car_does_not_head_for_the_estimate():
     """`estimate.home_lost = false`: a car lost far from the estimate recovers as without it
     (it has seen no boundary point: it searches), at every camera pose."""
     agent = fleet_with_circle()
-    agent.home_lost = False
+    agent.map_use.home_lost = False
     agent.on_sample(0.0, [GREY_COUNTS])
     c = agent.states[0]
     c["acq_phase"], c["last_cross_t_s"] = acquisition.OVER, -10.0
@@ -206,4 +206,4 @@ def test_with_home_lost_off_a_lost_car_does_not_head_for_the_estimate():
     c = agent.states[0]
     assert c["lost_events"] == 1 and c["mode"] == recovery.RECOVERING
     assert not c["homing"] and math.isnan(c["boundary_x_m"])
-    assert agent.homed_on_estimate[0] == 0
+    assert agent.map_use.homed_on_estimate[0] == 0

@@ -1,5 +1,5 @@
 """A car drives slower until the fleet holds a closed map of the boundary
-(`estimate.unmapped_speed_factor`, `AgentCore._set_unmapped_speed`)."""
+(`estimate.unmapped_speed_factor`, `MapUse.before_sample`)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ TEAL_COUNTS = 800.0
 
 def core(factor: float) -> AgentCore:
     agent = AgentCore(AgentParams(), 2)
-    agent.unmapped_speed_factor = factor
+    agent.map_use.unmapped_speed_factor = factor
     return agent
 
 
@@ -61,7 +61,7 @@ def _speeds_and_map_time(overrides: list[str]) -> tuple[np.ndarray, np.ndarray, 
     while not run.done:
         run.step()
         t_s = run.obs.t_s
-        if math.isinf(mapped_t_s) and run.agent.fleet_boundary is not None:
+        if math.isinf(mapped_t_s) and run.agent.map_use.fleet_boundary is not None:
             mapped_t_s = t_s
         times.append(t_s)
         speeds.append(float(run.agent.states["speed_mps"][0]))

@@ -362,7 +362,7 @@ def off_the_strip(p, c, z):
     """Whether a tracking car on the black side has read grey asphalt, by the asphalt test's
     walk weighed by path, over `grey_dwell_arcs` radii of eq. 1's arc since its last flip to
     black. Not for a car whose fleet holds a closed map of the boundary, which the map's
-    homing and inner check bring back (vehicle_agent/agent.py)."""
+    homing and inner check bring back (vehicle_agent/map_use.py)."""
     if (
         c.side != BLACK
         or c.mode != recovery.TRACKING

@@ -11,12 +11,12 @@ def use_estimate(core, scenario: Scenario) -> None:
     """What the agents' core (`vehicle_agent.agent.AgentCore`) does with the fleet's estimate,
     from the scenario's `[estimate]` keys, and the prior it holds from the start."""
     e = scenario.estimate
-    core.home_lost = e.home_lost
-    core.home_set_down = e.home_set_down
-    core.inner_check = e.inner_check
-    core.curvature_ahead = e.curvature_ahead
+    core.map_use.home_lost = e.home_lost
+    core.map_use.home_set_down = e.home_set_down
+    core.map_use.inner_check = e.inner_check
+    core.map_use.curvature_ahead = e.curvature_ahead
     if e.agents_use:  # otherwise no map ever comes
-        core.unmapped_speed_factor = e.unmapped_speed_factor
+        core.map_use.unmapped_speed_factor = e.unmapped_speed_factor
     if e.prior is not None and (e.home_lost or e.home_set_down or e.inner_check):
         from scenario.boundary import polyline_file
 
