@@ -14,7 +14,7 @@ from scenario.agent_params import AgentParams
 from scenario.model import load_scenario
 from tidemark.scenario_error import ScenarioError
 from tidemark.trust import command_limits
-from vehicle_agent import acquisition, search_path
+from vehicle_agent import acquisition, first_contact, search_path
 from vehicle_agent.state import initial_state, params_record
 
 DEFAULT = Path(__file__).resolve().parents[1] / "deploy" / "scenarios" / "default.toml"
@@ -53,15 +53,15 @@ def test_the_turn_round_approaches_the_edge_its_way_from_outside(beta_deg):
     beta = math.radians(beta_deg)
     path_m = P.tape_width_m / math.sin(beta)
     c["acq_teal_samples"] = round(path_m / (P.speed_mps * P.sample_period_s))
-    flip_heading = math.pi - acquisition.strip_angle_rad(p, c["acq_teal_samples"])
+    flip_heading = math.pi - first_contact.strip_angle_rad(p, c["acq_teal_samples"])
     c["acq_heading_rad"] = flip_heading
     now = np.array([0.0, 0.05, flip_heading + 0.3, 1.0])  # turned a little since the flip
-    acquisition.reverse(p, c, now)
+    first_contact.reverse(p, c, now)
     target = c["acq_heading_rad"]
     assert c["acq_phase"] == acquisition.REVERSE
     assert now[2] < target < now[2] + 2.0 * math.pi  # counter-clockwise, less than a turn
     wrapped = math.remainder(target, 2.0 * math.pi)
-    assert wrapped == pytest.approx(acquisition.REVERSE_APPROACH_RAD)
+    assert wrapped == pytest.approx(first_contact.REVERSE_APPROACH_RAD)
 
 
 def _round_run(headings_deg, duration_s=25.0, extra=()):

@@ -15,8 +15,9 @@ outside (black strip, then teal) that was the edge; from inside (teal, then blac
 edge is the far side of the teal strip. So the first teal is no crossing: the car drives
 straight over it (the samples it takes give the crossing angle, sin β = w/(n·v·T)), and the
 next flip to black is taken for the edge (eq. 2's first crossing, its turn from β, then a
-straight hold). Which it was is decided there, by comparing what the car read before the
-teal with what it reads beyond it, over as many samples as the strip took (`TEST`):
+straight hold). Which it was is decided there (vehicle_agent/first_contact.py), by comparing
+what the car read before the teal with what it reads beyond it, over as many samples as the
+strip took (`TEST`):
 
 - **darker beyond** (black strip after grey): it was the edge; tracking goes on;
 - **not darker beyond** (grey after the black strip): the car crossed teal from outside onto
@@ -64,37 +65,37 @@ from vehicle_agent import (
     recovery,
     search_path,
     seen_boundary,
-    sense,
     tangent,
 )
+from vehicle_agent.acquisition_phases import (
+    CROSS_TEAL,
+    IDLE,
+    OVER,
+    REVERSE,
+    SEARCH,
+    TEST,
+    TURN_BACK,
+)
 from vehicle_agent.cusum import BLACK, TEAL
-from vehicle_agent.steering import crossing_turn, wrap_angle
-
-RING = 32
-"""Raw samples each car keeps (`z_ring`)."""
-BEFORE_SAMPLES = 8
-"""Samples before the first teal that say what the car came from: the black strip lasts
-about 8 at 0.3 m/s crossed head on."""
+from vehicle_agent.first_contact import (
+    BEFORE_SAMPLES,
+    REVERSE_APPROACH_RADIUS_M,
+    REVERSE_DONE_RAD,
+    REVERSE_REACH_M,
+    RING,
+    TEST_MIN_SAMPLES,
+    crossed_from_outside,
+    darker_beyond,
+    mean_before,
+    take_back,
+    teal_confirm,
+    turn_out,
+)
 
 IDLE_SAMPLES = 50
 """Samples (1 s) read black without a crossing before a car takes itself for set down on the
 asphalt: a car set down at the edge crosses it sooner, and readings right at the edge (half
 teal, half black) would pass for grey."""
-
-IDLE = 0
-"""Not started: no crossing yet, the asphalt test running while the car reads black."""
-SEARCH = 1
-CROSS_TEAL = 2
-"""On the first teal: the next flip to black is the edge, or the inner asphalt."""
-TEST = 3
-"""Just flipped to black after the first teal: black strip or grey asphalt beyond?"""
-TURN_BACK = 4
-"""Overran the teal strip onto the inner asphalt: turning round to cross it again."""
-OVER = 5
-"""Tracking (or recovering)."""
-REVERSE = 6
-"""Met the tape from outside on the search's circle, going against the tracking sense: turning
-round counter-clockwise, out over the strip, to meet the edge the right way round."""
 
 
 @njit(cache=True)
@@ -174,22 +175,6 @@ def _start_test(c, phase):
 
 
 @njit(cache=True)
-def _mean_before(p, c, n):
-    """Mean distance from halfway between black and grey of the `n` raw samples before the
-    teal ones that end the ring (this sample is not in it yet), each clipped as in the
-    asphalt test [counts]."""
-    j = 1
-    while j < RING - n - 1 and c.z_ring[(c.k - j) % RING] >= _teal_confirm(p):
-        j += 1
-    total = 0.0
-    for i in range(n):
-        total = asphalt_level.walk_step(
-            total, c.z_ring[(c.k - j - i) % RING], p.level_black, p.level_grey, p.level_clip
-        )
-    return total / n
-
-
-@njit(cache=True)
 def counts_crossing(p, c, rows):
     """At a change of the declared side (`c.side` is the new one): whether it is a crossing of
     the edge (eq. 2 acts on it) rather than the inner strip's border."""
@@ -205,7 +190,7 @@ def counts_crossing(p, c, rows):
             c.level_samples = 0
             c.acq_teal_samples = 0
             # What the car drove over just before teal.
-            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)
+            c.acq_before = mean_before(p, c, BEFORE_SAMPLES)
         return False
     if phase == CROSS_TEAL:
         if c.side == BLACK and c.level_samples < p.acquire_min_teal_samples:
@@ -220,8 +205,8 @@ def counts_crossing(p, c, rows):
         # edge from inside going its way, or from outside going against it, and the turn after
         # the strip brings it back over the strip only in the second case, unless the samples
         # beyond so far say black strip.
-        if c.level_samples < TEST_MIN_SAMPLES or not _darker_beyond(p, c):
-            _crossed_from_outside(p, c, rows)
+        if c.level_samples < TEST_MIN_SAMPLES or not darker_beyond(p, c):
+            crossed_from_outside(p, c, rows)
             return False
     if phase == TEST:
         c.acq_phase = OVER  # back on teal before a decision: the car is at the edge
@@ -265,14 +250,14 @@ def update(p, c, rows, t_s, z, z_filt):
     if phase == IDLE:
         if c.side == TEAL:
             # Teal that holds: the car stands at the edge (a blip on the asphalt does not).
-            c.acq_teal_samples = c.acq_teal_samples + 1 if z_filt >= _teal_confirm(p) else 0
+            c.acq_teal_samples = c.acq_teal_samples + 1 if z_filt >= teal_confirm(p) else 0
             if c.acq_teal_samples >= p.acquire_min_teal_samples:
                 c.acq_phase = OVER
         elif c.side == BLACK:
             c.acq_teal_samples = 0
             # A sample that reads teal says the car stands at the edge: it weighs against the
             # asphalt as much as any sample can.
-            z_level = z if z < _teal_confirm(p) else -np.inf
+            z_level = z if z < teal_confirm(p) else -np.inf
             c.level_walk = asphalt_level.walk_step(
                 c.level_walk, z_level, p.level_black, p.level_grey, p.level_clip
             )
@@ -290,20 +275,20 @@ def update(p, c, rows, t_s, z, z_filt):
             elif level == asphalt_level.STRIP:
                 c.level_walk = 0.0  # the black strip (or teal): tracking will begin soon
     elif phase == CROSS_TEAL:
-        c.level_samples += z_filt >= _teal_confirm(p)
+        c.level_samples += z_filt >= teal_confirm(p)
         c.acq_teal_samples += 1
     elif phase == TURN_BACK:
         now = dead_reckoning.pose_now(rows, c.k)
         # Side teal, no black counting until teal has held for a few samples (a blip on the
         # asphalt would turn the car round again).
-        c.level_samples = c.level_samples + 1 if z_filt >= _teal_confirm(p) else 0
+        c.level_samples = c.level_samples + 1 if z_filt >= teal_confirm(p) else 0
         c.black_held = c.level_samples < p.acquire_min_teal_samples
         if not c.black_held:
             c.lower = 0.0
             c.acq_phase = CROSS_TEAL
             c.acq_on_circle = False
             c.acq_teal_samples = c.level_samples
-            c.acq_before = _mean_before(p, c, BEFORE_SAMPLES)  # the inner asphalt, it says
+            c.acq_before = mean_before(p, c, BEFORE_SAMPLES)  # the inner asphalt, it says
         elif now[3] > c.acq_back_m + p.acquire_back_m:
             c.black_held = False  # no teal where it should be: on the black side after all
             c.side = BLACK
@@ -323,7 +308,7 @@ def update(p, c, rows, t_s, z, z_filt):
             c.lower = 0.0
         elif c.acq_turn_done:
             if c.side == TEAL:
-                c.acq_teal_samples += z_filt >= _teal_confirm(p)
+                c.acq_teal_samples += z_filt >= teal_confirm(p)
             else:
                 c.acq_teal_samples = 0
             if c.acq_teal_samples >= p.acquire_min_teal_samples:
@@ -340,8 +325,8 @@ def update(p, c, rows, t_s, z, z_filt):
         now = dead_reckoning.pose_now(rows, c.k)
         if c.level_samples == 0:
             c.acq_heading_rad = now[2]
-            _turn_out(p, c, now[3])
-        if z >= _teal_confirm(p):
+            turn_out(p, c, now[3])
+        if z >= teal_confirm(p):
             return  # still teal under the sensor
         c.level_walk = asphalt_level.walk_step(
             c.level_walk, z, p.level_black, p.level_grey, p.level_clip
@@ -351,10 +336,10 @@ def update(p, c, rows, t_s, z, z_filt):
         window = min(max(c.acq_teal_samples, BEFORE_SAMPLES), p.level_max_samples)
         if c.level_samples >= window:
             # Grey beyond and black strip before (from outside), or the other way round.
-            if _darker_beyond(p, c):
+            if darker_beyond(p, c):
                 c.acq_phase = OVER
             else:
-                _crossed_from_outside(p, c, rows)
+                crossed_from_outside(p, c, rows)
 
 
 @njit(cache=True)
@@ -377,127 +362,6 @@ def off_the_strip(p, c, z):
     term = asphalt_level.walk_step(0.0, z, p.level_black, p.level_grey, p.level_clip)
     c.grey_walk_m += term * c.speed_mps * p.sample_period_s / half_gap
     return c.grey_walk_m >= p.grey_dwell_arcs * p.speed_mps / p.turn_rate_rad_s
-
-
-@njit(cache=True)
-def _darker_beyond(p, c):
-    """The level test: the samples beyond the teal read darker than those before it, by
-    `level_margin` (black strip beyond: the car crossed from inside)."""
-    return c.level_walk / max(c.level_samples, 1) <= c.acq_before - p.level_margin
-
-
-@njit(cache=True)
-def _crossed_from_outside(p, c, rows):
-    """The car crossed the teal strip from outside onto the inner asphalt. Met on the search's
-    circle at the strip's angle β, it came against the tracking sense: below
-    `REVERSE_BELOW_RAD` it takes the other sense (`sense.mirror`, with `either_sense`) or
-    turns round counter-clockwise (`reverse`); then, or steeper, eq. 2's turn for the teal
-    side, β + θ clockwise in its frame, brings it out the right way round. Met otherwise, it
-    turns back as before (`take_back`)."""
-    beta = strip_angle_rad(p, c.acq_teal_samples)
-    now = dead_reckoning.pose_now(rows, c.k)
-    if not c.acq_on_circle:
-        take_back(p, c, now)
-    elif beta < REVERSE_BELOW_RAD and not p.either_sense:
-        reverse(p, c, now)
-    else:
-        if beta < REVERSE_BELOW_RAD:
-            sense.mirror(c, rows)
-        flip_heading_rad = c.acq_heading_rad
-        take_back(p, c, now)
-        c.acq_heading_rad = flip_heading_rad - beta - p.acquire_out_rad
-
-
-@njit(cache=True)
-def strip_angle_rad(p, samples):
-    """The angle at which a car that drove straight over the teal strip in `samples` sample
-    periods crossed it: sin β = w / (n·v·T), at most a right angle [rad]."""
-    path_m = max(samples, 1) * p.speed_mps * p.sample_period_s
-    return math.asin(min(p.tape_width_m / path_m, 1.0))
-
-
-@njit(cache=True)
-def _turn_out(p, c, s_now_m):
-    """Eq. 2's turn at the first crossing, out of teal onto black, with the entry angle read
-    from the time the car took over the teal strip (there is no chord yet), and the approach
-    angle of a car resuming from black (`resume_approach_black_rad`: a steep exit leaves it
-    deeper than θ_ref would bring back soon) for θ_ref: −side·(β + θ_a), not capped (a car
-    that meets the tape head on needs more than the usual cap); then the hold, straight on (no
-    curvature known) with its gentle arc toward the edge."""
-    beta = strip_angle_rad(p, c.acq_teal_samples)
-    c.step_left_rad = crossing_turn(BLACK, beta, p.acquire_out_rad)
-    c.hold_curvature_1_m = 0.0
-    c.hold_from_m = s_now_m
-    c.hold_until_m = s_now_m + p.acquire_hold_m
-
-
-@njit(cache=True)
-def _teal_confirm(p):
-    """A filtered sample this high is teal, not a blip of noise on the asphalt: halfway
-    between grey and teal [counts]."""
-    return 0.5 * (p.level_grey + p.level_teal)
-
-
-@njit(cache=True)
-def take_back(p, c, now):
-    """The flip to black was the inner asphalt: teal again, and turn round - toward the edge
-    estimate at `resume_approach_teal_rad` when the car has one, else back the way it came."""
-    c.side = TEAL
-    c.upper = 0.0
-    c.lower = 0.0
-    c.black_held = True
-    c.step_left_rad = 0.0
-    c.hold_until_m = -np.inf
-    edge = tangent.predicted_direction(c, now[0], now[1])
-    if np.isfinite(edge):
-        c.acq_heading_rad = now[2] + wrap_angle(edge - p.resume_approach_teal_rad - now[2])
-    else:
-        c.acq_heading_rad = c.acq_heading_rad - math.pi  # clockwise, teal's sense
-    tangent.forget(c)
-    c.acq_back_m = now[3]
-    c.acq_phase = TURN_BACK
-    c.level_samples = 0
-
-
-TEST_MIN_SAMPLES = 4
-"""Samples beyond the teal the level test needs before its reading overrides the search's
-geometry (`counts_crossing`)."""
-REVERSE_BELOW_RAD = np.deg2rad(70.0)
-"""Met steeper, the strip is crossed near a right angle whichever way round: eq. 2's turn for
-the teal side (β + θ, clockwise) takes the car out the right way round."""
-REVERSE_DONE_RAD = np.deg2rad(5.0)
-"""The reversal's turn is done within this of its heading."""
-REVERSE_APPROACH_RAD = np.deg2rad(30.0)
-"""... and approaches the edge from outside at this angle to it [rad]..."""
-REVERSE_APPROACH_RADIUS_M = 0.5
-"""... on an arc this wide, curving toward it [m]."""
-REVERSE_REACH_M = 0.8
-"""After its turn, a reversing car meets the edge within this [m] (about 0.4 m when the strip
-was met as the search's geometry says)."""
-
-
-@njit(cache=True)
-def reverse(p, c, now):
-    """The first teal, met on the search's circle, was crossed from outside onto the inner
-    asphalt. A car circling counter-clockwise round a point outside the boundary meets it going
-    clockwise, against the tracking sense, at the strip's angle β: the edge's direction (the
-    tracking sense) is the heading over the strip turned back by π − β. Turn round
-    counter-clockwise - out over the strip, whose crossings do not count - to that direction
-    plus `REVERSE_APPROACH_RAD`, then on an arc of `REVERSE_APPROACH_RADIUS_M` toward the
-    edge (`update`)."""
-    beta = strip_angle_rad(p, c.acq_teal_samples)
-    edge = c.acq_heading_rad - math.pi + beta
-    target = edge + REVERSE_APPROACH_RAD
-    c.acq_heading_rad = now[2] + (target - now[2]) % (2.0 * math.pi)
-    c.acq_turn_done = False
-    c.acq_phase = REVERSE
-    c.side = TEAL  # beyond the edge, on the teal side
-    c.upper = 0.0
-    c.lower = 0.0
-    c.black_held = False
-    c.step_left_rad = 0.0
-    c.hold_until_m = -np.inf
-    tangent.forget(c)
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ same state the follower steers by (`vehicle_agent.fleet_boundary`, `vehicle_agen
 import numpy as np
 
 from scenario.agent_params import AgentParams
-from vehicle_agent import acquisition, dead_reckoning, recovery
+from vehicle_agent import acquisition, dead_reckoning, first_contact, recovery
 from vehicle_agent.cusum import BLACK
 from vehicle_agent.fleet_boundary import (
     INNER_M,
@@ -267,7 +267,7 @@ class MapUse:
     def _turn_back_the_inner(self, boundary: FleetBoundary, budget=None) -> None:
         """At each new camera pose of a tracking car that believes black: if the pose lies
         more than `INNER_M` inside the estimate, the car is on the inner asphalt; it turns
-        back toward the estimate as from an overrun (`acquisition.take_back`), once per
+        back toward the estimate as from an overrun (`first_contact.take_back`), once per
         crossing; with a `budget`, `PRIOR_VETOES` times a car at most."""
         states = self.states
         candidates = (
@@ -287,7 +287,7 @@ class MapUse:
             for i in group[inside_m > INNER_M]:
                 c = states[i]
                 now = dead_reckoning.pose_now(self._rows[i], int(c["k"])).copy()
-                acquisition.take_back(self._params, c, now)
+                first_contact.take_back(self._params, c, now)
                 c["acq_heading_rad"] = turn_back_heading_rad(c, here, float(now[2]))
                 c["acq_turned"] = True
                 self.turned_back_by_estimate[i] += 1
