@@ -22,15 +22,12 @@ as the in-process loop hands every car's report to every car — and its command
 tick. Under the realtime clock it acts on each sample as it
 arrives, after applying the frames whose delivery time (their ``sim_time_s``) has come.
 
-Samples are taken in order of their ``seq``; one numbered at or below the last is dropped as
-stale unless it is also later in time: then its sender started numbering again (a radio bridge
-restarted) and it is taken. One stamped beyond the agent's estimate of its sender's clock, or
-numbered further ahead than its time allows, is dropped and never becomes the latest
-(`tidemark.trust.SampleClock`). Samples that never came (a gap in the times: frames lost on the
+Samples are taken in order of their ``seq``, a sender that restarted its numbering allowed
+(`vehicle_agent.sample_order`). Samples that never came (a gap in the times: frames lost on the
 radio) are driven through on dead reckoning with the last command, for at most the car's
 command timeout (``car.cmd_timeout_s``); after that the car stood still, and the lost check's
-clock pauses for that time (a bridge restarted after seconds finds its cars where they stopped,
-not lost).
+clock pauses for that time (`vehicle_agent.sample_gap`: a bridge restarted after seconds finds
+its cars where they stopped, not lost).
 
 ``--join-at-s S`` starts the agent standing aside, silent, until S of simulated time (its token
 half a second before); ``--exit-at-s S`` ends its process at S without a word, as a crash would
@@ -66,7 +63,7 @@ from tidemark.membership import EXIT_INJECTED, Admission, Appearance
 from tidemark.parts import EXIT_OK, EXIT_USAGE, PartReport, run_part
 from tidemark.stall_watch import StallWatch
 from tidemark.stop_signals import stop_requested
-from tidemark.trust import AHEAD_S, SampleClock, report_refusal
+from tidemark.trust import AHEAD_S, report_refusal
 from tidemark.zenoh_config import config_from_args
 from vehicle_agent import estimate_kernels
 from vehicle_agent.agent import AgentCore, OneCarOutput
@@ -74,6 +71,8 @@ from vehicle_agent.build import build_convoy, use_estimate
 from vehicle_agent.car_reports import CarReports
 from vehicle_agent.convoy import PeerReport
 from vehicle_agent.recovery import RECOVERING
+from vehicle_agent.sample_gap import gap_before
+from vehicle_agent.sample_order import SampleOrder
 from vehicle_agent.tick_inbox import TickInbox
 
 log = logging.getLogger(__name__)
@@ -143,10 +142,7 @@ class AgentProcess:
         self.frame_wait = BoundedWait(FRAME_WAIT_S)
         self.ticks_seen = 0
         self.inbox = TickInbox()
-        self.last_sample_seq = -1
-        self.last_sample_t_s = -math.inf
-        self.sender_restarts = 0
-        self.sample_clock = SampleClock(wall_paced=not self.lockstep)
+        self.samples = SampleOrder(wall_paced=not self.lockstep)
         self.last_acted_t_s = -math.inf
         self.samples_missed = 0
         self.max_coast_samples = round(scenario.car.cmd_timeout_s * scenario.sensor.rate_hz)
@@ -245,22 +241,15 @@ class AgentProcess:
             log.warning("car %d: ending at t = %.2f s (--exit-at-s)", self.car_id, msg.sim_time_s)
             logging.shutdown()
             os._exit(EXIT_INJECTED)
-        refused = self.sample_clock.refusal(
+        restarts = self.samples.sender_restarts
+        refused = self.samples.refusal(
             msg.sim_time_s, msg.seq, msg.sample_period_s, arrived_ns * 1e-9
         )
         if refused is not None:
             self.bus.health.drop(refused)
             return
-        if msg.seq <= self.last_sample_seq:
-            if msg.sim_time_s <= self.last_sample_t_s:
-                self.bus.health.drop("samples older than the last")
-                return
-            # Numbered from 0 again but later in time: the sender (a radio bridge) restarted.
-            self.sender_restarts += 1
+        if self.samples.sender_restarts > restarts:
             log.warning("car %d: the sensor samples' sender restarted", self.car_id)
-        self.last_sample_seq = msg.seq
-        self.last_sample_t_s = msg.sim_time_s
-        self.sample_clock.accept(msg.sim_time_s, msg.seq, arrived_ns * 1e-9)
         if not self.appearance.acts(msg.sim_time_s):
             self._stand_aside(msg)
             return
@@ -402,7 +391,8 @@ class AgentProcess:
         if keys.car_id_from_key(key) != peer.car_id or peer.car_id not in self.convoy_cars:
             self.bus.health.drop("peer state of a car not in the convoy")
             return
-        clock_s = self.last_sample_t_s if math.isfinite(self.last_sample_t_s) else None
+        last_t_s = self.samples.last_t_s
+        clock_s = last_t_s if math.isfinite(last_t_s) else None
         refused = report_refusal("peer state", peer.sim_time_s, clock_s, AHEAD_S, AHEAD_S)
         if refused is not None:
             self.bus.health.drop(refused)
@@ -462,15 +452,16 @@ class AgentProcess:
         if not math.isfinite(self.last_acted_t_s):
             return
         period = msg.sample_period_s
-        first_t_s = msg.sim_time_s - (len(msg.samples) - 1) * period
-        missed = round((first_t_s - self.last_acted_t_s) / period) - 1
-        if missed > 0:
-            self.samples_missed += missed
-            driven = min(missed, self.max_coast_samples)
-            turned = min(driven, self.max_turn_samples)
-            stood_s = (missed - driven) * period
-            standing = len(msg.samples) if stood_s > 0 else 0
-            self.core.on_missed(first_t_s - period, [driven], stood_s, [turned], standing)
+        n = len(msg.samples)
+        first_t_s = msg.sim_time_s - (n - 1) * period
+        gap = gap_before(
+            first_t_s, n, period, self.last_acted_t_s, self.max_coast_samples, self.max_turn_samples
+        )
+        if gap is not None:
+            self.samples_missed += gap.missed
+            self.core.on_missed(
+                first_t_s - period, [gap.driven], gap.stood_s, [gap.turned], gap.standing
+            )
 
     def _hold(self, msg: SensorSamples, arrived_ns: int) -> None:
         """E-stop: the core is not run (its state holds, as the car stands); the answer is a
@@ -559,7 +550,7 @@ class AgentProcess:
             "set_down_homed": int(self.core.map_use.set_down_homed[0]),
             "estimates_unusable": self.core.map_use.estimates_unusable,
             "turned_back_by_estimate": int(self.core.map_use.turned_back_by_estimate[0]),
-            "sample_sender_restarts": self.sender_restarts,
+            "sample_sender_restarts": self.samples.sender_restarts,
             "samples_missed": self.samples_missed,
             "stalls": self.stall_watch.stalls,
             "stall_count": self.stall_watch.count,
